@@ -1,0 +1,139 @@
+"""Bad input is refused in one line, exit code 2, before LAMMPS starts."""
+
+import pytest
+
+from vane_dem import cli, engine
+
+GOOD_TINY = """
+seed = 5
+[cell]
+R = "4.5 d"
+H = "14 d"
+[grains]
+diameter = 2.0e-4
+count = 300
+[vane]
+R0 = "2 d"
+H0 = "2 d"
+thickness = "0.5 d"
+depth = "2 d"
+[atwood]
+pulley_radius = 1e-3
+area = 1e-8
+immersion = 1e-3
+[protocol]
+sigma0 = 2.0
+t_w = 0.01
+[sampling]
+interval = 5e-4
+"""
+
+SET_CASES = [
+    ("vane.R0=8d", "vane.R0"),                      # vane wider than the cell
+    ("vane.depth=20d", "vane.depth"),               # deeper than the packing
+    ("vane.depth=0.5d", "vane.depth"),              # blades stick out
+    ("numerics.dt_fraction=0.5", "numerics.dt_fraction"),
+    ("atwood.mass=-1.0", "atwood.mass"),            # negative mass
+    ("atwood.mass=1.0", "atwood.mass"),             # inconsistent with sigma0
+    ("atwood.amplitude=2e-3", "atwood.amplitude"),  # mass leaves the water
+    ("cell.foo=1", "cell.foo"),                     # unknown key
+    ("foo.bar=1", "foo.bar"),                       # unknown section
+    ("cell.R=true", "cell.R"),                      # wrong type
+    ('grains.density="heavy"', "grains.density"),
+    ("protocol.sigma0=nan", "protocol.sigma0"),
+    ("cell.R=inf", "cell.R"),
+    ("cell.H=0", "cell.H"),
+    ("grains.diameter=-1e-4", "grains.diameter"),
+    ("seed=1.5", "seed"),
+    ('seed="abc"', "seed"),
+    ("grains.count=-5", "grains.count"),
+    ("grains.count=2.5", "grains.count"),
+    ('grains.tangential="hookean"', "grains.tangential"),
+    ('atwood.waveform="square"', "atwood.waveform"),
+    ("grains.poisson_ratio=0.6", "grains.poisson_ratio"),
+    ("grains.restitution=0", "grains.restitution"),
+    ("grains.polydispersity=0.7", "grains.polydispersity"),
+    ("sampling.interval=10.0", "sampling.interval"),
+    ('cell.R="abc d"', "cell.R"),
+    ("numerics.max_omega=1e9", "numerics.max_omega"),
+    ("vane.blades=1", "vane.blades"),
+    ("grains.count=100000", "grains.count"),        # does not fit in the cell
+    ("protocol.ramp_rate=-1", "protocol.ramp_rate"),
+    ("atwood.frequency=0", "atwood.frequency"),     # with modulation_time below
+    ("sigma0", "--set"),                            # no '='
+]
+
+
+@pytest.fixture
+def no_lammps(monkeypatch):
+    calls = []
+
+    def fake():
+        calls.append(1)
+        raise AssertionError("LAMMPS must not start on bad input")
+
+    monkeypatch.setattr(engine, "new_lammps", fake)
+    return calls
+
+
+def _check(capsys, argv, field, calls):
+    rc = cli.main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert field in lines[0]
+    assert not calls
+
+
+@pytest.mark.parametrize("setting,field", SET_CASES)
+def test_bad_set(setting, field, capsys, no_lammps, tmp_path):
+    extra = ["--set", "protocol.modulation_time=0.01"] if setting.startswith("atwood.frequency") else []
+    _check(capsys, ["run", "tiny", "--out", str(tmp_path / "x.h5"), "--set", setting, *extra], field, no_lammps)
+
+
+FILE_CASES = [
+    (GOOD_TINY.replace("count = 300", "count = 300\nfill_height = 1e-3"), "fill_height"),
+    (GOOD_TINY + "\n[extra]\nx = 1\n", "extra"),
+    (GOOD_TINY.replace('R = "4.5 d"\n', ""), "cell.R"),            # missing required field
+    (GOOD_TINY.replace("seed = 5", ""), "seed"),                     # no seed
+    (GOOD_TINY.replace("[cell]", "[cell"), "SCENE"),                 # not TOML
+    (GOOD_TINY.replace("count = 300", "count = 300\ncolour = 'red'"), "grains.colour"),
+]
+
+
+@pytest.mark.parametrize("text,field", FILE_CASES)
+def test_bad_file(text, field, capsys, no_lammps, tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    _check(capsys, ["run", str(p), "--out", str(tmp_path / "x.h5")], field, no_lammps)
+
+
+def test_good_file_is_accepted(capsys, tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(GOOD_TINY)
+    assert cli.main(["scene", "show", str(p), "--json"]) == 0
+
+
+def test_missing_file(capsys, no_lammps, tmp_path):
+    _check(capsys, ["prepare", str(tmp_path / "nope.toml")], "SCENE", no_lammps)
+
+
+def test_unwritable_output(capsys, no_lammps, tmp_path):
+    blocker = tmp_path / "afile"
+    blocker.write_text("")
+    _check(capsys, ["run", "tiny", "--out", str(blocker / "x.h5")], "--out", no_lammps)
+    _check(capsys, ["run", "tiny", "--out", str(tmp_path)], "--out", no_lammps)
+
+
+def test_existing_output_without_overwrite(capsys, no_lammps, tmp_path):
+    out = tmp_path / "x.h5"
+    out.write_text("")
+    _check(capsys, ["run", "tiny", "--out", str(out)], "--out", no_lammps)
+
+
+def test_cli_usage_error_is_one_line(capsys, no_lammps):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["run", "tiny"])  # --out missing
+    assert e.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -1,0 +1,44 @@
+"""The bare vane in an empty cell (grains.count = 0) under a constant torque."""
+
+import numpy as np
+import pytest
+
+from vane_dem import engine, scene, storage
+
+pytestmark = pytest.mark.lammps
+
+
+def _run(tmp_path, name, **over):
+    sc = scene.load_scene("tiny", {"grains.count": 0, "protocol.ramp_rate": float("inf"),
+                                   "protocol.t_w": 0.01, **over})
+    rec = storage.read_record(engine.run(sc, tmp_path / f"{name}.h5"))
+    assert rec.status == "complete"
+    return sc, rec
+
+
+def test_constant_torque_parabola(tmp_path):
+    sc, rec = _run(tmp_path, "k")
+    I = scene.inertia_eff(sc)
+    T = sc.torque0
+    t = rec["time"]
+    expected = T * t**2 / (2 * I)
+    assert rec["alpha"][-1] > 0.2  # the test means something: the vane turned
+    np.testing.assert_allclose(rec["alpha"], expected, rtol=1e-2)
+    np.testing.assert_allclose(rec["omega"], T * t / I, rtol=1e-2)
+    np.testing.assert_allclose(rec["sigma"], sc.protocol.sigma0, rtol=1e-12)
+    np.testing.assert_allclose(rec["gamma"], rec["alpha"] * sc.strain_per_angle, rtol=1e-12)
+    assert np.max(np.abs(rec["torque_contact"])) < 1e-6 * T  # no grains, no contact torque
+
+
+def test_hanging_mass_inertia_lowers_acceleration(tmp_path):
+    # a larger pulley at the same sigma0: m r_p^2 = T0 r_p / g + ... grows, acceleration drops
+    sc1, r1 = _run(tmp_path, "a", **{"atwood.pulley_radius": 1e-3})
+    sc3, r3 = _run(tmp_path, "b", **{"atwood.pulley_radius": 3e-3})
+    acc1 = 2 * r1["alpha"][-1] / r1["time"][-1] ** 2
+    acc3 = 2 * r3["alpha"][-1] / r3["time"][-1] ** 2
+    I1, I3 = scene.inertia_eff(sc1), scene.inertia_eff(sc3)
+    I_vane = scene.vane_mass_inertia(sc1)[3]
+    assert acc1 / acc3 == pytest.approx(I3 / I1, rel=1e-2)
+    assert acc1 / acc3 > 2.0
+    # without m r_p^2 the vane would accelerate several times faster
+    assert acc1 < 0.5 * sc1.torque0 / I_vane

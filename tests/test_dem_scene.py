@@ -1,0 +1,78 @@
+"""Scene loading, lengths in grain diameters, derived factors, ``scene show --json``."""
+
+import json
+import math
+
+import pytest
+
+from vane_dem import cli, drive, scene
+
+
+def test_lengths_in_diameters_and_overrides():
+    sc = scene.load_scene("tiny", {"cell.R": "5 d", "protocol.sigma0": 3.0})
+    assert sc.cell.R == pytest.approx(5 * sc.grains.diameter)
+    assert sc.protocol.sigma0 == 3.0
+    sc2 = scene.load_scene("tiny", {"cell.R": 1.1e-3})
+    assert sc2.cell.R == 1.1e-3
+
+
+def test_stress_and_strain_factors():
+    sc = scene.load_scene("default")
+    R0, H0, R = sc.vane.R0, sc.vane.H0, sc.cell.R
+    assert sc.stress_per_torque == pytest.approx(1 / (2 * math.pi * R0**2 * H0), rel=1e-12)
+    assert sc.strain_per_angle == pytest.approx(R0 / (R - R0), rel=1e-12)
+    # the mass is derived so that the torque at mean immersion gives sigma0
+    T = sc.atwood.pulley_radius * (sc.mass * sc.gravity.g - sc.buoyancy_mean)
+    assert T * sc.stress_per_torque == pytest.approx(sc.protocol.sigma0, rel=1e-12)
+    # delta from the tank: r_p rho_w g A z_amp / (2 pi R0^2 H0)
+    a = sc.atwood
+    assert sc.delta == pytest.approx(a.pulley_radius * a.water_density * sc.gravity.g * a.area * a.amplitude
+                                     * sc.stress_per_torque, rel=1e-12)
+
+
+def test_drive_formula_matches_numpy():
+    sc = scene.load_scene("default", {"atwood.waveform": "triangle"})
+    import numpy as np
+
+    t = np.linspace(0, sc.duration, 7)
+    T = drive.applied_torque(sc, t)
+    assert T[0] == 0.0
+    tm = drive.modulation_start(sc)
+    assert drive.applied_torque(sc, np.array([tm + 0.25 / sc.atwood.frequency]))[0] == pytest.approx(
+        sc.torque0 + sc.delta_torque, rel=1e-9)
+    z = drive.immersion(sc, np.array([tm + 0.25 / sc.atwood.frequency]))[0]
+    assert z == pytest.approx(sc.atwood.immersion - sc.atwood.amplitude)
+
+
+def test_show_json_keys(capsys):
+    rc = cli.main(["scene", "show", "default", "--json", "--set", "grains.count=0"])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    for k in ("rayleigh_time", "dt", "stiffness_number", "inertial_time", "inertia_eff",
+              "stress_per_torque", "strain_per_angle", "n_grains"):
+        assert k in d and k in d["derived"]
+    assert d["n_grains"] == 0 and d["grains"]["count"] == 0
+    sc = scene.load_scene("default", {"grains.count": 0})
+    assert d["dt"] == pytest.approx(sc.numerics.dt_fraction * d["rayleigh_time"])
+    assert d["inertia_eff"] == pytest.approx(scene.vane_mass_inertia(sc)[3] + sc.mass * sc.atwood.pulley_radius**2)
+
+
+def test_stiffness_number_and_inertial_time():
+    sc = scene.load_scene("default")
+    d = scene.derived(sc)
+    P = sc.grains.density * sc.grains.phi_nominal * sc.gravity.g * sc.vane.depth
+    assert d["stiffness_number"] == pytest.approx((sc.grains.youngs_modulus / P) ** (2 / 3))
+    assert d["inertial_time"] == pytest.approx(sc.grains.diameter * math.sqrt(sc.grains.density / P))
+
+
+def test_packing_key_ignores_protocol_but_not_seed():
+    a = scene.load_scene("tiny")
+    assert scene.packing_key(a) == scene.packing_key(scene.load_scene("tiny", {"protocol.sigma0": 9.0}))
+    assert scene.packing_key(a) != scene.packing_key(scene.load_scene("tiny", {"seed": 7}))
+
+
+def test_packing_key_stable_under_with_overrides():
+    a = scene.load_scene("default")
+    b = scene.with_overrides(a, {"protocol.t_w": 1.0})
+    assert b.n_grains == a.n_grains and b.protocol.t_w == 1.0
+    assert scene.packing_key(a) == scene.packing_key(b)

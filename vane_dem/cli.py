@@ -1,0 +1,65 @@
+"""Command-line entry point ``vane-dem``.
+
+Exit codes (signac-style, plain): 0 success, 1 a run failed, 2 input refused
+before any work started.  Sub-commands live in small modules, each with a
+``register(subparsers)`` function:
+
+* :mod:`vane_dem.cli_theory` -- ``vane-dem theory predict|steady|simulate``
+* :mod:`vane_dem.cli_dem` -- ``vane-dem scene show``, ``prepare``, ``run``
+* :mod:`vane_dem.cli_study` -- ``vane-dem study``, ``demo``
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import EXIT_BAD_INPUT, VaneDemError
+
+_COMMAND_MODULES = ("cli_theory", "cli_dem", "cli_study")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the full ``vane-dem`` parser from the command modules present."""
+    from . import __version__
+
+    parser = _Parser(prog="vane-dem", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"vane_dem {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name in _COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f".{name}", __package__)
+        except ModuleNotFoundError as exc:  # a command module not written yet
+            if exc.name != f"{__package__}.{name}":
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``vane-dem`` and return its exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except VaneDemError as exc:
+        sys.stderr.write(f"vane-dem: error: {exc}\n")
+        return exc.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("vane-dem: interrupted; what was recorded so far is on disk\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""``vane-dem scene show | prepare | run``: the DEM vane rheometer from the shell.
+
+SCENE is a TOML file or a bundled name (``default``, ``tiny``).  ``--set
+section.field=value`` (repeatable, TOML syntax for the value, e.g.
+``--set grains.count=0``, ``--set cell.R='"9 d"'`` or ``--set cell.R=9d``)
+overrides the scene on every command.  Input is validated before LAMMPS
+starts; a refusal is one line and exit code 2.
+
+Several cores: ``mpiexec -n 2 vane-dem run SCENE --out run.h5`` with the
+``mpiexec`` of the venv (MPICH from ``lammps[mpi]``); rank 0 writes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import scene as scene_mod
+from . import storage
+from .errors import InputError
+
+
+def _load(args: argparse.Namespace) -> scene_mod.Scene:
+    # bare words that are not TOML (e.g. 9d) arrive as strings, as lengths in d want
+    overrides = dict(scene_mod.parse_override(s) for s in (args.set or []))
+    return scene_mod.load_scene(args.scene, overrides)
+
+
+def _add_scene_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", metavar="SCENE", help="scene TOML file or bundled name (default, tiny)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene field (repeatable)")
+
+
+def _show(args: argparse.Namespace) -> int:
+    sc = _load(args)
+    der = scene_mod.derived(sc)
+    if args.json:
+        out = dict(sc.to_dict())
+        out.update(der)
+        out["derived"] = der
+        sys.stdout.write(storage.to_json(out) + "\n")
+        return 0
+    for name, sec in sc.to_dict().items():
+        if isinstance(sec, dict):
+            sys.stdout.write(f"[{name}]\n")
+            for k, v in sec.items():
+                sys.stdout.write(f"  {k} = {v}\n")
+        else:
+            sys.stdout.write(f"{name} = {sec}\n")
+    sys.stdout.write("[derived]\n")
+    for k, v in der.items():
+        sys.stdout.write(f"  {k} = {v:.6g}\n" if isinstance(v, float) else f"  {k} = {v}\n")
+    return 0
+
+
+def _prepare(args: argparse.Namespace) -> int:
+    sc = _load(args)
+    from . import engine
+
+    pk = engine.prepare(sc, progress=not args.quiet, force=args.force)
+    if engine.mpi_rank() == 0:
+        sys.stdout.write(storage.to_json({"key": pk.key, "data_file": str(pk.data_file), **pk.stats}) + "\n")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    sc = _load(args)
+    try:
+        storage.check_writable(args.out)
+    except OSError as exc:
+        raise InputError("--out", args.out, f"cannot write the record there ({exc})") from None
+    from . import engine
+
+    path = engine.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite)
+    if engine.mpi_rank() == 0:
+        sys.stderr.write(f"vane-dem: record written to {path}\n")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``scene``, ``prepare`` and ``run`` to the ``vane-dem`` parser."""
+    p_scene = subparsers.add_parser("scene", help="inspect scene files")
+    sub = p_scene.add_subparsers(dest="scene_command", metavar="ACTION")
+    sub.required = True
+    p_show = sub.add_parser("show", help="print the resolved scene and derived quantities")
+    _add_scene_args(p_show)
+    p_show.add_argument("--json", action="store_true", help="JSON output")
+    p_show.set_defaults(func=_show)
+
+    p_prep = subparsers.add_parser("prepare", help="prepare (and cache) the packing of a scene")
+    _add_scene_args(p_prep)
+    p_prep.add_argument("--force", action="store_true", help="prepare again even if cached")
+    p_prep.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_prep.set_defaults(func=_prepare)
+
+    p_run = subparsers.add_parser("run", help="run the Atwood-driven vane and record to HDF5")
+    _add_scene_args(p_run)
+    p_run.add_argument("--out", required=True, metavar="RUN.h5", help="HDF5 record to write")
+    p_run.add_argument("--overwrite", action="store_true", help="replace an existing record")
+    p_run.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_run.set_defaults(func=_run)

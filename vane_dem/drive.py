@@ -1,0 +1,96 @@
+"""The Atwood drive: applied torque and immersion of the hanging mass versus time.
+
+One formula, two spellings: :func:`torque_formula` writes it as a LAMMPS
+equal-style expression of ``time`` (evaluated by LAMMPS at every step, so the
+drive is exact between samples), :func:`applied_torque` evaluates the same
+thing in numpy for checks and analysis.
+
+``T(t) = T0 min(t / t_ramp, 1) + [t >= t_m] dT w(t - t_m)``, with
+``t_m = t_ramp + t_w``, ``dT = r_p rho_w g A z_amp`` and ``w`` a waveform of
+peak 1: ``triangle`` (rising first), ``sine``, or ``noise`` (a sum of eight
+sines with seeded random frequencies in [0.5, 1.5] f and phases, weights
+summing to one, so the mass never leaves the water).  The immersion is
+``z_imm = z_mean - z_amp w``: lifting the mass raises the torque.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .scene import Scene
+
+_NOISE_MODES = 8
+
+
+def _noise_modes(sc: Scene) -> list[tuple[float, float, float]]:
+    rng = np.random.default_rng(sc.seed)
+    f = sc.atwood.frequency
+    freqs = f * rng.uniform(0.5, 1.5, _NOISE_MODES)
+    phases = rng.uniform(0.0, 2 * math.pi, _NOISE_MODES)
+    w = rng.uniform(0.2, 1.0, _NOISE_MODES)
+    w /= w.sum()
+    return list(zip(w.tolist(), freqs.tolist(), phases.tolist()))
+
+
+def modulation_start(sc: Scene) -> float:
+    """Time at which the modulation starts (s)."""
+    return sc.ramp_time + sc.protocol.t_w
+
+
+def _has_modulation(sc: Scene) -> bool:
+    return sc.protocol.modulation_time > 0 and sc.delta_torque > 0
+
+
+def torque_formula(sc: Scene) -> str:
+    """The applied torque as a LAMMPS equal-style formula of ``time`` (N m)."""
+    T0, tr, tm = sc.torque0, sc.ramp_time, modulation_start(sc)
+    # min() is a "special function" in LAMMPS formulas: spell the ramp with logic
+    ramp = f"{T0!r}*((time<{tr!r})*time/{tr!r}+(time>={tr!r}))" if tr > 0 else f"{T0!r}"
+    if not _has_modulation(sc):
+        return ramp
+    tau = f"(time-{tm!r})"
+    f = sc.atwood.frequency
+    kind = sc.atwood.waveform
+    if kind == "triangle":
+        w = f"(2.0/PI)*asin(sin(2.0*PI*{f!r}*{tau}))"
+    elif kind == "sine":
+        w = f"sin(2.0*PI*{f!r}*{tau})"
+    else:
+        w = "+".join(f"{a!r}*sin(2.0*PI*{fk!r}*{tau}+{ph!r})" for a, fk, ph in _noise_modes(sc))
+        w = f"({w})"
+    return f"{ramp}+(time>={tm!r})*{sc.delta_torque!r}*{w}"
+
+
+def waveform(sc: Scene, tau: np.ndarray) -> np.ndarray:
+    """w(tau), peak 1, tau = time since the modulation started (s)."""
+    tau = np.asarray(tau, dtype=float)
+    f = sc.atwood.frequency
+    kind = sc.atwood.waveform
+    if kind == "triangle":
+        return (2 / np.pi) * np.arcsin(np.sin(2 * np.pi * f * tau))
+    if kind == "sine":
+        return np.sin(2 * np.pi * f * tau)
+    return sum(a * np.sin(2 * np.pi * fk * tau + ph) for a, fk, ph in _noise_modes(sc))
+
+
+def applied_torque(sc: Scene, t: np.ndarray) -> np.ndarray:
+    """The applied torque at times ``t`` (N m), same law as :func:`torque_formula`."""
+    t = np.asarray(t, dtype=float)
+    tr, tm = sc.ramp_time, modulation_start(sc)
+    T = sc.torque0 * (np.minimum(t / tr, 1.0) if tr > 0 else np.ones_like(t))
+    if _has_modulation(sc):
+        T = T + (t >= tm) * sc.delta_torque * waveform(sc, t - tm)
+    return T
+
+
+def immersion(sc: Scene, t: np.ndarray) -> np.ndarray:
+    """Immersion depth of the hanging mass at times ``t`` (m)."""
+    t = np.asarray(t, dtype=float)
+    a = sc.atwood
+    z = np.full_like(t, a.immersion)
+    if _has_modulation(sc):
+        tm = modulation_start(sc)
+        z = z - (t >= tm) * a.amplitude * waveform(sc, t - tm)
+    return z

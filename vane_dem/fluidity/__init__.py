@@ -1,0 +1,1 @@
+"""The fluidity model of the secular-drift letter: models, stresses, integrators, theory."""

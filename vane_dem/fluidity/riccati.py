@@ -1,0 +1,388 @@
+"""Exact-structure integrator of the simple fluidity model: a Riccati equation made linear.
+
+Why not a generic ODE solver
+----------------------------
+Under an imposed stress the simple model closes on the fluidity alone.
+Eliminating the strain rate, ``dgamma/dt = (dsigma/dt + f sigma)/G``, turns
+Eq. (2) of the letter into a scalar **Riccati equation**::
+
+    df/dt = q0(t) + q1(t) f + q2(t) f^2,
+    q0 = k sigma_dot^2,  q1 = 2 k sigma sigma_dot,  q2 = k sigma^2 - a,  k = r / G^2.
+
+Writing ``f = w / v`` makes it the *linear* system ``d(v, w)/dt = A(t) (v, w)``
+with ``A = [[0, -q2], [q0, q1]]``.  Everything hard about the problem --
+10^5 periods, a fluidity spanning 1e-10..1e3 1/s, the long 1/t creep, the
+finite-time blow-up above threshold -- becomes easy for a linear system:
+
+* each step is the 2x2 matrix ``exp(Omega)`` of a 4th-order Magnus expansion
+  (exact for a constant stress, whatever the step);
+* the steps are composed by a parallel prefix product, so a whole record is a
+  handful of vectorised numpy passes, not a Python loop over steps;
+* for a periodic stress the map over one period is a fixed 2x2 matrix M (the
+  monodromy), so n periods are ``M^n`` in closed form and the exact periodic
+  steady state is the dominant eigenvector of M -- no iteration at all.
+
+``f = w / v`` is non-negative as long as ``v > 0``; ``v`` crossing zero is the
+model's finite-time divergence of the fluidity (the flowing regime), which is
+reported, not integrated through.
+
+Units: t in s, f in 1/s, stresses in Pa, strain dimensionless.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from .models import SimpleModel
+
+_SQ3_6 = math.sqrt(3.0) / 6.0
+_SQ3_12 = math.sqrt(3.0) / 12.0
+
+
+def _coefficients(model: SimpleModel, history, t):
+    """q0, q1, q2 of the Riccati equation at times t (units 1/s^2, 1/s, dimensionless)."""
+    k = model.r / model.G**2
+    s = history.sigma(t)
+    sd = history.rate(t)
+    return k * sd * sd, 2.0 * k * s * sd, k * s * s - model.a
+
+
+def magnus_steps(model: SimpleModel, history, nodes: np.ndarray) -> np.ndarray:
+    """One 4th-order Magnus propagator per interval of ``nodes``.
+
+    Parameters
+    ----------
+    model : SimpleModel
+    history : StressHistory
+        Its rate must be smooth inside every interval (put breaks on nodes).
+    nodes : array, shape (n+1,)
+        Increasing times, s.
+
+    Returns
+    -------
+    array, shape (n, 2, 2)
+        ``exp(Omega_k)`` up to a positive factor (only the projective action
+        on (v, w) matters for f = w/v), each scaled to unit max-norm.
+    """
+    h = np.diff(nodes)
+    tm = 0.5 * (nodes[1:] + nodes[:-1])
+    t1, t2 = tm - _SQ3_6 * h, tm + _SQ3_6 * h
+    a0, a1, a2 = _coefficients(model, history, t1)
+    b0, b1, b2 = _coefficients(model, history, t2)
+    # Omega = h/2 (A1 + A2) + sqrt(3)/12 h^2 [A2, A1], with A = [[0, -q2], [q0, q1]]
+    o11 = np.zeros_like(h)
+    o12 = -0.5 * h * (a2 + b2)
+    o21 = 0.5 * h * (a0 + b0)
+    o22 = 0.5 * h * (a1 + b1)
+    c = _SQ3_12 * h * h
+    # [B, A] for B = A(t2), A = A(t1): entries written out (2x2, cheap and exact)
+    c11 = (-b2) * a0 - (-a2) * b0
+    c12 = (-b2) * a1 - (-a2) * b1
+    c21 = b1 * a0 - a1 * b0
+    c22 = b0 * (-a2) - a0 * (-b2)
+    o11 = o11 + c * c11
+    o12 = o12 + c * c12
+    o21 = o21 + c * c21
+    o22 = o22 + c * c22
+    # exp of a 2x2 matrix: Omega = tau I + N with N traceless, N^2 = d I
+    tau = 0.5 * (o11 + o22)
+    n11 = o11 - tau
+    d = n11 * n11 + o12 * o21
+    cosh_part, sinhc = _cosh_sinhc(d)
+    # the factor exp(tau) is dropped on purpose: f = w/v ignores positive scales
+    M = np.empty(h.shape + (2, 2))
+    M[:, 0, 0] = cosh_part + sinhc * n11
+    M[:, 0, 1] = sinhc * o12
+    M[:, 1, 0] = sinhc * o21
+    M[:, 1, 1] = cosh_part - sinhc * n11
+    return _normalise(M)
+
+
+def _cosh_sinhc(d):
+    """cosh(sqrt d) and sinh(sqrt d)/sqrt d, for d of either sign, accurate near 0."""
+    ad = np.abs(d)
+    small = ad < 1e-6
+    x = np.sqrt(np.where(small, 1.0, ad))
+    pos = d > 0
+    ch = np.where(pos, np.cosh(np.minimum(x, 700.0)), np.cos(x))
+    sc = np.where(pos, np.sinh(np.minimum(x, 700.0)) / x, np.sin(x) / x)
+    ch = np.where(small, 1.0 + d / 2.0 + d * d / 24.0, ch)
+    sc = np.where(small, 1.0 + d / 6.0 + d * d / 120.0, sc)
+    return ch, sc
+
+
+def _normalise(M):
+    s = np.abs(M).max(axis=(-2, -1), keepdims=True)
+    return M / s
+
+
+def prefix_products(M: np.ndarray) -> np.ndarray:
+    """Running products ``P_k = M_k ... M_1`` (k = 1..n), each scaled to unit max-norm.
+
+    A Hillis-Steele scan: ceil(log2 n) vectorised passes of 2x2 products, so
+    a record of 10^6 steps costs ~20 numpy operations instead of 10^6 Python
+    iterations.  Scaling by positive numbers keeps the projective action.
+    """
+    P = M.copy()
+    d = 1
+    n = P.shape[0]
+    while d < n:
+        P[d:] = _normalise(P[d:] @ P[:-d])
+        d *= 2
+    return P
+
+
+def mobius(P: np.ndarray, f0) -> tuple[np.ndarray, np.ndarray]:
+    """Apply propagators P (..., 2, 2) to the fluidity f0: return (f, v).
+
+    ``v > 0`` means the solution exists up to that time; ``v <= 0`` means the
+    fluidity has diverged on the way (f passed through infinity).
+    """
+    v = P[..., 0, 0] + P[..., 0, 1] * f0
+    w = P[..., 1, 0] + P[..., 1, 1] * f0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = w / v
+    return f, v
+
+
+def _one_sided_rates(history, nodes):
+    """Stress rate at the left end (t_k+) and right end (t_{k+1}-) of each interval."""
+    h = np.diff(nodes)
+    nudge = 1e-9 * h
+    return history.rate(nodes[:-1] + nudge), history.rate(nodes[1:] - nudge)
+
+
+def hermite_integral(nodes, g, gdot_left, gdot_right):
+    """Cumulative integral of g by the end-corrected trapezoid rule (4th order).
+
+    ``int_k g = h/2 (g_k + g_k+1) + h^2/12 (g'_k+ - g'_k+1-)`` on each
+    interval, with one-sided derivatives so that kinks on nodes keep the order.
+    """
+    h = np.diff(nodes)
+    piece = 0.5 * h * (g[:-1] + g[1:]) + h * h / 12.0 * (gdot_left - gdot_right)
+    return np.concatenate([[0.0], np.cumsum(piece)])
+
+
+def build_nodes(history, t0: float, t1: float, t_eval=None, max_step: float | None = None) -> np.ndarray:
+    """Integration nodes on [t0, t1]: t_eval, the history's breaks, and a max-step grid."""
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise InputError("t_span", (t0, t1), "must be finite with t1 > t0")
+    parts = [np.array([t0, t1]), history.breaks(t0, t1)]
+    if t_eval is not None:
+        parts.append(np.asarray(t_eval, dtype=float))
+    nodes = np.unique(np.concatenate(parts))
+    nodes = nodes[(nodes >= t0) & (nodes <= t1)]
+    if max_step is not None:
+        # subdivide every interval longer than max_step uniformly
+        h = np.diff(nodes)
+        m = np.maximum(1, np.ceil(h / max_step - 1e-12).astype(int))
+        if np.any(m > 1):
+            frac = [np.arange(mi) / mi for mi in m]
+            starts = np.repeat(nodes[:-1], m)
+            steps = np.repeat(h, m)
+            nodes = np.concatenate([starts + steps * np.concatenate(frac), nodes[-1:]])
+    return nodes
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The fluidity model's response to an imposed stress.
+
+    Attributes
+    ----------
+    t : array
+        Times, s.
+    sigma : array
+        Imposed stress, Pa.
+    f : array
+        Fluidity, 1/s.
+    gamma : array
+        Shear strain, dimensionless.
+    gamma_dot : array
+        Shear rate, 1/s.
+    blowup_time : float or None
+        Time (s) at which the fluidity diverged (flowing regime), if it did;
+        the arrays stop just before it.
+    """
+
+    t: np.ndarray
+    sigma: np.ndarray
+    f: np.ndarray
+    gamma: np.ndarray
+    gamma_dot: np.ndarray
+    blowup_time: float | None = None
+
+    units = {"t": "s", "sigma": "Pa", "f": "1/s", "gamma": "1", "gamma_dot": "1/s"}
+
+
+def integrate_simple(
+    model: SimpleModel,
+    history,
+    t_eval,
+    f0: float,
+    *,
+    gamma0: float = 0.0,
+    max_step: float | None = None,
+    t_start: float | None = None,
+) -> Trajectory:
+    """Integrate the simple model under ``history`` and return it at ``t_eval``.
+
+    Parameters
+    ----------
+    model : SimpleModel
+    history : StressHistory
+    t_eval : array
+        Increasing output times, s.  Integration starts at ``t_start``
+        (default ``t_eval[0]``) with fluidity ``f0`` (1/s) and strain ``gamma0``.
+    max_step : float, optional
+        Largest step, s.  Needed where the stress varies inside an interval
+        of ``t_eval`` (a period should hold >= 32 steps for 1e-8 accuracy);
+        a constant stress is integrated exactly whatever the step.
+
+    Returns
+    -------
+    Trajectory
+        Stops at the last output time before a blow-up, if one happens.
+    """
+    t_eval = np.asarray(t_eval, dtype=float)
+    if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) <= 0):
+        raise InputError("t_eval", f"shape {t_eval.shape}", "must be a strictly increasing 1-D array")
+    if not (math.isfinite(f0) and f0 >= 0):
+        raise InputError("f0", f0, "must be finite and >= 0")
+    t0 = float(t_eval[0]) if t_start is None else float(t_start)
+    if t_eval.size == 1 and t_eval[0] == t0:
+        s = history.sigma(t_eval)
+        return Trajectory(t_eval, s, np.array([f0]), np.array([gamma0]), (history.rate(t_eval) + f0 * s) / model.G)
+    nodes = build_nodes(history, t0, float(t_eval[-1]), t_eval, max_step)
+    P = prefix_products(magnus_steps(model, history, nodes))
+    f_rest, v = mobius(P, f0)
+    f = np.concatenate([[f0], f_rest])
+    alive = np.concatenate([[True], v > 0])
+    blowup = None
+    if not np.all(alive):
+        first = int(np.argmin(alive))
+        blowup = float(nodes[first])  # to within one step
+        nodes, f = nodes[:first], f[:first]
+    sig = history.sigma(nodes)
+    rl, rr = _one_sided_rates(history, nodes)
+    # g = f sigma; dg/dt = fdot sigma + f sigma_dot, one-sided at both ends of each interval
+    fd_l = model.fdot(f[:-1], sig[:-1], rl)
+    fd_r = model.fdot(f[1:], sig[1:], rr)
+    g = f * sig
+    gamma = gamma0 + (sig - sig[0]) / model.G + hermite_integral(nodes, g, fd_l * sig[:-1] + f[:-1] * rl, fd_r * sig[1:] + f[1:] * rr) / model.G
+    idx = np.searchsorted(nodes, t_eval[t_eval <= nodes[-1]])
+    te = nodes[idx]
+    gdot = (history.rate(te) + f[idx] * sig[idx]) / model.G
+    return Trajectory(te, sig[idx], f[idx], gamma[idx], gdot, blowup)
+
+
+class PeriodMap:
+    """The exact map of the simple model over one period of a periodic stress.
+
+    Parameters
+    ----------
+    model : SimpleModel
+    history : StressHistory
+        Periodic (``history.period`` not None), evaluated on [t0, t0 + period].
+    steps : int
+        Magnus steps per period (before the breaks are added).
+    t0 : float
+        Phase at which periods start, s.
+
+    Notes
+    -----
+    ``M`` (2x2) advances (v, w) by one period; the fluidity after n periods
+    from ``f`` is the Moebius action of ``M^n``, evaluated in closed form from
+    the eigen-decomposition of M.  The attracting fixed point -- the exact
+    periodic steady state -- is M's dominant eigenvector.
+    """
+
+    def __init__(self, model: SimpleModel, history, steps: int = 256, t0: float = 0.0):
+        if history.period is None:
+            raise InputError("history", type(history).__name__, "must be periodic for a period map")
+        if steps < 4:
+            raise InputError("steps", steps, "must be >= 4")
+        self.model, self.history, self.steps = model, history, int(steps)
+        self.period = float(history.period)
+        self.t0 = float(t0)
+        self.nodes = build_nodes(history, self.t0, self.t0 + self.period, max_step=self.period / steps)
+        self.P = prefix_products(magnus_steps(model, history, self.nodes))
+        self.M = self.P[-1]
+        self._sig = history.sigma(self.nodes)
+        self._rl, self._rr = _one_sided_rates(history, self.nodes)
+        m11, m12, m21, m22 = self.M[0, 0], self.M[0, 1], self.M[1, 0], self.M[1, 1]
+        tr, det = m11 + m22, m11 * m22 - m12 * m21
+        disc = tr * tr - 4.0 * det
+        self.hyperbolic = bool(disc > 0 and det > 0)
+        if self.hyperbolic:
+            sq = math.sqrt(disc)
+            # both roots without cancellation
+            lam1 = 0.5 * (tr + math.copysign(sq, tr))
+            lam2 = det / lam1
+            if abs(lam2) > abs(lam1):
+                lam1, lam2 = lam2, lam1
+            self.eigenvalues = (lam1, lam2)
+            self._e1 = self._eigvec(lam1)
+            self._e2 = self._eigvec(lam2)
+        else:
+            self.eigenvalues = None
+
+    def _eigvec(self, lam):
+        m11, m12, m21, m22 = self.M[0, 0], self.M[0, 1], self.M[1, 0], self.M[1, 1]
+        # two algebraically equal forms; take the better-conditioned one
+        a, b = np.array([m12, lam - m11]), np.array([lam - m22, m21])
+        e = a if np.abs(a).max() >= np.abs(b).max() else b
+        return e / np.linalg.norm(e)
+
+    @property
+    def multiplier(self) -> float:
+        """Derivative of the period map at the steady state, lambda2/lambda1 (< 1 when attracting)."""
+        if not self.hyperbolic:
+            raise InputError("history", "no fixed point", "the fluidity diverges under this forcing (flowing regime)")
+        return abs(self.eigenvalues[1] / self.eigenvalues[0])
+
+    def fixed_point(self) -> float:
+        """Fluidity at the period start in the periodic steady state, 1/s (nan if none)."""
+        if not self.hyperbolic:
+            return math.nan
+        v, w = self._e1
+        f = w / v
+        return float(f) if v != 0 and f >= 0 else math.nan
+
+    def after(self, n, f0: float) -> np.ndarray:
+        """Fluidity at the start of period ``n`` (array of ints >= 0) from ``f0``, 1/s."""
+        n = np.asarray(n, dtype=float)
+        if not self.hyperbolic:
+            raise InputError("history", "no fixed point", "the fluidity diverges under this forcing (flowing regime)")
+        # (v, w) = c1 lam1^n e1 + c2 lam2^n e2, divided through by lam1^n
+        E = np.column_stack([self._e1, self._e2])
+        c1, c2 = np.linalg.solve(E, np.array([1.0, f0]))
+        rho = (self.eigenvalues[1] / self.eigenvalues[0]) ** n
+        v = c1 * self._e1[0] + c2 * rho * self._e2[0]
+        w = c1 * self._e1[1] + c2 * rho * self._e2[1]
+        return w / v
+
+    def within(self, f_start) -> tuple[np.ndarray, np.ndarray]:
+        """Fluidity on the period's nodes for each start value: (nodes, f[..., nodes])."""
+        f_start = np.asarray(f_start, dtype=float)
+        f_rest, _ = mobius(self.P, f_start[..., None])
+        return self.nodes, np.concatenate([f_start[..., None], f_rest], axis=-1)
+
+    def period_means(self, f_start) -> tuple[np.ndarray, np.ndarray]:
+        """Period means of the fluidity (1/s) and of the strain rate (1/s) for each period-start fluidity."""
+        f_start = np.atleast_1d(np.asarray(f_start, dtype=float))
+        _, f = self.within(f_start)
+        sig, rl, rr, nodes, G = self._sig, self._rl, self._rr, self.nodes, self.model.G
+        fd_l = self.model.fdot(f[..., :-1], sig[:-1], rl)
+        fd_r = self.model.fdot(f[..., 1:], sig[1:], rr)
+        h = np.diff(nodes)
+        def integral(g, gl, gr):
+            return (0.5 * h * (g[..., :-1] + g[..., 1:]) + h * h / 12.0 * (gl - gr)).sum(axis=-1)
+        If = integral(f, fd_l, fd_r)
+        Ig = integral(f * sig, fd_l * sig[:-1] + f[..., :-1] * rl, fd_r * sig[1:] + f[..., 1:] * rr)
+        # the elastic part (sigma_end - sigma_start)/G of the strain vanishes over a period
+        return If / self.period, Ig / (G * self.period)

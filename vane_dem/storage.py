@@ -1,0 +1,367 @@
+"""The one place that writes files: HDF5 records, JSON, text and figures.
+
+Every writer here obeys two rules:
+
+* **Final products appear whole or not at all.**  Text, JSON, CSV and
+  figures are written to a temporary file in the same folder and moved into
+  place with :func:`os.replace`, which is atomic on POSIX.
+* **Records survive a kill.**  A time-series record is an HDF5 file in SWMR
+  (single writer, multiple readers) mode: all metadata is written before SWMR
+  starts, afterwards only resizable datasets grow and every
+  :meth:`RecordWriter.append` flushes them.  HDF5 orders SWMR metadata writes
+  so that the file on disk is consistent after each flush; a writer killed at
+  any moment leaves a readable file holding every flushed sample.
+
+HDF5 layout (version :data:`LAYOUT_VERSION`), in the spirit of HOOMD-blue's
+versioned GSD/HDF5 schemas::
+
+    /                      attrs: layout="vane_dem", layout_version, kind,
+                                  units_system="SI", created
+    /meta                  attrs: JSON strings (scene, provenance, ...)
+    /timeseries/<name>     1-D float64, resizable, attr ``units``
+    /static/<name>         any array written once, attr ``units``
+    /status                scalar string: "running", "complete", "failed: ..."
+
+Readers should check ``layout_version``: a change of the major number means
+an incompatible layout.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+import h5py
+import numpy as np
+
+LAYOUT_NAME = "vane_dem"
+LAYOUT_VERSION = "1.0"
+_STATUS_DTYPE = h5py.string_dtype("utf-8", 512)
+
+
+# --------------------------------------------------------------------------
+# whole-or-nothing files
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; move it onto ``path`` on success.
+
+    On any exception the temporary file is removed and ``path`` is left as it
+    was (absent, or its previous complete content).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp_path.unlink()
+        raise
+
+
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically and return the path."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def to_json(obj: Any, *, indent: int | None = 2) -> str:
+    """Serialise ``obj`` (numpy scalars and arrays allowed) to strict JSON.
+
+    Non-finite floats are refused (``allow_nan=False``): a JSON file of
+    vane_dem never contains NaN or Infinity.  Callers encode an infinite
+    ramp rate or an undefined quantity explicitly (``None`` or a string).
+    """
+    return json.dumps(obj, indent=indent, default=_json_default, allow_nan=False, sort_keys=False)
+
+
+def write_json(path: str | os.PathLike, obj: Any) -> Path:
+    """Write ``obj`` as JSON to ``path`` atomically."""
+    return write_text(path, to_json(obj) + "\n")
+
+
+def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
+    """Save a matplotlib figure to ``path`` atomically (format from the suffix)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", **kwargs)
+    return path
+
+
+def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray], units: Mapping[str, str]) -> Path:
+    """Write equal-length columns to a CSV file atomically.
+
+    The header names each column with its unit, ``name [unit]``.
+    """
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names]) if names else np.empty((0, 0))
+    header = ",".join(f"{n} [{units.get(n, '')}]" for n in names)
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g")
+    return Path(path)
+
+
+# --------------------------------------------------------------------------
+# HDF5 records
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+class RecordWriter:
+    """Write one run's record to HDF5 as the run goes.
+
+    Parameters
+    ----------
+    path : path-like
+        File to create.  It must not exist unless ``overwrite`` is true.
+    kind : str
+        What the record holds (``"dem_run"``, ``"fluidity_simulation"``).
+    columns : mapping of str to str
+        Time-series names and their units, fixed for the life of the file.
+    meta : mapping of str to JSON-able
+        Metadata stored as JSON strings under ``/meta`` (scene, provenance,
+        seed, ...).  Written once, before the first sample.
+    static : mapping of str to (array, units)
+        Arrays written once under ``/static``.
+    chunk : int
+        HDF5 chunk length of the time series, in samples.
+    overwrite : bool
+        Replace an existing file.
+
+    Notes
+    -----
+    Use as a context manager; leaving the block with an exception marks the
+    record ``failed: <message>`` but keeps every appended sample.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        *,
+        kind: str,
+        columns: Mapping[str, str],
+        meta: Mapping[str, Any] | None = None,
+        static: Mapping[str, tuple[np.ndarray, str]] | None = None,
+        chunk: int = 1024,
+        overwrite: bool = False,
+    ):
+        self.path = Path(path)
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(f"{self.path} exists; pass overwrite=True or choose another path")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.columns = dict(columns)
+        self._f = h5py.File(self.path, "w", libver="latest")
+        f = self._f
+        f.attrs["layout"] = LAYOUT_NAME
+        f.attrs["layout_version"] = LAYOUT_VERSION
+        f.attrs["kind"] = kind
+        f.attrs["units_system"] = "SI"
+        f.attrs["created"] = _now()
+        g = f.create_group("meta")
+        for key, value in (meta or {}).items():
+            g.attrs[key] = to_json(value, indent=None)
+        s = f.create_group("static")
+        for key, (arr, unit) in (static or {}).items():
+            d = s.create_dataset(key, data=np.asarray(arr))
+            d.attrs["units"] = unit
+        ts = f.create_group("timeseries")
+        self._ds = {}
+        for name, unit in self.columns.items():
+            d = ts.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8", chunks=(chunk,))
+            d.attrs["units"] = unit
+            self._ds[name] = d
+        self._status = f.create_dataset("status", shape=(), dtype=_STATUS_DTYPE)
+        self._status[()] = "running"
+        self.n = 0
+        f.swmr_mode = True
+        f.flush()
+
+    # the context-manager protocol keeps the "failed" status honest
+    def __enter__(self) -> "RecordWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self._f.id.valid:
+            if exc is not None:
+                self.set_status(f"failed: {exc}"[:500])
+            self.close()
+
+    def append(self, rows: Mapping[str, np.ndarray | float]) -> None:
+        """Append samples (same length for every column) and flush them to disk."""
+        missing = set(self.columns) - set(rows)
+        if missing:
+            raise KeyError(f"append() lacks columns {sorted(missing)}")
+        arrays = {k: np.atleast_1d(np.asarray(rows[k], dtype=float)) for k in self.columns}
+        lengths = {a.shape[0] for a in arrays.values()}
+        if len(lengths) != 1:
+            raise ValueError(f"columns of unequal length: { {k: a.shape for k, a in arrays.items()} }")
+        m = lengths.pop()
+        if m == 0:
+            return
+        for k, a in arrays.items():
+            d = self._ds[k]
+            d.resize((self.n + m,))
+            d[self.n :] = a
+        self.n += m
+        for d in self._ds.values():
+            d.flush()
+
+    def truncate(self, n: int) -> None:
+        """Drop samples past the first ``n`` (used when resuming from a checkpoint)."""
+        if not 0 <= n <= self.n:
+            raise ValueError(f"cannot truncate {self.n} samples to {n}")
+        for d in self._ds.values():
+            d.resize((n,))
+            d.flush()
+        self.n = n
+
+    def set_status(self, status: str) -> None:
+        """Set the record's status string (``running``, ``complete``, ``failed: ...``)."""
+        self._status[()] = status
+        self._status.flush()
+
+    def close(self) -> None:
+        """Close the file; the status is left as last set."""
+        if self._f.id.valid:
+            self._f.flush()
+            self._f.close()
+
+    @classmethod
+    def reopen(cls, path: str | os.PathLike) -> "RecordWriter":
+        """Reopen an existing record to append more samples (resume after a kill)."""
+        self = cls.__new__(cls)
+        self.path = Path(path)
+        self._f = h5py.File(self.path, "r+", libver="latest")
+        ts = self._f["timeseries"]
+        self._ds = {k: ts[k] for k in ts}
+        self.columns = {k: str(ts[k].attrs["units"]) for k in ts}
+        lengths = {d.shape[0] for d in self._ds.values()}
+        self.n = min(lengths) if lengths else 0
+        if len(lengths) > 1:  # a kill between two column writes: keep the common prefix
+            for d in self._ds.values():
+                d.resize((self.n,))
+        self._status = self._f["status"]
+        self._status[()] = "running"
+        self._f.swmr_mode = True
+        self._f.flush()
+        return self
+
+
+@dataclass
+class Record:
+    """A record read back from HDF5: time series with units, metadata and status."""
+
+    path: Path
+    kind: str
+    layout_version: str
+    status: str
+    meta: dict[str, Any]
+    timeseries: dict[str, np.ndarray]
+    units: dict[str, str]
+    static: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.timeseries[name]
+
+    def __len__(self) -> int:
+        return min((len(v) for v in self.timeseries.values()), default=0)
+
+
+def read_record(path: str | os.PathLike) -> Record:
+    """Read a record written by :class:`RecordWriter` (complete, failed or still running).
+
+    Raises
+    ------
+    ValueError
+        If the file is not a vane_dem record or its major layout version is
+        not the one this version reads.
+    """
+    path = Path(path)
+    with h5py.File(path, "r", libver="latest", swmr=True) as f:
+        if f.attrs.get("layout") != LAYOUT_NAME:
+            raise ValueError(f"{path} is not a vane_dem record")
+        version = str(f.attrs["layout_version"])
+        if version.split(".")[0] != LAYOUT_VERSION.split(".")[0]:
+            raise ValueError(f"{path}: layout version {version}, this vane_dem reads {LAYOUT_VERSION}")
+        ts = f["timeseries"]
+        series = {k: ts[k][()] for k in ts}
+        n = min((len(v) for v in series.values()), default=0)
+        series = {k: v[:n] for k, v in series.items()}
+        units = {k: str(ts[k].attrs["units"]) for k in ts}
+        meta = {k: json.loads(v) for k, v in f["meta"].attrs.items()}
+        static = {k: f["static"][k][()] for k in f["static"]}
+        status = f["status"][()]
+        status = status.decode() if isinstance(status, bytes) else str(status)
+        return Record(path, str(f.attrs["kind"]), version, status, meta, series, units, static)
+
+
+# --------------------------------------------------------------------------
+# files written by LAMMPS itself (packings, body files)
+
+
+@contextlib.contextmanager
+def lammps_output(path: str | os.PathLike, *, root: bool = True) -> Iterator[Path]:
+    """Yield a temporary path for LAMMPS to write (``write_data``); publish it atomically.
+
+    Under MPI every rank enters the block but only rank 0 (``root``) moves
+    the file into place: LAMMPS writes data files from rank 0 alone.
+    """
+    path = Path(path)
+    if root:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.{os.getpid()}.part"
+    try:
+        yield tmp
+        if root:
+            os.replace(tmp, path)
+    except BaseException:
+        if root:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+        raise
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """Raise ``OSError`` unless a file can be created at ``path``.
+
+    Probes with a temporary file in the nearest existing ancestor folder
+    (removed at once); ``path`` itself is not created.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a directory")
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise NotADirectoryError(f"{parent} is not a directory")
+    fd, probe = tempfile.mkstemp(prefix=".probe.", dir=parent)
+    os.close(fd)
+    os.unlink(probe)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise PermissionError(f"{path} is not writable")
+    return path
