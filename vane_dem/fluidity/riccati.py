@@ -41,6 +41,7 @@ from .models import SimpleModel
 
 _SQ3_6 = math.sqrt(3.0) / 6.0
 _SQ3_12 = math.sqrt(3.0) / 12.0
+_MAX_DIRECT = 10_000_000  # periods iterated one by one when the period map has no fixed point
 
 
 def _coefficients(model: SimpleModel, history, t):
@@ -330,6 +331,12 @@ class PeriodMap:
             self._e2 = self._eigvec(lam2)
         else:
             self.eigenvalues = None
+        # v(t) = P11 + P12 f_start must stay > 0 through the period; where P12 < 0
+        # it fails for f_start >= -P11/P12: the fluidity diverges inside the period
+        P11, P12 = self.P[:, 0, 0], self.P[:, 0, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            crit = np.where(P12 < 0, -P11 / P12, np.inf)
+        self.f_crit = float(np.min(crit)) if crit.size else math.inf
 
     def _eigvec(self, lam):
         m11, m12, m21, m22 = self.M[0, 0], self.M[0, 1], self.M[1, 0], self.M[1, 1]
@@ -351,13 +358,67 @@ class PeriodMap:
             return math.nan
         v, w = self._e1
         f = w / v
-        return float(f) if v != 0 and f >= 0 else math.nan
+        # a fixed point through which the orbit passes infinity is no physical steady state
+        return float(f) if v != 0 and 0 <= f < self.f_crit else math.nan
 
     def after(self, n, f0: float) -> np.ndarray:
-        """Fluidity at the start of period ``n`` (array of ints >= 0) from ``f0``, 1/s."""
+        """Fluidity at the start of period ``n`` (array of ints >= 0) from ``f0``, 1/s.
+
+        ``inf`` marks the periods after the fluidity diverged (see
+        :meth:`divergence_period`); it is never continued through infinity.
+        """
         n = np.asarray(n, dtype=float)
+        f = self._orbit(n, f0)
+        m = self.divergence_period(f0)
+        return f if m is None else np.where(n > m, np.inf, f)
+
+    def divergence_period(self, f0: float) -> int | None:
+        """Index of the period during which the fluidity from ``f0`` diverges, or None.
+
+        The period-start orbit of a scalar ODE's period map is monotone, so it
+        crosses the blow-up level ``f_crit`` at most once; bisection on the
+        closed-form orbit finds the crossing.  Without a fixed point (M not
+        hyperbolic) the orbit is iterated directly until it crosses.
+        """
+        if f0 >= self.f_crit:
+            return 0
         if not self.hyperbolic:
-            raise InputError("history", "no fixed point", "the fluidity diverges under this forcing (flowing regime)")
+            f, m = f0, 0
+            while 0 <= f < self.f_crit and m < _MAX_DIRECT:
+                f = self._step(f)
+                m += 1
+            return m
+        fp = self.fixed_point()
+        if math.isfinite(fp) and self._orbit(np.array([1.0]), f0)[0] <= max(f0, fp):
+            return None  # decreasing, or increasing towards the steady state
+        def alive(k):
+            fk = self._orbit(np.array([float(k)]), f0)[0]
+            return 0 <= fk < self.f_crit
+        hi = 1
+        while alive(hi):
+            hi *= 2
+            if hi > 1 << 62:
+                return None
+        lo = 0
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (mid, hi) if alive(mid) else (lo, mid)
+        return lo
+
+    def _step(self, f):
+        (m11, m12), (m21, m22) = self.M
+        return (m21 + m22 * f) / (m11 + m12 * f)
+
+    def _orbit(self, n, f0):
+        """Moebius action of M^n on f0 (projective: blind to a divergence on the way)."""
+        if not self.hyperbolic:  # only reached for periods before the divergence
+            out = np.empty(n.shape)
+            for i, k in enumerate(n.astype(int).ravel()):
+                f = f0
+                for _ in range(k):
+                    f = self._step(f)
+                out.flat[i] = f
+            return out
         # (v, w) = c1 lam1^n e1 + c2 lam2^n e2, divided through by lam1^n
         E = np.column_stack([self._e1, self._e2])
         c1, c2 = np.linalg.solve(E, np.array([1.0, f0]))

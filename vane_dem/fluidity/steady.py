@@ -81,6 +81,11 @@ def _mean_stress(history) -> float:
     return float(np.trapezoid(history.sigma(t), t) / history.period)
 
 
+def _eta(sigma0: float, gamma_dot_mean: float) -> float | None:
+    """sigma0 / mean strain rate, Pa s; None where sigma0 = 0 (no mean drift to divide by)."""
+    return float(sigma0 / gamma_dot_mean) if sigma0 != 0 and gamma_dot_mean != 0 else None
+
+
 def _flow(steps=0) -> SteadyState:
     return SteadyState(theory.FLOW, None, None, None, None, None, None, 0.0, steps)
 
@@ -128,7 +133,7 @@ def _steady_simple(model: SimpleModel, history, f0, tol, steps, max_steps) -> St
     mu = pm.multiplier
     n_conv = _periods_to_converge(lambda n: pm.after(n, f0), fp, mu)
     sigma0 = _mean_stress(history)
-    return SteadyState(theory.SUBTHRESHOLD, float(fm), float(gm), sigma0 / gm, fp, mu, n_conv, err / 15.0, steps)
+    return SteadyState(theory.SUBTHRESHOLD, float(fm), float(gm), _eta(sigma0, gm), fp, mu, n_conv, err / 15.0, steps)
 
 
 def _periods_to_converge(f_after, fp: float, mu: float) -> int:
@@ -181,7 +186,7 @@ def _steady_general(model: GeneralModel, history, f0, tol) -> SteadyState:
     eps = 1e-6
     mu = 1.0 + (gap(y_star + eps) - gap(y_star - eps)) / (2 * eps)
     n_conv = _iterate_general(model, history, f0 if f0 > 0 else 1e-12, y_star, mu, rtol)
-    return SteadyState(theory.SUBTHRESHOLD, fm, gm, sigma0 / gm, fp, mu, n_conv, rtol * 10, 0)
+    return SteadyState(theory.SUBTHRESHOLD, fm, gm, _eta(sigma0, gm), fp, mu, n_conv, rtol * 10, 0)
 
 
 def _iterate_general(model, history, f0, y_star, mu, rtol, max_direct=2000) -> int | None:

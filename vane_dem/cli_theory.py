@@ -1,0 +1,174 @@
+"""``vane-dem theory predict | steady | simulate``: the fluidity model from the shell.
+
+All arguments are SI (Pa, Hz, s, 1/s).  Every number is checked before any
+work starts; a bad one gives one line naming the argument, its value and the
+allowed range, and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+from . import __version__, storage
+from .errors import InputError
+
+
+def _number(allowed: str, test):
+    """An argparse type: a float passing ``test``, else a one-line error naming the value."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number; allowed: {allowed}") from None
+        if not math.isfinite(x) or not test(x):
+            raise argparse.ArgumentTypeError(f"{text!r} is out of range; allowed: {allowed}")
+        return x
+
+    return parse
+
+
+POSITIVE = _number("a finite number > 0", lambda x: x > 0)
+NONNEGATIVE = _number("a finite number >= 0", lambda x: x >= 0)
+FINITE = _number("any finite number", lambda x: True)
+RAMP = _number("a number > 0, or inf for a step load", lambda x: x > 0)
+
+
+def _ramp(text: str) -> float:
+    return math.inf if text.strip().lower() in ("inf", "infinity") else RAMP(text)
+
+
+def _add_modulation(p, waveforms):
+    p.add_argument("--sigma0", type=FINITE, required=True, help="mean stress sigma0, Pa")
+    p.add_argument("--delta", type=POSITIVE, required=True,
+                   help="modulation amplitude, Pa (for noise: its standard deviation)")
+    p.add_argument("--freq", type=POSITIVE, required=True,
+                   help="modulation frequency f_sigma, Hz (for noise: the cut-off f_c of the flat band)")
+    p.add_argument("--waveform", choices=waveforms, default="sine")
+    if "noise" in waveforms:
+        p.add_argument("--seed", type=int, default=0, help="seed of the noise phases")
+        p.add_argument("--n-modes", type=int, default=64, help="spectral lines of the noise")
+
+
+def _add_model(p):
+    p.add_argument("--G", type=POSITIVE, required=True, help="shear modulus, Pa")
+    p.add_argument("--a", type=POSITIVE, required=True, help="ageing coefficient a")
+    p.add_argument("--r", type=POSITIVE, required=True, help="rejuvenation coefficient r")
+    p.add_argument("--model", choices=("simple", "general"), default="simple")
+    p.add_argument("--alpha", type=NONNEGATIVE, default=2.0, help="general model: exponent alpha")
+    p.add_argument("--lam", type=NONNEGATIVE, default=0.0, help="general model: exponent lambda")
+    p.add_argument("--nu", type=NONNEGATIVE, default=2.0, help="general model: exponent nu")
+    p.add_argument("--json", action="store_true", help="print JSON")
+
+
+def _model(args):
+    from .fluidity.models import GeneralModel, SimpleModel
+
+    if args.model == "simple":
+        return SimpleModel(args.G, args.a, args.r)
+    return GeneralModel(args.G, args.a, args.r, args.alpha, args.lam, args.nu)
+
+
+def _modulation(args):
+    from .fluidity.stress import modulation
+
+    return modulation(args.waveform, args.sigma0, args.delta, args.freq,
+                      seed=getattr(args, "seed", 0), n_modes=getattr(args, "n_modes", 64))
+
+
+def _emit(args, payload: dict) -> None:
+    if args.json:
+        sys.stdout.write(storage.to_json(payload) + "\n")
+    else:
+        for k, v in payload.items():
+            sys.stdout.write(f"{k:>20s}  {v:.6g}\n" if isinstance(v, float) else f"{k:>20s}  {v}\n")
+
+
+def _predict(args) -> int:
+    from .fluidity import stress, theory
+
+    if args.sigma_d <= 0:
+        raise InputError("--sigma-d", args.sigma_d, "must be > 0")
+    pred = theory.predict(args.G, args.sigma_d, args.sigma0, stress.rms_rate(_modulation(args)))
+    _emit(args, pred.as_dict())
+    return 0
+
+
+def _steady(args) -> int:
+    from .fluidity.steady import steady_state
+
+    t0 = time.perf_counter()
+    st = steady_state(_model(args), _modulation(args), f0=args.f0, tol=args.tol)
+    out = st.as_dict()
+    out["wall_time_s"] = time.perf_counter() - t0
+    _emit(args, out)
+    return 0
+
+
+def _simulate(args) -> int:
+    from .fluidity import stress
+    from .fluidity.simulate import simulate
+
+    model = _model(args)
+    mod = _modulation(args)
+    hist = stress.letter_protocol(args.ramp_rate, args.sigma0, args.t_w, mod)
+    t_mod = args.periods * mod.period
+    t_end = float(hist.starts[-1]) + t_mod
+    try:
+        storage.check_writable(args.out)
+    except OSError as exc:
+        raise InputError("--out", args.out, f"cannot be written ({exc})") from None
+    columns = {"time": "s", "sigma": "Pa", "f": "1/s", "gamma": "1", "gamma_dot": "1/s"}
+    meta = {
+        "model": model.params(),
+        "protocol": {"ramp_rate": args.ramp_rate if math.isfinite(args.ramp_rate) else "inf", "sigma0": args.sigma0,
+                     "t_w": args.t_w, "waveform": args.waveform, "delta": args.delta, "freq": args.freq,
+                     "periods": args.periods, "f0": args.f0, "seed": getattr(args, "seed", 0)},
+        "units": columns,
+        "provenance": {"vane_dem": __version__},
+    }
+    blowup = None
+    with storage.RecordWriter(args.out, kind="fluidity_simulation", columns=columns, meta=meta, overwrite=args.overwrite) as w:
+        for tr in simulate(model, hist, t_end, args.f0, samples=args.samples, steps_per_period=args.steps_per_period):
+            w.append({"time": tr.t, "sigma": tr.sigma, "f": tr.f, "gamma": tr.gamma, "gamma_dot": tr.gamma_dot})
+            blowup = tr.blowup_time
+        w.set_status("complete" if blowup is None else f"complete: fluidity diverged at t = {blowup:.6g} s")
+    sys.stderr.write(f"vane-dem: {w.n} samples written to {args.out}\n")
+    return 0
+
+
+def register(sub) -> None:
+    """Add ``theory`` and its sub-commands to the CLI."""
+    theory = sub.add_parser("theory", help="the fluidity model: predictions, steady states, trajectories")
+    tsub = theory.add_subparsers(dest="theory_command", metavar="SUBCOMMAND", parser_class=type(theory))
+    tsub.required = True
+
+    p = tsub.add_parser("predict", help="leading-order secular-drift prediction (closed form)")
+    p.add_argument("--G", type=POSITIVE, required=True, help="shear modulus, Pa")
+    p.add_argument("--sigma-d", type=POSITIVE, required=True, help="dynamical threshold sigma_D, Pa")
+    _add_modulation(p, ("sine", "triangle", "noise"))
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_predict)
+
+    p = tsub.add_parser("steady", help="exact periodic steady state of the full model")
+    _add_model(p)
+    _add_modulation(p, ("sine", "triangle", "noise"))
+    p.add_argument("--f0", type=NONNEGATIVE, default=0.0, help="start fluidity for periods_to_converge, 1/s")
+    p.add_argument("--tol", type=POSITIVE, default=1e-10, help="relative accuracy of the period means")
+    p.set_defaults(func=_steady)
+
+    p = tsub.add_parser("simulate", help="integrate ramp -> hold -> modulation and write an HDF5 record")
+    _add_model(p)
+    _add_modulation(p, ("sine", "triangle", "noise"))
+    p.add_argument("--ramp-rate", type=_ramp, default=math.inf, help="stress ramp rate, Pa/s (inf: step load)")
+    p.add_argument("--t-w", type=NONNEGATIVE, default=0.0, help="hold before the modulation, s")
+    p.add_argument("--periods", type=POSITIVE, default=100.0, help="modulation periods to simulate")
+    p.add_argument("--f0", type=POSITIVE, default=1.0, help="fluidity at t = 0, 1/s")
+    p.add_argument("--samples", type=int, default=5000, help="output samples, uniform in time")
+    p.add_argument("--steps-per-period", type=int, default=64, help="integration steps per modulation period")
+    p.add_argument("--out", required=True, help="HDF5 file to write")
+    p.add_argument("--overwrite", action="store_true")
+    p.set_defaults(func=_simulate)
