@@ -61,6 +61,13 @@ SET_CASES = [
     ("protocol.ramp_rate=-1", "protocol.ramp_rate"),
     ("atwood.frequency=0", "atwood.frequency"),     # with modulation_time below
     ("sigma0", "--set"),                            # no '='
+    # a creep protocol that must stay below the packing's measured threshold
+    ("protocol.below_threshold=true", "protocol.sigma_Y"),   # ... but no threshold given
+    ('protocol.below_threshold="yes"', "protocol.below_threshold"),
+    ("numerics.checkpoint_interval=-1.0", "numerics.checkpoint_interval"),
+    ("numerics.checkpoint_interval=nan", "numerics.checkpoint_interval"),
+    ("numerics.neigh_one=0", "numerics.neigh_one"),
+    ("protocol.sigma_Y=-3.0", "protocol.sigma_Y"),
 ]
 
 
@@ -102,6 +109,13 @@ FILE_CASES = [
 ]
 
 
+FILE_CASES += [
+    (GOOD_TINY.replace('[vane]\nR0 = "2 d"\nH0 = "2 d"\nthickness = "0.5 d"\ndepth = "2 d"\n', ""), "vane."),  # no [vane]
+    (GOOD_TINY.replace("[sampling]\ninterval = 5e-4\n", ""), "sampling.interval"),                        # no [sampling]
+    (GOOD_TINY.replace("interval = 5e-4", "interval = 5e-4\n[numerics]\ndt_fraction = 0.9"), "numerics.dt_fraction"),
+]
+
+
 @pytest.mark.parametrize("text,field", FILE_CASES)
 def test_bad_file(text, field, capsys, no_lammps, tmp_path):
     p = tmp_path / "s.toml"
@@ -137,3 +151,25 @@ def test_cli_usage_error_is_one_line(capsys, no_lammps):
         cli.main(["run", "tiny"])  # --out missing
     assert e.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_sigma0_above_measured_threshold(capsys, no_lammps, tmp_path):
+    # a creep run below threshold, with the threshold measured by a ramp (dem_analysis.threshold_stress)
+    argv = ["run", "tiny", "--out", str(tmp_path / "x.h5"), "--set", "protocol.below_threshold=true",
+            "--set", "protocol.sigma_Y=8.0", "--set", "protocol.sigma0=9.0"]
+    _check(capsys, argv, "protocol.sigma0", no_lammps)
+    _check(capsys, argv[:-2] + ["--set", "protocol.sigma0=8.0"], "protocol.sigma_Y", no_lammps)
+
+
+def test_resume_and_overwrite_together(capsys, no_lammps, tmp_path):
+    _check(capsys, ["run", "tiny", "--out", str(tmp_path / "x.h5"), "--resume", "--overwrite"], "--resume", no_lammps)
+
+
+def test_resume_of_a_file_that_is_not_a_record(capsys, no_lammps, tmp_path):
+    out = tmp_path / "x.h5"
+    out.write_text("not hdf5")
+    _check(capsys, ["run", "tiny", "--out", str(out), "--resume"], "--out", no_lammps)
+
+
+def test_input_table_is_large():
+    assert len(SET_CASES) + len(FILE_CASES) + 7 >= 25

@@ -6,6 +6,12 @@ section.field=value`` (repeatable, TOML syntax for the value, e.g.
 overrides the scene on every command.  Input is validated before LAMMPS
 starts; a refusal is one line and exit code 2.
 
+Checkpoints: a run writes ``RUN.h5.ckpt/`` every
+``numerics.checkpoint_interval`` of simulated time; after a crash or a kill,
+``vane-dem run SCENE --out RUN.h5 --resume`` (same scene, same ``--set``)
+continues from the last one and gives the same series as an uninterrupted
+run (see :mod:`vane_dem.engine`).
+
 Several cores: ``mpiexec -n 2 vane-dem run SCENE --out run.h5`` with the
 ``mpiexec`` of the venv (MPICH from ``lammps[mpi]``); rank 0 writes.
 """
@@ -70,10 +76,22 @@ def _run(args: argparse.Namespace) -> int:
         storage.check_writable(args.out)
     except OSError as exc:
         raise InputError("--out", args.out, f"cannot write the record there ({exc})") from None
+    if args.resume and args.overwrite:
+        raise InputError("--resume", True, "cannot be combined with --overwrite (which starts again from t = 0)")
     from . import engine
 
-    path = engine.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite)
-    if engine.mpi_rank() == 0:
+    root = engine.mpi_rank() == 0
+    if args.resume:
+        action, state = engine.resume_plan(sc, args.out)  # refuses a foreign record before LAMMPS starts
+        if action == "complete":
+            if root:
+                sys.stderr.write(f"vane-dem: {args.out} is already complete; nothing to resume\n")
+            return 0
+        if root:
+            sys.stderr.write(f"vane-dem: resuming {args.out} from sample {state['n_samples']} (t = {state['time']:.6g} s)\n"
+                             if state else f"vane-dem: {args.out}: no checkpoint to resume from; starting from t = 0\n")
+    path = engine.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume)
+    if root:
         sys.stderr.write(f"vane-dem: record written to {path}\n")
     return 0
 
@@ -98,5 +116,8 @@ def register(subparsers) -> None:
     _add_scene_args(p_run)
     p_run.add_argument("--out", required=True, metavar="RUN.h5", help="HDF5 record to write")
     p_run.add_argument("--overwrite", action="store_true", help="replace an existing record")
+    p_run.add_argument("--resume", action="store_true",
+                       help="continue an interrupted run of the same scene from its checkpoint RUN.h5.ckpt/ "
+                            "(a complete record: nothing to do; no checkpoint: start from t = 0)")
     p_run.add_argument("--quiet", action="store_true", help="no progress bar")
     p_run.set_defaults(func=_run)

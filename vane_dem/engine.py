@@ -41,6 +41,48 @@ the vane's plus ``m r_p^2``, so ``I_eff alpha'' = T_applied(t) + T_contact``.
 (``run N pre no post no``); after each chunk one row is appended and flushed
 to the HDF5 record.
 
+Checkpoints and resume
+----------------------
+Every ``Scene.checkpoint_samples`` samples (``numerics.checkpoint_interval``
+of simulated time rounded to whole samples; 0 = duration / 50, ``inf`` =
+none) the run writes a checkpoint into ``<out>.ckpt/`` beside the record:
+
+* ``ckpt-<n>.restart``: LAMMPS ``write_restart``: atoms (x, v, omega,
+  radius, mass, image flags, in memory order), box, groups, step counter,
+  simulated time, timestep, and the tangential contact history of the pair
+  style (fix neigh/history) and of the wall (fix wall/gran/region);
+* ``ckpt-<n>.restart.rigid``: written by fix rigid next to it (because the
+  body comes from an ``infile``): centre, inertia tensor, centre velocity
+  and angular momentum to 17 digits;
+* ``state.json``: the Python side: samples done, step, time, the unwrapped
+  angle alpha and the last raw angle, wall time, tip atom, names of the two
+  files, byte length of the trajectory dump.
+
+Atomicity: the two LAMMPS files get new names; ``state.json`` is replaced
+atomically (temp + rename) once both are complete; only then are the
+previous checkpoint's files deleted.  A kill at any moment leaves one
+complete checkpoint that ``state.json`` points to.
+
+Resume (``run(..., resume=True)``, ``vane-dem run ... --resume``):
+``lammps_inputs/resume.in`` reads the restart and defines regions, fixes and
+computes again in the same order as a fresh start (``stage.in``); fix rigid
+reads the ``.rigid`` file.  The record is reopened and truncated to the
+checkpoint's sample count (a killed SWMR writer leaves the file flagged open,
+so :meth:`vane_dem.storage.RecordWriter.reopen` copies it to a fresh file
+first), the dump is truncated to its length at the checkpoint, and the loop
+continues with the saved alpha.  So that the resumed run is the
+uninterrupted run *bit for bit*, the uninterrupted run does at each
+checkpoint what a resume does: it re-reads the ``.rigid`` file (fix rigid
+redefined in place, ``reinit no``) and sets the next chunk up (``pre yes``:
+neighbour lists rebuilt, atoms sorted).  Consequence: runs of one scene with
+different checkpoint intervals agree only statistically (round-off at each
+checkpoint, amplified by the chaotic dynamics), runs with the same interval
+agree exactly.  A completed run deletes its checkpoint; a failed run keeps
+it.  Resuming a complete record does nothing; a record without checkpoint
+(killed before the first) is run again from t = 0; a record of another
+scene is refused (:class:`InputError`).  Never resume while the first run
+is still going.
+
 Under MPI (``mpiexec -n 2 vane-dem run ...``) every rank runs this code, the
 LAMMPS instance spans all ranks, and only rank 0 writes files.
 """
@@ -185,10 +227,13 @@ def _explain(msg: str, sc: Scene) -> str:
     msg = " ".join(msg.split())
     if "Lost atoms" in msg:
         return (f"LAMMPS lost atoms (grains left the cell: the packing exploded or escaped): {msg}. "
-                f"Lower numerics.dt_fraction (now {sc.numerics.dt_fraction}) or the drive (protocol.sigma0).")
+                f"Lower numerics.dt_fraction (now {sc.numerics.dt_fraction}) or the drive (protocol.sigma0), or "
+                f"raise the hanging mass's inertia (atwood.pulley_radius, now {sc.atwood.pulley_radius:.3g} m). "
+                f"The record keeps the samples so far.")
     if "Neighbor list overflow" in msg or "neigh_modify one" in msg:
-        return (f"LAMMPS neighbour list overflow: {msg}. Lower numerics.skin or grains.polydispersity, "
-                f"or check that the packing is not collapsing onto itself.")
+        return (f"LAMMPS neighbour list overflow: {msg}. Raise numerics.neigh_one (now {sc.numerics.neigh_one}), "
+                f"lower numerics.skin or grains.polydispersity, or check that the packing is not collapsing "
+                f"onto itself. The record keeps the samples so far.")
     if "Out of range atoms" in msg or "Non-numeric" in msg or "nan" in msg.lower():
         return f"LAMMPS failed, the dynamics diverged: {msg}. Lower numerics.dt_fraction."
     return f"LAMMPS failed: {msg}"
@@ -222,6 +267,8 @@ def _contact_vars(sc: Scene, Hbox: float) -> dict[str, Any]:
         "g": float(sc.gravity.g),
         "dt": float(timestep(sc)),
         "skin": float(sc.numerics.skin),
+        "neigh_one": int(sc.numerics.neigh_one),
+        "neigh_page": max(100_000, 10 * int(sc.numerics.neigh_one)),
     }
 
 
@@ -438,8 +485,82 @@ def provenance(lammps_version: int | None = None, nprocs: int = 1) -> dict[str, 
             "python": platform.python_version(), "platform": platform.platform(), "mpi_ranks": nprocs}
 
 
+def checkpoint_dir(out_path: str | os.PathLike) -> Path:
+    """The checkpoint folder of a record: ``<out>.ckpt/`` beside it."""
+    out = Path(out_path)
+    return out.parent / f"{out.name}.ckpt"
+
+
+def read_checkpoint(out_path: str | os.PathLike) -> dict[str, Any] | None:
+    """The committed checkpoint state of a record (``<out>.ckpt/state.json``), or None."""
+    path = checkpoint_dir(out_path) / "state.json"
+    if not path.is_file():
+        return None
+    try:
+        state = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    ck = checkpoint_dir(out_path)
+    if not all((ck / state.get(k, "")).is_file() for k in ("restart", "rigid")):
+        return None
+    return state
+
+
+def _scene_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    out = []
+    for sec in sorted(set(a) | set(b)):
+        va, vb = a.get(sec), b.get(sec)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += [f"{sec}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k) != vb.get(k)]
+        elif va != vb:
+            out.append(sec)
+    return out
+
+
+def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, Any] | None]:
+    """What ``run(..., resume=True)`` will do, decided before LAMMPS starts.
+
+    Returns
+    -------
+    (action, state)
+        ``("fresh", None)``: no record, or a record without a usable
+        checkpoint (killed before the first one): the run starts from t = 0
+        and rewrites the record.  ``("complete", None)``: the record is
+        complete, nothing to do.  ``("resume", state)``: continue from the
+        checkpoint ``state``.
+
+    Raises
+    ------
+    InputError
+        The record is not a vane_dem DEM record, or was written for another
+        scene (resuming must reproduce the uninterrupted run).
+    """
+    out = Path(out_path)
+    if not out.exists():
+        return "fresh", None
+    try:
+        rec = storage.read_record(out)
+    except (OSError, ValueError, KeyError) as exc:
+        raise InputError("--out", str(out), f"cannot be resumed: not a readable vane_dem record ({exc})") from None
+    if rec.kind != "dem_run":
+        raise InputError("--out", str(out), f"cannot be resumed: a {rec.kind!r} record, not a DEM run")
+    if rec.status.startswith("complete"):
+        return "complete", None
+    diff = _scene_differences(json.loads(storage.to_json(sc.to_dict())), rec.meta.get("scene", {}))
+    if diff:
+        raise InputError("SCENE", ", ".join(diff[:4]), f"differs from the scene of the record {out} being resumed; "
+                                                        f"resume with the same scene and --set options")
+    state = read_checkpoint(out)
+    if state is None:
+        return "fresh", None
+    if len(rec) < state["n_samples"]:
+        raise InputError("--out", str(out), f"holds {len(rec)} samples, fewer than its checkpoint's "
+                                            f"{state['n_samples']}; run again with --overwrite")
+    return "resume", state
+
+
 def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overwrite: bool = False,
-        packing: Packing | None = None) -> Path:
+        packing: Packing | None = None, resume: bool = False) -> Path:
     """Run the Atwood-driven vane in the prepared packing; record to HDF5.
 
     Parameters
@@ -450,9 +571,13 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
     progress : bool
         tqdm bar (stderr, rank 0) with simulated time, steps/s and ETA.
     overwrite : bool
-        Replace an existing record.
+        Replace an existing record (and drop its checkpoint).
     packing : Packing, optional
         Defaults to :func:`prepare` (cached).
+    resume : bool
+        Continue an interrupted run of the same scene from its checkpoint
+        (see "Checkpoints and resume" above); a complete record is left as
+        it is, a record without checkpoint is started again from t = 0.
 
     Returns
     -------
@@ -472,43 +597,76 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         storage.check_writable(out)
     except OSError as exc:
         raise InputError("--out", str(out), f"cannot write the record there ({exc})") from None
-    if out.exists() and not overwrite:  # every rank refuses, or the others would wait forever
-        raise InputError("--out", str(out), "exists; choose another path or pass overwrite")
+    state = None
+    if resume:
+        action, state = resume_plan(sc, out)
+        if action == "complete":
+            return out
+        overwrite = True  # "fresh" rewrites an unfinished record of the same scene
+    elif out.exists() and not overwrite:  # every rank refuses, or the others would wait forever
+        raise InputError("--out", str(out), "exists; choose another path, pass overwrite, or resume it")
     packing = packing or prepare(sc, progress=progress)
+    if state is None and mpi_rank() == 0:
+        storage.remove_tree(checkpoint_dir(out))
     L = _Lmp(sc)
     try:
-        return _run(L, sc, out, packing, progress, overwrite)
+        return _run(L, sc, out, packing, progress, overwrite, state)
     finally:
         L.close()
 
 
-def _run(L: _Lmp, sc: Scene, out: Path, packing: Packing, progress: bool, overwrite: bool) -> Path:
+def _read_row(th: dict[str, float]) -> tuple[float, float, float, float]:
+    return th["v_ax"], th["v_ay"], th["v_avx"], th["v_avy"]
+
+
+def _run(L: _Lmp, sc: Scene, out: Path, packing: Packing, progress: bool, overwrite: bool,
+         state: dict[str, Any] | None) -> Path:
     from tqdm import tqdm
 
     root = L.rank == 0
     dt = timestep(sc)
     nsample = max(1, int(round(sc.sampling.interval / dt)))
     n_chunks = max(1, int(math.ceil(sc.duration / (nsample * dt) - 1e-9)))
-    body = _body_file(sc, packing, root)
+    every = sc.checkpoint_samples
+    ckdir = checkpoint_dir(out)
     dpk = derived(sc)
     L.set_vars(_contact_vars(sc, sc.cell.H))
-    L.set_vars({"datafile": str(packing.data_file), "bodyfile": str(body), "nsample": nsample})
     formula = drive.torque_formula(sc)
     L.cmd(f'variable T equal "{formula}"')
-    L.file("run.in")
-    # the blade-tip sphere of blade 0 (along +x) tracks the angle
+    if state is None:
+        body = _body_file(sc, packing, root)
+        L.set_vars({"datafile": str(packing.data_file), "bodyfile": str(body), "nsample": nsample})
+        L.file("run.in")
+    else:
+        L.set_vars({"restartfile": str(ckdir / state["restart"]), "bodyfile": str(ckdir / state["rigid"]),
+                    "nsample": nsample})
+        L.file("resume.in")
     x, r, t = _gather(L)
     vane_idx = np.flatnonzero(t == 2)
-    zc = packing.stats["vane_center_z"]
-    score = x[vane_idx, 0] - 1e-3 * np.abs(x[vane_idx, 2] - zc)
-    tip = int(vane_idx[np.argmax(score)]) + 1  # gather_atoms orders by atom ID 1..N
-    alpha0 = math.atan2(x[tip - 1, 1], x[tip - 1, 0])
+    n_grains = int(np.sum(t == 1))
+    if state is None:
+        # the blade-tip sphere of blade 0 (along +x) tracks the angle
+        zc = packing.stats["vane_center_z"]
+        score = x[vane_idx, 0] - 1e-3 * np.abs(x[vane_idx, 2] - zc)
+        tip = int(vane_idx[np.argmax(score)]) + 1  # gather_atoms orders by atom ID 1..N
+        alpha, prev_raw, k0, wall_before = 0.0, math.atan2(x[tip - 1, 1], x[tip - 1, 0]), 0, 0.0
+    else:
+        tip, alpha, prev_raw = int(state["tip"]), float(state["alpha"]), float(state["prev_raw"])
+        k0, wall_before = int(state["n_samples"]), float(state["wall_time"])
+        if int(L.lmp.get_thermo("step")) != int(state["step"]):
+            raise RunError(f"checkpoint {ckdir} is inconsistent (step {L.lmp.get_thermo('step')} in the restart, "
+                           f"{state['step']} in state.json); run again with --overwrite")
     L.set_vars({"tip": tip})
     L.file("record.in")
+    dump_path = out.with_suffix(".dump")
     if sc.sampling.dump_interval > 0 and root:
         nd = max(1, int(round(sc.sampling.dump_interval / dt)))
-        L.cmd(f"dump traj all custom {nd} {out.with_suffix('.dump')} id type x y z radius vx vy vz")
-    n_grains = int(np.sum(t == 1))
+        L.cmd(f"dump traj all custom {nd} {dump_path} id type x y z radius vx vy vz")
+        if state is not None:
+            # drop frames written after the checkpoint; the checkpoint's own frame is already there
+            if dump_path.exists():
+                os.truncate(dump_path, min(int(state.get("dump_bytes") or 0), dump_path.stat().st_size))
+            L.cmd(f"dump_modify traj append yes delay {int(state['step']) + 1}")
     meta = {
         "scene": sc.to_dict(),
         "derived": dpk,
@@ -517,21 +675,32 @@ def _run(L: _Lmp, sc: Scene, out: Path, packing: Packing, progress: bool, overwr
         "packing": packing.stats,
         "columns": COLUMN_DOC,
         "torque_formula": formula,
-        "run": {"dt": dt, "steps_per_sample": nsample, "n_samples": n_chunks, "tip_atom": tip},
+        "run": {"dt": dt, "steps_per_sample": nsample, "n_samples": n_chunks, "tip_atom": tip,
+                "checkpoint_every_samples": every},
     }
     spt, gpa = sc.stress_per_torque, sc.strain_per_angle
-    writer = storage.RecordWriter(out, kind="dem_run", columns=COLUMNS, meta=meta, overwrite=overwrite) if root else None
-    bar = tqdm(total=n_chunks * nsample * dt, desc="run", file=sys.stderr, mininterval=0.5,
-               disable=not progress or not root,
+    writer = None
+    if root:
+        if state is None:
+            writer = storage.RecordWriter(out, kind="dem_run", columns=COLUMNS, meta=meta, overwrite=overwrite)
+        else:
+            old = storage.read_record(out).meta.get("resumes", [])
+            resumes = [*old, {"from_sample": k0, "time": float(state["time"]), "at": storage.now()}]
+            writer = storage.RecordWriter.reopen(out, meta={"resumes": resumes})
+            writer.truncate(k0)
+    bar = tqdm(total=n_chunks * nsample * dt, initial=k0 * nsample * dt, desc="run", file=sys.stderr,
+               mininterval=0.5, disable=not progress or not root,
                bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} s sim [{elapsed}<{remaining}{postfix}]")
-    alpha, prev_raw = 0.0, alpha0
-    wall0 = _time.perf_counter()
+    wall0 = _time.perf_counter() - wall_before
+    wall_start = _time.perf_counter()
     status = "complete"
+    setup_next = True  # the first chunk, and the first after a checkpoint, must set the new fixes up
     try:
-        for k in range(n_chunks):
-            L.cmd(f"run {nsample} post no" if k == 0 else f"run {nsample} pre no post no")
+        for k in range(k0, n_chunks):
+            L.cmd(f"run {nsample} post no" if setup_next else f"run {nsample} pre no post no")
+            setup_next = False
             th = L.thermo()
-            ax, ay, vx, vy = th["v_ax"], th["v_ay"], th["v_avx"], th["v_avy"]
+            ax, ay, vx, vy = _read_row(th)
             raw = math.atan2(ay, ax)
             alpha += (raw - prev_raw + math.pi) % (2 * math.pi) - math.pi
             prev_raw = raw
@@ -556,12 +725,17 @@ def _run(L: _Lmp, sc: Scene, out: Path, packing: Packing, progress: bool, overwr
                                f"flows) or raise numerics.max_omega / shorten sampling.interval")
             if int(th["Atoms"]) != n_grains + len(vane_idx):
                 raise RunError(f"atom count changed to {int(th['Atoms'])} at t = {tnow:.6g} s; lower numerics.dt_fraction")
-            wall = _time.perf_counter() - wall0
+            wall = _time.perf_counter() - wall_start
             bar.update(nsample * dt)
-            bar.set_postfix_str(f"{(k + 1) * nsample / max(wall, 1e-9):.0f} steps/s")
+            bar.set_postfix_str(f"{(k + 1 - k0) * nsample / max(wall, 1e-9):.0f} steps/s")
             if sc.protocol.stop_strain > 0 and abs(row["gamma"]) > sc.protocol.stop_strain:
                 status = f"complete (stopped: gamma > protocol.stop_strain = {sc.protocol.stop_strain} at t = {tnow:.6g} s)"
                 break
+            if every and (k + 1) % every == 0 and k + 1 < n_chunks:
+                _checkpoint(L, ckdir, dump_path if sc.sampling.dump_interval > 0 else None, {
+                    "n_samples": k + 1, "step": int(th["Step"]), "time": tnow, "alpha": alpha,
+                    "prev_raw": prev_raw, "wall_time": row["wall_time"], "tip": tip})
+                setup_next = True
     except BaseException as exc:
         if writer is not None:
             writer.set_status(f"failed: {exc}"[:500])
@@ -572,7 +746,36 @@ def _run(L: _Lmp, sc: Scene, out: Path, packing: Packing, progress: bool, overwr
     if writer is not None:
         writer.set_status(status)
         writer.close()
+        storage.remove_tree(ckdir)  # the record is complete: the checkpoint has served
     return out
+
+
+def _checkpoint(L: _Lmp, ckdir: Path, dump_path: Path | None, state: dict[str, Any]) -> None:
+    """Write a checkpoint after sample ``state["n_samples"]`` and continue from it.
+
+    The restart and body files get new names; ``state.json`` is replaced
+    atomically once both are complete, and only then are the previous
+    checkpoint's files removed: a kill at any moment leaves one complete
+    checkpoint.  The running instance then re-reads the body state exactly
+    as a resumed one would (same fix ID, same place in the fix list).
+    """
+    root = L.rank == 0
+    name = f"ckpt-{state['n_samples']:09d}.restart"
+    if root:
+        ckdir.mkdir(parents=True, exist_ok=True)
+    L.cmd(f"write_restart \"{ckdir / name}\"")  # fix rigid (infile) adds <name>.rigid
+    state = {**state, "restart": name, "rigid": f"{name}.rigid", "written": storage.now(),
+             "dump_bytes": dump_path.stat().st_size if (dump_path is not None and root and dump_path.exists()) else None}
+    L.set_vars({"bodyfile": str(ckdir / state["rigid"])})
+    L.file("rigid.in")
+    if root:
+        if not (ckdir / state["rigid"]).is_file():
+            raise RunError(f"checkpoint: LAMMPS wrote no rigid-body file {ckdir / state['rigid']}")
+        storage.write_json(ckdir / "state.json", state)
+        keep = {"state.json", state["restart"], state["rigid"]}
+        for p in ckdir.iterdir():
+            if p.name not in keep:
+                storage.remove_file(p)
 
 
 def bare_cost(sc: Scene, packing: Packing, nsteps: int) -> dict[str, float]:

@@ -45,7 +45,11 @@ other through the nominal packing fraction ``grains.phi_nominal`` (the
 measured one is in the packing statistics).  The grain diameter is uniform in
 ``d (1 +- polydispersity)``.
 
-Use :func:`load_scene` (``"default"`` and ``"tiny"`` name the bundled scenes)
+A scene may also hold a ``[study]`` table (the sigma0 values and modulation
+points of a sweep); the scene itself ignores it and :mod:`vane_dem.study`
+validates it (``--set study.sigma0=[2.0,4.0]`` reaches it too).
+
+Use :func:`load_scene` (``"default"``, ``"tiny"`` and ``"demo"`` name the bundled scenes)
 and :func:`derived` for the quantities ``vane-dem scene show`` prints.
 """
 
@@ -65,10 +69,10 @@ from typing import Any, Mapping
 
 from .errors import InputError
 
-BUNDLED = ("default", "tiny")
+BUNDLED = ("default", "tiny", "demo")
 _LENGTH_RE = re.compile(r"^\s*([-+0-9.eE]+)\s*d\s*$")
 
-# field kinds: "length", "float", "int", "str", "optfloat", "optint", "optlength"
+# field kinds: "length", "float", "int", "str", "bool", "optfloat", "optint", "optlength"
 
 
 def _f(kind: str, default: Any = dataclasses.MISSING, *, doc: str = "", unit: str = "", choices=None):
@@ -133,6 +137,9 @@ class Protocol:
     t_w: float = _f("float", 0.0, unit="s", doc="hold at sigma0 before the modulation")
     modulation_time: float = _f("float", 0.0, unit="s", doc="duration of the modulation (0: creep only)")
     stop_strain: float = _f("float", 0.0, doc="stop the run once gamma exceeds this (0: never)")
+    sigma_Y: float | None = _f("optfloat", None, unit="Pa",
+                               doc="measured static threshold of this packing (from a threshold search)")
+    below_threshold: bool = _f("bool", False, doc="refuse a sigma0 >= protocol.sigma_Y (creep below threshold)")
 
 
 @dataclass(frozen=True)
@@ -148,6 +155,9 @@ class Numerics:
     max_omega: float = _f("float", 0.0, unit="rad/s", doc="vane runaway limit (0: derived from the sampling)")
     settle_ke: float = _f("float", 1.0e-6, doc="settled when KE per grain < settle_ke * m_grain g d")
     settle_max_time: float = _f("float", 1.0, unit="s", doc="give up settling after this simulated time")
+    checkpoint_interval: float = _f("float", 0.0, unit="s",
+                                    doc="simulated time between checkpoints (0: duration/50; inf: none)")
+    neigh_one: int = _f("int", 2000, doc="most neighbours per grain (LAMMPS neigh_modify one)")
 
 
 _SECTIONS: dict[str, type] = {
@@ -217,6 +227,15 @@ class Scene:
     def max_omega(self) -> float:
         """Runaway limit on |omega| (rad/s): the scene's, or a quarter turn per sample."""
         return self.numerics.max_omega or 0.5 * math.pi / self.sampling.interval
+
+    @property
+    def checkpoint_samples(self) -> int:
+        """Samples between checkpoints (0: no checkpoints); see :mod:`vane_dem.engine`."""
+        ci = self.numerics.checkpoint_interval
+        if math.isinf(ci):
+            return 0
+        ci = ci or self.duration / 50
+        return max(1, int(round(ci / self.sampling.interval)))
 
     @property
     def delta_torque(self) -> float:
@@ -320,6 +339,13 @@ def _apply_override(raw: dict, key: str, value: Any) -> None:
     if key == "seed":
         raw["seed"] = value
         return
+    if len(parts) == 2 and parts[0] == "study":
+        # the [study] table belongs to vane_dem.study, which validates it
+        raw.setdefault("study", {})
+        if not isinstance(raw["study"], dict):
+            raise InputError("study", raw["study"], "must be a table")
+        raw["study"][parts[1]] = value
+        return
     if len(parts) != 2 or parts[0] not in _SECTIONS:
         raise InputError(key, value, f"unknown scene key; use section.field with section in {sorted(_SECTIONS)} or 'seed'")
     sec, fname = parts
@@ -348,6 +374,10 @@ def _convert(fieldname: str, kind: str, v: Any, d: float | None, choices) -> Any
     if v is None and kind.startswith("opt"):
         return None
     base = kind[3:] if kind.startswith("opt") else kind
+    if base == "bool":
+        if not isinstance(v, bool):
+            raise InputError(fieldname, v, "must be true or false")
+        return v
     if base == "int":
         if isinstance(v, bool) or not isinstance(v, int):
             raise InputError(fieldname, v, "must be an integer")
@@ -377,10 +407,11 @@ def _convert(fieldname: str, kind: str, v: Any, d: float | None, choices) -> Any
 def build_scene(raw: Mapping[str, Any], *, name: str = "scene") -> Scene:
     """Validate a raw mapping (parsed TOML) into a :class:`Scene`."""
     raw = dict(raw)
-    unknown = set(raw) - set(_SECTIONS) - {"seed"}
+    # [study] describes a sweep over this scene; vane_dem.study reads and validates it
+    unknown = set(raw) - set(_SECTIONS) - {"seed", "study"}
     if unknown:
         k = sorted(unknown)[0]
-        raise InputError(k, raw[k], f"unknown scene key; allowed sections: {', '.join(_SECTIONS)}, seed")
+        raise InputError(k, raw[k], f"unknown scene key; allowed sections: {', '.join(_SECTIONS)}, study, seed")
     if "seed" not in raw:
         raise InputError("seed", None, "every scene needs an integer seed in [1, 2^31)")
     seed = raw["seed"]
@@ -443,10 +474,14 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
         sec, f = name.split(".")
         _finite_pos(name, s[sec][f])
     for name in ("atwood.amplitude", "atwood.frequency", "protocol.t_w", "protocol.modulation_time",
-                 "protocol.stop_strain", "sampling.dump_interval", "numerics.max_omega", "grains.friction"):
+                 "protocol.stop_strain", "sampling.dump_interval", "numerics.max_omega", "grains.friction",
+                 "protocol.sigma_Y"):
         sec, f = name.split(".")
         _finite_pos(name, s[sec][f], zero=True)
     _finite_pos("protocol.ramp_rate", s["protocol"]["ramp_rate"], inf=True)
+    _finite_pos("numerics.checkpoint_interval", s["numerics"]["checkpoint_interval"], zero=True, inf=True)
+    if not 1 <= s["numerics"]["neigh_one"] <= 100_000:
+        raise InputError("numerics.neigh_one", s["numerics"]["neigh_one"], "must be an integer in [1, 100000]")
     g = s["grains"]
     if g["count"] is not None and g["count"] < 0:
         raise InputError("grains.count", g["count"], "must be an integer >= 0")
@@ -522,6 +557,13 @@ def _validate_scene(sc: Scene) -> None:
     if sc.numerics.max_omega > math.pi / sc.sampling.interval:
         raise InputError("numerics.max_omega", sc.numerics.max_omega, f"must be <= pi / sampling.interval = "
                                                                       f"{math.pi / sc.sampling.interval:.6g} rad/s (the angle is unwrapped from samples)")
+    if p.below_threshold:
+        if p.sigma_Y is None:
+            raise InputError("protocol.sigma_Y", None, "is required when protocol.below_threshold = true "
+                                                       "(the packing's measured static threshold, Pa)")
+        if p.sigma0 >= p.sigma_Y:
+            raise InputError("protocol.sigma0", p.sigma0, f"must be < protocol.sigma_Y = {p.sigma_Y:.6g} Pa, the "
+                                                          f"measured threshold (protocol.below_threshold = true)")
     if sc.sampling.interval > sc.duration:
         raise InputError("sampling.interval", sc.sampling.interval, f"must be <= the run duration {sc.duration:.6g} s")
 

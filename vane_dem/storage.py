@@ -24,6 +24,25 @@ versioned GSD/HDF5 schemas::
 
 Readers should check ``layout_version``: a change of the major number means
 an incompatible layout.
+
+Study files (:func:`write_tree`, layout :data:`STUDY_LAYOUT_VERSION`)
+--------------------------------------------------------------------
+A study (``vane-dem study``) gathers its runs and fits into one HDF5 file,
+written whole to a temporary file and moved into place::
+
+    /                        attrs: layout="vane_dem_study", layout_version,
+                                    kind="study", units_system="SI", created
+    /spec                    attrs: scene, study (JSON)
+    /summary                 attrs: json (= summary.json)
+    /runs/<name>             attrs: role, sigma0, delta, freq (SI), status
+    /runs/<name>/timeseries/<col>   copy of the run record, attr ``units``
+    /runs/<name>/meta        attrs: JSON strings of the run record
+    /analysis/points/<col>   one entry per modulated point, attr ``units``;
+                             NaN only where summary.json says null, with the
+                             reason in attr ``null_reason`` of /analysis/points
+    /fit                     attrs: G, a, r, sigma_D and ``<p>_stderr`` (SI)
+    /fit/cov_log             covariance of (ln G, ln a, ln r)
+    /fit/curves/<run>/{time, gamma_model}   the fitted model over each record
 """
 
 from __future__ import annotations
@@ -42,6 +61,8 @@ import numpy as np
 
 LAYOUT_NAME = "vane_dem"
 LAYOUT_VERSION = "1.0"
+STUDY_LAYOUT_NAME = "vane_dem_study"
+STUDY_LAYOUT_VERSION = "1.0"
 _STATUS_DTYPE = h5py.string_dtype("utf-8", 512)
 
 
@@ -127,8 +148,12 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray], units:
 # HDF5 records
 
 
-def _now() -> str:
+def now() -> str:
+    """The current UTC time, ISO 8601, to the second."""
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+_now = now
 
 
 class RecordWriter:
@@ -251,11 +276,25 @@ class RecordWriter:
             self._f.close()
 
     @classmethod
-    def reopen(cls, path: str | os.PathLike) -> "RecordWriter":
-        """Reopen an existing record to append more samples (resume after a kill)."""
+    def reopen(cls, path: str | os.PathLike, *, meta: Mapping[str, Any] | None = None) -> "RecordWriter":
+        """Reopen an existing record to append more samples (resume after a kill).
+
+        ``meta`` entries are (re)written under ``/meta`` before SWMR starts
+        (e.g. the list of resumes).
+        """
         self = cls.__new__(cls)
         self.path = Path(path)
-        self._f = h5py.File(self.path, "r+", libver="latest")
+        try:
+            self._f = h5py.File(self.path, "r+", libver="latest")
+        except OSError:
+            # a SWMR writer that was killed leaves the superblock marked "open for
+            # write"; HDF5 then refuses r+ (h5clear would reset the flag).  Copy
+            # the readable content into a fresh file, replace the old one
+            # atomically, and open that.
+            _rewrite_record(self.path)
+            self._f = h5py.File(self.path, "r+", libver="latest")
+        for key, value in (meta or {}).items():
+            self._f["meta"].attrs[key] = to_json(value, indent=None)
         ts = self._f["timeseries"]
         self._ds = {k: ts[k] for k in ts}
         self.columns = {k: str(ts[k].attrs["units"]) for k in ts}
@@ -269,6 +308,28 @@ class RecordWriter:
         self._f.swmr_mode = True
         self._f.flush()
         return self
+
+
+def _rewrite_record(path: Path) -> None:
+    """Copy a record (read in SWMR mode: flushed samples only) to a fresh file in its place."""
+    with h5py.File(path, "r", libver="latest", swmr=True) as src, atomic_path(path) as tmp:
+        with h5py.File(tmp, "w", libver="latest") as dst:
+            for k, v in src.attrs.items():
+                dst.attrs[k] = v
+            g = dst.create_group("meta")
+            for k, v in src["meta"].attrs.items():
+                g.attrs[k] = v
+            src.copy(src["static"], dst, name="static")
+            ts_src = src["timeseries"]
+            n = min((ts_src[k].shape[0] for k in ts_src), default=0)
+            ts = dst.create_group("timeseries")
+            for k in ts_src:
+                d0 = ts_src[k]
+                d = ts.create_dataset(k, data=d0[:n], maxshape=(None,), dtype="f8", chunks=d0.chunks)
+                for a, v in d0.attrs.items():
+                    d.attrs[a] = v
+            st = dst.create_dataset("status", shape=(), dtype=_STATUS_DTYPE)
+            st[()] = src["status"][()]
 
 
 @dataclass
@@ -345,6 +406,21 @@ def lammps_output(path: str | os.PathLike, *, root: bool = True) -> Iterator[Pat
         raise
 
 
+def remove_file(path: str | os.PathLike) -> None:
+    """Remove a file if it is there."""
+    with contextlib.suppress(FileNotFoundError):
+        Path(path).unlink()
+
+
+def remove_tree(path: str | os.PathLike) -> None:
+    """Remove a folder of vane_dem's own files (a checkpoint) if it is there."""
+    import shutil
+
+    path = Path(path)
+    if path.is_dir():
+        shutil.rmtree(path, ignore_errors=True)
+
+
 def check_writable(path: str | os.PathLike) -> Path:
     """Raise ``OSError`` unless a file can be created at ``path``.
 
@@ -364,4 +440,52 @@ def check_writable(path: str | os.PathLike) -> Path:
     os.unlink(probe)
     if path.exists() and not os.access(path, os.W_OK):
         raise PermissionError(f"{path} is not writable")
+    return path
+
+
+# --------------------------------------------------------------------------
+# whole HDF5 trees (study files)
+
+
+def _write_node(g: "h5py.Group", node: Mapping[str, Any]) -> None:
+    for key, value in node.items():
+        if key == "@attrs":
+            for ak, av in value.items():
+                if isinstance(av, (str, int, float, np.integer, np.floating)) and not isinstance(av, bool):
+                    g.attrs[ak] = av
+                else:
+                    g.attrs[ak] = to_json(av, indent=None)
+        elif isinstance(value, Mapping):
+            _write_node(g.create_group(key), value)
+        elif isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], str):
+            d = g.create_dataset(key, data=np.asarray(value[0]))
+            d.attrs["units"] = value[1]
+        elif isinstance(value, str):
+            g.create_dataset(key, data=value, dtype=h5py.string_dtype("utf-8"))
+        else:
+            raise TypeError(f"{key}: a tree node must be a mapping, (array, units) or str, not {type(value).__name__}")
+
+
+def write_tree(path: str | os.PathLike, tree: Mapping[str, Any], *, kind: str = "study") -> Path:
+    """Write a nested mapping to an HDF5 file atomically (the study layout above).
+
+    Parameters
+    ----------
+    path : path-like
+    tree : mapping
+        ``{"@attrs": {...}}`` sets attributes (non-scalars as JSON strings);
+        a mapping value is a group; ``(array, units)`` a dataset with a
+        ``units`` attribute; a ``str`` a string dataset.
+    kind : str
+        Root attribute ``kind``.
+    """
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["layout"] = STUDY_LAYOUT_NAME
+            f.attrs["layout_version"] = STUDY_LAYOUT_VERSION
+            f.attrs["kind"] = kind
+            f.attrs["units_system"] = "SI"
+            f.attrs["created"] = _now()
+            _write_node(f, tree)
     return path

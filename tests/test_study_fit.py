@@ -1,0 +1,56 @@
+"""The fluidity fit recovers G, a and r from noisy synthetic records of the model itself."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vane_dem import fit
+from vane_dem.fluidity import models, riccati, stress
+
+G, SD, A = 2.0e4, 10.0, 0.3  # Pa, Pa, 1 -- of the order of the demo's DEM
+
+
+def _records(noise, seed=1):
+    m = models.SimpleModel.from_threshold(G, A, SD)
+    dt = 5e-4
+    t = np.arange(1, 601) * dt
+    rng = np.random.default_rng(seed)
+    recs = []
+    for s0 in (4.0, 6.0):
+        for delta, freq in ((0.0, 100.0), (0.5, 100.0), (1.0, 100.0), (1.0, 250.0)):
+            mod = stress.Triangle(s0, delta, freq) if delta > 0 else stress.Constant(s0)
+            h = stress.letter_protocol(math.inf, s0, 0.05, mod)  # step load, hold, triangle: the letter's protocol
+            tr = riccati.integrate_simple(m, h, t, 30.0, max_step=dt / 4)
+            assert tr.blowup_time is None
+            g = tr.gamma + s0 / G + rng.normal(0.0, noise, t.size)
+            recs.append(fit.FitRecord(f"s{s0}_d{delta}_f{freq}", t, h.sigma(t), g, 0.0,
+                                      "creep" if delta == 0 else "modulated"))
+    return m, recs
+
+
+def test_fit_recovers_parameters_within_two_percent():
+    m, recs = _records(noise=2e-6)
+    res = fit.fit_records(recs, G0=1.5e4, sigma_D0=14.0)  # start 25-40 % off
+    assert res.success
+    for name, true in (("G", m.G), ("a", m.a), ("r", m.r), ("sigma_D", m.sigma_D)):
+        got = getattr(res, name)
+        assert abs(got / true - 1) < 0.02, (name, got, true)
+        # the reported error is honest: the truth lies within 4 standard errors
+        assert abs(got - true) < 4 * res.stderr[name] + 1e-12 * true, (name, got, true, res.stderr[name])
+    assert all(f == pytest.approx(30.0, rel=0.05) for f in res.f0.values())
+    assert max(res.rms_residual.values()) < 3e-6
+
+
+def test_fitted_curve_matches_the_record():
+    _, recs = _records(noise=0.0)
+    res = fit.fit_records(recs[:3], G0=2.2e4, sigma_D0=9.0)
+    t, gm = fit.fitted_curve(res, recs[2])
+    assert np.max(np.abs(gm - recs[2].gamma)) < 1e-3 * np.ptp(recs[2].gamma)
+
+
+def test_elastic_modulus_guess_from_the_oscillation():
+    m, recs = _records(noise=0.0)
+    rec = recs[2]
+    g0 = fit.elastic_modulus_guess(rec.t, rec.sigma, rec.gamma, 0.05, 0.01)
+    assert g0 == pytest.approx(m.G, rel=0.3)

@@ -1,0 +1,67 @@
+"""``vane-dem study SCENE --out DIR`` and ``vane-dem demo``: the letter's measurement end to end.
+
+SCENE is a scene with a ``[study]`` table (see :mod:`vane_dem.study`);
+``--set`` overrides scene fields and ``study.<field>`` (e.g. ``--set
+'study.sigma0=[3.0,5.0]'``).  Runs go in parallel on the local cores
+(``--workers``) or to a Dask scheduler (``--scheduler tcp://host:8786``).
+Rerunning into the same DIR reuses every run that had finished.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import scene as scene_mod
+from . import storage
+
+
+def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
+    if out_default is None:
+        p.add_argument("--out", required=True, metavar="DIR", help="output folder (resumable)")
+    else:
+        p.add_argument("--out", default=out_default, metavar="DIR", help=f"output folder (default {out_default})")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene or study field (repeatable)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address instead of local workers")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _go(scene_name: str, args: argparse.Namespace) -> int:
+    from . import study
+    from .errors import InputError
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers", args.workers, "must be an integer >= 1")
+    overrides = dict(scene_mod.parse_override(s) for s in (args.set or []))
+    sc, spec = study.load_study(scene_name, overrides)
+    summary = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                              progress=not args.quiet)
+    brief = {k: summary[k] for k in ("sigma_Y", "sigma_D", "G", "a", "r")}
+    brief["points"] = [{k: p.get(k) for k in ("name", "gamma_dot_inf", "gamma_dot_inf_ci", "eta_dem", "eta_pred", "ratio")}
+                       for p in summary["points"]]
+    sys.stdout.write(storage.to_json(brief) + "\n")
+    failed = [k for k, v in summary["runs"].items() if not v.get("ok")]
+    if failed:
+        sys.stderr.write(f"vane-dem study: runs failed: {', '.join(failed)} (see report.md)\n")
+        return 1
+    return 0
+
+
+def _study(args: argparse.Namespace) -> int:
+    return _go(args.scene, args)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    return _go("demo", args)
+
+
+def register(subparsers) -> None:
+    """Add ``study`` and ``demo`` to the ``vane-dem`` parser."""
+    p = subparsers.add_parser("study", help="sigma_Y, creep, modulated runs, fluidity fit, secular-drift comparison")
+    p.add_argument("scene", metavar="SCENE", help="scene TOML with a [study] table, or a bundled name (demo)")
+    _common(p, None)
+    p.set_defaults(func=_study)
+    d = subparsers.add_parser("demo", help="the study on the small built-in scene 'demo' (a few minutes)")
+    _common(d, "demo_out")
+    d.set_defaults(func=_demo)

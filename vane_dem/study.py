@@ -1,0 +1,540 @@
+"""The study: sigma_Y, creep holds, modulated runs, the fluidity fit and the secular-drift comparison.
+
+A study is a scene with a ``[study]`` table::
+
+    [study]
+    sigma0 = [4.0, 7.0]                  # Pa, mean stresses
+    points = [[0.5, 100.0], [1.0, 100.0]]  # (delta Pa, frequency Hz) modulation points
+    t_w = 0.05                           # s, hold before the modulation (default protocol.t_w)
+    modulation_time = 0.25               # s (default protocol.modulation_time)
+    threshold_ramp_rate = 1000.0         # Pa/s, the threshold ramp
+    threshold_sigma_max = 40.0           # Pa, ceiling of that ramp
+    threshold_strain = 0.01              # yield criterion on gamma
+
+Runs (each its own process, all from the one prepared packing):
+
+* ``ramp``: a stress ramp up to ``threshold_sigma_max`` stopped at
+  ``threshold_strain`` -> sigma_Y (:func:`vane_dem.dem_analysis.threshold_stress`);
+* ``creep_s<sigma0>``: load as the scene's protocol says, then hold for
+  ``t_w + modulation_time`` (the same length as the modulated runs);
+* ``mod_s<sigma0>_d<delta>_f<freq>``: load, hold ``t_w``, modulate.  The
+  tank amplitude is derived from delta: ``z_amp = delta / (r_p rho_w g A
+  stress_per_torque)``.
+
+Outputs in DIR: ``runs/<name>.h5`` (the raw records; a record whose status is
+``complete`` and whose scene is the one asked for is reused on a rerun, so an
+interrupted study resumes), ``csv/<name>.csv``, ``study.h5``,
+``summary.json``, ``report.md`` and ``fig_*.png`` (see :mod:`vane_dem.report`).
+
+Parallelism: runs go to a :class:`concurrent.futures.ProcessPoolExecutor`
+(spawned processes, one per run: LAMMPS and MPI are initialised per
+process) or, with ``scheduler``, to a Dask cluster through
+``dask.distributed.Client(address)``; the workers must see the same
+filesystem (output folder and packing cache ``$VANE_DEM_CACHE``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import creep, dem_analysis, drive, fit, storage
+from . import scene as scene_mod
+from .errors import InputError, RunError
+from .fluidity import theory
+
+
+# --------------------------------------------------------------------------
+# the study specification
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A validated ``[study]`` table (SI units)."""
+
+    sigma0: tuple[float, ...]
+    points: tuple[tuple[float, float], ...]
+    t_w: float
+    modulation_time: float
+    threshold_ramp_rate: float
+    threshold_sigma_max: float
+    threshold_strain: float
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["sigma0"] = list(self.sigma0)
+        d["points"] = [list(p) for p in self.points]
+        return d
+
+
+_STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
+               "threshold_strain")
+
+
+def _pos(field: str, v: Any, *, zero: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (v == 0 and not zero):
+        raise InputError(field, v, "must be a finite number " + (">= 0" if zero else "> 0"))
+    return float(v)
+
+
+def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
+    """Validate a raw ``[study]`` table against its scene."""
+    if raw is None:
+        raise InputError("study", None, "the scene has no [study] table (sigma0 = [...], points = [[delta, freq], ...])")
+    if not isinstance(raw, Mapping):
+        raise InputError("study", raw, "must be a table")
+    for k in raw:
+        if k not in _STUDY_KEYS:
+            raise InputError(f"study.{k}", raw[k], f"unknown field of [study]; known: {', '.join(_STUDY_KEYS)}")
+    s0 = raw.get("sigma0")
+    if not isinstance(s0, list) or not s0:
+        raise InputError("study.sigma0", s0, "must be a non-empty list of mean stresses in Pa")
+    sigma0 = tuple(_pos(f"study.sigma0[{i}]", v) for i, v in enumerate(s0))
+    if len(set(sigma0)) != len(sigma0):
+        raise InputError("study.sigma0", s0, "must not repeat a value")
+    pts = raw.get("points")
+    if not isinstance(pts, list) or not pts or not all(isinstance(p, list) and len(p) == 2 for p in pts):
+        raise InputError("study.points", pts, "must be a non-empty list of [delta (Pa), frequency (Hz)] pairs")
+    points = tuple((_pos(f"study.points[{i}][0]", p[0]), _pos(f"study.points[{i}][1]", p[1])) for i, p in enumerate(pts))
+    if len(set(points)) != len(points):
+        raise InputError("study.points", pts, "must not repeat a point")
+    t_w = _pos("study.t_w", raw.get("t_w", sc.protocol.t_w), zero=True)
+    tm = _pos("study.modulation_time", raw.get("modulation_time", sc.protocol.modulation_time))
+    rr = _pos("study.threshold_ramp_rate", raw.get("threshold_ramp_rate", 1000.0))
+    smax = _pos("study.threshold_sigma_max", raw.get("threshold_sigma_max", 10.0 * max(sigma0)))
+    strain = _pos("study.threshold_strain", raw.get("threshold_strain", 0.01))
+    for d, f in points:
+        if tm * f < 8:
+            raise InputError("study.modulation_time", tm, f"holds {tm * f:.3g} periods at {f:g} Hz; the drift estimate "
+                                                          f"needs >= 8 whole periods (lengthen it or raise the frequency)")
+        if 1.0 / f < 4 * sc.sampling.interval:
+            raise InputError("study.points", [d, f], f"period {1 / f:.3g} s is under 4 samples of sampling.interval = "
+                                                     f"{sc.sampling.interval:g} s; shorten the interval")
+        if d >= min(sigma0):
+            raise InputError("study.points", [d, f], f"delta must stay below every sigma0 (min {min(sigma0):g} Pa)")
+    if smax <= max(sigma0):
+        raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
+    return StudySpec(sigma0, points, t_w, tm, rr, smax, strain)
+
+
+def load_study(name_or_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None):
+    """Load a scene with its ``[study]`` table: returns ``(Scene, StudySpec)``.
+
+    ``overrides`` take ``section.field`` keys as :func:`vane_dem.scene.load_scene`
+    and ``study.<field>`` keys for the study table.
+    """
+    path = scene_mod.scene_path(name_or_path)
+    try:
+        raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("SCENE", str(path), f"not valid TOML ({exc})") from None
+    for key, value in (overrides or {}).items():
+        scene_mod._apply_override(raw, key, value)
+    study_raw = raw.pop("study", None)
+    sc = scene_mod.build_scene(raw, name=Path(path).stem)
+    return sc, build_spec(study_raw, sc)
+
+
+# --------------------------------------------------------------------------
+# the runs
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the study: its name, role and scene."""
+
+    name: str
+    role: str  # "ramp", "creep", "modulated"
+    sigma0: float
+    delta: float
+    freq: float
+    scene: scene_mod.Scene
+
+
+def _tag(x: float) -> str:
+    return f"{x:g}".replace("+", "")
+
+
+def amplitude_for(sc: scene_mod.Scene, delta: float) -> float:
+    """Tank amplitude z_amp (m) that gives a stress modulation ``delta`` (Pa)."""
+    a = sc.atwood
+    per_m = a.pulley_radius * a.water_density * sc.gravity.g * a.area * sc.stress_per_torque
+    return delta / per_m
+
+
+def plan(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
+    """Every run of the study, validated (an impossible point is refused before anything runs)."""
+    runs = [RunSpec("ramp", "ramp", spec.threshold_sigma_max, 0.0, 0.0, scene_mod.with_overrides(sc, {
+        "protocol.sigma0": spec.threshold_sigma_max, "protocol.ramp_rate": spec.threshold_ramp_rate,
+        "protocol.t_w": 0.0, "protocol.modulation_time": 0.0, "protocol.stop_strain": spec.threshold_strain,
+        "atwood.amplitude": 0.0}))]
+    for s0 in spec.sigma0:
+        runs.append(RunSpec(f"creep_s{_tag(s0)}", "creep", s0, 0.0, 0.0, scene_mod.with_overrides(sc, {
+            "protocol.sigma0": s0, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
+            "protocol.stop_strain": 0.0, "atwood.amplitude": 0.0})))
+        for d, f in spec.points:
+            amp = amplitude_for(sc, d)
+            if amp >= sc.atwood.immersion:
+                raise InputError("study.points", [d, f], f"delta = {d:g} Pa needs atwood.amplitude = {amp:.3g} m, beyond "
+                                                         f"atwood.immersion = {sc.atwood.immersion:g} m; raise atwood.area "
+                                                         f"or atwood.immersion")
+            runs.append(RunSpec(f"mod_s{_tag(s0)}_d{_tag(d)}_f{_tag(f)}", "modulated", s0, d, f, scene_mod.with_overrides(sc, {
+                "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": spec.modulation_time,
+                "protocol.stop_strain": 0.0, "atwood.amplitude": amp, "atwood.frequency": f})))
+    return runs
+
+
+def _same_scene(rec: storage.Record, sc: scene_mod.Scene) -> bool:
+    want = json.loads(storage.to_json(sc.to_dict()))
+    return json.dumps(rec.meta.get("scene"), sort_keys=True) == json.dumps(want, sort_keys=True)
+
+
+def reusable(path: Path, sc: scene_mod.Scene) -> bool:
+    """True if ``path`` holds a complete record of exactly this scene."""
+    if not path.is_file():
+        return False
+    try:
+        rec = storage.read_record(path)
+    except (OSError, ValueError, KeyError):
+        return False
+    return rec.status.startswith("complete") and _same_scene(rec, sc)
+
+
+def _run_one(sc: scene_mod.Scene, out: str, packing) -> dict:
+    """Worker body: one LAMMPS run in this process. Returns a small status dict (never raises)."""
+    from . import engine
+
+    t0 = time.perf_counter()
+    try:
+        engine.run(sc, out, overwrite=True, packing=packing)
+        return {"ok": True, "wall_s": time.perf_counter() - t0, "error": None}
+    except Exception as exc:  # the record says "failed: ..." and the study goes on
+        return {"ok": False, "wall_s": time.perf_counter() - t0, "error": f"{type(exc).__name__}: {exc}"}
+
+
+def execute(runs: list[RunSpec], run_dir: Path, packing, *, workers: int | None = None, scheduler: str | None = None,
+            progress: bool = True) -> dict[str, dict]:
+    """Run what is not already complete; return ``{name: {status, reused, wall_s, error}}``."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    info: dict[str, dict] = {}
+    todo = []
+    for r in runs:
+        p = run_dir / f"{r.name}.h5"
+        if reusable(p, r.scene):
+            info[r.name] = {"reused": True, "ok": True, "wall_s": 0.0, "error": None}
+        else:
+            todo.append(r)
+    if progress:
+        sys.stderr.write(f"vane-dem study: {len(runs)} runs, {len(runs) - len(todo)} reused, {len(todo)} to run\n")
+    if not todo:
+        return info
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(todo), desc="runs", file=sys.stderr, disable=not progress, leave=True)
+
+    def done(name, res):
+        info[name] = {"reused": False, **res}
+        bar.update(1)
+        bar.set_postfix_str(f"{name} {'ok' if res['ok'] else 'FAILED'} ({res['wall_s']:.0f} s)")
+
+    try:
+        if scheduler:
+            from dask.distributed import Client, as_completed as dask_completed
+
+            with Client(scheduler) as client:
+                futs = {client.submit(_run_one, r.scene, str(run_dir / f"{r.name}.h5"), packing, pure=False,
+                                      key=f"vane-dem-{r.name}-{os.getpid()}-{time.time_ns()}"): r.name for r in todo}
+                for fut in dask_completed(futs):
+                    done(futs[fut], fut.result())
+        else:
+            n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+            # spawn: a forked child would inherit the parent's initialised MPI/LAMMPS state
+            with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), max_tasks_per_child=1) as ex:
+                futs = {ex.submit(_run_one, r.scene, str(run_dir / f"{r.name}.h5"), packing): r.name for r in todo}
+                for fut in as_completed(futs):
+                    done(futs[fut], fut.result())
+    finally:
+        bar.close()
+    return info
+
+
+# --------------------------------------------------------------------------
+# analysis
+
+
+def _val(value, stderr, units, reason=None, **extra) -> dict:
+    """A number with its uncertainty; null (with the reason) when not finite."""
+    ok = value is not None and math.isfinite(value)
+    out = {"value": float(value) if ok else None,
+           "stderr": float(stderr) if ok and stderr is not None and math.isfinite(stderr) else None,
+           "units": units}
+    if not ok:
+        out["reason"] = reason or "not determined"
+    out.update(extra)
+    return out
+
+
+def _rms_rate(t: np.ndarray, s: np.ndarray, t0: float, t1: float) -> float:
+    """RMS of the stress rate between t0 and t1 (Pa/s), from the samples as linearly interpolated."""
+    sel = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+    tt, ss = t[sel], s[sel]
+    if len(tt) < 3:
+        return float("nan")
+    rate = np.diff(ss) / np.diff(tt)
+    w = np.diff(tt)
+    return float(np.sqrt(np.sum(w * rate**2) / np.sum(w)))
+
+
+def _fine_stress(sc: scene_mod.Scene, t: np.ndarray, sigma: np.ndarray, per_sample: int = 2):
+    """The applied stress on a grid finer than the record (the drive law), checked against the record.
+
+    The recorded samples miss the corners of a triangle; LAMMPS applies the
+    law at every step, so the law on a fine grid is the stress the grains
+    actually felt.  Falls back to the samples if the two disagree.
+    """
+    tf = np.linspace(t[0], t[-1], (len(t) - 1) * per_sample + 1)
+    sf = drive.applied_torque(sc, tf) * sc.stress_per_torque
+    check = drive.applied_torque(sc, t) * sc.stress_per_torque
+    if np.allclose(check, sigma, rtol=1e-7, atol=1e-9 * max(1.0, float(np.max(np.abs(sigma))))):
+        return tf, sf
+    return t, sigma
+
+
+def analyse(sc: scene_mod.Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info: dict) -> dict:
+    """Read every complete record, measure drifts, fit the model, predict: the study's results (plain data)."""
+    recs: dict[str, storage.Record] = {}
+    for r in runs:
+        p = run_dir / f"{r.name}.h5"
+        if p.is_file():
+            try:
+                rec = storage.read_record(p)
+            except (OSError, ValueError, KeyError):
+                continue
+            if rec.status.startswith("complete"):
+                recs[r.name] = rec
+    by_name = {r.name: r for r in runs}
+    out: dict[str, Any] = {"records": recs, "runs": runs}
+
+    # (1) the static threshold
+    ramp = recs.get("ramp")
+    sy = dem_analysis.threshold_stress(ramp, spec.threshold_strain) if ramp is not None else float("nan")
+    sy_res = spec.threshold_ramp_rate * sc.sampling.interval
+    out["sigma_Y"] = _val(sy, sy_res / math.sqrt(12.0), "Pa",
+                          "the threshold ramp failed" if ramp is None else
+                          f"gamma never exceeded {spec.threshold_strain} below {spec.threshold_sigma_max} Pa",
+                          method=f"stress ramp at {spec.threshold_ramp_rate:g} Pa/s, sigma when gamma > "
+                                 f"{spec.threshold_strain:g}; stderr = sampling resolution only")
+
+    # (2) creep holds
+    creeps = []
+    for r in runs:
+        if r.role != "creep" or r.name not in recs:
+            continue
+        rec = recs[r.name]
+        t, g = rec["time"], rec["gamma"]
+        t_load = r.scene.ramp_time
+        lc = creep.log_creep(t, g, t_load)
+        t_m = t_load + spec.t_w
+        entry = {"name": r.name, "sigma0": r.sigma0, "log_creep": lc.as_dict(),
+                 "gamma_end": float(g[-1]), "gamma_at_modulation_start": float(np.interp(t_m, t, g))}
+        creeps.append(entry)
+    out["creep"] = creeps
+
+    # (3)-(4) modulated points: the drift and its interval
+    points = []
+    for r in runs:
+        if r.role != "modulated":
+            continue
+        pt: dict[str, Any] = {"name": r.name, "sigma0": r.sigma0, "delta": r.delta, "freq": r.freq,
+                              "R_sigma": theory.r_sigma(r.delta, r.freq), "waveform": sc.atwood.waveform}
+        rec = recs.get(r.name)
+        if rec is None:
+            err = info.get(r.name, {}).get("error") or "no complete record"
+            pt.update(status="failed", reason=f"run failed: {err}", gamma_dot_inf=None, gamma_dot_inf_ci=None,
+                      eta_dem=None, eta_pred=None, ratio=None)
+            points.append(pt)
+            continue
+        t, g, s = rec["time"], rec["gamma"], rec["sigma"]
+        t_m = drive.modulation_start(r.scene)
+        t_end = t_m + spec.modulation_time
+        de = creep.drift_rate(t, g, t_m, 1.0 / r.freq, t_end=t_end, seed=r.scene.seed)
+        n_per = int(math.floor((min(t_end, t[-1]) - t_m) * r.freq + 1e-9))
+        sdot = _rms_rate(t, s, t_m, t_m + n_per / r.freq)
+        # the same window of the hold without modulation: what logarithmic creep alone gives
+        base = None
+        cname = f"creep_s{_tag(r.sigma0)}"
+        if cname in recs:
+            cr = recs[cname]
+            try:
+                bd = creep.drift_rate(cr["time"], cr["gamma"], de.t_start, 1.0 / r.freq, t_end=de.t_end, detect=False,
+                                      seed=r.scene.seed)
+                base = {"gamma_dot": bd.gamma_dot_inf, "ci": list(bd.ci)}
+            except InputError:
+                base = None
+        sel = (t >= t_m) & (t <= t_end)
+        pt.update(status="complete", drift=de.as_dict(), gamma_dot_inf=de.gamma_dot_inf,
+                  gamma_dot_inf_stderr=de.stderr, gamma_dot_inf_ci=list(de.ci), resolved=de.resolved,
+                  linear=de.linear, resolution=de.resolution, note=de.note, sigma_dot_rms=sdot,
+                  delta_recorded=float(0.5 * np.ptp(s[sel])) if sel.any() else None,
+                  creep_baseline=base)
+        if de.resolved:
+            pt["eta_dem"] = r.sigma0 / de.gamma_dot_inf
+            pt["eta_dem_ci"] = [r.sigma0 / de.ci[1], r.sigma0 / de.ci[0]]
+            pt["eta_dem_stderr"] = pt["eta_dem"] * de.stderr / de.gamma_dot_inf
+        else:
+            pt["eta_dem"] = None
+            pt["eta_dem_reason"] = de.note
+            pt["eta_dem_lower_bound"] = r.sigma0 / de.ci[1] if de.ci[1] > 0 else None
+        points.append(pt)
+
+    # (5) the fluidity fit over creep and modulated records together
+    frecs, roles = [], {}
+    Gs = []
+    for r in runs:
+        if r.role == "ramp" or r.name not in recs:
+            continue
+        rec = recs[r.name]
+        t, s, g = rec["time"], rec["sigma"], rec["gamma"]
+        t_fit = r.scene.ramp_time + sc.sampling.interval * 0.5
+        sel = t >= t_fit
+        ts, ss = _fine_stress(r.scene, t[sel], s[sel])
+        frecs.append(fit.FitRecord(r.name, t[sel], s[sel], g[sel], 0.0, r.role, ts, ss))
+        roles[r.name] = r.role
+        if r.role == "modulated":
+            Gs.append(fit.elastic_modulus_guess(t, s, g, drive.modulation_start(r.scene), 1.0 / r.freq))
+    Gs = [x for x in Gs if math.isfinite(x) and x > 0]
+    G0 = float(np.median(Gs)) if Gs else float(max(spec.sigma0) / max(1e-6, max(abs(c["gamma_end"]) for c in creeps) if creeps else 1e-3))
+    sD0 = max(sy if math.isfinite(sy) else 0.0, 1.5 * max(spec.sigma0))
+    fres = None
+    if frecs:
+        try:
+            fres = fit.fit_records(frecs, G0=G0, sigma_D0=sD0, max_nfev=100)
+        except (InputError, RunError, np.linalg.LinAlgError, ValueError) as exc:
+            out["fit_error"] = str(exc)
+    out["fit"] = fres
+    out["fit_records"] = frecs
+    out["fit_start"] = {"G0": G0, "sigma_D0": sD0}
+    reason = out.get("fit_error", "no complete creep or modulated record to fit")
+    if fres is not None:
+        out["G"] = _val(fres.G, fres.stderr["G"], "Pa")
+        out["a"] = _val(fres.a, fres.stderr["a"], "1")
+        out["r"] = _val(fres.r, fres.stderr["r"], "1")
+        out["sigma_D"] = _val(fres.sigma_D, fres.stderr["sigma_D"], "Pa", method="G sqrt(a/r) of the fit")
+    else:
+        for k, u in (("G", "Pa"), ("a", "1"), ("r", "1"), ("sigma_D", "Pa")):
+            out[k] = _val(None, None, u, reason)
+
+    # (6) predictions and ratios
+    for pt in points:
+        if fres is None or pt.get("status") != "complete" or not (pt.get("sigma_dot_rms") or 0) > 0:
+            pt["eta_pred"] = None
+            pt["eta_pred_reason"] = reason if fres is None else "no recorded modulation"
+            pt["ratio"] = None
+            pt["ratio_reason"] = pt["eta_pred_reason"]
+            continue
+        pred = theory.predict(fres.G, fres.sigma_D, pt["sigma0"], pt["sigma_dot_rms"])
+        pt["regime_pred"] = pred.regime
+        pt["gamma_dot_inf_pred"] = pred.gamma_dot_inf
+        if pred.eta is None:
+            pt["eta_pred"] = None
+            pt["eta_pred_reason"] = f"sigma0 >= fitted sigma_D = {fres.sigma_D:.4g} Pa: the model predicts flow"
+        else:
+            pt["eta_pred"] = pred.eta
+            pt["eta_pred_stderr"] = pred.eta * _dln_eta_pred(fres, pt["sigma0"], pt["sigma_dot_rms"])
+        if pt["eta_pred"] is not None and pt.get("eta_dem") is not None:
+            pt["ratio"] = pt["eta_dem"] / pt["eta_pred"]
+            rel = math.hypot(pt["eta_dem_stderr"] / pt["eta_dem"], pt["eta_pred_stderr"] / pt["eta_pred"])
+            pt["ratio_stderr"] = pt["ratio"] * rel
+        else:
+            pt["ratio"] = None
+            pt["ratio_reason"] = pt.get("eta_dem_reason") or pt.get("eta_pred_reason")
+        if pt.get("eta_dem") is not None and fres.sigma_D > pt["sigma0"]:
+            pt["eta_star"] = pt["eta_dem"] / math.sqrt(1 - (pt["sigma0"] / fres.sigma_D) ** 2)
+        else:
+            pt["eta_star"] = None
+    out["points"] = points
+
+    # (7) Fig. 3 lines: gamma_dot_inf = slope R_sigma + intercept per sigma0 (weighted)
+    lines = {}
+    for s0 in spec.sigma0:
+        ps = [p for p in points if p["sigma0"] == s0 and p.get("status") == "complete"]
+        if len(ps) < 2:
+            continue
+        x = np.array([p["R_sigma"] for p in ps])
+        y = np.array([p["gamma_dot_inf"] for p in ps])
+        w = 1.0 / np.maximum(np.array([p["gamma_dot_inf_stderr"] for p in ps]), 1e-300) ** 2
+        if len(set(x.tolist())) < 2:
+            continue
+        A = np.column_stack([x, np.ones_like(x)])
+        cov = np.linalg.pinv(A.T @ (A * w[:, None]))
+        coef = cov @ (A.T @ (w * y))
+        lines[_tag(s0)] = {"sigma0": s0, "slope": float(coef[0]), "slope_stderr": float(math.sqrt(max(cov[0, 0], 0))),
+                           "intercept": float(coef[1]), "intercept_stderr": float(math.sqrt(max(cov[1, 1], 0))),
+                           "units": {"slope": "1/Pa", "intercept": "1/s"}}
+    out["fig3_lines"] = lines
+    return out
+
+
+def _dln_eta_pred(fres: fit.FitResult, sigma0: float, sdot: float) -> float:
+    """Standard error of ln eta_pred from the fit covariance (delta method, numerical gradient)."""
+    x0 = np.log([fres.G, fres.a, fres.r])
+
+    def ln_eta(x):
+        G, a, r = np.exp(x)
+        sD = G * math.sqrt(a / r)
+        if sigma0 >= sD:
+            return float("nan")
+        return math.log(G * sD * math.sqrt(1 - (sigma0 / sD) ** 2) / sdot)
+
+    grad = np.zeros(3)
+    for i in range(3):
+        h = np.zeros(3)
+        h[i] = 1e-6
+        grad[i] = (ln_eta(x0 + h) - ln_eta(x0 - h)) / 2e-6
+    v = float(grad @ fres.cov_log @ grad)
+    return math.sqrt(v) if math.isfinite(v) and v >= 0 else float("nan")
+
+
+# --------------------------------------------------------------------------
+# the whole study
+
+
+def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, *, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True) -> dict:
+    """Run (or resume) a study and write every product into ``out_dir``.
+
+    Returns
+    -------
+    dict
+        The summary (as written to summary.json).
+    """
+    from . import engine, report
+
+    out = Path(out_dir)
+    try:
+        storage.check_writable(out / "summary.json")
+    except OSError as exc:
+        raise InputError("--out", str(out), f"cannot write there ({exc})") from None
+    runs = plan(sc, spec)
+    t0 = time.perf_counter()
+    packing = engine.prepare(sc, progress=progress)  # once, in the parent: every run starts from it
+    info = execute(runs, out / "runs", packing, workers=workers, scheduler=scheduler, progress=progress)
+    t_runs = time.perf_counter() - t0
+    res = analyse(sc, spec, runs, out / "runs", info)
+    res["info"] = info
+    res["timing"] = {"runs_wall_s": t_runs}
+    summary = report.write_all(sc, spec, res, out)
+    if progress:
+        sys.stderr.write(f"vane-dem study: wrote {out / 'report.md'} ({time.perf_counter() - t0:.0f} s)\n")
+    return summary
