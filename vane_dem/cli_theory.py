@@ -11,6 +11,7 @@ import argparse
 import math
 import sys
 import time
+from pathlib import Path
 
 from . import __version__, storage
 from .errors import InputError
@@ -117,6 +118,8 @@ def _simulate(args) -> int:
     hist = stress.letter_protocol(args.ramp_rate, args.sigma0, args.t_w, mod)
     t_mod = args.periods * mod.period
     t_end = float(hist.starts[-1]) + t_mod
+    if Path(args.out).exists() and not args.overwrite:
+        raise InputError("--out", args.out, "exists already; pass --overwrite or choose another path")
     try:
         storage.check_writable(args.out)
     except OSError as exc:

@@ -109,6 +109,7 @@ from .errors import InputError, RunError
 from .scene import (
     Scene,
     derived,
+    hertz_history_coeffs,
     mean_grain_volume,
     packing_key,
     timestep,
@@ -255,8 +256,20 @@ def _contact_vars(sc: Scene, Hbox: float) -> dict[str, Any]:
         delta = (3 * F / (4 * E_star * math.sqrt(R_star))) ** (2 / 3)
         kn = 2 * E_star * math.sqrt(R_star * delta)
         tang = f"linear_history {kn * 2 * (1 - g.poisson_ratio) / (2 - g.poisson_ratio)!r}"
+    if g.pair_style == "granular":
+        model = (f"hertz/material {float(g.youngs_modulus)!r} {float(g.restitution)!r} {float(g.poisson_ratio)!r} "
+                 f"tangential {tang} 1.0 {float(g.friction)!r} damping coeff_restitution")
+        pair, coeff, wall = "granular", f"* * {model}", f"granular {model}"
+    else:  # gran/hertz/history: coefficients from vane_dem.scene.hertz_history_coeffs
+        c = hertz_history_coeffs(sc)
+        args = f"{c['kn']!r} {c['kt']!r} {c['gamma_n']!r} {c['gamma_t']!r} {float(g.friction)!r} 1"
+        pair, coeff, wall = f"gran/hertz/history {args}", "* *", f"hertz/history {args}"
     return {
         "inputs": str(INPUTS),
+        "pairstyle": pair,
+        "paircoeff": coeff,
+        "wallmodel": wall,
+        "omp": int(sc.numerics.omp_threads),
         "E": float(g.youngs_modulus),
         "e": float(g.restitution),
         "nu": float(g.poisson_ratio),

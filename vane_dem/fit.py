@@ -69,6 +69,10 @@ class FitRecord:
     stress_t, stress_values : array, optional
         The applied stress on a finer grid than the record (s, Pa), to drive
         the model; default: the recorded ``sigma`` samples.
+    f0_group : str, optional
+        Records with the same group share one fitted initial fluidity (e.g.
+        runs loaded identically from the same packing, whose records agree
+        until the modulation starts); default: the record's own ``name``.
     """
 
     name: str
@@ -79,6 +83,7 @@ class FitRecord:
     kind: str = "modulated"
     stress_t: np.ndarray | None = None
     stress_values: np.ndarray | None = None
+    f0_group: str | None = None
 
     def history(self) -> stress.Sampled:
         """The stress that drives the model, linear between its samples."""
@@ -176,9 +181,77 @@ def _initial_f0(G: float, t: np.ndarray, sigma: np.ndarray, gamma: np.ndarray) -
     return max(G * rate / abs(s), 1e-3 / max(t[-1] - t[0], 1e-12))
 
 
+class Prepared:
+    """One record's stress history sampled once on its integration nodes.
+
+    Everything of :func:`vane_dem.fluidity.riccati.integrate_simple` that does
+    not depend on the model (nodes, the stress and its rate at the Gauss
+    points and on the nodes, where the output samples sit) is computed here
+    once; :meth:`strain` then costs one Magnus pass, one prefix product and a
+    few vectorised operations per model, and any number of initial fluidities
+    share the propagators (the Moebius action is the only f0-dependent step).
+    Same nodes and same arithmetic as ``integrate_simple``.
+    """
+
+    def __init__(self, t: np.ndarray, hist, max_step: float | None = None):
+        t = np.asarray(t, dtype=float)
+        nodes = riccati.build_nodes(hist, float(t[0]), float(t[-1]), t, max_step)
+        t1, t2 = riccati.gauss_points(nodes)
+        self.t, self.nodes, self.h = t, nodes, np.diff(nodes)
+        self.q = (hist.sigma(t1), hist.rate(t1), hist.sigma(t2), hist.rate(t2))
+        self.sig = hist.sigma(nodes)
+        self.rl, self.rr = riccati._one_sided_rates(hist, nodes)
+        self.idx = np.searchsorted(nodes, t)
+        self.rate_t = hist.rate(nodes[self.idx])
+
+    def solve(self, model: SimpleModel, f0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Strain (zero at ``t[0]``), fluidity and the last alive output index, for each initial fluidity.
+
+        Returns ``gamma`` and ``f`` of shape ``(len(f0), len(t))`` and ``last``
+        (index of the last output sample before a blow-up; ``len(t) - 1``
+        where the fluidity stayed finite).  Past a blow-up ``gamma`` is
+        continued at a steep rate (large but finite, smooth residuals) and
+        ``f`` is ``inf``.
+        """
+        f0 = np.atleast_1d(np.asarray(f0, dtype=float))
+        P = riccati.prefix_products(riccati.magnus_from_stress(model, self.h, *self.q))
+        f_rest, v = riccati.mobius(P, f0[:, None])
+        f = np.concatenate([f0[:, None], f_rest], axis=1)
+        alive = np.minimum.accumulate(np.concatenate([np.ones((len(f0), 1), bool), v > 0], axis=1), axis=1)
+        f = np.where(alive, f, 0.0)
+        sig, rl, rr, G = self.sig, self.rl, self.rr, model.G
+        fd_l = model.fdot(f[:, :-1], sig[:-1], rl)
+        fd_r = model.fdot(f[:, 1:], sig[1:], rr)
+        g = f * sig
+        gl = fd_l * sig[:-1] + f[:, :-1] * rl
+        gr = fd_r * sig[1:] + f[:, 1:] * rr
+        piece = 0.5 * self.h * (g[:, :-1] + g[:, 1:]) + self.h * self.h / 12.0 * (gl - gr)
+        gam = (sig - sig[0]) / G + np.concatenate([np.zeros((len(f0), 1)), np.cumsum(piece, axis=1)], axis=1) / G
+        gout, fout = gam[:, self.idx], f[:, self.idx]
+        ok = alive[:, self.idx]
+        last = ok.sum(axis=1) - 1
+        for i in np.flatnonzero(~ok[:, -1]):
+            # a diverging model: as model_strain, continue at a steep rate
+            j = int(last[i])
+            gi = gout[i, :j + 1]
+            rate = 10.0 * (abs(float(np.ptp(gi))) + 1.0) / max(self.t[-1] - self.t[0], 1e-12)
+            gout[i, j + 1:] = gi[-1] + rate * (self.t[j + 1:] - self.t[j])
+            fout[i, j + 1:] = np.inf
+        return gout, fout, last
+
+
+def _log_creep_a(sigma0: float, c1: float, G: float, sigma_D: float) -> float:
+    """Ageing ``a`` from a log-creep slope: ``gamma ~ s gamma_c / (a (1 - s^2)) ln t`` (s = sigma0/sigma_D)."""
+    s = sigma0 / sigma_D
+    if not (0 < s < 1 and c1 > 0 and G > 0):
+        return float("nan")
+    return s * (sigma_D / G) / ((1.0 - s * s) * c1)
+
+
 def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: float | None = None,
-                a_grid=(0.03, 0.3, 3.0), max_step: float | None = None, max_nfev: int = 200) -> FitResult:
-    """Least-squares fit of (G, a, r) and one initial fluidity per record.
+                a_grid=(0.03, 0.3, 3.0), max_step: float | None = None, max_nfev: int = 400,
+                max_samples: int | None = None, creep_slopes: dict | None = None) -> FitResult:
+    """Least-squares fit of (G, a, r) and one initial fluidity per record (or per ``f0_group``).
 
     Parameters
     ----------
@@ -188,15 +261,24 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
         Starting modulus and threshold, Pa (e.g. from the elastic oscillation
         and from the static threshold sigma_Y).
     a0 : float, optional
-        Starting ageing coefficient; by default the best of ``a_grid``.
+        Starting ageing coefficient; by default the best (lowest cost) of
+        ``a_grid`` and of the values implied by ``creep_slopes``.
     max_step : float, optional
         Largest integration step, s (default: the sampling grid itself).
     max_nfev : int
-        Budget of model evaluations of the optimiser.
+        Budget of residual evaluations of the optimiser (each Jacobian costs
+        about 7 more record integrations, not counted).
+    max_samples : int, optional
+        Thin each record's fitted samples to at most this many (evenly, the
+        first samples kept); the driving stress keeps its full resolution.
+    creep_slopes : dict, optional
+        ``{sigma0: dgamma/d ln t}`` of creep holds, for starting values of ``a``.
 
     Returns
     -------
     FitResult
+        ``success`` is True when scipy's termination test (ftol, xtol or
+        gtol) was met, False when the evaluation budget ran out.
     """
     if not records:
         raise InputError("records", 0, "need at least one record to fit")
@@ -205,49 +287,103 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
         t, s, g = rec.window()
         if len(t) < 8:
             raise InputError(f"record {rec.name}", f"{len(t)} samples", "needs at least 8 samples in its fit window")
-        data.append((rec.name, t, rec.history(), g, _noise_scale(g), s))
+        if max_samples is not None and len(t) > max_samples:
+            keep = np.unique(np.round(np.linspace(0, len(t) - 1, max_samples)).astype(int))
+            t, s, g = t[keep], s[keep], g[keep]
+        w = _noise_scale(rec.window()[2])  # from the full-resolution record
+        data.append((rec.name, t, Prepared(t, rec.history(), max_step), g, w, s))
+    groups: list[str] = []
+    gidx = []
+    for rec in records:
+        key = rec.f0_group or rec.name
+        if key not in groups:
+            groups.append(key)
+        gidx.append(groups.index(key))
+    ng = len(groups)
+    N = sum(len(d[1]) for d in data)
+    p = 3 + ng
+    # parameters: ln G, ln a, ln sigma_D (r = a (G/sigma_D)^2), ln f0 per group.  sigma_D rather than r:
+    # the threshold is what the creep level and the drift constrain, r on its own is strongly tied to G and a.
+    T = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 1.0, -2.0]])  # d(ln G, ln a, ln r)/d(ln G, ln a, ln sD)
 
-    def unpack(x):
-        G, a, r = np.exp(x[:3])
-        return SimpleModel(float(G), float(a), float(r)), np.exp(x[3:])
+    def model_of(xm):
+        G, a, sD = (float(v) for v in np.exp(xm))
+        if not all(math.isfinite(v) and 0 < v < 1e300 for v in (G, a, sD)):
+            raise ValueError("parameter out of range")
+        return SimpleModel.from_threshold(G, a, sD)
+
+    def record_res(model, k, f0s):
+        _, t, prep, g, w, _ = data[k]
+        gm, _, _ = prep.solve(model, f0s)
+        r = (gm - g) / w
+        r = r - r.mean(axis=1, keepdims=True)
+        return np.where(np.isfinite(r), r, 1e6)
 
     def residuals(x):
         try:
-            model, f0 = unpack(x)
-        except Exception:  # a parameter under- or overflowed
-            return np.full(sum(len(d[1]) for d in data), 1e6)
-        out = []
-        for (name, t, h, g, w, _), fi in zip(data, f0):
-            gm, _ = model_strain(model, t, h, float(fi), max_step)
-            res = (gm - g) / w
-            out.append(res - res.mean())
-        r = np.concatenate(out)
-        return np.where(np.isfinite(r), r, 1e6)
+            model = model_of(x[:3])
+            f0 = np.exp(x[3:])
+            out = [record_res(model, k, [f0[gidx[k]]])[0] for k in range(len(data))]
+        except (ValueError, InputError, FloatingPointError, OverflowError):
+            return np.full(N, 1e6)
+        return np.concatenate(out)
+
+    h_shared, h_f0 = 1e-5, 1e-6
+
+    def jacobian(x):
+        J = np.zeros((N, p))
+        try:
+            model = model_of(x[:3])
+            f0 = np.exp(x[3:])
+            row = 0
+            for k in range(len(data)):
+                fk = f0[gidx[k]]
+                rr = record_res(model, k, [fk, fk * math.exp(h_f0), fk * math.exp(-h_f0)])
+                n = rr.shape[1]
+                J[row:row + n, 3 + gidx[k]] += (rr[1] - rr[2]) / (2 * h_f0)
+                row += n
+            for j in range(3):
+                cols = []
+                for sgn in (1.0, -1.0):
+                    xm = x[:3].copy()
+                    xm[j] += sgn * h_shared
+                    m = model_of(xm)
+                    cols.append(np.concatenate([record_res(m, k, [f0[gidx[k]]])[0] for k in range(len(data))]))
+                J[:, j] = (cols[0] - cols[1]) / (2 * h_shared)
+        except (ValueError, InputError, FloatingPointError, OverflowError):
+            return J
+        return J
+
+    f0_start = np.zeros(ng)
+    for k, (_, t, _, g, _, s) in enumerate(data):
+        f0_start[gidx[k]] = max(f0_start[gidx[k]], _initial_f0(G0, t, s, g))
 
     def start(a_try):
-        r_try = a_try * (G0 / sigma_D0) ** 2
-        f0s = [_initial_f0(G0, t, s, g) for _, t, _, g, _, s in data]
-        return np.log(np.concatenate([[G0, a_try, r_try], f0s]))
+        return np.concatenate([np.log([G0, a_try, sigma_D0]), np.log(f0_start)])
 
-    if a0 is not None:
-        x0 = start(a0)
-    else:
-        trials = [start(a) for a in a_grid]
-        costs = [float(np.sum(residuals(x) ** 2)) for x in trials]
-        x0 = trials[int(np.argmin(costs))]
-    sol = least_squares(residuals, x0, method="trf", x_scale="jac", max_nfev=max_nfev, diff_step=1e-6,
-                        ftol=1e-12, xtol=1e-12, gtol=1e-12)
+    candidates = [a0] if a0 is not None else list(a_grid)
+    if a0 is None and creep_slopes:
+        for s0, c1 in creep_slopes.items():
+            a_c = _log_creep_a(float(s0), float(c1), G0, sigma_D0)
+            if math.isfinite(a_c) and 1e-4 < a_c < 1e4:
+                candidates.append(a_c)
+    trials = [start(a) for a in candidates]
+    costs = [float(np.sum(residuals(x) ** 2)) for x in trials]
+    x0 = trials[int(np.argmin(costs))]
+    sol = least_squares(residuals, x0, jac=jacobian, method="trf", x_scale="jac", max_nfev=max_nfev,
+                        ftol=1e-10, xtol=1e-10, gtol=1e-10)
     x = sol.x
-    model, f0 = unpack(x)
+    model = model_of(x[:3])
+    f0g = np.exp(x[3:])
     res = sol.fun
-    N, p = len(res), len(x)
     dof = max(N - p, 1)
     s2 = float(np.sum(res**2)) / dof
-    J = sol.jac
-    try:
-        cov = np.linalg.pinv(J.T @ J) * s2
-    except np.linalg.LinAlgError:
-        cov = np.full((p, p), np.nan)
+    J = jacobian(x)
+    JTJ = J.T @ J
+    # conditioning, with the columns scaled to unit norm (independent of the units of the parameters)
+    cn = np.sqrt(np.clip(np.diag(JTJ), 1e-300, None))
+    cond = float(np.linalg.cond(JTJ / np.outer(cn, cn)))
+    cov = np.linalg.pinv(JTJ) * s2
     # correlated residuals: fewer independent samples than N
     rhos = []
     k = 0
@@ -259,21 +395,35 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
     rho = float(np.clip(np.mean(rhos), 0.0, 0.999)) if rhos else 0.0
     inflation = math.sqrt((1 + rho) / (1 - rho))
     cov = cov * inflation**2
-    cl = cov[:3, :3]
+    c_sD = cov[:3, :3]  # (ln G, ln a, ln sigma_D)
+    cl = T @ c_sD @ T.T  # (ln G, ln a, ln r)
+    se_sD = np.sqrt(np.clip(np.diag(c_sD), 0, None))
     se_ln = np.sqrt(np.clip(np.diag(cl), 0, None))
-    gvec = np.array([1.0, 0.5, -0.5])
-    se_ln_sD = math.sqrt(max(float(gvec @ cl @ gvec), 0.0))
     stderr = {"G": model.G * se_ln[0], "a": model.a * se_ln[1], "r": model.r * se_ln[2],
-              "sigma_D": model.sigma_D * se_ln_sD}
+              "sigma_D": model.sigma_D * se_sD[2]}
+
+    def corr(c):
+        d = np.sqrt(np.clip(np.diag(c), 1e-300, None))
+        return c / np.outer(d, d)
+
     offsets, rms = {}, {}
-    for (name, t, h, g, w, _), fi in zip(data, f0):
-        gm, _ = model_strain(model, t, h, float(fi), max_step)
-        off = float(np.mean(g - gm))
+    f0 = {}
+    for k, (name, t, prep, g, w, _) in enumerate(data):
+        f0[name] = float(f0g[gidx[k]])
+        gm, _, _ = prep.solve(model, [f0[name]])
+        off = float(np.mean(g - gm[0]))
         offsets[name] = off
-        rms[name] = float(np.sqrt(np.mean((gm + off - g) ** 2)))
-    return FitResult(model.G, model.a, model.r, model.sigma_D, stderr, cl, {d[0]: float(v) for d, v in zip(data, f0)},
-                     offsets, rms, N, dof, inflation, bool(sol.success), str(sol.message), int(sol.nfev),
-                     {"cov_log_full": cov, "rho_lag1": rho, "noise_scale": {d[0]: d[4] for d in data}})
+        rms[name] = float(np.sqrt(np.mean((gm[0] + off - g) ** 2)))
+    return FitResult(model.G, model.a, model.r, model.sigma_D, stderr, cl, f0, offsets, rms, N, dof, inflation,
+                     bool(sol.status > 0), str(sol.message), int(sol.nfev),
+                     {"cov_log_full": cov, "rho_lag1": rho, "noise_scale": {d[0]: d[4] for d in data},
+                      "njev": int(sol.njev or 0), "status": int(sol.status),
+                      "corr_G_a_r": corr(cl), "corr_G_a_sigmaD": corr(c_sD), "cond_scaled": cond,
+                      "f0_groups": {g_: float(v) for g_, v in zip(groups, f0g)},
+                      "f0_stderr_rel": {g_: float(math.sqrt(max(cov[3 + i, 3 + i], 0.0))) for i, g_ in enumerate(groups)},
+                      "start": {"G": G0, "sigma_D": sigma_D0, "a": float(math.exp(x0[1])),
+                                "a_candidates": [float(a) for a in candidates], "start_costs": costs},
+                      "cost": float(sol.cost)})
 
 
 def fitted_curve(fit: FitResult, rec: FitRecord, max_step: float | None = None) -> tuple[np.ndarray, np.ndarray]:

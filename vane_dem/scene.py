@@ -100,6 +100,11 @@ class Grains:
     friction: float = _f("float", 0.5)
     restitution: float = _f("float", 0.5)
     tangential: str = _f("str", "mindlin", choices=("mindlin", "linear_history"))
+    pair_style: str = _f("str", "granular", choices=("granular", "gran/hertz/history"),
+                         doc="contact formulation: LAMMPS pair_style granular (hertz/material, grains.tangential, "
+                             "velocity-independent restitution) or the classic gran/hertz/history (Hertz + "
+                             "Mindlin-type tangential spring, damping matched to grains.restitution at the "
+                             "vane-depth load; ~1.8x cheaper, has an /omp variant; grains.tangential ignored)")
     phi_nominal: float = _f("float", 0.6, doc="packing fraction assumed before the packing exists")
 
 
@@ -111,6 +116,9 @@ class Vane:
     thickness: float = _f("length", unit="m", doc="blade thickness = diameter of the vane spheres")
     blades: int = _f("int", 4)
     density: float = _f("float", 7800.0, unit="kg/m^3")
+    spacing: float = _f("float", 1.0, doc="grid spacing of the vane spheres / thickness, in [0.25, 1]: 1 = touching "
+                                          "spheres (a rough clump), smaller = overlapping spheres (a smoother "
+                                          "blade); the vane's mass and inertia do not depend on it")
 
 
 @dataclass(frozen=True)
@@ -158,6 +166,8 @@ class Numerics:
     checkpoint_interval: float = _f("float", 0.0, unit="s",
                                     doc="simulated time between checkpoints (0: duration/50; inf: none)")
     neigh_one: int = _f("int", 2000, doc="most neighbours per grain (LAMMPS neigh_modify one)")
+    omp_threads: int = _f("int", 0, doc="OpenMP threads per MPI rank (0: no OPENMP package; >= 1: 'package omp N' "
+                                        "+ 'suffix omp', needs grains.pair_style = gran/hertz/history)")
 
 
 _SECTIONS: dict[str, type] = {
@@ -493,6 +503,15 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
         raise InputError("grains.restitution", g["restitution"], "must be in (0, 1]")
     if not 0 < g["phi_nominal"] < 0.74:
         raise InputError("grains.phi_nominal", g["phi_nominal"], "must be in (0, 0.74)")
+    if not 0.25 <= s["vane"]["spacing"] <= 1.0:
+        raise InputError("vane.spacing", s["vane"]["spacing"], "must be in [0.25, 1] (grid spacing / thickness; "
+                                                               "1 = touching spheres)")
+    if not 0 <= s["numerics"]["omp_threads"] <= 64:
+        raise InputError("numerics.omp_threads", s["numerics"]["omp_threads"], "must be an integer in [0, 64]")
+    if s["numerics"]["omp_threads"] > 0 and s["grains"]["pair_style"] == "granular":
+        raise InputError("numerics.omp_threads", s["numerics"]["omp_threads"],
+                         "needs grains.pair_style = gran/hertz/history: pair_style granular has no /omp variant "
+                         "(parallelise it with MPI ranks instead)")
     if s["vane"]["blades"] < 2 or s["vane"]["blades"] > 12:
         raise InputError("vane.blades", s["vane"]["blades"], "must be an integer in [2, 12] (the letter's vane has 4)")
     if s["numerics"]["dt_fraction"] > 0.3:
@@ -589,14 +608,16 @@ def vane_spheres(sc: Scene) -> list[tuple[float, float, float]]:
     """Centres (x, y, z) of the vane spheres relative to the vane centre (m).
 
     One column on the axis plus, for each blade, columns out to R0; the grid
-    spacing is at most the thickness (touching or overlapping spheres, a rough
-    blade), and the outer and top/bottom edges sit exactly at R0 and +-H0/2.
+    spacing is at most ``vane.spacing`` times the thickness (1: touching
+    spheres, a rough blade; smaller: overlapping spheres, a smoother one), and
+    the outer and top/bottom edges sit exactly at R0 and +-H0/2.
     """
     v = sc.vane
     t = v.thickness
-    nr = max(1, math.ceil((v.R0 - t / 2) / t))
+    step = v.spacing * t
+    nr = max(1, math.ceil((v.R0 - t / 2) / step))
     dr = (v.R0 - t / 2) / nr
-    nz = max(2, math.ceil((v.H0 - t) / t) + 1)
+    nz = max(2, math.ceil((v.H0 - t) / step) + 1)
     zs = [-(v.H0 - t) / 2 + k * (v.H0 - t) / (nz - 1) for k in range(nz)]
     pts = [(0.0, 0.0, z) for z in zs]
     for b in range(v.blades):
@@ -608,10 +629,18 @@ def vane_spheres(sc: Scene) -> list[tuple[float, float, float]]:
 
 
 def vane_mass_inertia(sc: Scene) -> tuple[float, float, float, float]:
-    """Vane (mass kg, I_xx, I_yy, I_zz kg m^2) about its centre, from its spheres."""
+    """Vane (mass kg, I_xx, I_yy, I_zz kg m^2) about its centre, from its spheres.
+
+    Each sphere weighs ``density pi t^3 / 6`` times ``N(spacing 1) / N``, so
+    that a vane of overlapping spheres (``vane.spacing < 1``) has the mass of
+    the touching-sphere vane of the same size: its roughness changes, not its
+    inertia (to a few per cent, from the denser grid).
+    """
     t = sc.vane.thickness
-    m = sc.vane.density * math.pi * t**3 / 6
     pts = vane_spheres(sc)
+    n_touching = len(vane_spheres(sc)) if sc.vane.spacing == 1.0 else len(
+        vane_spheres(dataclasses.replace(sc, vane=dataclasses.replace(sc.vane, spacing=1.0))))
+    m = sc.vane.density * math.pi * t**3 / 6 * n_touching / len(pts)
     own = 0.4 * m * (t / 2) ** 2
     ixx = sum(m * (y * y + z * z) + own for x, y, z in pts)
     iyy = sum(m * (x * x + z * z) + own for x, y, z in pts)
@@ -622,6 +651,36 @@ def vane_mass_inertia(sc: Scene) -> tuple[float, float, float, float]:
 def inertia_eff(sc: Scene) -> float:
     """I_eff = vane I_zz + m r_p^2 (kg m^2)."""
     return vane_mass_inertia(sc)[3] + sc.mass * sc.atwood.pulley_radius**2
+
+
+def hertz_history_coeffs(sc: Scene) -> dict[str, float]:
+    """Coefficients of ``pair_style gran/hertz/history`` matching the scene's grains (SI).
+
+    LAMMPS's force is ``sqrt(delta R*) [kn delta - m* gamma_n v_n]`` normally
+    and ``sqrt(delta R*) [-kt xi - m* gamma_t v_t]`` tangentially (Coulomb
+    capped), with ``R* = Ri Rj/(Ri+Rj)`` and ``m*`` alike.  Hertz gives
+    ``kn = 4/3 E*``, ``E* = E / (2 (1 - nu^2))``; Mindlin's no-slip stiffness
+    ``8 G* a`` gives ``kt = 4 G / (2 - nu)``.  This damping (proportional to
+    sqrt(delta)) makes the restitution depend on the impact speed, so
+    ``gamma_n`` is chosen to give ``grains.restitution`` for two mean grains
+    linearised about the overlap of the vane-depth load ``P d^2``
+    (:func:`lithostatic_pressure`): stiffness ``k = 2 E* sqrt(R* delta0)``,
+    damping ratio ``beta = -ln e / sqrt(pi^2 + ln^2 e)``, ``gamma_n =
+    2 beta sqrt(k/m*) / sqrt(R* delta0)``; ``gamma_t = gamma_n / 2``.
+    """
+    g = sc.grains
+    e_star = g.youngs_modulus / (2 * (1 - g.poisson_ratio**2))
+    shear = g.youngs_modulus / (2 * (1 + g.poisson_ratio))
+    r_star = g.diameter / 4
+    m_star = 0.5 * g.density * math.pi * g.diameter**3 / 6
+    force = max(lithostatic_pressure(sc), 1e-12) * g.diameter**2
+    delta0 = (3 * force / (4 * e_star * math.sqrt(r_star))) ** (2 / 3)
+    k = 2 * e_star * math.sqrt(r_star * delta0)
+    lne = math.log(g.restitution)
+    beta = -lne / math.sqrt(math.pi**2 + lne**2)
+    gamma_n = 2 * beta * math.sqrt(k / m_star) / math.sqrt(r_star * delta0)
+    return {"kn": 4 / 3 * e_star, "kt": 4 * shear / (2 - g.poisson_ratio), "gamma_n": gamma_n,
+            "gamma_t": 0.5 * gamma_n}
 
 
 def lithostatic_pressure(sc: Scene) -> float:

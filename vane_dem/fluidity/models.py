@@ -30,8 +30,31 @@ import numpy as np
 from ..errors import InputError, require_finite, require_positive
 
 
+class _Scales:
+    """The stress and strain scales shared by both models (needs G, a, r)."""
+
+    G: float
+    a: float
+    r: float
+
+    @property
+    def sigma_D(self) -> float:
+        """Dynamical yield stress G sqrt(a/r), Pa (the stress scale of the general model)."""
+        return self.G * math.sqrt(self.a / self.r)
+
+    @property
+    def gamma_c(self) -> float:
+        """Strain scale sigma_D / G = sqrt(a/r), dimensionless."""
+        return math.sqrt(self.a / self.r)
+
+    def _check_scales(self) -> None:
+        require_positive("G", self.G)
+        require_positive("a", self.a)
+        require_positive("r", self.r)
+
+
 @dataclass(frozen=True)
-class SimpleModel:
+class SimpleModel(_Scales):
     """The simple fluidity model (G, a, r) of Eqs. (1)-(2).
 
     Parameters
@@ -49,19 +72,7 @@ class SimpleModel:
     r: float
 
     def __post_init__(self):
-        require_positive("G", self.G)
-        require_positive("a", self.a)
-        require_positive("r", self.r)
-
-    @property
-    def sigma_D(self) -> float:
-        """Dynamical yield stress G sqrt(a/r), Pa."""
-        return self.G * math.sqrt(self.a / self.r)
-
-    @property
-    def gamma_c(self) -> float:
-        """Strain scale sigma_D / G = sqrt(a/r), dimensionless."""
-        return math.sqrt(self.a / self.r)
+        self._check_scales()
 
     @classmethod
     def from_threshold(cls, G: float, a: float, sigma_D: float) -> "SimpleModel":
@@ -80,7 +91,7 @@ class SimpleModel:
 
 
 @dataclass(frozen=True)
-class GeneralModel:
+class GeneralModel(_Scales):
     """The general fluidity model of the appendix, Eq. (Ap4) with epsilon = 0.
 
     Parameters
@@ -106,24 +117,12 @@ class GeneralModel:
     nu: float = 2.0
 
     def __post_init__(self):
-        require_positive("G", self.G)
-        require_positive("a", self.a)
-        require_positive("r", self.r)
+        self._check_scales()
         for name in ("alpha", "lam", "nu"):
             require_positive(name, getattr(self, name), allow_zero=True)
         if self.nu < self.lam:
             raise InputError("nu", self.nu, f"must be >= lambda = {self.lam} (the rate term is singular at zero strain rate otherwise)")
         require_finite("alpha", self.alpha)
-
-    @property
-    def sigma_D(self) -> float:
-        """Stress scale G sqrt(a/r), Pa (the threshold of the simple-model case)."""
-        return self.G * math.sqrt(self.a / self.r)
-
-    @property
-    def gamma_c(self) -> float:
-        """Strain scale sqrt(a/r), dimensionless."""
-        return math.sqrt(self.a / self.r)
 
     @property
     def is_simple(self) -> bool:

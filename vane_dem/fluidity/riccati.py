@@ -70,10 +70,28 @@ def magnus_steps(model: SimpleModel, history, nodes: np.ndarray) -> np.ndarray:
         on (v, w) matters for f = w/v), each scaled to unit max-norm.
     """
     h = np.diff(nodes)
+    t1, t2 = gauss_points(nodes)
+    return magnus_from_stress(model, h, history.sigma(t1), history.rate(t1), history.sigma(t2), history.rate(t2))
+
+
+def gauss_points(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two Gauss-Legendre points of each interval of ``nodes`` (where :func:`magnus_steps` samples the stress)."""
+    h = np.diff(nodes)
     tm = 0.5 * (nodes[1:] + nodes[:-1])
-    t1, t2 = tm - _SQ3_6 * h, tm + _SQ3_6 * h
-    a0, a1, a2 = _coefficients(model, history, t1)
-    b0, b1, b2 = _coefficients(model, history, t2)
+    return tm - _SQ3_6 * h, tm + _SQ3_6 * h
+
+
+def magnus_from_stress(model: SimpleModel, h, s1, sd1, s2, sd2) -> np.ndarray:
+    """:func:`magnus_steps` from the stress and its rate already sampled at the Gauss points.
+
+    ``h`` are the interval lengths (s), ``s1, sd1`` / ``s2, sd2`` the stress
+    (Pa) and stress rate (Pa/s) at the first / second Gauss point of each
+    interval (:func:`gauss_points`).  Lets a caller that integrates the same
+    history under many models (a fit) sample the history once.
+    """
+    k = model.r / model.G**2
+    a0, a1, a2 = k * sd1 * sd1, 2.0 * k * s1 * sd1, k * s1 * s1 - model.a
+    b0, b1, b2 = k * sd2 * sd2, 2.0 * k * s2 * sd2, k * s2 * s2 - model.a
     # Omega = h/2 (A1 + A2) + sqrt(3)/12 h^2 [A2, A1], with A = [[0, -q2], [q0, q1]]
     o11 = np.zeros_like(h)
     o12 = -0.5 * h * (a2 + b2)
@@ -128,12 +146,23 @@ def prefix_products(M: np.ndarray) -> np.ndarray:
     a record of 10^6 steps costs ~20 numpy operations instead of 10^6 Python
     iterations.  Scaling by positive numbers keeps the projective action.
     """
-    P = M.copy()
+    # the four entries as separate contiguous arrays: 2x2 products written out are several
+    # times faster than batched ``@`` on (n, 2, 2) stacks
+    p11, p12, p21, p22 = (np.ascontiguousarray(M[:, i, j]) for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)))
     d = 1
-    n = P.shape[0]
+    n = M.shape[0]
     while d < n:
-        P[d:] = _normalise(P[d:] @ P[:-d])
+        a11, a12, a21, a22 = p11[d:], p12[d:], p21[d:], p22[d:]
+        b11, b12, b21, b22 = p11[:-d], p12[:-d], p21[:-d], p22[:-d]
+        c11 = a11 * b11 + a12 * b21
+        c12 = a11 * b12 + a12 * b22
+        c21 = a21 * b11 + a22 * b21
+        c22 = a21 * b12 + a22 * b22
+        sc = np.maximum(np.maximum(np.abs(c11), np.abs(c12)), np.maximum(np.abs(c21), np.abs(c22)))
+        p11[d:], p12[d:], p21[d:], p22[d:] = c11 / sc, c12 / sc, c21 / sc, c22 / sc
         d *= 2
+    P = np.empty(M.shape)
+    P[:, 0, 0], P[:, 0, 1], P[:, 1, 0], P[:, 1, 1] = p11, p12, p21, p22
     return P
 
 

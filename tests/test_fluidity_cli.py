@@ -1,0 +1,98 @@
+"""The ``vane-dem theory`` commands: JSON keys, refusals, HDF5 trajectories, appendix figures."""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vane_dem import cli, storage
+from vane_dem.fluidity import theory
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
+
+
+def run_cli(capsys, *argv):
+    code = cli.main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_predict_json_keys_and_values(capsys):
+    code, out, _ = run_cli(capsys, "theory", "predict", "--G", "1e5", "--sigma-d", "1240", "--sigma0", "1100",
+                           "--delta", "7.5", "--freq", "0.01", "--waveform", "triangle", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert {"f_star", "eta", "gamma_dot_inf", "regime"} <= set(d)
+    expect = theory.predict(1e5, 1240, 1100, 4 * 7.5 * 0.01)
+    assert d["f_star"] == pytest.approx(expect.f_star) and d["regime"] == "subthreshold"
+
+
+def test_predict_flow_regime_is_not_nan(capsys):
+    code, out, _ = run_cli(capsys, "theory", "predict", "--G", "1e5", "--sigma-d", "1000", "--sigma0", "1000",
+                           "--delta", "1", "--freq", "1", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["regime"] == "flow" and d["f_star"] is None and "NaN" not in out
+
+
+def test_steady_json_keys(capsys):
+    code, out, _ = run_cli(capsys, "theory", "steady", "--G", "1e4", "--a", "1", "--r", "100", "--sigma0", "700",
+                           "--delta", "5", "--freq", "1", "--waveform", "triangle", "--json")
+    d = json.loads(out)
+    assert code == 0
+    assert d["eta"] == pytest.approx(700 / d["gamma_dot_mean"])
+    assert d["periods_to_converge"] > 0 and d["f_mean"] > 0
+
+
+@pytest.mark.parametrize("arg,value", [("--G", "-1"), ("--delta", "0"), ("--delta", "-2"), ("--freq", "0"),
+                                       ("--sigma0", "nan"), ("--G", "inf"), ("--freq", "abc")])
+def test_bad_numbers_are_one_line_exit_2(capsys, arg, value):
+    argv = {"--G": "1e4", "--sigma-d": "1000", "--sigma0": "500", "--delta": "5", "--freq": "1"}
+    argv[arg] = value
+    flat = [x for kv in argv.items() for x in kv]
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["theory", "predict", *flat])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert arg in err and value in err and "allowed" in err
+
+
+def test_simulate_writes_a_complete_record_with_units(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    code, _, _ = run_cli(capsys, "theory", "simulate", "--G", "1e4", "--a", "1", "--r", "100", "--sigma0", "700",
+                         "--delta", "50", "--freq", "1", "--ramp-rate", "100", "--t-w", "5", "--periods", "200",
+                         "--samples", "800", "--out", str(out))
+    assert code == 0
+    rec = storage.read_record(out)
+    assert rec.status == "complete" and len(rec) == 800
+    assert rec.units["f"] == "1/s" and rec.units["sigma"] == "Pa" and rec.units["time"] == "s"
+    assert np.all(rec["f"] >= 0) and rec["gamma"][-1] > rec["gamma"][0]
+    assert rec["time"][-1] == pytest.approx(7.0 + 5.0 + 200.0)
+    assert rec.meta["model"]["sigma_D"] == pytest.approx(1000.0)
+    # refuses to overwrite without --overwrite, before any work
+    code = cli.main(["theory", "simulate", "--G", "1e4", "--a", "1", "--r", "100", "--sigma0", "700", "--delta", "50",
+                     "--freq", "1", "--out", str(out)])
+    assert code == 2 and "--overwrite" in capsys.readouterr().err
+
+
+def test_appendix_figures(tmp_path):
+    import fig_appendix
+
+    curves = fig_appendix.exponent_curves(t_end=3e3, n_out=60)
+    final = {ex: f[-1] for ex, (t, f) in curves.items()}
+    # finite fluidity iff nu != lambda: (2, 1, 1) keeps ageing as 1/t, the others plateau
+    t = curves[(2.0, 1.0, 1.0)][0]
+    assert final[(2.0, 1.0, 1.0)] * t[-1] == pytest.approx(1.0 / (1.0 - 0.7), rel=0.1)
+    for ex in [(2.0, 0.0, 2.0), (2.0, 1.0, 2.0), (1.0, 0.0, 1.0)]:
+        assert final[ex] > 10 * final[(2.0, 1.0, 1.0)]
+    series = fig_appendix.random_forcing(quick=True)
+    for s, y in series.values():
+        small = s < 0.5
+        assert np.allclose(y[small], s[small] / np.sqrt(1 - s[small] ** 2), rtol=0.02)
+    assert fig_appendix.main(["--out", str(tmp_path), "--quick"]) == 0
+    for name in ("appendix_exponents.png", "appendix_random_forcing.png"):
+        data = (tmp_path / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
