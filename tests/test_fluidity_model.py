@@ -25,18 +25,19 @@ def reference(model, history, t_eval, f0, rtol=1e-12):
 
 
 def test_constant_stress_creep_is_logarithmic():
-    """Below threshold f -> 1/(a (1 - s^2) t) and the strain grows as ln t."""
-    s = 0.7
-    t = np.concatenate([[0.0], np.geomspace(1e-3, 1e7, 600)])
-    tr = integrate_simple(MODEL, stress.Constant(s * MODEL.sigma_D), t, 2.0)
-    f_exact = theory.creep_fluidity(t, 2.0, MODEL.a, s)
+    """Below threshold f -> 1/(a (1 - s^2) t) and the strain grows as ln t, from f = 1e3 to 1e-10 1/s."""
+    s, f0 = 0.7, 1e3
+    t = np.concatenate([[0.0], np.geomspace(1e-6, 2e10, 1200)])
+    tr = integrate_simple(MODEL, stress.Constant(s * MODEL.sigma_D), t, f0)
+    assert tr.f[-1] < 1e-10
+    f_exact = theory.creep_fluidity(t, f0, MODEL.a, s)
     assert np.max(np.abs(tr.f / f_exact - 1)) < 1e-12
     late = t > 1e5
-    assert np.allclose(tr.f[late] * MODEL.a * (1 - s * s) * t[late], 1.0, rtol=1e-4)
-    g_exact = theory.creep_strain(t, 2.0, MODEL.a, s, MODEL.gamma_c)
+    assert np.allclose(tr.f[late] * MODEL.a * (1 - s * s) * t[late], 1.0, rtol=1e-7)
+    g_exact = theory.creep_strain(t, f0, MODEL.a, s, MODEL.gamma_c)
     assert np.max(np.abs(tr.gamma[1:] / g_exact[1:] - 1)) < 1e-6
     # logarithmic: equal strain increments per decade at late times
-    dec = np.interp([1e5, 1e6, 1e7], t, tr.gamma)
+    dec = np.interp([1e7, 1e8, 1e9], t, tr.gamma)
     assert np.diff(dec)[1] == pytest.approx(np.diff(dec)[0], rel=1e-3)
 
 
