@@ -78,7 +78,8 @@ def bench_mpi(name: str, grains: int, ranks: int, nsteps: int) -> None:
     sc = scene.load_scene(name)
     # a wider cell keeps the shape: R scales with sqrt(N) at fixed fill height
     scale = math.sqrt(grains / sc.n_grains)
-    over = {"_scene": name, "grains.count": grains, "cell.R": sc.cell.R * scale,
+    # a taller box leaves the random insertion room for exactly `grains` grains
+    over = {"_scene": name, "grains.count": grains, "cell.R": sc.cell.R * scale, "cell.H": sc.cell.H * 1.3,
             "protocol.ramp_rate": float("inf"), "protocol.modulation_time": 0.0}
     dt = scene.timestep(sc)
     over["protocol.t_w"] = nsteps * dt

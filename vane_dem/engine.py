@@ -672,12 +672,18 @@ def _run(L: _Lmp, sc: Scene, out: Path, packing: Packing, progress: bool, overwr
     L.set_vars({"tip": tip})
     L.file("record.in")
     dump_path = out.with_suffix(".dump")
-    if sc.sampling.dump_interval > 0 and root:
+    # LAMMPS commands are collective: every rank defines the dump, LAMMPS writes it from rank 0
+    if sc.sampling.dump_interval > 0:
         nd = max(1, int(round(sc.sampling.dump_interval / dt)))
-        L.cmd(f"dump traj all custom {nd} {dump_path} id type x y z radius vx vy vz")
+        # only the grains (group "grains" = type 1; the vane's spheres are type 2) and only the columns the
+        # rearrangement analysis reads (vane_dem.trajectory.DUMP_COLUMNS), in its format
+        from .trajectory import dump_command
+
+        for line in dump_command(group="grains", every=nd, path=dump_path, dump_id="traj").splitlines():
+            L.cmd(line)
         if state is not None:
             # drop frames written after the checkpoint; the checkpoint's own frame is already there
-            if dump_path.exists():
+            if root and dump_path.exists():
                 os.truncate(dump_path, min(int(state.get("dump_bytes") or 0), dump_path.stat().st_size))
             L.cmd(f"dump_modify traj append yes delay {int(state['step']) + 1}")
     meta = {

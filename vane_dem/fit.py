@@ -12,14 +12,22 @@ model is driven by :class:`vane_dem.fluidity.stress.Sampled` of that stress
 fitted sample ``t_i0`` with fluidity ``f_i0``.  Free parameters, all fitted
 in logarithms so that they stay positive and the steps are relative:
 
-* ``ln G, ln a, ln r`` -- shared by every record;
-* ``ln f_i0`` -- **one initial fluidity per record**, fitted: the DEM loads
-  the packing with a step (or ramp) and the fluidity just after the load is
-  not observable otherwise;
+* ``ln G, ln a, ln sigma_D`` -- shared by every record (``r = a (G /
+  sigma_D)^2``; sigma_D rather than r because r alone is tied to G and a);
+* ``ln f0`` -- **one initial fluidity per record** (or per
+  ``FitRecord.f0_group``), fitted: the DEM loads the packing with a step (or
+  ramp) and the fluidity just after the load is not observable otherwise;
 * a strain offset per record -- *projected out* (variable projection): for
   any model the best offset is the mean residual, so residuals are centred per
   record.  The Jacobian of the centred residuals gives the right covariance
   for the other parameters.
+
+Cost: each record's history is sampled once (:class:`Prepared`); one
+evaluation is one Magnus pass and one prefix product per record (~1 ms for
+~500 samples).  The Jacobian is by central differences: the f0 columns reuse
+the record's propagators (only the Moebius action depends on f0), the three
+shared columns cost six more integrations per record.  :func:`fit_multistart`
+runs several starts (the DEM cost has several basins) and keeps the lowest.
 
 Residuals are strain differences divided by a per-record noise scale (the
 RMS of the record's second differences, a model-free estimate of the
@@ -39,6 +47,7 @@ residuals.  The standard errors of G, a, r, sigma_D are
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -205,6 +214,10 @@ class Prepared:
         self.rate_t = hist.rate(nodes[self.idx])
 
     def solve(self, model: SimpleModel, f0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # trial models may diverge
+            return self._solve(model, f0)
+
+    def _solve(self, model: SimpleModel, f0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Strain (zero at ``t[0]``), fluidity and the last alive output index, for each initial fluidity.
 
         Returns ``gamma`` and ``f`` of shape ``(len(f0), len(t))`` and ``last``
@@ -282,6 +295,7 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
     """
     if not records:
         raise InputError("records", 0, "need at least one record to fit")
+    t_start = time.perf_counter()
     data = []
     for rec in records:
         t, s, g = rec.window()
@@ -370,8 +384,9 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
     trials = [start(a) for a in candidates]
     costs = [float(np.sum(residuals(x) ** 2)) for x in trials]
     x0 = trials[int(np.argmin(costs))]
-    sol = least_squares(residuals, x0, jac=jacobian, method="trf", x_scale="jac", max_nfev=max_nfev,
-                        ftol=1e-10, xtol=1e-10, gtol=1e-10)
+    with np.errstate(over="ignore", invalid="ignore"):  # trial steps of the optimiser may overflow the cost
+        sol = least_squares(residuals, x0, jac=jacobian, method="trf", x_scale="jac", max_nfev=max_nfev,
+                            ftol=1e-10, xtol=1e-10, gtol=1e-10)
     x = sol.x
     model = model_of(x[:3])
     f0g = np.exp(x[3:])
@@ -380,9 +395,6 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
     s2 = float(np.sum(res**2)) / dof
     J = jacobian(x)
     JTJ = J.T @ J
-    # conditioning, with the columns scaled to unit norm (independent of the units of the parameters)
-    cn = np.sqrt(np.clip(np.diag(JTJ), 1e-300, None))
-    cond = float(np.linalg.cond(JTJ / np.outer(cn, cn)))
     cov = np.linalg.pinv(JTJ) * s2
     # correlated residuals: fewer independent samples than N
     rhos = []
@@ -406,6 +418,8 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
         d = np.sqrt(np.clip(np.diag(c), 1e-300, None))
         return c / np.outer(d, d)
 
+    # conditioning of the shared parameters: eigenvalue ratio of their correlation matrix (1 = independent)
+    cond = {"G_a_r": float(np.linalg.cond(corr(cl))), "G_a_sigmaD": float(np.linalg.cond(corr(c_sD)))}
     offsets, rms = {}, {}
     f0 = {}
     for k, (name, t, prep, g, w, _) in enumerate(data):
@@ -418,12 +432,49 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
                      bool(sol.status > 0), str(sol.message), int(sol.nfev),
                      {"cov_log_full": cov, "rho_lag1": rho, "noise_scale": {d[0]: d[4] for d in data},
                       "njev": int(sol.njev or 0), "status": int(sol.status),
-                      "corr_G_a_r": corr(cl), "corr_G_a_sigmaD": corr(c_sD), "cond_scaled": cond,
+                      "corr_G_a_r": corr(cl), "corr_G_a_sigmaD": corr(c_sD), "cond_corr": cond, "chi2_red": 2.0 * float(sol.cost) / dof,
+                      "wall_s": time.perf_counter() - t_start,
                       "f0_groups": {g_: float(v) for g_, v in zip(groups, f0g)},
                       "f0_stderr_rel": {g_: float(math.sqrt(max(cov[3 + i, 3 + i], 0.0))) for i, g_ in enumerate(groups)},
                       "start": {"G": G0, "sigma_D": sigma_D0, "a": float(math.exp(x0[1])),
                                 "a_candidates": [float(a) for a in candidates], "start_costs": costs},
                       "cost": float(sol.cost)})
+
+
+def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,), **kw) -> FitResult:
+    """:func:`fit_records` from several starting thresholds; the lowest-cost optimum, with every optimum found.
+
+    Every pair of ``sigma_D0s`` and ``a0s`` is a start.  The cost of a real (DEM) record set can have several basins -- e.g. one
+    with G at the elastic modulus and one with a far stiffer G and sigma_D
+    just above the largest held stress.  Each start is a full, converged fit;
+    ``extra["local_minima"]`` lists the distinct optima (parameters,
+    standard errors, cost, reduced chi^2, converged), lowest cost first.
+    """
+    results = []
+    for sD in sigma_D0s:
+        for a0 in a0s:  # None: the best of fit_records' own start candidates
+            try:
+                results.append(fit_records(records, G0=G0, sigma_D0=float(sD), a0=a0, **kw))
+            except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+                continue
+    if not results:
+        raise InputError("records", len(records), "no start of the fluidity fit gave a finite optimum")
+    results.sort(key=lambda r: r.extra["cost"])
+    minima = []
+    for r in results:
+        v = np.log([r.G, r.a, r.sigma_D])
+        if any(np.max(np.abs(v - np.log([m["G"], m["a"], m["sigma_D"]]))) < 0.01 for m in minima):
+            continue
+        minima.append({"G": r.G, "a": r.a, "r": r.r, "sigma_D": r.sigma_D, "stderr": dict(r.stderr),
+                       "cost": r.extra["cost"], "chi2_red": r.extra["chi2_red"], "converged": r.success,
+                       "nfev": r.nfev, "start_sigma_D": r.extra["start"]["sigma_D"],
+                       "start_a": r.extra["start"]["a"], "f0": r.extra["f0_groups"]})
+    best = results[0]
+    best.extra["local_minima"] = minima
+    best.extra["n_starts"] = len(results)
+    best.extra["wall_s_all_starts"] = float(sum(r.extra["wall_s"] for r in results))
+    best.extra["nfev_all_starts"] = int(sum(r.nfev for r in results))
+    return best
 
 
 def fitted_curve(fit: FitResult, rec: FitRecord, max_step: float | None = None) -> tuple[np.ndarray, np.ndarray]:

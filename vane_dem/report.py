@@ -79,13 +79,27 @@ def build_summary(sc, spec, res: dict) -> dict:
         "creep": res["creep"],
         "fig3_lines": res["fig3_lines"],
         "fit": None if fres is None else {
-            "method": "scipy least_squares in (ln G, ln a, ln r, ln f0 per record); strain offset per record projected "
-                      "out; model driven by the applied stress (drive law on a grid 2x finer than the record, "
-                      "checked equal to the recorded sigma at the samples); initial fluidity fitted per record",
-            "success": fres.success, "message": fres.message, "nfev": fres.nfev, "n_samples": fres.n_samples,
-            "dof": fres.dof, "stderr_inflation": fres.inflation, "residual_lag1_correlation": fres.extra["rho_lag1"],
-            "f0": fres.f0, "rms_residual": fres.rms_residual, "start": res.get("fit_start"),
+            "method": "scipy least_squares (trf, x_scale='jac', analytic-structure Jacobian: central differences "
+                      "with the history sampled once per record and all initial fluidities of a record sharing one "
+                      "propagator) in (ln G, ln a, ln sigma_D, ln f0 per sigma0); r = a (G/sigma_D)^2; strain offset "
+                      "per record projected out; model driven by the applied stress (drive law on a grid 2x finer "
+                      "than the record, checked equal to the recorded sigma at the samples); the first fit_skip after "
+                      "the load (inertial ringing, outside the model) left out; several starts, lowest cost kept",
+            "success": fres.success, "converged": fres.success, "message": fres.message, "nfev": fres.nfev,
+            "njev": fres.extra.get("njev"), "wall_s": fres.extra.get("wall_s"),
+            "n_starts": fres.extra.get("n_starts", 1), "nfev_all_starts": fres.extra.get("nfev_all_starts", fres.nfev),
+            "wall_s_all_starts": fres.extra.get("wall_s_all_starts", fres.extra.get("wall_s")),
+            "analysis_fit_wall_s": res.get("fit_wall_s"),
+            "n_samples": fres.n_samples, "dof": fres.dof, "chi2_red": fres.extra.get("chi2_red"),
+            "stderr_inflation": fres.inflation, "residual_lag1_correlation": fres.extra["rho_lag1"],
+            "f0": fres.f0, "f0_groups": fres.extra.get("f0_groups"), "rms_residual": fres.rms_residual,
+            "noise_scale": fres.extra.get("noise_scale"), "start": res.get("fit_start"),
             "cov_log": fres.cov_log.tolist(),
+            "corr_ln_G_a_r": np.asarray(fres.extra["corr_G_a_r"]).tolist() if "corr_G_a_r" in fres.extra else None,
+            "corr_ln_G_a_sigmaD": (np.asarray(fres.extra["corr_G_a_sigmaD"]).tolist()
+                                   if "corr_G_a_sigmaD" in fres.extra else None),
+            "cond_corr": fres.extra.get("cond_corr"),
+            "local_minima": fres.extra.get("local_minima"),
         },
         "fit_error": res.get("fit_error"),
         "study": spec.as_dict(),
@@ -93,6 +107,11 @@ def build_summary(sc, spec, res: dict) -> dict:
                  for k, v in res.get("info", {}).items()},
         "timing": res.get("timing", {}),
     }
+    rea = [{k: v for k, v in e.items() if not k.startswith("_")} for e in res.get("rearrangements") or []]
+    for e in rea:
+        if e.get("status") == "complete":
+            e["maps_figure"] = f"fig_events_{e['name']}.png"
+    summary["rearrangements"] = rea
     n_unres = sum(1 for p in res["points"] if p.get("status") == "complete" and not p.get("resolved"))
     summary["unresolved_points"] = n_unres
     return _finite_or_none(summary)
@@ -268,6 +287,80 @@ def write_csvs(res: dict, out: Path) -> list[Path]:
     return paths
 
 
+def _fit_section(f: dict, summary: dict) -> list[str]:
+    """The fluidity fit: how it ran, how well conditioned it is, whether the model describes the records."""
+    L = []
+    st = f.get("start") or {}
+    L.append(f"Fit: {f['n_samples']} strain samples from {len(f['f0'])} records (creep holds and modulated runs "
+             f"together), from {st.get('fit_skip_s', 0):g} s after the load on; converged: **{f['converged']}** "
+             f"({f['message']}); best start {f['nfev']} evaluations, {f.get('n_starts', 1)} starts "
+             f"{f.get('nfev_all_starts')} evaluations in {_g(f.get('wall_s_all_starts'), 2)} s. One initial "
+             "fluidity per σ0 (the runs at one σ0 are loaded alike and agree until the modulation starts). "
+             f"Standard errors from the Jacobian and the residual scale, inflated ×{f['stderr_inflation']:.2g} for "
+             f"the residuals' lag-1 correlation {f['residual_lag1_correlation']:.2f}. The errors are statistical "
+             "only: they do not cover the model's own inadequacy for this DEM.")
+    L.append("")
+    L.append("The first part of each hold is left out because a step load rings the vane and the packing "
+             "(inertia, elastic waves) for a few ms, and the fluidity model has no inertia: fitted through it, "
+             "that transient dominates the residuals and G, a and r become degenerate (G·a ≈ const).")
+    L.append("")
+    cr = f.get("corr_ln_G_a_r")
+    if cr:
+        L.append("Correlation matrix of the fitted (ln G, ln a, ln r) "
+                 f"(condition number {_g((f.get('cond_corr') or {}).get('G_a_r'), 3)}; in (ln G, ln a, ln σ_D) "
+                 f"{_g((f.get('cond_corr') or {}).get('G_a_sigmaD'), 3)}):")
+        L.append("")
+        L.append("| | ln G | ln a | ln r |")
+        L.append("|---|---|---|---|")
+        for name, row in zip(("ln G", "ln a", "ln r"), cr):
+            L.append(f"| {name} | " + " | ".join(f"{v:+.3f}" for v in row) + " |")
+        L.append("")
+        pairs = []
+        for names, c in ((("ln G", "ln a", "ln r"), cr), (("ln G", "ln a", "ln σ_D"), f.get("corr_ln_G_a_sigmaD"))):
+            if c:
+                pairs += [(abs(c[i][j]), c[i][j], names[i], names[j]) for i in range(3) for j in range(i + 1, 3)]
+        _, worst, n1, n2 = max(pairs)
+        cond = max([math.inf if v is None else v for v in (f.get("cond_corr") or {}).values()] or [0.0])
+        if abs(worst) > 0.95 or cond > 1e3:
+            L.append(f"**Identifiability.** The largest parameter correlation is {worst:+.4f} ({n1}, {n2}) and the "
+                     f"condition number of the correlation matrix reaches {cond:.2g}: the records constrain a "
+                     "combination of the parameters much better than each one; the individual standard errors are "
+                     "those of a nearly degenerate fit.")
+            L.append("")
+    mins = f.get("local_minima") or []
+    if len(mins) > 1:
+        L.append("The cost has several minima (each a converged fit from a different start); the lowest is kept:")
+        L.append("")
+        L.append("| G (Pa) | a | r | σ_D (Pa) | cost | reduced χ² | converged |")
+        L.append("|---|---|---|---|---|---|---|")
+        for m in mins:
+            se = m.get("stderr") or {}
+            L.append(f"| {m['G']:.3g} ± {_g(se.get('G'), 2)} | {m['a']:.3g} ± {_g(se.get('a'), 2)} | "
+                     f"{m['r']:.3g} ± {_g(se.get('r'), 2)} | {m['sigma_D']:.3g} ± {_g(se.get('sigma_D'), 2)} | "
+                     f"{m['cost']:.4g} | {m['chi2_red']:.3g} | {m['converged']} |")
+        L.append("")
+    G0 = st.get("G0")
+    G = (summary.get("G") or {}).get("value")
+    if G0 and G and (G / G0 > 2.0 or G0 / G > 2.0):
+        L.append(f"**Modulus.** The fitted G = {G:.3g} Pa differs from the elastic modulus of the in-phase response "
+                 f"to the modulation, {G0:.3g} Pa, by a factor {max(G / G0, G0 / G):.2g}: the best fit buys the drift "
+                 "at the expense of the elastic response, so one parameter set of the simple model does not "
+                 "describe both in this DEM.")
+        L.append("")
+    chi2 = f.get("chi2_red")
+    if chi2 is not None:
+        noise = f.get("noise_scale") or {}
+        per = ", ".join(f"{k} {v / noise[k]:.2g}" if noise.get(k) else f"{k} {v:.2g}"
+                        for k, v in (f.get("rms_residual") or {}).items())
+        verdict = ("the model describes the records to within their noise" if chi2 < 2 else
+                   "the model does **not** describe the DEM records to within their noise (a systematic mismatch, "
+                   "not noise)")
+        L.append(f"**Adequacy.** Reduced χ² = {chi2:.3g}: {verdict}. RMS residual per record in units of its "
+                 f"sample noise: {per}.")
+        L.append("")
+    return L
+
+
 def render_markdown(sc, spec, res: dict, summary: dict) -> str:
     L = [f"# vane_dem study: scene `{sc.name}`", ""]
     L.append("Granular vane rheometer driven as an Atwood machine (LAMMPS DEM, "
@@ -285,11 +378,7 @@ def render_markdown(sc, spec, res: dict, summary: dict) -> str:
     L.append("")
     f = summary.get("fit")
     if f:
-        L.append(f"Fit: {f['n_samples']} strain samples from {len(f['f0'])} records (creep holds and modulated runs "
-                 f"together), {f['nfev']} evaluations, converged: {f['success']}. Initial fluidity fitted per record. "
-                 f"Standard errors from the Jacobian and the residual scale, inflated ×{f['stderr_inflation']:.2g} for "
-                 f"the residuals' lag-1 correlation {f['residual_lag1_correlation']:.2f} (a smooth model mismatch). "
-                 "The errors are statistical only: they do not cover the model's own inadequacy for this DEM.")
+        L.extend(_fit_section(f, summary))
     elif summary.get("fit_error"):
         L.append(f"Fit failed: {summary['fit_error']}")
     L.append("")
@@ -363,12 +452,84 @@ def render_markdown(sc, spec, res: dict, summary: dict) -> str:
     L.append("")
     L.append("Each record fitted (grey: DEM, blue: the fluidity model under the same stress).")
     L.append("")
+    L.extend(_events_section(summary))
     L.append("## Files")
     L.append("")
     L.append("`study.h5` (all runs and fits, layout in `vane_dem.storage`), `summary.json`, `runs/*.h5` (raw records), "
              "`csv/*.csv` (time, torque, angle, shear stress, shear strain, shear rate).")
     L.append("")
     return "\n".join(L)
+
+
+def fig_events(res: dict, out: Path) -> list[Path]:
+    """Rearrangement figures: the event rate of every run against time (with k f(t) of the fitted model) and each run's space-time maps."""
+    from . import rearrangements as rea
+
+    entries = [e for e in res.get("rearrangements") or [] if e.get("status") == "complete"]
+    if not entries:
+        return []
+    plt = _plt()
+    paths = []
+    fig, axes = plt.subplots(len(entries), 1, figsize=(7, 1.9 * len(entries) + 0.6), squeeze=False, sharex=True)
+    for ax, e in zip(axes[:, 0], entries):
+        ax.plot(e["times"], e["rate"], ".-", lw=0.8, color="0.3", label="event rate (DEM)")
+        c = e.get("correlation")
+        fl = e.get("fluidity")
+        if c and fl and c.get("k"):
+            ax.plot(fl["times"], np.asarray(fl["f"]) / c["k"], color="tab:blue", lw=0.8,
+                    label=f"f(t) / k, fitted model (r = {c['pearson_r']:.2f})")
+        ax.set_ylabel("m⁻³ s⁻¹", fontsize=7)
+        ax.set_title(e["name"], fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6)
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.tight_layout()
+    storage.save_figure(fig, out / "fig_events_rate.png", dpi=110)
+    plt.close(fig)
+    paths.append(out / "fig_events_rate.png")
+    for e in entries:
+        paths.append(rea.plot_event_maps(e["_results"], out / f"fig_events_{e['name']}.png", title=e["name"]))
+    return paths
+
+
+def _events_section(summary: dict) -> list[str]:
+    rea = summary.get("rearrangements") or []
+    if not rea:
+        return []
+    st = summary.get("study") or {}
+    L = ["## Rearrangements", ""]
+    L.append("D2min events (threshold "
+             f"{st.get('events_threshold', 0.05):g} d², window {st.get('events_lag', 2)} dump frames) in the "
+             "annulus R0 < r < R over the whole bed, from each run's grain dump; f(t) is the fitted model integrated "
+             "under the run's recorded stress from the fit window's start with its fitted initial fluidity; "
+             "k is the constant of f = k × rate (least squares through the origin, standard error for AR(1) "
+             "residuals).")
+    L.append("")
+    L.append("| run | windows | events | mean rate (m⁻³ s⁻¹) | Pearson r (rate, f) | n_eff | k (m³) |")
+    L.append("|---|---|---|---|---|---|---|")
+    for e in rea:
+        if e.get("status") != "complete":
+            L.append(f"| {e['name']} | {e.get('reason', 'failed')} | | | | | |")
+            continue
+        a = e.get("analysis") or {}
+        c = e.get("correlation")
+        if c:
+            k = f"{c['k']:.3g} ± {c['k_stderr']:.2g}" if c.get("k") is not None and c.get("k_stderr") is not None else "—"
+            L.append(f"| {e['name']} | {a.get('n_windows')} | {_g(a.get('events_total'))} | "
+                     f"{_g(a.get('mean_rate_per_m3_s'))} | {_g(c.get('pearson_r'))} | {_g(c.get('n_effective'), 2)} | {k} |")
+        else:
+            L.append(f"| {e['name']} | {a.get('n_windows')} | {_g(a.get('events_total'))} | "
+                     f"{_g(a.get('mean_rate_per_m3_s'))} | — ({e.get('correlation_reason')}) | | |")
+    L.append("")
+    L.append("![event rate](fig_events_rate.png)")
+    L.append("")
+    L.append("Event rate against time for each run (grey) and the fitted model's fluidity divided by k (blue).")
+    L.append("")
+    for e in rea:
+        if e.get("status") == "complete":
+            L.append(f"![events {e['name']}]({e['maps_figure']})")
+            L.append("")
+    return L
 
 
 def write_all(sc, spec, res: dict, out: Path) -> dict:
@@ -379,6 +540,7 @@ def write_all(sc, spec, res: dict, out: Path) -> dict:
     fig_strain(res, spec, out / "fig2_strain.png")
     fig_rate(res, spec, out / "fig3_rate.png")
     fig_fit(res, out / "fig_fit.png")
+    fig_events(res, out)
     storage.write_tree(out / "study.h5", _tree(sc, spec, res, summary))
     storage.write_json(out / "summary.json", summary)
     storage.write_text(out / "report.md", render_markdown(sc, spec, res, summary))

@@ -10,6 +10,9 @@ A study is a scene with a ``[study]`` table::
     threshold_ramp_rate = 1000.0         # Pa/s, the threshold ramp
     threshold_sigma_max = 40.0           # Pa, ceiling of that ramp
     threshold_strain = 0.01              # yield criterion on gamma
+    fit_skip = 0.01                      # s after the load left out of the fluidity fit (default t_w / 4)
+    events_threshold = 0.05              # D2min event threshold, d^2 (only with sampling.dump_interval > 0)
+    events_lag = 2                       # D2min window, dump frames
 
 Runs (each its own process, all from the one prepared packing):
 
@@ -25,6 +28,11 @@ Outputs in DIR: ``runs/<name>.h5`` (the raw records; a record whose status is
 ``complete`` and whose scene is the one asked for is reused on a rerun, so an
 interrupted study resumes), ``csv/<name>.csv``, ``study.h5``,
 ``summary.json``, ``report.md`` and ``fig_*.png`` (see :mod:`vane_dem.report`).
+With ``sampling.dump_interval > 0`` every run also writes ``runs/<name>.dump``
+(grains only, :func:`vane_dem.trajectory.dump_command`), and the study adds
+the D2min rearrangement rate of each creep / modulated run, its space-time
+maps (``fig_events_<name>.png``, ``fig_events_rate.png``) and its correlation
+with the fitted fluidity f(t) (``summary.json`` ``rearrangements``).
 
 Parallelism: runs go to a :class:`concurrent.futures.ProcessPoolExecutor`
 (spawned processes, one per run: LAMMPS and MPI are initialised per
@@ -70,6 +78,9 @@ class StudySpec:
     threshold_ramp_rate: float
     threshold_sigma_max: float
     threshold_strain: float
+    fit_skip: float = 0.0
+    events_threshold: float = 0.05
+    events_lag: int = 2
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -79,7 +90,7 @@ class StudySpec:
 
 
 _STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
-               "threshold_strain")
+               "threshold_strain", "fit_skip", "events_threshold", "events_lag")
 
 
 def _pos(field: str, v: Any, *, zero: bool = False) -> float:
@@ -114,6 +125,10 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
     rr = _pos("study.threshold_ramp_rate", raw.get("threshold_ramp_rate", 1000.0))
     smax = _pos("study.threshold_sigma_max", raw.get("threshold_sigma_max", 10.0 * max(sigma0)))
     strain = _pos("study.threshold_strain", raw.get("threshold_strain", 0.01))
+    skip = _pos("study.fit_skip", raw.get("fit_skip", 0.25 * t_w), zero=True)
+    if skip >= t_w + 0.5 * tm:
+        raise InputError("study.fit_skip", skip, f"must be shorter than t_w + modulation_time / 2 = {t_w + 0.5 * tm:g} s "
+                                                 "(the fit needs the modulated part of the records)")
     for d, f in points:
         if tm * f < 8:
             raise InputError("study.modulation_time", tm, f"holds {tm * f:.3g} periods at {f:g} Hz; the drift estimate "
@@ -125,7 +140,11 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
             raise InputError("study.points", [d, f], f"delta must stay below every sigma0 (min {min(sigma0):g} Pa)")
     if smax <= max(sigma0):
         raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
-    return StudySpec(sigma0, points, t_w, tm, rr, smax, strain)
+    ev_thr = _pos("study.events_threshold", raw.get("events_threshold", 0.05))
+    ev_lag = raw.get("events_lag", 2)
+    if isinstance(ev_lag, bool) or not isinstance(ev_lag, int) or ev_lag < 1:
+        raise InputError("study.events_lag", ev_lag, "must be a whole number of dump frames >= 1")
+    return StudySpec(sigma0, points, t_w, tm, rr, smax, strain, skip, ev_thr, ev_lag)
 
 
 def load_study(name_or_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None):
@@ -398,7 +417,11 @@ def analyse(sc: scene_mod.Scene, spec: StudySpec, runs: list[RunSpec], run_dir: 
             pt["eta_dem_lower_bound"] = r.sigma0 / de.ci[1] if de.ci[1] > 0 else None
         points.append(pt)
 
-    # (5) the fluidity fit over creep and modulated records together
+    # (5) the fluidity fit over creep and modulated records together.  The first ``fit_skip`` after the load is
+    # left out: a step load rings the vane and the packing (inertia, elastic waves), which the fluidity model --
+    # first order in time, no inertia -- cannot follow; fitted through, that transient dominates the residuals
+    # and leaves G and a degenerate along G a ~ const.  The fluidity at the window's start is fitted instead,
+    # one per sigma0: runs loaded alike from the same packing have the same record until the modulation starts.
     frecs, roles = [], {}
     Gs = []
     for r in runs:
@@ -406,25 +429,37 @@ def analyse(sc: scene_mod.Scene, spec: StudySpec, runs: list[RunSpec], run_dir: 
             continue
         rec = recs[r.name]
         t, s, g = rec["time"], rec["sigma"], rec["gamma"]
-        t_fit = r.scene.ramp_time + sc.sampling.interval * 0.5
+        t_fit = r.scene.ramp_time + max(spec.fit_skip, sc.sampling.interval * 0.5)
         sel = t >= t_fit
+        if sel.sum() < 8:
+            continue
         ts, ss = _fine_stress(r.scene, t[sel], s[sel])
-        frecs.append(fit.FitRecord(r.name, t[sel], s[sel], g[sel], 0.0, r.role, ts, ss))
+        frecs.append(fit.FitRecord(r.name, t[sel], s[sel], g[sel], 0.0, r.role, ts, ss, f0_group=f"s{_tag(r.sigma0)}"))
         roles[r.name] = r.role
         if r.role == "modulated":
             Gs.append(fit.elastic_modulus_guess(t, s, g, drive.modulation_start(r.scene), 1.0 / r.freq))
     Gs = [x for x in Gs if math.isfinite(x) and x > 0]
     G0 = float(np.median(Gs)) if Gs else float(max(spec.sigma0) / max(1e-6, max(abs(c["gamma_end"]) for c in creeps) if creeps else 1e-3))
     sD0 = max(sy if math.isfinite(sy) else 0.0, 1.5 * max(spec.sigma0))
+    slopes = {c["sigma0"]: c["log_creep"].get("c1") for c in creeps
+              if c["log_creep"].get("c1") is not None and math.isfinite(c["log_creep"]["c1"])}
     fres = None
+    t_fit0 = time.perf_counter()
     if frecs:
         try:
-            fres = fit.fit_records(frecs, G0=G0, sigma_D0=sD0, max_nfev=100)
+            # starting thresholds: just above the largest held stress, sigma_Y, and well above it
+            starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0})
+            fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=(None, 3.0), max_nfev=400, creep_slopes=slopes)
         except (InputError, RunError, np.linalg.LinAlgError, ValueError) as exc:
             out["fit_error"] = str(exc)
+    out["fit_wall_s"] = time.perf_counter() - t_fit0
     out["fit"] = fres
     out["fit_records"] = frecs
-    out["fit_start"] = {"G0": G0, "sigma_D0": sD0}
+    out["fit_start"] = {"G0": G0, "sigma_D0": sD0, "a0": fres.extra["start"]["a"] if fres else None,
+                        "G0_from": "in-phase elastic response to the modulation (median over runs)" if Gs else
+                                   "sigma0 / creep strain", "sigma_D0_from": "multistart: 1.15 max sigma0, max(sigma_Y, 1.5 max sigma0) and 3x that, each with a0 = auto and 3",
+                        "a0_from": "lowest start cost of a grid and of the creep log-slopes "
+                                   "(gamma ~ s gamma_c / (a (1 - s^2)) ln t)", "fit_skip_s": spec.fit_skip}
     reason = out.get("fit_error", "no complete creep or modulated record to fit")
     if fres is not None:
         out["G"] = _val(fres.G, fres.stderr["G"], "Pa")
@@ -483,6 +518,72 @@ def analyse(sc: scene_mod.Scene, spec: StudySpec, runs: list[RunSpec], run_dir: 
                            "intercept": float(coef[1]), "intercept_stderr": float(math.sqrt(max(cov[1, 1], 0))),
                            "units": {"slope": "1/Pa", "intercept": "1/s"}}
     out["fig3_lines"] = lines
+
+    # (8) rearrangements, where the runs dumped their grains (sampling.dump_interval > 0)
+    out["rearrangements"] = analyse_rearrangements(spec, runs, run_dir, recs, fres, frecs)
+    return out
+
+
+def analyse_rearrangements(spec: StudySpec, runs: list[RunSpec], run_dir: Path, recs: dict, fres, frecs) -> list[dict]:
+    """D2min rearrangement rate of every creep / modulated run that has a dump, against its fitted fluidity.
+
+    For each run with ``runs/<name>.dump`` (written by the engine when
+    ``sampling.dump_interval > 0``): :class:`vane_dem.rearrangements.Rearrangements`
+    over the sheared annulus R0 < r < R, 0 < z < fill height (threshold
+    ``events_threshold`` d^2, window ``events_lag`` frames), and
+    :func:`vane_dem.rearrangements.correlate_with_fluidity` of its rate with
+    f(t) of the fitted model integrated under that run's stress from the fit
+    window's start with the run's fitted initial fluidity.  Returns plain
+    entries (the analysis ``results`` object under ``"_results"`` for the
+    figures); an empty list when no run dumped.
+    """
+    out: list[dict] = []
+    by_rec = {fr.name: fr for fr in (frecs or [])}
+    for r in runs:
+        dump = run_dir / f"{r.name}.dump"
+        if r.role == "ramp" or r.name not in recs or not dump.is_file() or dump.stat().st_size == 0:
+            continue
+        from . import rearrangements as rea
+        from .fluidity import riccati
+
+        entry: dict[str, Any] = {"name": r.name, "role": r.role, "sigma0": r.sigma0, "delta": r.delta,
+                                 "freq": r.freq, "dump": f"runs/{dump.name}",
+                                 "units": {"times": "s", "rate": "1/(m^3 s)", "f": "1/s", "k": "m^3"}}
+        rec = recs[r.name]
+        sc = r.scene
+        try:
+            dt = float(rec.meta["run"]["dt"])
+            shell = rea.Shell(r_in=sc.vane.R0, r_out=sc.cell.R, z_lo=0.0, z_hi=sc.fill_height)
+            ana = rea.Rearrangements.from_dump(dump, timestep=dt, selection="type 1", diameter=sc.grains.diameter,
+                                               shell=shell, lag=spec.events_lag, threshold=spec.events_threshold)
+            ana.run()
+        except (InputError, ValueError, OSError, KeyError, IndexError) as exc:
+            entry.update(status="failed", reason=f"rearrangement analysis failed: {type(exc).__name__}: {exc}")
+            out.append(entry)
+            continue
+        res = ana.results
+        entry.update(status="complete", analysis=ana.summary(), times=np.asarray(res.times).tolist(),
+                     rate=np.asarray(res.rate).tolist(), _results=res)
+        fr = by_rec.get(r.name)
+        if fres is None or fr is None:
+            entry["correlation"] = None
+            entry["correlation_reason"] = "no fitted fluidity for this run"
+            out.append(entry)
+            continue
+        t, _, _ = fr.window()
+        tr = riccati.integrate_simple(fres.model, fr.history(), t, fres.f0[r.name])
+        f_t, f_v = np.asarray(tr.t), np.asarray(tr.f)
+        entry["fluidity"] = {"times": f_t.tolist(), "f": f_v.tolist(), "f0": fres.f0[r.name],
+                             "blowup_time": tr.blowup_time}
+        try:
+            c = rea.correlate_with_fluidity(res.times, res.rate, f_t, f_v, window=res.window)
+            entry["correlation"] = c.as_dict()
+            if not math.isfinite(c.pearson_r):
+                entry["correlation_reason"] = "constant rate or fluidity over the common times: no Pearson r"
+        except InputError as exc:
+            entry["correlation"] = None
+            entry["correlation_reason"] = f"{exc}"
+        out.append(entry)
     return out
 
 

@@ -1,0 +1,64 @@
+"""Issue 6 in the study: grain dumps of real runs -> rearrangement rate, maps and its correlation with the fitted f(t)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vane_dem import cli, storage
+from vane_dem.rearrangements import Rearrangements, Shell
+
+pytestmark = pytest.mark.lammps
+
+# the tiny study of test_study_e2e, with grain dumps every 0.5 ms and a low event threshold (the tiny cell
+# at 2 Pa hardly rearranges: the test is the plumbing, not the physics)
+TINY = ["--set", "study.sigma0=[2.0]", "--set", "study.points=[[0.2, 400.0]]", "--set", "study.t_w=0.005",
+        "--set", "study.modulation_time=0.03", "--set", "study.threshold_sigma_max=40.0",
+        "--set", "study.threshold_ramp_rate=2000.0", "--set", "sampling.dump_interval=0.0005",
+        "--set", "study.events_threshold=1e-5"]
+
+
+def test_engine_dump_is_grains_only_and_readable(tmp_path):
+    out = tmp_path / "x.h5"
+    assert cli.main(["run", "tiny", "--set", "sampling.dump_interval=0.001", "--out", str(out), "--quiet"]) == 0
+    dump = out.with_suffix(".dump")
+    lines = dump.read_text().splitlines()
+    assert lines[lines.index("ITEM: NUMBER OF ATOMS") + 1] == "460"  # the grains, no vane spheres
+    header = next(line for line in lines if line.startswith("ITEM: ATOMS"))
+    assert header == "ITEM: ATOMS id type x y z"
+    rec = storage.read_record(out)
+    a = Rearrangements.from_dump(dump, timestep=rec.meta["run"]["dt"], selection="type 1", diameter=2e-4,
+                                 shell=Shell(r_in=4e-4, r_out=9e-4, z_lo=0.0, z_hi=1.4e-3), lag=1).run()
+    assert len(a.results.times) == 11 and np.all(np.isfinite(a.results.rate[1:]))
+
+
+def test_engine_writes_no_dump_by_default(tmp_path):
+    out = tmp_path / "y.h5"
+    assert cli.main(["run", "tiny", "--set", "protocol.t_w=0.002", "--out", str(out), "--quiet"]) == 0
+    assert not out.with_suffix(".dump").exists()
+
+
+def test_tiny_study_with_dumps_reports_rearrangements(tmp_path, capsys):
+    out = tmp_path / "study"
+    rc = cli.main(["study", "tiny", "--out", str(out), "--workers", "1", "--quiet", *TINY])
+    assert rc == 0, capsys.readouterr().err
+    s = json.loads((out / "summary.json").read_text())
+    rea = {e["name"]: e for e in s["rearrangements"]}
+    assert set(rea) == {"creep_s2", "mod_s2_d0.2_f400"}
+    text = (out / "report.md").read_text()
+    assert "## Rearrangements" in text
+    assert (out / "fig_events_rate.png").stat().st_size > 0
+    for name, e in rea.items():
+        assert e["status"] == "complete", e
+        assert (out / e["maps_figure"]).stat().st_size > 0
+        assert e["analysis"]["n_windows"] > 10
+        assert len(e["times"]) == len(e["rate"])
+        assert all(math.isfinite(v) and v >= 0 for v in e["rate"] if v is not None)
+        assert all(math.isfinite(v) and v >= 0 for v in e["fluidity"]["f"])
+        c = e["correlation"]
+        assert c is not None, e.get("correlation_reason")
+        for k in ("pearson_r", "k", "k_stderr", "n", "n_effective"):
+            assert c[k] is not None and math.isfinite(c[k]), (name, k, c)
+        assert -1.0 <= c["pearson_r"] <= 1.0
+        assert f"fig_events_{name}.png" in text
