@@ -280,12 +280,35 @@ def measure_cost(sc: Scene, packing: engine.Packing, workdir: str | Path, probe:
 # comparison
 
 
+def _num(x: Any) -> float:
+    """A float, NaN for None (JSON null) or anything not a number."""
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` with non-finite floats replaced by None (vane_dem JSON never holds NaN)."""
+    if isinstance(obj, dict):
+        return {k: jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
 def noise_levels(results: Sequence[Mapping[str, Any]], factor: str = "seed") -> dict[str, float]:
     """Relative standard deviation of each quantity over the seed replicas (NaN with < 2 replicas)."""
     reps = [r for r in results if r.get("factor") == factor]
     out = {}
     for q in QUANTITIES:
-        x = np.array([r.get(q, float("nan")) for r in reps], dtype=float)
+        x = np.array([_num(r.get(q)) for r in reps], dtype=float)
         x = x[np.isfinite(x)]
         out[q] = float(np.std(x, ddof=1) / abs(np.mean(x))) if len(x) >= 2 and np.mean(x) != 0 else float("nan")
     out["n_replicas"] = len(reps)
@@ -349,11 +372,11 @@ def comparison_table(results: Sequence[Mapping[str, Any]], *, tol: float = 0.05,
         for r in rs:
             row = {k: r.get(k) for k in ("factor", "label", "value", "reference", "base", "wall", "wall_per_sim_s",
                                          "ms_per_step", "n_grains", "eta", "eta_rel_err")}
-            rw, w = ref.get("wall_per_sim_s", float("nan")), r.get("wall_per_sim_s", float("nan"))
+            rw, w = _num(ref.get("wall_per_sim_s")), _num(r.get("wall_per_sim_s"))
             row["speedup"] = rw / w if w and math.isfinite(w) and math.isfinite(rw) else float("nan")
             verdicts = []
             for q in QUANTITIES:
-                x, x0 = float(r.get(q, float("nan"))), float(ref.get(q, float("nan")))
+                x, x0 = _num(r.get(q)), _num(ref.get(q))
                 dev = (x - x0) / abs(x0) if math.isfinite(x) and math.isfinite(x0) and x0 != 0 else float("nan")
                 row[q] = x
                 row[f"dev_{q}"] = 0.0 if r is ref else dev
@@ -386,8 +409,8 @@ def choose_defaults(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, An
         by.setdefault(r["factor"], []).append(r)
     for fac, rs in by.items():
         def cost(r):
-            w = r.get("wall_per_sim_s")
-            return w if w is not None and math.isfinite(w) else math.inf
+            w = _num(r.get("wall_per_sim_s"))
+            return w if math.isfinite(w) else math.inf
         ok = sorted([r for r in rs if r["ok_all"] in ("ok", "ref")], key=cost)
         noisy = sorted([r for r in rs if r["ok_all"] in ("ok", "ref", "noise")], key=cost)
         if ok and (not noisy or cost(ok[0]) <= cost(noisy[0])):
@@ -429,7 +452,7 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
         def dev(q):
             return _fmt_pct(r[f"dev_{q}"]) + _MARK.get(r[f"ok_{q}"], "")
         eta = _fmt(r.get("eta"))
-        if r.get("eta_rel_err") is not None and math.isfinite(float(r.get("eta_rel_err") or float("nan"))):
+        if math.isfinite(_num(r.get("eta_rel_err"))):
             eta += f" +-{100 * float(r['eta_rel_err']):.0f}%"
         lines.append(
             f"| {r['factor']} | {r['label']} | {'ref' if r['reference'] else ('base' if r.get('base') else '')} "

@@ -418,6 +418,18 @@ def _prepare(L: _Lmp, sc: Scene, progress: bool) -> Packing:
     })
     L.file("pack.in")
     created = L.lmp.get_natoms()
+    # random insertion now and then gives up on a grain or two of a large count
+    # (seen: 19,999 of 20,000 at 30 % exclusion fraction); top up with a derived
+    # seed, deterministic for a given scene, then redo the per-grain diameters
+    for k in range(1, 4):
+        if created >= n:
+            break
+        L.cmd(f"create_atoms 1 random {n - created} {(sc.seed + 104729 * k) % 899_999_999 + 1} ins "
+              f"overlap {dmax * 1.001!r} maxtry 1000 units box")
+        L.cmd("set type 1 diameter v_dd")
+        L.cmd(f"set type 1 density {float(g.density)!r}")
+        L.cmd("group grains type 1")  # groups are static: add the new grains
+        created = L.lmp.get_natoms()
     if created != n:
         raise RunError(f"asked for grains.count = {n} grains, LAMMPS inserted {created}: the insertion column "
                        f"is too dense; lower grains.count / fill_height or raise cell.H")
