@@ -1,0 +1,55 @@
+"""The one place that writes files: whole-or-nothing products and kill-proof records."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from vane_dem import storage
+
+
+def test_failed_write_leaves_the_previous_file_whole(tmp_path):
+    p = tmp_path / "summary.json"
+    storage.write_json(p, {"a": 1})
+    with pytest.raises(RuntimeError):
+        with storage.atomic_path(p) as tmp:
+            tmp.write_text('{"a": 2, "trunc')
+            raise RuntimeError("killed half-way")
+    assert json.loads(p.read_text()) == {"a": 1}
+    assert [q.name for q in tmp_path.iterdir()] == ["summary.json"]  # no temporary left behind
+
+
+def test_json_never_holds_nan(tmp_path):
+    with pytest.raises(ValueError):
+        storage.write_json(tmp_path / "x.json", {"eta": float("nan")})
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_record_survives_sigkill_mid_run(tmp_path):
+    path = tmp_path / "run.h5"
+    script = textwrap.dedent(f"""
+        import os, signal, numpy as np
+        from vane_dem import storage
+        w = storage.RecordWriter({str(path)!r}, kind="test", columns={{"time": "s", "x": "m"}}, meta={{"seed": 1}})
+        for i in range(200):
+            w.append({{"time": np.arange(10) + 10 * i, "x": np.ones(10)}})
+            if i == 137:
+                os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True)
+    assert proc.returncode == -signal.SIGKILL
+    rec = storage.read_record(path)
+    assert rec.status == "running" and len(rec) == 1380
+    assert np.array_equal(rec["time"], np.arange(1380)) and rec.units == {"time": "s", "x": "m"}
+    assert rec.meta["seed"] == 1
+    # and it can be reopened to continue
+    w = storage.RecordWriter.reopen(path)
+    w.append({"time": [1380.0], "x": [2.0]})
+    w.set_status("complete")
+    w.close()
+    assert len(storage.read_record(path)) == 1381
