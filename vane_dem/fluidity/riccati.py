@@ -44,14 +44,6 @@ _SQ3_12 = math.sqrt(3.0) / 12.0
 _MAX_DIRECT = 10_000_000  # periods iterated one by one when the period map has no fixed point
 
 
-def _coefficients(model: SimpleModel, history, t):
-    """q0, q1, q2 of the Riccati equation at times t (units 1/s^2, 1/s, dimensionless)."""
-    k = model.r / model.G**2
-    s = history.sigma(t)
-    sd = history.rate(t)
-    return k * sd * sd, 2.0 * k * s * sd, k * s * s - model.a
-
-
 def magnus_steps(model: SimpleModel, history, nodes: np.ndarray) -> np.ndarray:
     """One 4th-order Magnus propagator per interval of ``nodes``.
 
