@@ -339,12 +339,16 @@ def load_scene(name_or_path: str | os.PathLike, overrides: Mapping[str, Any] | N
     except OSError as exc:
         raise InputError("SCENE", str(path), f"cannot be read ({exc.strerror})") from None
     for key, value in (overrides or {}).items():
-        _apply_override(raw, key, value)
+        apply_override(raw, key, value)
     name = Path(path).stem
     return build_scene(raw, name=name)
 
 
-def _apply_override(raw: dict, key: str, value: Any) -> None:
+def apply_override(raw: dict, key: str, value: Any) -> None:
+    """Set the dotted ``key`` (``section.field``, ``seed`` or ``study.field``) to ``value`` in a raw scene dict.
+
+    Raises :class:`InputError` for a key that names no section or field.
+    """
     parts = key.split(".")
     if key == "seed":
         raw["seed"] = value
@@ -744,7 +748,7 @@ def with_overrides(sc: Scene, overrides: Mapping[str, Any]) -> Scene:
     if "atwood.mass" not in overrides:
         raw["atwood"]["mass"] = None  # derived again from the (new) sigma0
     for k, val in overrides.items():
-        _apply_override(raw, k, val)
+        apply_override(raw, k, val)
     # count and fill_height are both resolved in to_dict(); keep the count unless overridden
     g = raw["grains"]
     if "grains.fill_height" not in overrides:

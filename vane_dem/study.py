@@ -159,7 +159,7 @@ def load_study(name_or_path: str | os.PathLike, overrides: Mapping[str, Any] | N
     except tomllib.TOMLDecodeError as exc:
         raise InputError("SCENE", str(path), f"not valid TOML ({exc})") from None
     for key, value in (overrides or {}).items():
-        scene_mod._apply_override(raw, key, value)
+        scene_mod.apply_override(raw, key, value)
     study_raw = raw.pop("study", None)
     sc = scene_mod.build_scene(raw, name=Path(path).stem)
     return sc, build_spec(study_raw, sc)
