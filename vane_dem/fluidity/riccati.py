@@ -389,9 +389,11 @@ class PeriodMap:
         :meth:`divergence_period`); it is never continued through infinity.
         """
         n = np.asarray(n, dtype=float)
-        f = self._orbit(n, f0)
         m = self.divergence_period(f0)
-        return f if m is None else np.where(n > m, np.inf, f)
+        alive = np.ones(n.shape, bool) if m is None else n <= m
+        out = np.full(n.shape, np.inf)
+        out[alive] = self._orbit(n[alive], f0)
+        return out
 
     def divergence_period(self, f0: float) -> int | None:
         """Index of the period during which the fluidity from ``f0`` diverges, or None.
