@@ -8,6 +8,7 @@ expensive work started.
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 EXIT_OK = 0
@@ -56,13 +57,11 @@ class RunError(VaneDemError, RuntimeError):
 
 def require_finite(field: str, value: Any) -> float:
     """Return ``value`` as a float, or raise :class:`InputError` if it is not a finite number."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(field, value, "must be a finite real number") from None
-    if isinstance(value, bool) or not math.isfinite(x):
+    # a string or a bool is refused even where float() would take it: a scene that
+    # says "3" or true where a number belongs is a typo worth naming
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
         raise InputError(field, value, "must be a finite real number")
-    return x
+    return float(value)
 
 
 def require_positive(field: str, value: Any, *, allow_zero: bool = False) -> float:

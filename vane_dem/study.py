@@ -59,7 +59,7 @@ import numpy as np
 
 from . import creep, dem_analysis, drive, fit, storage
 from . import scene as scene_mod
-from .errors import InputError, RunError
+from .errors import InputError, RunError, require_positive
 from .fluidity import theory
 
 
@@ -93,12 +93,6 @@ _STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rat
                "threshold_strain", "fit_skip", "events_threshold", "events_lag")
 
 
-def _pos(field: str, v: Any, *, zero: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (v == 0 and not zero):
-        raise InputError(field, v, "must be a finite number " + (">= 0" if zero else "> 0"))
-    return float(v)
-
-
 def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
     """Validate a raw ``[study]`` table against its scene."""
     if raw is None:
@@ -111,21 +105,21 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
     s0 = raw.get("sigma0")
     if not isinstance(s0, list) or not s0:
         raise InputError("study.sigma0", s0, "must be a non-empty list of mean stresses in Pa")
-    sigma0 = tuple(_pos(f"study.sigma0[{i}]", v) for i, v in enumerate(s0))
+    sigma0 = tuple(require_positive(f"study.sigma0[{i}]", v) for i, v in enumerate(s0))
     if len(set(sigma0)) != len(sigma0):
         raise InputError("study.sigma0", s0, "must not repeat a value")
     pts = raw.get("points")
     if not isinstance(pts, list) or not pts or not all(isinstance(p, list) and len(p) == 2 for p in pts):
         raise InputError("study.points", pts, "must be a non-empty list of [delta (Pa), frequency (Hz)] pairs")
-    points = tuple((_pos(f"study.points[{i}][0]", p[0]), _pos(f"study.points[{i}][1]", p[1])) for i, p in enumerate(pts))
+    points = tuple((require_positive(f"study.points[{i}][0]", p[0]), require_positive(f"study.points[{i}][1]", p[1])) for i, p in enumerate(pts))
     if len(set(points)) != len(points):
         raise InputError("study.points", pts, "must not repeat a point")
-    t_w = _pos("study.t_w", raw.get("t_w", sc.protocol.t_w), zero=True)
-    tm = _pos("study.modulation_time", raw.get("modulation_time", sc.protocol.modulation_time))
-    rr = _pos("study.threshold_ramp_rate", raw.get("threshold_ramp_rate", 1000.0))
-    smax = _pos("study.threshold_sigma_max", raw.get("threshold_sigma_max", 10.0 * max(sigma0)))
-    strain = _pos("study.threshold_strain", raw.get("threshold_strain", 0.01))
-    skip = _pos("study.fit_skip", raw.get("fit_skip", 0.25 * t_w), zero=True)
+    t_w = require_positive("study.t_w", raw.get("t_w", sc.protocol.t_w), allow_zero=True)
+    tm = require_positive("study.modulation_time", raw.get("modulation_time", sc.protocol.modulation_time))
+    rr = require_positive("study.threshold_ramp_rate", raw.get("threshold_ramp_rate", 1000.0))
+    smax = require_positive("study.threshold_sigma_max", raw.get("threshold_sigma_max", 10.0 * max(sigma0)))
+    strain = require_positive("study.threshold_strain", raw.get("threshold_strain", 0.01))
+    skip = require_positive("study.fit_skip", raw.get("fit_skip", 0.25 * t_w), allow_zero=True)
     if skip >= t_w + 0.5 * tm:
         raise InputError("study.fit_skip", skip, f"must be shorter than t_w + modulation_time / 2 = {t_w + 0.5 * tm:g} s "
                                                  "(the fit needs the modulated part of the records)")
@@ -140,7 +134,7 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
             raise InputError("study.points", [d, f], f"delta must stay below every sigma0 (min {min(sigma0):g} Pa)")
     if smax <= max(sigma0):
         raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
-    ev_thr = _pos("study.events_threshold", raw.get("events_threshold", 0.05))
+    ev_thr = require_positive("study.events_threshold", raw.get("events_threshold", 0.05))
     ev_lag = raw.get("events_lag", 2)
     if isinstance(ev_lag, bool) or not isinstance(ev_lag, int) or ev_lag < 1:
         raise InputError("study.events_lag", ev_lag, "must be a whole number of dump frames >= 1")
