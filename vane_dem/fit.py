@@ -170,16 +170,11 @@ def model_strain(model: SimpleModel, t: np.ndarray, hist, f0: float,
     gamma : array
         Same length as ``t``.
     blowup : float or None
-        Time the fluidity diverged, s.
+        Last output time before the fluidity diverged, s (None if it did not).
     """
-    tr = riccati.integrate_simple(model, hist, t, f0, max_step=max_step)
-    g = np.asarray(tr.gamma)
-    if len(g) < len(t):
-        # a diverging model: continue at a steep rate so that the residual is large but finite and smooth
-        last = g[-1] if len(g) else 0.0
-        rate = 10.0 * (abs(np.ptp(g)) + 1.0) / max(t[-1] - t[0], 1e-12)
-        g = np.concatenate([g, last + rate * (t[len(g):] - (t[len(g) - 1] if len(g) else t[0]))])
-    return g, tr.blowup_time
+    prep = Prepared(t, hist, max_step)
+    (g,), _, (last,) = prep.solve(model, [f0])
+    return g, None if last == len(t) - 1 else float(t[last])
 
 
 def _initial_f0(G: float, t: np.ndarray, sigma: np.ndarray, gamma: np.ndarray) -> float:
@@ -199,7 +194,8 @@ class Prepared:
     once; :meth:`strain` then costs one Magnus pass, one prefix product and a
     few vectorised operations per model, and any number of initial fluidities
     share the propagators (the Moebius action is the only f0-dependent step).
-    Same nodes and same arithmetic as ``integrate_simple``.
+    Same nodes as ``integrate_simple``, and the same routine
+    (:func:`~vane_dem.fluidity.riccati.fluidity_and_strain`) after the propagators.
     """
 
     def __init__(self, t: np.ndarray, hist, max_step: float | None = None):
@@ -226,25 +222,13 @@ class Prepared:
         continued at a steep rate (large but finite, smooth residuals) and
         ``f`` is ``inf``.
         """
-        f0 = np.atleast_1d(np.asarray(f0, dtype=float))
         P = riccati.prefix_products(riccati.magnus_from_stress(model, self.h, *self.q))
-        f_rest, v = riccati.mobius(P, f0[:, None])
-        f = np.concatenate([f0[:, None], f_rest], axis=1)
-        alive = np.minimum.accumulate(np.concatenate([np.ones((len(f0), 1), bool), v > 0], axis=1), axis=1)
-        f = np.where(alive, f, 0.0)
-        sig, rl, rr, G = self.sig, self.rl, self.rr, model.G
-        fd_l = model.fdot(f[:, :-1], sig[:-1], rl)
-        fd_r = model.fdot(f[:, 1:], sig[1:], rr)
-        g = f * sig
-        gl = fd_l * sig[:-1] + f[:, :-1] * rl
-        gr = fd_r * sig[1:] + f[:, 1:] * rr
-        piece = 0.5 * self.h * (g[:, :-1] + g[:, 1:]) + self.h * self.h / 12.0 * (gl - gr)
-        gam = (sig - sig[0]) / G + np.concatenate([np.zeros((len(f0), 1)), np.cumsum(piece, axis=1)], axis=1) / G
+        f, gam, alive = riccati.fluidity_and_strain(model, self.nodes, P, self.sig, self.rl, self.rr, f0)
         gout, fout = gam[:, self.idx], f[:, self.idx]
         ok = alive[:, self.idx]
         last = ok.sum(axis=1) - 1
         for i in np.flatnonzero(~ok[:, -1]):
-            # a diverging model: as model_strain, continue at a steep rate
+            # a diverging model: continue at a steep rate, so that the residual is large but finite and smooth
             j = int(last[i])
             gi = gout[i, :j + 1]
             rate = 10.0 * (abs(float(np.ptp(gi))) + 1.0) / max(self.t[-1] - self.t[0], 1e-12)

@@ -178,15 +178,47 @@ def _one_sided_rates(history, nodes):
     return history.rate(nodes[:-1] + nudge), history.rate(nodes[1:] - nudge)
 
 
-def hermite_integral(nodes, g, gdot_left, gdot_right):
-    """Cumulative integral of g by the end-corrected trapezoid rule (4th order).
+def hermite_pieces(h, g, gdot_left, gdot_right):
+    """Integral of g over each interval by the end-corrected trapezoid rule (4th order).
 
-    ``int_k g = h/2 (g_k + g_k+1) + h^2/12 (g'_k+ - g'_k+1-)`` on each
-    interval, with one-sided derivatives so that kinks on nodes keep the order.
+    ``int_k g = h/2 (g_k + g_k+1) + h^2/12 (g'_k+ - g'_k+1-)``, with one-sided
+    derivatives so that kinks on nodes keep the order.  ``g`` has the nodes on
+    its last axis (leading axes broadcast), the derivatives the intervals.
     """
-    h = np.diff(nodes)
-    piece = 0.5 * h * (g[:-1] + g[1:]) + h * h / 12.0 * (gdot_left - gdot_right)
-    return np.concatenate([[0.0], np.cumsum(piece)])
+    return 0.5 * h * (g[..., :-1] + g[..., 1:]) + h * h / 12.0 * (gdot_left - gdot_right)
+
+
+def fluidity_and_strain(model: SimpleModel, nodes, P, sig, rate_left, rate_right, f0):
+    """Fluidity and strain on ``nodes`` for each initial fluidity, from the propagators ``P``.
+
+    Parameters
+    ----------
+    nodes : array (n,)
+        Integration nodes, s; ``P`` (n-1, 2, 2) are the running products from ``nodes[0]``.
+    sig : array (n,)
+        Stress on the nodes, Pa; ``rate_left``/``rate_right`` (n-1,) the
+        one-sided stress rates at each interval's ends, Pa/s.
+    f0 : array (k,)
+        Initial fluidities, 1/s; they share the propagators.
+
+    Returns
+    -------
+    f, gamma, alive : arrays (k, n)
+        Fluidity (1/s; 0 past a divergence), strain relative to ``nodes[0]``
+        and whether the solution still exists at each node.
+    """
+    f0 = np.atleast_1d(np.asarray(f0, dtype=float))
+    f_rest, v = mobius(P, f0[:, None])
+    f = np.concatenate([f0[:, None], f_rest], axis=1)
+    alive = np.minimum.accumulate(np.concatenate([np.ones((f0.size, 1), bool), v > 0], axis=1), axis=1)
+    f = np.where(alive, f, 0.0)
+    # g = f sigma; dg/dt = fdot sigma + f sigma_dot, one-sided at both ends of each interval
+    fd_l = model.fdot(f[:, :-1], sig[:-1], rate_left)
+    fd_r = model.fdot(f[:, 1:], sig[1:], rate_right)
+    pieces = hermite_pieces(np.diff(nodes), f * sig, fd_l * sig[:-1] + f[:, :-1] * rate_left,
+                            fd_r * sig[1:] + f[:, 1:] * rate_right)
+    cum = np.concatenate([np.zeros((f0.size, 1)), np.cumsum(pieces, axis=1)], axis=1)
+    return f, ((sig - sig[0]) + cum) / model.G, alive
 
 
 def build_nodes(history, t0: float, t1: float, t_eval=None, max_step: float | None = None) -> np.ndarray:
@@ -281,21 +313,15 @@ def integrate_simple(
         return Trajectory(t_eval, s, np.array([f0]), np.array([gamma0]), (history.rate(t_eval) + f0 * s) / model.G)
     nodes = build_nodes(history, t0, float(t_eval[-1]), t_eval, max_step)
     P = prefix_products(magnus_steps(model, history, nodes))
-    f_rest, v = mobius(P, f0)
-    f = np.concatenate([[f0], f_rest])
-    alive = np.concatenate([[True], v > 0])
+    sig = history.sigma(nodes)
+    rl, rr = _one_sided_rates(history, nodes)
+    (f,), (gamma,), (alive,) = fluidity_and_strain(model, nodes, P, sig, rl, rr, [f0])
+    gamma = gamma0 + gamma
     blowup = None
     if not np.all(alive):
         first = int(np.argmin(alive))
         blowup = float(nodes[first])  # to within one step
-        nodes, f = nodes[:first], f[:first]
-    sig = history.sigma(nodes)
-    rl, rr = _one_sided_rates(history, nodes)
-    # g = f sigma; dg/dt = fdot sigma + f sigma_dot, one-sided at both ends of each interval
-    fd_l = model.fdot(f[:-1], sig[:-1], rl)
-    fd_r = model.fdot(f[1:], sig[1:], rr)
-    g = f * sig
-    gamma = gamma0 + (sig - sig[0]) / model.G + hermite_integral(nodes, g, fd_l * sig[:-1] + f[:-1] * rl, fd_r * sig[1:] + f[1:] * rr) / model.G
+        nodes, f, sig, gamma = nodes[:first], f[:first], sig[:first], gamma[:first]
     idx = np.searchsorted(nodes, t_eval[t_eval <= nodes[-1]])
     te = nodes[idx]
     gdot = (history.rate(te) + f[idx] * sig[idx]) / model.G
@@ -460,13 +486,11 @@ class PeriodMap:
         """Period means of the fluidity (1/s) and of the strain rate (1/s) for each period-start fluidity."""
         f_start = np.atleast_1d(np.asarray(f_start, dtype=float))
         _, f = self.within(f_start)
-        sig, rl, rr, nodes, G = self._sig, self._rl, self._rr, self.nodes, self.model.G
+        sig, rl, rr, G = self._sig, self._rl, self._rr, self.model.G
         fd_l = self.model.fdot(f[..., :-1], sig[:-1], rl)
         fd_r = self.model.fdot(f[..., 1:], sig[1:], rr)
-        h = np.diff(nodes)
-        def integral(g, gl, gr):
-            return (0.5 * h * (g[..., :-1] + g[..., 1:]) + h * h / 12.0 * (gl - gr)).sum(axis=-1)
-        If = integral(f, fd_l, fd_r)
-        Ig = integral(f * sig, fd_l * sig[:-1] + f[..., :-1] * rl, fd_r * sig[1:] + f[..., 1:] * rr)
+        h = np.diff(self.nodes)
+        If = hermite_pieces(h, f, fd_l, fd_r).sum(axis=-1)
+        Ig = hermite_pieces(h, f * sig, fd_l * sig[:-1] + f[..., :-1] * rl, fd_r * sig[1:] + f[..., 1:] * rr).sum(axis=-1)
         # the elastic part (sigma_end - sigma_start)/G of the strain vanishes over a period
         return If / self.period, Ig / (G * self.period)
