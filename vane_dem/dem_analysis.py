@@ -1,4 +1,6 @@
-"""Small readings of DEM records: static threshold, creep rate.
+"""Small readings of DEM records: the static threshold.
+
+The creep and drift rates are in :mod:`vane_dem.creep`.
 
 These work on :class:`vane_dem.storage.Record` objects of kind ``dem_run``.
 """
@@ -31,11 +33,3 @@ def threshold_stress(rec: Record, strain: float | None = None) -> float:
     above = np.flatnonzero(np.abs(rec["gamma"]) > strain)
     return float(rec["sigma"][above[0]]) if above.size else float("nan")
 
-
-def mean_strain_rate(rec: Record, t_start: float, t_end: float | None = None) -> float:
-    """Mean strain rate (1/s) between two times, from a linear fit of gamma(t)."""
-    t = rec["time"]
-    sel = (t >= t_start) & (t <= (t[-1] if t_end is None else t_end))
-    if sel.sum() < 2:
-        return float("nan")
-    return float(np.polyfit(t[sel], rec["gamma"][sel], 1)[0])
