@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vane_dem import engine, scene, storage
+from vane_dem import scene, storage
+from vane_dem.dem import engine
 
 
 def _emulator_cost(sc, packing, out):

@@ -40,7 +40,8 @@ import time
 from pathlib import Path
 
 from vane_dem import accuracy as acc
-from vane_dem import engine, scene, storage
+from vane_dem import scene, storage
+from vane_dem.dem import engine
 
 
 def variants(base: scene.Scene) -> list[acc.Variant]:

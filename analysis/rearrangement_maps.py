@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from vane_dem import storage
-from vane_dem.rearrangements import Rearrangements, Shell, correlate_with_fluidity, plot_event_maps
+from vane_dem.analysis.rearrangements import Rearrangements, Shell, correlate_with_fluidity, plot_event_maps
 
 
 def main(argv: list[str] | None = None) -> int:

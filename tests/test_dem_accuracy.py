@@ -1,4 +1,4 @@
-"""Issue 5: the pieces of the speed-against-error sweep (vane_dem.accuracy, new scene options).
+"""Issue 5: the pieces of the speed-against-error sweep (vane_dem.study.accuracy, new scene options).
 
 The sweep itself (analysis/dem_accuracy.py) is long and stays out of the test run;
 one test runs the comparison-table builder on two short real runs of the demo scene.
@@ -8,8 +8,9 @@ import math
 
 import pytest
 
-from vane_dem import accuracy as acc
-from vane_dem import engine, scene
+from vane_dem import scene
+from vane_dem.dem import engine
+from vane_dem.study import accuracy as acc
 from vane_dem.errors import InputError
 
 
@@ -37,7 +38,7 @@ def test_inertial_time_and_stiffness_number_by_hand(demo):
     assert acc.inertial_time(demo) == pytest.approx(2e-4 * math.sqrt(2500 / P), rel=1e-12)
     assert acc.inertial_time(demo) == pytest.approx(3.3655e-3, rel=1e-4)
     assert acc.stiffness_number(demo) == pytest.approx((1e7 / P) ** (2 / 3), rel=1e-12)
-    assert acc.stiffness_number(demo) == pytest.approx(scene.derived(demo)["stiffness_number"], rel=1e-12)
+    assert acc.stiffness_number(demo) == pytest.approx(scene.derive(demo).stiffness_number, rel=1e-12)
     # 100 Hz is 2.97 inertial times
     assert acc.frequency_for_period(demo, 1 / (100 * acc.inertial_time(demo))) == pytest.approx(100.0)
 

@@ -2,7 +2,8 @@
 
 import pytest
 
-from vane_dem import cli, engine
+from vane_dem import cli
+from vane_dem.dem import engine
 
 GOOD_TINY = """
 seed = 5

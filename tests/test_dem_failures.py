@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from vane_dem import cli, engine, scene, storage
+from vane_dem import cli, scene, storage
+from vane_dem.dem import engine
 
 pytestmark = pytest.mark.lammps
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from vane_dem import engine, scene, storage
+from vane_dem import scene, storage
+from vane_dem.dem import engine
 
 pytestmark = pytest.mark.lammps
 

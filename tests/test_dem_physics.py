@@ -9,7 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from vane_dem import cli, engine, scene, storage
+from vane_dem import cli, scene, storage
+from vane_dem.dem import engine
 
 pytestmark = pytest.mark.lammps
 
@@ -82,7 +83,7 @@ def test_runaway_stops_with_message_and_keeps_samples(tmp_path, capsys):
 def test_killed_run_leaves_readable_record(tmp_path):
     engine.prepare(scene.load_scene("tiny"))  # packing in the cache, so the child starts running at once
     out = tmp_path / "killed.h5"
-    code = ("from vane_dem import scene, engine; "
+    code = ("from vane_dem import scene; from vane_dem.dem import engine; "
             "engine.run(scene.load_scene('tiny', {'protocol.t_w': 0.5}), %r)" % str(out))
     child = subprocess.Popen([sys.executable, "-c", code], env=os.environ.copy())
     try:
@@ -110,7 +111,7 @@ def test_killed_run_leaves_readable_record(tmp_path):
 
 
 def test_stress_ramp_finds_threshold(tmp_path):
-    from vane_dem import dem_analysis
+    from vane_dem.analysis import threshold as dem_analysis
 
     sc, rec = _record(tmp_path, "ramp", **{"protocol.sigma0": 40.0, "protocol.ramp_rate": 2000.0,
                                            "protocol.t_w": 0.0, "protocol.stop_strain": 0.01})
@@ -138,7 +139,7 @@ def test_two_mpi_ranks_same_physics(tmp_path):
 
 def test_lammps_drive_equals_numpy_drive(tmp_path):
     """The torque LAMMPS applied (ramp, hold, triangle) is the documented law at every sample."""
-    from vane_dem import drive
+    from vane_dem.dem import drive
 
     sc, rec = _record(tmp_path, "drv", **{"protocol.sigma0": 2.0, "protocol.ramp_rate": 400.0,
                                           "protocol.t_w": 0.002, "protocol.modulation_time": 0.01})

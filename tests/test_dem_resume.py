@@ -10,7 +10,8 @@ import time
 import numpy as np
 import pytest
 
-from vane_dem import cli, engine, scene, storage
+from vane_dem import cli, scene, storage
+from vane_dem.dem import engine
 
 pytestmark = pytest.mark.lammps
 

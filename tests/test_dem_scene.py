@@ -5,7 +5,8 @@ import math
 
 import pytest
 
-from vane_dem import cli, drive, scene
+from vane_dem import cli, scene
+from vane_dem.dem import drive
 
 
 def test_lengths_in_diameters_and_overrides():
@@ -59,7 +60,7 @@ def test_show_json_keys(capsys):
 
 def test_stiffness_number_and_inertial_time():
     sc = scene.load_scene("default")
-    d = scene.derived(sc)
+    d = scene.derive(sc).as_dict()
     P = sc.grains.density * sc.grains.phi_nominal * sc.gravity.g * sc.vane.depth
     assert d["stiffness_number"] == pytest.approx((sc.grains.youngs_modulus / P) ** (2 / 3))
     assert d["inertial_time"] == pytest.approx(sc.grains.diameter * math.sqrt(sc.grains.density / P))

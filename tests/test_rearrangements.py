@@ -1,4 +1,4 @@
-"""Tests of vane_dem.trajectory and vane_dem.rearrangements (D2min, events, maps, correlation)."""
+"""Tests of vane_dem.analysis.trajectory and vane_dem.analysis.rearrangements (D2min, events, maps, correlation)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ import pytest
 from MDAnalysis.coordinates.memory import MemoryReader
 
 from vane_dem.errors import InputError
-from vane_dem.rearrangements import (Rearrangements, Shell, correlate_with_fluidity, d2min, neighbour_pairs,
+from vane_dem.analysis.rearrangements import (Rearrangements, Shell, correlate_with_fluidity, d2min, neighbour_pairs,
                                      plot_event_maps)
-from vane_dem.trajectory import (d2min_noise_bound, dump_command, index_dump, open_dump, position_resolution,
+from vane_dem.analysis.trajectory import (d2min_noise_bound, dump_command, index_dump, open_dump, position_resolution,
                                  positions_si)
 
 D = 1e-3  # grain diameter and lattice spacing of the synthetic packings, m

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vane_dem import cli, storage
-from vane_dem.rearrangements import Rearrangements, Shell
+from vane_dem.analysis.rearrangements import Rearrangements, Shell
 
 pytestmark = pytest.mark.lammps
 

@@ -11,6 +11,8 @@ import math
 import numbers
 from typing import Any
 
+import numpy as np
+
 EXIT_OK = 0
 EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -55,18 +57,114 @@ class RunError(VaneDemError, RuntimeError):
     exit_code = EXIT_RUN_FAILED
 
 
+# --------------------------------------------------------------------------
+# the one vocabulary of input checks: each returns the value converted, or
+# raises InputError naming the field, the value and what is allowed.  A bool
+# or a string is refused where a number belongs, even where float() would take
+# it: a scene that says "3" or true there is a typo worth naming.
+
+
+def _is_real(value: Any) -> bool:
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Real)
+
+
+def require_number(field: str, value: Any, *, allow_inf: bool = True) -> float:
+    """Return ``value`` as a float, or raise unless it is a real number (not NaN; +-inf only with ``allow_inf``)."""
+    if not _is_real(value):
+        raise InputError(field, value, "must be a number")
+    x = float(value)
+    if math.isnan(x):
+        raise InputError(field, value, "must be a number, not NaN")
+    if math.isinf(x) and not allow_inf:
+        raise InputError(field, value, "must be finite")
+    return x
+
+
 def require_finite(field: str, value: Any) -> float:
     """Return ``value`` as a float, or raise :class:`InputError` if it is not a finite number."""
-    # a string or a bool is refused even where float() would take it: a scene that
-    # says "3" or true where a number belongs is a typo worth naming
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+    if not _is_real(value) or not math.isfinite(value):
         raise InputError(field, value, "must be a finite real number")
     return float(value)
 
 
-def require_positive(field: str, value: Any, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and > 0 (>= 0 with ``allow_zero``)."""
-    x = require_finite(field, value)
+def require_positive(field: str, value: Any, *, allow_zero: bool = False, allow_inf: bool = False) -> float:
+    """Return ``value`` as a float, or raise unless it is > 0 (>= 0 with ``allow_zero``; +inf with ``allow_inf``)."""
+    if allow_inf:
+        x = require_number(field, value)
+        if x == math.inf:
+            return x
+    else:
+        x = require_finite(field, value)
     if x < 0 or (x == 0 and not allow_zero):
         raise InputError(field, value, "must be finite and >= 0" if allow_zero else "must be finite and > 0")
     return x
+
+
+def require_int(field: str, value: Any, *, lo: int | None = None, hi: int | None = None) -> int:
+    """Return ``value`` as an int, or raise unless it is an integer (not a bool) in ``[lo, hi]``.
+
+    The message says what is allowed: ``an integer``, ``an integer >= lo``,
+    ``an integer <= hi`` or ``an integer in [lo, hi]``.
+    """
+    if lo is not None and hi is not None:
+        allowed = f"must be an integer in [{lo}, {hi}]"
+    elif lo is not None:
+        allowed = f"must be an integer >= {lo}"
+    elif hi is not None:
+        allowed = f"must be an integer <= {hi}"
+    else:
+        allowed = "must be an integer"
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(field, value, allowed)
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise InputError(field, value, allowed)
+    return int(value)
+
+
+def require_choice(field: str, value: Any, choices: tuple[str, ...] | list[str]) -> str:
+    """Return ``value``, or raise unless it is one of the strings ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise InputError(field, value, f"must be one of {', '.join(choices)}")
+    return value
+
+
+def require_array(field: str, value: Any, *, ndim: int | None = None, length: int | None = None,
+                  min_length: int = 0, finite: bool = True, increasing: bool = False) -> np.ndarray:
+    """Return ``value`` as a float64 array, or raise unless it has the shape and values asked.
+
+    Parameters
+    ----------
+    field : str
+        Name used in the message.
+    value : array-like
+        Anything numpy converts to a float array.
+    ndim : int, optional
+        Required number of dimensions.
+    length, min_length : int, optional
+        Required (least) length of the first axis.
+    finite : bool
+        Refuse NaN and inf.
+    increasing : bool
+        Require strictly increasing values (1-D).
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(field, _short(value), "must be an array of numbers") from None
+    if ndim is not None and arr.ndim != ndim:
+        raise InputError(field, f"array of shape {arr.shape}", f"must be {ndim}-dimensional")
+    n = arr.shape[0] if arr.ndim else 0
+    if length is not None and n != length:
+        raise InputError(field, f"array of length {n}", f"must have length {length}")
+    if n < min_length:
+        raise InputError(field, f"array of length {n}", f"must have at least {min_length} elements")
+    if finite and not np.all(np.isfinite(arr)):
+        raise InputError(field, f"array with {int(np.sum(~np.isfinite(arr)))} non-finite values", "must be finite")
+    if increasing and arr.ndim == 1 and n > 1 and not np.all(np.diff(arr) > 0):
+        raise InputError(field, "array not strictly increasing", "must be strictly increasing")
+    return arr
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."

@@ -4,20 +4,20 @@ Exit codes (signac-style, plain): 0 success, 1 a run failed, 2 input refused
 before any work started.  Sub-commands live in small modules, each with a
 ``register(subparsers)`` function:
 
-* :mod:`vane_dem.cli_theory` -- ``vane-dem theory predict|steady|simulate``
-* :mod:`vane_dem.cli_dem` -- ``vane-dem scene show``, ``prepare``, ``run``
-* :mod:`vane_dem.cli_study` -- ``vane-dem study``, ``demo``
+* :mod:`vane_dem.cli.theory` -- ``vane-dem theory predict|steady|simulate``
+* :mod:`vane_dem.cli.dem` -- ``vane-dem scene show``, ``prepare``, ``run``
+* :mod:`vane_dem.cli.study` -- ``vane-dem study``, ``demo``
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
-from .errors import EXIT_BAD_INPUT, VaneDemError
+from ..errors import EXIT_BAD_INPUT, VaneDemError
+from . import dem, study, theory
 
-_COMMAND_MODULES = ("cli_theory", "cli_dem", "cli_study")
+_COMMAND_MODULES = (theory, dem, study)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,20 +29,14 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Build the full ``vane-dem`` parser from the command modules present."""
-    from . import __version__
+    """Build the full ``vane-dem`` parser from the command modules."""
+    from .. import __version__
 
     parser = _Parser(prog="vane-dem", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"vane_dem {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name in _COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f".{name}", __package__)
-        except ModuleNotFoundError as exc:  # a command module not written yet
-            if exc.name != f"{__package__}.{name}":
-                raise
-            continue
+    for module in _COMMAND_MODULES:
         module.register(sub)
     return parser
 

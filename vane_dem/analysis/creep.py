@@ -49,7 +49,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import stats
 
-from .errors import InputError
+from ..errors import InputError
 
 
 def period_means(t: np.ndarray, y: np.ndarray, t_start: float, period: float, t_end: float | None = None):

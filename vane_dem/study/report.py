@@ -19,8 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__, fit, storage
-from .fluidity import theory
+from .. import __version__, storage
+from ..analysis import fit
+from ..fluidity import theory
 
 CSV_UNITS = {"time": "s", "torque": "N m", "angle": "rad", "shear_stress": "Pa", "shear_strain": "1",
              "shear_rate": "1/s"}
@@ -463,7 +464,7 @@ def render_markdown(sc, spec, res: dict, summary: dict) -> str:
 
 def fig_events(res: dict, out: Path) -> list[Path]:
     """Rearrangement figures: the event rate of every run against time (with k f(t) of the fitted model) and each run's space-time maps."""
-    from . import rearrangements as rea
+    from ..analysis import rearrangements as rea
 
     entries = [e for e in res.get("rearrangements") or [] if e.get("status") == "complete"]
     if not entries:

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .scene import Scene
+from ..scene import Scene
 
 _NOISE_MODES = 8
 

@@ -1,6 +1,6 @@
 """Small readings of DEM records: the static threshold.
 
-The creep and drift rates are in :mod:`vane_dem.creep`.
+The creep and drift rates are in :mod:`vane_dem.analysis.creep`.
 
 These work on :class:`vane_dem.storage.Record` objects of kind ``dem_run``.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .storage import Record
+from ..storage import Record
 
 
 def threshold_stress(rec: Record, strain: float | None = None) -> float:

@@ -17,7 +17,7 @@ A study is a scene with a ``[study]`` table::
 Runs (each its own process, all from the one prepared packing):
 
 * ``ramp``: a stress ramp up to ``threshold_sigma_max`` stopped at
-  ``threshold_strain`` -> sigma_Y (:func:`vane_dem.dem_analysis.threshold_stress`);
+  ``threshold_strain`` -> sigma_Y (:func:`vane_dem.analysis.threshold.threshold_stress`);
 * ``creep_s<sigma0>``: load as the scene's protocol says, then hold for
   ``t_w + modulation_time`` (the same length as the modulated runs);
 * ``mod_s<sigma0>_d<delta>_f<freq>``: load, hold ``t_w``, modulate.  The
@@ -27,9 +27,9 @@ Runs (each its own process, all from the one prepared packing):
 Outputs in DIR: ``runs/<name>.h5`` (the raw records; a record whose status is
 ``complete`` and whose scene is the one asked for is reused on a rerun, so an
 interrupted study resumes), ``csv/<name>.csv``, ``study.h5``,
-``summary.json``, ``report.md`` and ``fig_*.png`` (see :mod:`vane_dem.report`).
+``summary.json``, ``report.md`` and ``fig_*.png`` (see :mod:`vane_dem.study.report`).
 With ``sampling.dump_interval > 0`` every run also writes ``runs/<name>.dump``
-(grains only, :func:`vane_dem.trajectory.dump_command`), and the study adds
+(grains only, :func:`vane_dem.analysis.trajectory.dump_command`), and the study adds
 the D2min rearrangement rate of each creep / modulated run, its space-time
 maps (``fig_events_<name>.png``, ``fig_events_rate.png``) and its correlation
 with the fitted fluidity f(t) (``summary.json`` ``rearrangements``).
@@ -57,10 +57,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import creep, dem_analysis, drive, fit, storage
-from . import scene as scene_mod
-from .errors import InputError, RunError, require_positive
-from .fluidity import theory
+from .. import scene as scene_mod
+from .. import storage
+from ..analysis import creep, fit
+from ..analysis import threshold as dem_analysis
+from ..dem import drive
+from ..errors import InputError, RunError, require_positive
+from ..fluidity import theory
 
 
 # --------------------------------------------------------------------------
@@ -226,7 +229,7 @@ def reusable(path: Path, sc: scene_mod.Scene) -> bool:
 
 def _run_one(sc: scene_mod.Scene, out: str, packing) -> dict:
     """Worker body: one LAMMPS run in this process. Returns a small status dict (never raises)."""
-    from . import engine
+    from ..dem import engine
 
     t0 = time.perf_counter()
     try:
@@ -522,10 +525,10 @@ def analyse_rearrangements(spec: StudySpec, runs: list[RunSpec], run_dir: Path, 
     """D2min rearrangement rate of every creep / modulated run that has a dump, against its fitted fluidity.
 
     For each run with ``runs/<name>.dump`` (written by the engine when
-    ``sampling.dump_interval > 0``): :class:`vane_dem.rearrangements.Rearrangements`
+    ``sampling.dump_interval > 0``): :class:`vane_dem.analysis.rearrangements.Rearrangements`
     over the sheared annulus R0 < r < R, 0 < z < fill height (threshold
     ``events_threshold`` d^2, window ``events_lag`` frames), and
-    :func:`vane_dem.rearrangements.correlate_with_fluidity` of its rate with
+    :func:`vane_dem.analysis.rearrangements.correlate_with_fluidity` of its rate with
     f(t) of the fitted model integrated under that run's stress from the fit
     window's start with the run's fitted initial fluidity.  Returns plain
     entries (the analysis ``results`` object under ``"_results"`` for the
@@ -537,8 +540,8 @@ def analyse_rearrangements(spec: StudySpec, runs: list[RunSpec], run_dir: Path, 
         dump = run_dir / f"{r.name}.dump"
         if r.role == "ramp" or r.name not in recs or not dump.is_file() or dump.stat().st_size == 0:
             continue
-        from . import rearrangements as rea
-        from .fluidity import riccati
+        from ..analysis import rearrangements as rea
+        from ..fluidity import riccati
 
         entry: dict[str, Any] = {"name": r.name, "role": r.role, "sigma0": r.sigma0, "delta": r.delta,
                                  "freq": r.freq, "dump": f"runs/{dump.name}",
@@ -614,7 +617,8 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
     dict
         The summary (as written to summary.json).
     """
-    from . import engine, report
+    from ..dem import engine
+    from . import report
 
     out = Path(out_dir)
     try:

@@ -10,7 +10,7 @@ Checkpoints: a run writes ``RUN.h5.ckpt/`` every
 ``numerics.checkpoint_interval`` of simulated time; after a crash or a kill,
 ``vane-dem run SCENE --out RUN.h5 --resume`` (same scene, same ``--set``)
 continues from the last one and gives the same series as an uninterrupted
-run (see :mod:`vane_dem.engine`).
+run (see :mod:`vane_dem.dem.engine`).
 
 Several cores: ``mpiexec -n 2 vane-dem run SCENE --out run.h5`` with the
 ``mpiexec`` of the venv (MPICH from ``lammps[mpi]``); rank 0 writes.
@@ -22,9 +22,9 @@ import argparse
 import json
 import sys
 
-from . import scene as scene_mod
-from . import storage
-from .errors import InputError
+from .. import scene as scene_mod
+from .. import storage
+from ..errors import InputError
 
 
 def _load(args: argparse.Namespace) -> scene_mod.Scene:
@@ -40,7 +40,7 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
 
 def _show(args: argparse.Namespace) -> int:
     sc = _load(args)
-    der = scene_mod.derived(sc)
+    der = scene_mod.derive(sc).as_dict()
     if args.json:
         out = dict(sc.to_dict())
         out.update(der)
@@ -62,7 +62,7 @@ def _show(args: argparse.Namespace) -> int:
 
 def _prepare(args: argparse.Namespace) -> int:
     sc = _load(args)
-    from . import engine
+    from ..dem import engine
 
     pk = engine.prepare(sc, progress=not args.quiet, force=args.force)
     if engine.mpi_rank() == 0:
@@ -78,7 +78,7 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--out", args.out, f"cannot write the record there ({exc})") from None
     if args.resume and args.overwrite:
         raise InputError("--resume", True, "cannot be combined with --overwrite (which starts again from t = 0)")
-    from . import engine
+    from ..dem import engine
 
     root = engine.mpi_rank() == 0
     if args.resume:

@@ -13,8 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__, storage
-from .errors import InputError
+from .. import __version__, storage
+from ..errors import InputError
 
 
 def _number(allowed: str, test):
@@ -66,7 +66,7 @@ def _add_model(p):
 
 
 def _model(args):
-    from .fluidity.models import GeneralModel, SimpleModel
+    from ..fluidity.models import GeneralModel, SimpleModel
 
     if args.model == "simple":
         return SimpleModel(args.G, args.a, args.r)
@@ -74,7 +74,7 @@ def _model(args):
 
 
 def _modulation(args):
-    from .fluidity.stress import modulation
+    from ..fluidity.stress import modulation
 
     return modulation(args.waveform, args.sigma0, args.delta, args.freq,
                       seed=getattr(args, "seed", 0), n_modes=getattr(args, "n_modes", 64))
@@ -89,7 +89,7 @@ def _emit(args, payload: dict) -> None:
 
 
 def _predict(args) -> int:
-    from .fluidity import stress, theory
+    from ..fluidity import stress, theory
 
     if args.sigma_d <= 0:
         raise InputError("--sigma-d", args.sigma_d, "must be > 0")
@@ -99,7 +99,7 @@ def _predict(args) -> int:
 
 
 def _steady(args) -> int:
-    from .fluidity.steady import steady_state
+    from ..fluidity.steady import steady_state
 
     t0 = time.perf_counter()
     st = steady_state(_model(args), _modulation(args), f0=args.f0, tol=args.tol)
@@ -110,8 +110,8 @@ def _steady(args) -> int:
 
 
 def _simulate(args) -> int:
-    from .fluidity import stress
-    from .fluidity.simulate import simulate
+    from ..fluidity import stress
+    from ..fluidity.simulate import simulate
 
     model = _model(args)
     mod = _modulation(args)

@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 #: Columns the engine must dump, in this order.
 DUMP_COLUMNS = ("id", "type", "x", "y", "z")
@@ -232,7 +232,7 @@ def open_dump(path: str | os.PathLike, timestep: float, **kwargs):
 
     import MDAnalysis as mda
 
-    from .errors import require_positive
+    from ..errors import require_positive
 
     dt = require_positive("timestep", timestep)
     with warnings.catch_warnings():

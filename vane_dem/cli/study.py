@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import scene as scene_mod
-from . import storage
+from .. import scene as scene_mod
+from .. import storage
 
 
 def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
@@ -28,8 +28,8 @@ def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
 
 
 def _go(scene_name: str, args: argparse.Namespace) -> int:
-    from . import study
-    from .errors import InputError
+    from .. import study
+    from ..errors import InputError
 
     if args.workers is not None and args.workers < 1:
         raise InputError("--workers", args.workers, "must be an integer >= 1")

@@ -57,7 +57,7 @@ from scipy import stats
 from scipy.integrate import cumulative_trapezoid
 from scipy.spatial import cKDTree
 
-from .errors import InputError, require_finite, require_positive
+from ..errors import InputError, require_finite, require_positive
 from .trajectory import DumpIndex, index_dump, open_dump, positions_si
 
 
@@ -232,7 +232,7 @@ class Rearrangements(AnalysisBase):
     threshold : float
         Event threshold on D2min, in units of d^2.
     dump_index : DumpIndex, optional
-        Headers of the dump the universe reads (:func:`~vane_dem.trajectory.index_dump`):
+        Headers of the dump the universe reads (:func:`~vane_dem.analysis.trajectory.index_dump`):
         positions are then shifted back by each frame's box lower corner and
         times are step x ``timestep``.  Without it positions are taken as
         they are and times from ``ts.time`` (in-memory test trajectories).
@@ -273,7 +273,7 @@ class Rearrangements(AnalysisBase):
         self.cutoff = require_positive("cutoff", cutoff) * self.diameter
         self.threshold = require_positive("threshold", threshold)
         if not isinstance(shell, Shell):
-            raise InputError("shell", shell, "a vane_dem.rearrangements.Shell")
+            raise InputError("shell", shell, "a vane_dem.analysis.rearrangements.Shell")
         self.shell = shell
         if (lag is None) == (lag_time is None):
             raise InputError("lag", (lag, lag_time), "exactly one of lag (frames) and lag_time (s)")
@@ -303,12 +303,12 @@ class Rearrangements(AnalysisBase):
 
     @classmethod
     def from_dump(cls, path, *, timestep: float, selection: str = "all", **kwargs) -> "Rearrangements":
-        """Open a dump (:func:`~vane_dem.trajectory.open_dump`), index its headers and build the analysis.
+        """Open a dump (:func:`~vane_dem.analysis.trajectory.open_dump`), index its headers and build the analysis.
 
         Parameters
         ----------
         path : path-like
-            LAMMPS dump written with :func:`~vane_dem.trajectory.dump_command`.
+            LAMMPS dump written with :func:`~vane_dem.analysis.trajectory.dump_command`.
         timestep : float
             LAMMPS timestep, s.
         selection : str
@@ -468,7 +468,7 @@ def plot_event_maps(results, path, *, title: str | None = None):
     """
     from matplotlib.figure import Figure
 
-    from .storage import save_figure
+    from ..storage import save_figure
 
     t = results.times
     half = 0.5 * np.nanmedian(np.diff(t)) if len(t) > 1 else 0.5

@@ -11,7 +11,7 @@ Python API
 * threshold search: ``protocol.ramp_rate`` finite, ``sigma0`` above the
   expected threshold, ``t_w = 0``, ``modulation_time = 0`` and
   ``protocol.stop_strain`` e.g. 0.05; then
-  :func:`vane_dem.dem_analysis.threshold_stress` on the record.
+  :func:`vane_dem.analysis.threshold.threshold_stress` on the record.
 
 Packing preparation (:func:`prepare`)
 -------------------------------------
@@ -37,7 +37,7 @@ The run (:func:`run`)
 (``fix rigid single``, rotation about z only) whose I_zz in the body file is
 the vane's plus ``m r_p^2``, so ``I_eff alpha'' = T_applied(t) + T_contact``.
 ``fix addtorque`` applies the drive, an equal-style formula of ``time`` from
-:mod:`vane_dem.drive`.  LAMMPS runs in chunks of one sampling interval
+:mod:`vane_dem.dem.drive`.  LAMMPS runs in chunks of one sampling interval
 (``run N pre no post no``); after each chunk one row is appended and flushed
 to the HDF5 record.
 
@@ -92,6 +92,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import importlib.metadata
+import importlib.resources
 import json
 import math
 import os
@@ -104,11 +105,12 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__, drive, storage
-from .errors import InputError, RunError
-from .scene import (
+from .. import __version__, storage
+from ..errors import InputError, RunError
+from . import drive
+from ..scene import (
     Scene,
-    derived,
+    derive,
     hertz_history_coeffs,
     mean_grain_volume,
     packing_key,
@@ -117,7 +119,13 @@ from .scene import (
     vane_spheres,
 )
 
-INPUTS = Path(__file__).resolve().parent.parent / "lammps_inputs"
+def _inputs_dir() -> Path:
+    """The LAMMPS input files: inside the installed package (a wheel), else the source tree's top level."""
+    packaged = Path(str(importlib.resources.files("vane_dem") / "lammps_inputs"))
+    return packaged if (packaged / "pack.in").is_file() else Path(__file__).resolve().parents[2] / "lammps_inputs"
+
+
+INPUTS = _inputs_dir()
 
 #: columns of the record and their units
 COLUMNS = {
@@ -252,7 +260,7 @@ def _contact_vars(sc: Scene, Hbox: float) -> dict[str, Any]:
         # linear springs equivalent to Mindlin at the load P d^2 of the vane depth
         E_star = g.youngs_modulus / (2 * (1 - g.poisson_ratio**2))
         R_star = g.diameter / 4
-        F = max(derived(sc)["lithostatic_pressure"], 1e-12) * g.diameter**2
+        F = max(derive(sc).lithostatic_pressure, 1e-12) * g.diameter**2
         delta = (3 * F / (4 * E_star * math.sqrt(R_star))) ** (2 / 3)
         kn = 2 * E_star * math.sqrt(R_star * delta)
         tang = f"linear_history {kn * 2 * (1 - g.poisson_ratio) / (2 - g.poisson_ratio)!r}"
@@ -654,7 +662,7 @@ def _run(L: _Lmp, sc: Scene, out: Path, packing: Packing, progress: bool, overwr
     n_chunks = max(1, int(math.ceil(sc.duration / (nsample * dt) - 1e-9)))
     every = sc.checkpoint_samples
     ckdir = checkpoint_dir(out)
-    dpk = derived(sc)
+    dpk = derive(sc).as_dict()
     L.set_vars(_contact_vars(sc, sc.cell.H))
     formula = drive.torque_formula(sc)
     L.cmd(f'variable T equal "{formula}"')
@@ -688,8 +696,8 @@ def _run(L: _Lmp, sc: Scene, out: Path, packing: Packing, progress: bool, overwr
     if sc.sampling.dump_interval > 0:
         nd = max(1, int(round(sc.sampling.dump_interval / dt)))
         # only the grains (group "grains" = type 1; the vane's spheres are type 2) and only the columns the
-        # rearrangement analysis reads (vane_dem.trajectory.DUMP_COLUMNS), in its format
-        from .trajectory import dump_command
+        # rearrangement analysis reads (vane_dem.analysis.trajectory.DUMP_COLUMNS), in its format
+        from ..analysis.trajectory import dump_command
 
         for line in dump_command(group="grains", every=nd, path=dump_path, dump_id="traj").splitlines():
             L.cmd(line)

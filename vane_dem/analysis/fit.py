@@ -53,9 +53,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from .errors import InputError
-from .fluidity import riccati, stress
-from .fluidity.models import SimpleModel
+from ..errors import InputError
+from ..fluidity import riccati, stress
+from ..fluidity.models import SimpleModel
 
 
 @dataclass(frozen=True)

@@ -8,11 +8,11 @@ roughness, contact formulation, tangential model, seed).  :func:`measure`
 runs the three probes of one variant and returns
 
 * ``sigma_Y``: static threshold of a stress ramp
-  (:func:`vane_dem.dem_analysis.threshold_stress`);
+  (:func:`vane_dem.analysis.threshold.threshold_stress`);
 * ``c1``: the log-creep slope of the hold at ``sigma0`` (strain per e-fold,
-  :func:`vane_dem.creep.log_creep`);
+  :func:`vane_dem.analysis.creep.log_creep`);
 * ``eta``: sigma0 / gamma_dot_inf of the modulated part of the same run
-  (:func:`vane_dem.creep.drift_rate`), and ``eta_fd = eta f delta``, the
+  (:func:`vane_dem.analysis.creep.drift_rate`), and ``eta_fd = eta f delta``, the
   letter's invariant (eq. 4: eta proportional to 1/(omega delta)), which is
   what is compared when the modulation period changes;
 * the wall time of the runs (and of the packing preparation, when it was
@@ -43,8 +43,11 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from . import creep, dem_analysis, drive, engine, storage
-from .scene import Scene, lithostatic_pressure, timestep, with_overrides
+from .. import storage
+from ..analysis import creep
+from ..analysis import threshold as dem_analysis
+from ..dem import drive, engine
+from ..scene import Scene, lithostatic_pressure, timestep, with_overrides
 
 QUANTITIES = ("sigma_Y", "c1", "eta_fd")
 QUANTITY_LABEL = {"sigma_Y": "sigma_Y", "c1": "log-creep slope c1", "eta_fd": "eta (as eta f delta)"}
@@ -210,7 +213,7 @@ def measure(sc: Scene, packing: engine.Packing, workdir: str | Path, probe: Prob
     workdir : path
         Folder for the two HDF5 records (``<tag>_ramp.h5``, ``<tag>_mod.h5``).
     runner : callable, optional
-        ``runner(scene, out, packing)`` replacing :func:`vane_dem.engine.run`
+        ``runner(scene, out, packing)`` replacing :func:`vane_dem.dem.run`
         (e.g. an ``mpiexec`` launcher).
 
     Returns

@@ -1,0 +1,8 @@
+"""Analyses of records: pure functions and compute objects, no LAMMPS.
+
+* :mod:`~vane_dem.analysis.threshold` -- the static threshold sigma_Y of a ramp record;
+* :mod:`~vane_dem.analysis.creep` -- logarithmic and linear creep, gamma_dot_inf with its interval;
+* :mod:`~vane_dem.analysis.fit` -- the fluidity model fitted to recorded stress and strain;
+* :mod:`~vane_dem.analysis.trajectory` -- LAMMPS dumps through MDAnalysis;
+* :mod:`~vane_dem.analysis.rearrangements` -- D2min rearrangement rates (an AnalysisBase).
+"""

@@ -1,0 +1,232 @@
+"""Quantities that follow from a scene alone (SI units), computed once per scene.
+
+:func:`derive` returns one frozen :class:`Derived` per scene (cached: a
+scene is immutable); ``vane-dem scene show`` prints it.  The contact
+linearisation that several contact models share is :func:`hertz_linearisation`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the schema imports nothing from here; only type hints point back
+    from .schema import Scene
+
+
+def mean_grain_volume(d: float, p: float) -> float:
+    """<pi D^3/6> for D uniform in d(1 +- p) (m^3)."""
+    # <D^3> of a uniform law on [a, b] is (b^4 - a^4) / (4 (b - a))
+    if p == 0:
+        return math.pi * d**3 / 6
+    a, b = d * (1 - p), d * (1 + p)
+    return math.pi / 6 * (b**4 - a**4) / (4 * (b - a))
+
+
+def rayleigh_time(sc: Scene) -> float:
+    """Rayleigh time of the smallest grain (s): pi r sqrt(rho/G) / (0.1631 nu + 0.8766)."""
+    g = sc.grains
+    r = 0.5 * g.diameter * (1 - g.polydispersity)
+    shear = g.youngs_modulus / (2 * (1 + g.poisson_ratio))
+    return math.pi * r * math.sqrt(g.density / shear) / (0.1631 * g.poisson_ratio + 0.8766)
+
+
+def timestep(sc: Scene) -> float:
+    """The DEM timestep (s)."""
+    return sc.numerics.dt_fraction * rayleigh_time(sc)
+
+
+def vane_spheres(sc: Scene) -> list[tuple[float, float, float]]:
+    """Centres (x, y, z) of the vane spheres relative to the vane centre (m).
+
+    One column on the axis plus, for each blade, columns out to R0; the grid
+    spacing is at most ``vane.spacing`` times the thickness (1: touching
+    spheres, a rough blade; smaller: overlapping spheres, a smoother one), and
+    the outer and top/bottom edges sit exactly at R0 and +-H0/2.
+    """
+    v = sc.vane
+    t = v.thickness
+    step = v.spacing * t
+    nr = max(1, math.ceil((v.R0 - t / 2) / step))
+    dr = (v.R0 - t / 2) / nr
+    nz = max(2, math.ceil((v.H0 - t) / step) + 1)
+    zs = [-(v.H0 - t) / 2 + k * (v.H0 - t) / (nz - 1) for k in range(nz)]
+    pts = [(0.0, 0.0, z) for z in zs]
+    for b in range(v.blades):
+        th = 2 * math.pi * b / v.blades
+        for i in range(1, nr + 1):
+            r = i * dr
+            pts.extend((r * math.cos(th), r * math.sin(th), z) for z in zs)
+    return pts
+
+
+def vane_mass_inertia(sc: Scene) -> tuple[float, float, float, float]:
+    """Vane (mass kg, I_xx, I_yy, I_zz kg m^2) about its centre, from its spheres.
+
+    Each sphere weighs ``density pi t^3 / 6`` times ``N(spacing 1) / N``, so
+    that a vane of overlapping spheres (``vane.spacing < 1``) has the mass of
+    the touching-sphere vane of the same size: its roughness changes, not its
+    inertia (to a few per cent, from the denser grid).
+    """
+    t = sc.vane.thickness
+    pts = vane_spheres(sc)
+    n_touching = len(vane_spheres(sc)) if sc.vane.spacing == 1.0 else len(
+        vane_spheres(dataclasses.replace(sc, vane=dataclasses.replace(sc.vane, spacing=1.0))))
+    m = sc.vane.density * math.pi * t**3 / 6 * n_touching / len(pts)
+    own = 0.4 * m * (t / 2) ** 2
+    ixx = sum(m * (y * y + z * z) + own for x, y, z in pts)
+    iyy = sum(m * (x * x + z * z) + own for x, y, z in pts)
+    izz = sum(m * (x * x + y * y) + own for x, y, z in pts)
+    return m * len(pts), ixx, iyy, izz
+
+
+def inertia_eff(sc: Scene) -> float:
+    """I_eff = vane I_zz + m r_p^2 (kg m^2)."""
+    return vane_mass_inertia(sc)[3] + sc.mass * sc.atwood.pulley_radius**2
+
+
+
+@dataclass(frozen=True)
+class HertzLinearisation:
+    """Two mean grains pressed by the vane-depth load ``F = P d^2`` (Hertz), linearised about that overlap.
+
+    Attributes
+    ----------
+    e_star : float
+        Contact modulus E* = E / (2 (1 - nu^2)), Pa.
+    r_star : float
+        Reduced radius R* = d/4, m.
+    m_star : float
+        Reduced mass of two mean grains, kg.
+    overlap : float
+        Hertz overlap delta0 under F, m.
+    k_normal : float
+        Tangent normal stiffness 2 E* sqrt(R* delta0), N/m.
+    k_tangential : float
+        Mindlin's no-slip tangential stiffness at that overlap,
+        k_normal 2 (1 - nu) / (2 - nu), N/m.
+    """
+
+    e_star: float
+    r_star: float
+    m_star: float
+    overlap: float
+    k_normal: float
+    k_tangential: float
+
+
+def hertz_linearisation(sc: Scene) -> HertzLinearisation:
+    """The Hertz/Mindlin contact of two mean grains linearised at the vane-depth load (:func:`lithostatic_pressure`)."""
+    g = sc.grains
+    e_star = g.youngs_modulus / (2 * (1 - g.poisson_ratio**2))
+    r_star = g.diameter / 4
+    m_star = 0.5 * g.density * math.pi * g.diameter**3 / 6
+    force = max(lithostatic_pressure(sc), 1e-12) * g.diameter**2
+    overlap = (3 * force / (4 * e_star * math.sqrt(r_star))) ** (2 / 3)
+    kn = 2 * e_star * math.sqrt(r_star * overlap)
+    return HertzLinearisation(e_star, r_star, m_star, overlap, kn, kn * 2 * (1 - g.poisson_ratio) / (2 - g.poisson_ratio))
+
+
+def hertz_history_coeffs(sc: Scene) -> dict[str, float]:
+    """Coefficients of ``pair_style gran/hertz/history`` matching the scene's grains (SI).
+
+    LAMMPS's force is ``sqrt(delta R*) [kn delta - m* gamma_n v_n]`` normally
+    and ``sqrt(delta R*) [-kt xi - m* gamma_t v_t]`` tangentially (Coulomb
+    capped), with ``R* = Ri Rj/(Ri+Rj)`` and ``m*`` alike.  Hertz gives
+    ``kn = 4/3 E*``, ``E* = E / (2 (1 - nu^2))``; Mindlin's no-slip stiffness
+    ``8 G* a`` gives ``kt = 4 G / (2 - nu)``.  This damping (proportional to
+    sqrt(delta)) makes the restitution depend on the impact speed, so
+    ``gamma_n`` is chosen to give ``grains.restitution`` for two mean grains
+    linearised about the overlap of the vane-depth load
+    (:func:`hertz_linearisation`): damping ratio ``beta = -ln e / sqrt(pi^2 +
+    ln^2 e)``, ``gamma_n = 2 beta sqrt(k/m*) / sqrt(R* delta0)``;
+    ``gamma_t = gamma_n / 2``.
+    """
+    g = sc.grains
+    lin = hertz_linearisation(sc)
+    shear = g.youngs_modulus / (2 * (1 + g.poisson_ratio))
+    lne = math.log(g.restitution)
+    beta = -lne / math.sqrt(math.pi**2 + lne**2)
+    gamma_n = 2 * beta * math.sqrt(lin.k_normal / lin.m_star) / math.sqrt(lin.r_star * lin.overlap)
+    return {"kn": 4 / 3 * lin.e_star, "kt": 4 * shear / (2 - g.poisson_ratio), "gamma_n": gamma_n,
+            "gamma_t": 0.5 * gamma_n}
+
+
+def lithostatic_pressure(sc: Scene) -> float:
+    """rho phi g h at the vane depth h (Pa), with the nominal packing fraction."""
+    g = sc.grains
+    return g.density * g.phi_nominal * sc.gravity.g * sc.vane.depth
+
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Everything ``vane-dem scene show`` prints beside the scene (SI units).
+
+    Times in s, lengths in m, masses in kg, inertias in kg m^2, stresses in
+    Pa, torques in N m; ``stress_per_torque`` in 1/m^3, ``strain_per_angle``
+    in 1/rad; ``stiffness_number`` = (E/P)^(2/3) is dimensionless.
+    """
+
+    rayleigh_time: float
+    dt: float
+    stiffness_number: float
+    inertial_time: float
+    lithostatic_pressure: float
+    inertia_eff: float
+    inertia_vane: float
+    vane_mass: float
+    vane_spheres: int
+    stress_per_torque: float
+    strain_per_angle: float
+    n_grains: int
+    fill_height: float
+    mass: float
+    torque0: float
+    buoyancy_mean: float
+    delta_torque: float
+    delta: float
+    ramp_time: float
+    duration: float
+    n_steps: int
+    units: str = "SI"
+
+    def as_dict(self) -> dict[str, Any]:
+        """The fields as a plain dict, in declaration order."""
+        return dataclasses.asdict(self)
+
+
+@functools.lru_cache(maxsize=256)
+def derive(sc: Scene) -> Derived:
+    """The derived quantities of a scene, computed once (a :class:`Scene` is frozen and hashable)."""
+    P = lithostatic_pressure(sc)
+    g = sc.grains
+    dt = timestep(sc)
+    mass_v, _, _, izz = vane_mass_inertia(sc)
+    return Derived(
+        rayleigh_time=rayleigh_time(sc), dt=dt, stiffness_number=(g.youngs_modulus / P) ** (2 / 3),
+        inertial_time=g.diameter * math.sqrt(g.density / P), lithostatic_pressure=P,
+        inertia_eff=izz + sc.mass * sc.atwood.pulley_radius**2, inertia_vane=izz, vane_mass=mass_v,
+        vane_spheres=len(vane_spheres(sc)), stress_per_torque=sc.stress_per_torque,
+        strain_per_angle=sc.strain_per_angle, n_grains=sc.n_grains, fill_height=sc.fill_height, mass=sc.mass,
+        torque0=sc.torque0, buoyancy_mean=sc.buoyancy_mean, delta_torque=sc.delta_torque, delta=sc.delta,
+        ramp_time=sc.ramp_time, duration=sc.duration, n_steps=int(math.ceil(sc.duration / dt)))
+
+
+def packing_key(sc: Scene) -> str:
+    """Hash of everything that shapes the prepared packing (cell, grains, vane, g, numerics, seed)."""
+    d = sc.to_dict()
+    relevant = {k: d[k] for k in ("cell", "grains", "vane", "gravity")}
+    # the count is what LAMMPS sees; fill_height is only its other spelling (and rounds differently)
+    relevant["grains"] = {k: v for k, v in relevant["grains"].items() if k not in ("fill_height", "phi_nominal")}
+    relevant["numerics"] = {k: d["numerics"][k] for k in ("dt_fraction", "skin", "settle_ke", "settle_max_time")}
+    relevant["seed"] = sc.seed
+    relevant["format"] = 2  # bump when the preparation procedure changes
+    blob = json.dumps(relevant, sort_keys=True).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+

@@ -1,0 +1,358 @@
+"""Scene files in, validated :class:`~vane_dem.scene.schema.Scene` out.
+
+One TOML reader (:func:`read_toml`), one override syntax
+(:func:`parse_override`, :func:`apply_override`), one validation path
+(:func:`build_scene`) and one comparison of scenes (:func:`differences`).
+Every refusal is an :class:`~vane_dem.errors.InputError` naming the field,
+the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import json
+import math
+import os
+import re
+import tomllib
+from dataclasses import fields
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..errors import InputError, require_choice, require_int, require_number, require_positive
+from .derived import mean_grain_volume
+from .schema import SECTIONS, Scene
+
+BUNDLED = ("default", "tiny", "demo")
+_LENGTH_RE = re.compile(r"^\s*([-+0-9.eE]+)\s*d\s*$")
+
+
+def scene_path(name_or_path: str | os.PathLike) -> Path:
+    """Resolve ``default``/``tiny`` to the bundled files, anything else to a path."""
+    s = str(name_or_path)
+    if s in BUNDLED:
+        return Path(str(importlib.resources.files("vane_dem.scene") / "bundled" / f"{s}.toml"))
+    p = Path(s)
+    if not p.is_file():
+        raise InputError("SCENE", s, f"no such scene file (or use one of the bundled names {', '.join(BUNDLED)})")
+    return p
+
+
+
+def read_toml(path: str | os.PathLike) -> dict[str, Any]:
+    """Parse a scene file into a raw dict; an unreadable or malformed file is an :class:`InputError`."""
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("SCENE", str(path), f"not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError("SCENE", str(path), f"not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise InputError("SCENE", str(path), f"cannot be read ({exc.strerror})") from None
+
+
+def read_raw(name_or_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None) -> tuple[dict[str, Any], str]:
+    """The raw scene mapping of a file or bundled name with ``overrides`` applied, and the scene's name."""
+    path = scene_path(name_or_path)
+    raw = read_toml(path)
+    for key, value in (overrides or {}).items():
+        apply_override(raw, key, value)
+    return raw, Path(path).stem
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse ``key=value`` (value in TOML syntax, bare words as strings)."""
+    if "=" not in text:
+        raise InputError("--set", text, "must be dotted.key=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+
+def load_scene(name_or_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None) -> Scene:
+    """Load, override and validate a scene.
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        ``"default"``, ``"tiny"``, ``"demo"`` or a TOML file.
+    overrides : mapping of dotted key to value, optional
+        E.g. ``{"protocol.sigma0": 50.0, "grains.count": 0}``; values as
+        they would be written in TOML (numbers, strings such as ``"8 d"``).
+
+    Raises
+    ------
+    InputError
+        One line naming the field, the value and what is allowed.
+    """
+    raw, name = read_raw(name_or_path, overrides)
+    raw.pop("study", None)  # [study] describes a sweep over this scene; vane_dem.study reads it
+    return build_scene(raw, name=name)
+
+
+def apply_override(raw: dict, key: str, value: Any) -> None:
+    """Set the dotted ``key`` (``section.field``, ``seed`` or ``study.field``) to ``value`` in a raw scene dict.
+
+    Raises :class:`InputError` for a key that names no section or field.
+    """
+    parts = key.split(".")
+    if key == "seed":
+        raw["seed"] = value
+        return
+    if len(parts) == 2 and parts[0] == "study":
+        # the [study] table belongs to vane_dem.study, which validates it
+        raw.setdefault("study", {})
+        if not isinstance(raw["study"], dict):
+            raise InputError("study", raw["study"], "must be a table")
+        raw["study"][parts[1]] = value
+        return
+    if len(parts) != 2 or parts[0] not in SECTIONS:
+        raise InputError(key, value, f"unknown scene key; use section.field with section in {sorted(SECTIONS)} or 'seed'")
+    sec, fname = parts
+    if fname not in {f.name for f in fields(SECTIONS[sec])}:
+        raise InputError(key, value, f"unknown field of [{sec}]; known: {', '.join(f.name for f in fields(SECTIONS[sec]))}")
+    raw.setdefault(sec, {})
+    if not isinstance(raw[sec], dict):
+        raise InputError(sec, raw[sec], "must be a table")
+    raw[sec][fname] = value
+    # count and fill_height are two spellings of one thing: setting one drops the other
+    other = {"count": "fill_height", "fill_height": "count"}.get(fname) if sec == "grains" else None
+    if other:
+        raw[sec].pop(other, None)
+
+
+def _convert(fieldname: str, kind: str, v: Any, d: float | None, choices) -> Any:
+    if v is None and kind.startswith("opt"):
+        return None
+    base = kind[3:] if kind.startswith("opt") else kind
+    if base == "bool":
+        if not isinstance(v, bool):
+            raise InputError(fieldname, v, "must be true or false")
+        return v
+    if base == "int":
+        return require_int(fieldname, v)
+    if base == "str":
+        if choices:
+            return require_choice(fieldname, v, choices)
+        if not isinstance(v, str):
+            raise InputError(fieldname, v, "must be a string")
+        return v
+    if base == "length" and isinstance(v, str):
+        m = _LENGTH_RE.match(v)
+        if not m:
+            raise InputError(fieldname, v, "must be metres (a number) or '<number> d' (grain diameters)")
+        try:
+            x = float(m.group(1))
+        except ValueError:
+            raise InputError(fieldname, v, "must be metres (a number) or '<number> d' (grain diameters)") from None
+        if d is None:
+            raise InputError(fieldname, v, "grain-diameter lengths need grains.diameter")
+        x *= d
+    else:
+        x = require_number(fieldname, v)
+    return x
+
+
+def build_scene(raw: Mapping[str, Any], *, name: str = "scene") -> Scene:
+    """Validate a raw mapping (parsed TOML) into a :class:`Scene`."""
+    raw = dict(raw)
+    # [study] describes a sweep over this scene; vane_dem.study reads and validates it
+    unknown = set(raw) - set(SECTIONS) - {"seed", "study"}
+    if unknown:
+        k = sorted(unknown)[0]
+        raise InputError(k, raw[k], f"unknown scene key; allowed sections: {', '.join(SECTIONS)}, study, seed")
+    if "seed" not in raw:
+        raise InputError("seed", None, "every scene needs an integer seed in [1, 2^31)")
+    seed = raw["seed"]
+    require_int("seed", seed, lo=1, hi=2**31 - 1)
+
+    # the grain diameter is the unit of "<x> d" lengths, so read it first
+    g_raw = raw.get("grains", {})
+    if not isinstance(g_raw, dict):
+        raise InputError("grains", g_raw, "must be a table")
+    d = None
+    if "diameter" in g_raw:
+        d = require_number("grains.diameter", g_raw["diameter"])
+        if not (math.isfinite(d) and d > 0):
+            raise InputError("grains.diameter", g_raw["diameter"], "must be finite and > 0")
+
+    sections: dict[str, Any] = {}
+    for sname, cls in SECTIONS.items():
+        sraw = raw.get(sname, {})
+        if not isinstance(sraw, dict):
+            raise InputError(sname, sraw, "must be a table")
+        known = {f.name: f for f in fields(cls)}
+        for k in sraw:
+            if k not in known:
+                raise InputError(f"{sname}.{k}", sraw[k], f"unknown field of [{sname}]; known: {', '.join(known)}")
+        values = {}
+        for fname, f in known.items():
+            full = f"{sname}.{fname}"
+            if fname in sraw:
+                v = sraw[fname]
+            elif f.default is not dataclasses.MISSING:
+                v = f.default
+            else:
+                raise InputError(full, None, f"is required ({f.metadata['doc'] or f.metadata['kind']})")
+            values[fname] = _convert(full, f.metadata["kind"], v, d, f.metadata["choices"])
+        sections[sname] = values
+
+    _validate_values(sections)
+    _resolve_fill(sections)
+    scene = Scene(**{k: SECTIONS[k](**v) for k, v in sections.items()}, seed=seed, name=name)
+    _validate_scene(scene)
+    return scene
+
+
+def _finite_pos(name: str, x: float | None, *, zero: bool = False, inf: bool = False) -> None:
+    """An optional field, already a float, must be > 0 (>= 0 with ``zero``, +inf with ``inf``)."""
+    if x is not None:
+        require_positive(name, x, allow_zero=zero, allow_inf=inf)
+
+
+def _validate_values(s: dict[str, dict[str, Any]]) -> None:
+    for name in ("cell.R", "cell.H", "vane.R0", "vane.H0", "vane.depth", "vane.thickness", "vane.density",
+                 "grains.density", "grains.youngs_modulus", "gravity.g", "atwood.pulley_radius", "atwood.area",
+                 "atwood.immersion", "atwood.water_density", "protocol.sigma0", "sampling.interval",
+                 "numerics.dt_fraction", "numerics.skin", "numerics.settle_ke", "numerics.settle_max_time",
+                 "grains.fill_height", "atwood.mass", "grains.phi_nominal"):
+        sec, f = name.split(".")
+        _finite_pos(name, s[sec][f])
+    for name in ("atwood.amplitude", "atwood.frequency", "protocol.t_w", "protocol.modulation_time",
+                 "protocol.stop_strain", "sampling.dump_interval", "numerics.max_omega", "grains.friction",
+                 "protocol.sigma_Y"):
+        sec, f = name.split(".")
+        _finite_pos(name, s[sec][f], zero=True)
+    _finite_pos("protocol.ramp_rate", s["protocol"]["ramp_rate"], inf=True)
+    _finite_pos("numerics.checkpoint_interval", s["numerics"]["checkpoint_interval"], zero=True, inf=True)
+    if not 1 <= s["numerics"]["neigh_one"] <= 100_000:
+        raise InputError("numerics.neigh_one", s["numerics"]["neigh_one"], "must be an integer in [1, 100000]")
+    g = s["grains"]
+    if g["count"] is not None and g["count"] < 0:
+        raise InputError("grains.count", g["count"], "must be an integer >= 0")
+    if not 0 <= g["polydispersity"] < 0.5:
+        raise InputError("grains.polydispersity", g["polydispersity"], "must be in [0, 0.5)")
+    if not -1 < g["poisson_ratio"] < 0.5:
+        raise InputError("grains.poisson_ratio", g["poisson_ratio"], "must be in (-1, 0.5)")
+    if not 0 < g["restitution"] <= 1:
+        raise InputError("grains.restitution", g["restitution"], "must be in (0, 1]")
+    if not 0 < g["phi_nominal"] < 0.74:
+        raise InputError("grains.phi_nominal", g["phi_nominal"], "must be in (0, 0.74)")
+    if not 0.25 <= s["vane"]["spacing"] <= 1.0:
+        raise InputError("vane.spacing", s["vane"]["spacing"], "must be in [0.25, 1] (grid spacing / thickness; "
+                                                               "1 = touching spheres)")
+    if not 0 <= s["numerics"]["omp_threads"] <= 64:
+        raise InputError("numerics.omp_threads", s["numerics"]["omp_threads"], "must be an integer in [0, 64]")
+    if s["numerics"]["omp_threads"] > 0 and s["grains"]["pair_style"] == "granular":
+        raise InputError("numerics.omp_threads", s["numerics"]["omp_threads"],
+                         "needs grains.pair_style = gran/hertz/history: pair_style granular has no /omp variant "
+                         "(parallelise it with MPI ranks instead)")
+    if s["vane"]["blades"] < 2 or s["vane"]["blades"] > 12:
+        raise InputError("vane.blades", s["vane"]["blades"], "must be an integer in [2, 12] (the letter's vane has 4)")
+    if s["numerics"]["dt_fraction"] > 0.3:
+        raise InputError("numerics.dt_fraction", s["numerics"]["dt_fraction"],
+                         "must be <= 0.3 of the Rayleigh time (0.1-0.2 is safe)")
+
+
+def _resolve_fill(s: dict[str, dict[str, Any]]) -> None:
+    g, c = s["grains"], s["cell"]
+    vol = mean_grain_volume(g["diameter"], g["polydispersity"])
+    area = math.pi * c["R"] ** 2
+    if g["count"] is not None and g["fill_height"] is not None:
+        raise InputError("grains.fill_height", g["fill_height"], "give grains.count or grains.fill_height, not both")
+    if g["count"] is None and g["fill_height"] is None:
+        raise InputError("grains.count", None, "give grains.count or grains.fill_height")
+    if g["count"] is None:
+        g["count"] = int(round(g["phi_nominal"] * area * g["fill_height"] / vol))
+    else:
+        g["fill_height"] = g["count"] * vol / (g["phi_nominal"] * area)
+
+
+def _validate_scene(sc: Scene) -> None:
+    d, c, v, a, p = sc.grains.diameter, sc.cell, sc.vane, sc.atwood, sc.protocol
+    dmax = d * (1 + sc.grains.polydispersity)
+    if v.R0 + v.thickness / 2 > c.R - dmax:
+        raise InputError("vane.R0", v.R0, f"vane wider than the cell: must be <= cell.R - d_max - thickness/2 = "
+                                          f"{c.R - dmax - v.thickness / 2:.6g} m")
+    if v.thickness > v.H0 or v.thickness > v.R0:
+        raise InputError("vane.thickness", v.thickness, f"must be <= R0 and <= H0 ({min(v.R0, v.H0):.6g} m)")
+    if sc.fill_height > c.H:
+        raise InputError("grains.count" if sc.grains.count else "grains.fill_height", sc.grains.count,
+                         f"the packing (nominal height {sc.fill_height:.6g} m) does not fit in cell.H = {c.H:.6g} m")
+    if sc.n_grains > 0:
+        if v.depth < v.H0 / 2:
+            raise InputError("vane.depth", v.depth, f"the blades stick out of the packing: must be >= H0/2 = {v.H0 / 2:.6g} m")
+        if v.depth + v.H0 / 2 > sc.fill_height - dmax:
+            raise InputError("vane.depth", v.depth, f"depth greater than the packing: must be <= fill height - H0/2 - d_max "
+                                                    f"= {sc.fill_height - v.H0 / 2 - dmax:.6g} m")
+    elif v.H0 > c.H:
+        raise InputError("vane.H0", v.H0, f"must be <= cell.H = {c.H:.6g} m")
+    if a.amplitude >= a.immersion:
+        raise InputError("atwood.amplitude", a.amplitude, f"takes the mass out of the water: must be < atwood.immersion "
+                                                          f"= {a.immersion:.6g} m")
+    if p.modulation_time > 0 and a.amplitude > 0 and a.frequency <= 0:
+        raise InputError("atwood.frequency", a.frequency, "must be > 0 when the modulation has an amplitude")
+    if a.mass is not None and not math.isclose(a.mass, sc.mass, rel_tol=1e-3):
+        raise InputError("atwood.mass", a.mass, f"inconsistent with protocol.sigma0: must be {sc.mass:.6g} kg "
+                                                f"(or omit it, it is derived)")
+    if sc.delta >= p.sigma0 and p.modulation_time > 0:
+        raise InputError("atwood.amplitude", a.amplitude, f"modulation delta = {sc.delta:.6g} Pa must stay below sigma0")
+    if p.sigma0 > 0 and sc.duration <= 0:
+        raise InputError("protocol.t_w", p.t_w, "the run has zero duration: give t_w, a finite ramp or a modulation")
+    if sc.numerics.max_omega > math.pi / sc.sampling.interval:
+        raise InputError("numerics.max_omega", sc.numerics.max_omega, f"must be <= pi / sampling.interval = "
+                                                                      f"{math.pi / sc.sampling.interval:.6g} rad/s (the angle is unwrapped from samples)")
+    if p.below_threshold:
+        if p.sigma_Y is None:
+            raise InputError("protocol.sigma_Y", None, "is required when protocol.below_threshold = true "
+                                                       "(the packing's measured static threshold, Pa)")
+        if p.sigma0 >= p.sigma_Y:
+            raise InputError("protocol.sigma0", p.sigma0, f"must be < protocol.sigma_Y = {p.sigma_Y:.6g} Pa, the "
+                                                          f"measured threshold (protocol.below_threshold = true)")
+    if sc.sampling.interval > sc.duration:
+        raise InputError("sampling.interval", sc.sampling.interval, f"must be <= the run duration {sc.duration:.6g} s")
+
+
+def with_overrides(sc: Scene, overrides: Mapping[str, Any]) -> Scene:
+    """Re-validate ``sc`` with more overrides applied."""
+    raw = sc.to_dict()
+    for sec in raw.values():
+        if isinstance(sec, dict):
+            for k, val in list(sec.items()):
+                if val in ("inf", "-inf"):
+                    sec[k] = float(val)
+    if "atwood.mass" not in overrides:
+        raw["atwood"]["mass"] = None  # derived again from the (new) sigma0
+    for k, val in overrides.items():
+        apply_override(raw, k, val)
+    # count and fill_height are both resolved in to_dict(); keep the count unless overridden
+    g = raw["grains"]
+    if "grains.fill_height" not in overrides:
+        g["fill_height"] = None
+    return build_scene(raw, name=sc.name)
+
+
+
+def differences(a: Scene | Mapping[str, Any], b: Scene | Mapping[str, Any]) -> list[str]:
+    """Dotted names of the fields in which two scenes differ (``[]``: the same scene).
+
+    Either side may be a :class:`Scene` or its :meth:`Scene.to_dict` as read
+    back from a record's JSON metadata; both are compared as JSON data, so a
+    float and its JSON round trip compare equal.
+    """
+    da, db = (json.loads(json.dumps(x.to_dict() if isinstance(x, Scene) else x, sort_keys=True)) for x in (a, b))
+    out = []
+    for sec in sorted(set(da) | set(db)):
+        va, vb = da.get(sec), db.get(sec)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += [f"{sec}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k) != vb.get(k)]
+        elif va != vb:
+            out.append(sec)
+    return out
