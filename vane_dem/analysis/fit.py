@@ -48,7 +48,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -105,16 +106,49 @@ class FitRecord:
         return self.t[sel], self.sigma[sel], self.gamma[sel]
 
 
+@dataclass(frozen=True)
+class FitStart:
+    """Where a fit started: modulus G (Pa), threshold sigma_D (Pa), ageing a, and the a values it chose among."""
+
+    G: float
+    sigma_D: float
+    a: float
+    a_candidates: tuple[float, ...]
+    start_costs: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class LocalMinimum:
+    """One distinct optimum of a multistart fit (G, sigma_D in Pa; a, r dimensionless; f0 in 1/s)."""
+
+    G: float
+    a: float
+    r: float
+    sigma_D: float
+    stderr: dict[str, float]
+    cost: float
+    chi2_red: float
+    converged: bool
+    nfev: int
+    start_sigma_D: float
+    start_a: float
+    f0: dict[str, float]
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
 @dataclass
 class FitResult:
-    """Fitted fluidity parameters.
+    """Fitted fluidity parameters and how well they are determined.
 
     Attributes
     ----------
     G, a, r, sigma_D : float
         Pa, dimensionless, dimensionless, Pa.
     stderr : dict
-        Standard errors of ``G``, ``a``, ``r``, ``sigma_D`` (same units).
+        Standard errors of ``G``, ``a``, ``r``, ``sigma_D`` (same units);
+        NaN where :attr:`uncertainty` says they are unavailable.
     cov_log : array (3, 3)
         Covariance of (ln G, ln a, ln r).
     f0 : dict
@@ -127,7 +161,36 @@ class FitResult:
     inflation : float
         Factor applied to the standard errors for correlated residuals.
     success : bool
+        scipy's termination test (ftol, xtol or gtol) was met.
     message : str
+    nfev, njev, status : int
+        scipy's counts and status.
+    cov_log_full : array (3 + groups, 3 + groups)
+        Covariance of (ln G, ln a, ln sigma_D, ln f0 per group).
+    rho_lag1 : float
+        Mean lag-1 autocorrelation of the residuals.
+    noise_scale : dict
+        Per-record strain noise scale dividing the residuals.
+    corr_G_a_r, corr_G_a_sigmaD : array (3, 3)
+        Correlation matrices of (ln G, ln a, ln r) and (ln G, ln a, ln sigma_D).
+    cond_corr : dict
+        Condition numbers of those correlation matrices (1 = independent).
+    chi2_red, cost : float
+        Reduced chi^2 and scipy's cost (half the sum of squared residuals).
+    wall_s : float
+        Wall time of this fit, s.
+    f0_groups, f0_stderr_rel : dict
+        Fitted initial fluidity per group (1/s) and its relative standard error.
+    start : FitStart
+    uncertainty : str
+        ``"available"``, or why the standard errors are not (a Jacobian
+        column could not be computed at the optimum): they are then NaN,
+        never built from a partial Jacobian.
+    local_minima : tuple of LocalMinimum
+        Distinct optima of :func:`fit_multistart`, lowest cost first.
+    n_starts, nfev_all_starts : int
+    wall_s_all_starts : float
+        Over every start of :func:`fit_multistart` (this fit alone otherwise).
     """
 
     G: float
@@ -144,8 +207,26 @@ class FitResult:
     inflation: float
     success: bool
     message: str
-    nfev: int = 0
-    extra: dict = field(default_factory=dict)
+    nfev: int
+    njev: int
+    status: int
+    cov_log_full: np.ndarray
+    rho_lag1: float
+    noise_scale: dict
+    corr_G_a_r: np.ndarray
+    corr_G_a_sigmaD: np.ndarray
+    cond_corr: dict
+    chi2_red: float
+    cost: float
+    wall_s: float
+    f0_groups: dict
+    f0_stderr_rel: dict
+    start: FitStart
+    uncertainty: str = "available"
+    local_minima: tuple[LocalMinimum, ...] = ()
+    n_starts: int = 1
+    nfev_all_starts: int = 0
+    wall_s_all_starts: float = 0.0
 
     @property
     def model(self) -> SimpleModel:
@@ -413,26 +494,27 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
         offsets[name] = off
         rms[name] = float(np.sqrt(np.mean((gm[0] + off - g) ** 2)))
     return FitResult(model.G, model.a, model.r, model.sigma_D, stderr, cl, f0, offsets, rms, N, dof, inflation,
-                     bool(sol.status > 0), str(sol.message), int(sol.nfev),
-                     {"cov_log_full": cov, "rho_lag1": rho, "noise_scale": {d[0]: d[4] for d in data},
-                      "njev": int(sol.njev or 0), "status": int(sol.status),
-                      "corr_G_a_r": corr(cl), "corr_G_a_sigmaD": corr(c_sD), "cond_corr": cond, "chi2_red": 2.0 * float(sol.cost) / dof,
-                      "wall_s": time.perf_counter() - t_start,
-                      "f0_groups": {g_: float(v) for g_, v in zip(groups, f0g)},
-                      "f0_stderr_rel": {g_: float(math.sqrt(max(cov[3 + i, 3 + i], 0.0))) for i, g_ in enumerate(groups)},
-                      "start": {"G": G0, "sigma_D": sigma_D0, "a": float(math.exp(x0[1])),
-                                "a_candidates": [float(a) for a in candidates], "start_costs": costs},
-                      "cost": float(sol.cost)})
+                     bool(sol.status > 0), str(sol.message), int(sol.nfev), njev=int(sol.njev or 0),
+                     status=int(sol.status), cov_log_full=cov, rho_lag1=rho,
+                     noise_scale={d[0]: d[4] for d in data}, corr_G_a_r=corr(cl), corr_G_a_sigmaD=corr(c_sD),
+                     cond_corr=cond, chi2_red=2.0 * float(sol.cost) / dof, cost=float(sol.cost),
+                     wall_s=time.perf_counter() - t_start,
+                     f0_groups={g_: float(v) for g_, v in zip(groups, f0g)},
+                     f0_stderr_rel={g_: float(math.sqrt(max(cov[3 + i, 3 + i], 0.0))) for i, g_ in enumerate(groups)},
+                     start=FitStart(G0, sigma_D0, float(math.exp(x0[1])), tuple(float(a) for a in candidates),
+                                    tuple(costs)),
+                     nfev_all_starts=int(sol.nfev), wall_s_all_starts=time.perf_counter() - t_start)
 
 
 def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,), **kw) -> FitResult:
     """:func:`fit_records` from several starting thresholds; the lowest-cost optimum, with every optimum found.
 
-    Every pair of ``sigma_D0s`` and ``a0s`` is a start.  The cost of a real (DEM) record set can have several basins -- e.g. one
-    with G at the elastic modulus and one with a far stiffer G and sigma_D
-    just above the largest held stress.  Each start is a full, converged fit;
-    ``extra["local_minima"]`` lists the distinct optima (parameters,
-    standard errors, cost, reduced chi^2, converged), lowest cost first.
+    Every pair of ``sigma_D0s`` and ``a0s`` is a start.  The cost of a real
+    (DEM) record set can have several basins -- e.g. one with G at the
+    elastic modulus and one with a far stiffer G and sigma_D just above the
+    largest held stress.  Each start is a full, converged fit;
+    :attr:`FitResult.local_minima` lists the distinct optima, lowest cost
+    first.
     """
     results = []
     for sD in sigma_D0s:
@@ -443,22 +525,17 @@ def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,
                 continue
     if not results:
         raise InputError("records", len(records), "no start of the fluidity fit gave a finite optimum")
-    results.sort(key=lambda r: r.extra["cost"])
-    minima = []
+    results.sort(key=lambda r: r.cost)
+    minima: list[LocalMinimum] = []
     for r in results:
         v = np.log([r.G, r.a, r.sigma_D])
-        if any(np.max(np.abs(v - np.log([m["G"], m["a"], m["sigma_D"]]))) < 0.01 for m in minima):
+        if any(np.max(np.abs(v - np.log([m.G, m.a, m.sigma_D]))) < 0.01 for m in minima):
             continue
-        minima.append({"G": r.G, "a": r.a, "r": r.r, "sigma_D": r.sigma_D, "stderr": dict(r.stderr),
-                       "cost": r.extra["cost"], "chi2_red": r.extra["chi2_red"], "converged": r.success,
-                       "nfev": r.nfev, "start_sigma_D": r.extra["start"]["sigma_D"],
-                       "start_a": r.extra["start"]["a"], "f0": r.extra["f0_groups"]})
-    best = results[0]
-    best.extra["local_minima"] = minima
-    best.extra["n_starts"] = len(results)
-    best.extra["wall_s_all_starts"] = float(sum(r.extra["wall_s"] for r in results))
-    best.extra["nfev_all_starts"] = int(sum(r.nfev for r in results))
-    return best
+        minima.append(LocalMinimum(r.G, r.a, r.r, r.sigma_D, dict(r.stderr), r.cost, r.chi2_red, r.success, r.nfev,
+                                   r.start.sigma_D, r.start.a, r.f0_groups))
+    return replace(results[0], local_minima=tuple(minima), n_starts=len(results),
+                   wall_s_all_starts=float(sum(r.wall_s for r in results)),
+                   nfev_all_starts=int(sum(r.nfev for r in results)))
 
 
 def fitted_curve(fit: FitResult, rec: FitRecord, max_step: float | None = None) -> tuple[np.ndarray, np.ndarray]:

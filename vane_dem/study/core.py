@@ -452,7 +452,7 @@ def analyse(sc: scene_mod.Scene, spec: StudySpec, runs: list[RunSpec], run_dir: 
     out["fit_wall_s"] = time.perf_counter() - t_fit0
     out["fit"] = fres
     out["fit_records"] = frecs
-    out["fit_start"] = {"G0": G0, "sigma_D0": sD0, "a0": fres.extra["start"]["a"] if fres else None,
+    out["fit_start"] = {"G0": G0, "sigma_D0": sD0, "a0": fres.start.a if fres else None,
                         "G0_from": "in-phase elastic response to the modulation (median over runs)" if Gs else
                                    "sigma0 / creep strain", "sigma_D0_from": "multistart: 1.15 max sigma0, max(sigma_Y, 1.5 max sigma0) and 3x that, each with a0 = auto and 3",
                         "a0_from": "lowest start cost of a grid and of the creep log-slopes "
