@@ -9,7 +9,7 @@ import math
 import pytest
 
 from vane_dem import scene
-from vane_dem.dem import engine
+from vane_dem.dem import drive, engine
 from vane_dem.study import accuracy as acc
 from vane_dem.errors import InputError
 
@@ -53,8 +53,8 @@ def test_stiffness_scan_gives_intended_E(demo):
         acc.youngs_for_stiffness(demo, 0.0)
 
 
-def test_amplitude_for_delta(demo):
-    z = acc.amplitude_for_delta(demo, 1.0)
+def test_tank_amplitude_for_delta(demo):
+    z = drive.tank_amplitude(demo, 1.0)
     assert scene.with_overrides(demo, {"atwood.amplitude": z}).delta == pytest.approx(1.0, rel=1e-12)
 
 

@@ -45,13 +45,13 @@ def _ramp(text: str) -> float:
 def _add_modulation(p, waveforms):
     p.add_argument("--sigma0", type=FINITE, required=True, help="mean stress sigma0, Pa")
     p.add_argument("--delta", type=POSITIVE, required=True,
-                   help="modulation amplitude, Pa (for noise: its standard deviation)")
+                   help="modulation amplitude, Pa (for flatband: the noise's standard deviation)")
     p.add_argument("--freq", type=POSITIVE, required=True,
-                   help="modulation frequency f_sigma, Hz (for noise: the cut-off f_c of the flat band)")
+                   help="modulation frequency f_sigma, Hz (for flatband: the cut-off f_c of the flat band)")
     p.add_argument("--waveform", choices=waveforms, default="sine")
-    if "noise" in waveforms:
+    if "flatband" in waveforms:
         p.add_argument("--seed", type=int, default=0, help="seed of the noise phases")
-        p.add_argument("--n-modes", type=int, default=64, help="spectral lines of the noise")
+        p.add_argument("--n-modes", type=int, default=64, help="spectral lines of the flat-band noise")
 
 
 def _add_model(p):
@@ -152,20 +152,20 @@ def register(sub) -> None:
     p = tsub.add_parser("predict", help="leading-order secular-drift prediction (closed form)")
     p.add_argument("--G", type=POSITIVE, required=True, help="shear modulus, Pa")
     p.add_argument("--sigma-d", type=POSITIVE, required=True, help="dynamical threshold sigma_D, Pa")
-    _add_modulation(p, ("sine", "triangle", "noise"))
+    _add_modulation(p, ("sine", "triangle", "flatband"))
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_predict)
 
     p = tsub.add_parser("steady", help="exact periodic steady state of the full model")
     _add_model(p)
-    _add_modulation(p, ("sine", "triangle", "noise"))
+    _add_modulation(p, ("sine", "triangle", "flatband"))
     p.add_argument("--f0", type=NONNEGATIVE, default=0.0, help="start fluidity for periods_to_converge, 1/s")
     p.add_argument("--tol", type=POSITIVE, default=1e-10, help="relative accuracy of the period means")
     p.set_defaults(func=_steady)
 
     p = tsub.add_parser("simulate", help="integrate ramp -> hold -> modulation and write an HDF5 record")
     _add_model(p)
-    _add_modulation(p, ("sine", "triangle", "noise"))
+    _add_modulation(p, ("sine", "triangle", "flatband"))
     p.add_argument("--ramp-rate", type=_ramp, default=math.inf, help="stress ramp rate, Pa/s (inf: step load)")
     p.add_argument("--t-w", type=NONNEGATIVE, default=0.0, help="hold before the modulation, s")
     p.add_argument("--periods", type=POSITIVE, default=100.0, help="modulation periods to simulate")

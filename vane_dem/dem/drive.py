@@ -7,9 +7,11 @@ thing in numpy for checks and analysis.
 
 ``T(t) = T0 min(t / t_ramp, 1) + [t >= t_m] dT w(t - t_m)``, with
 ``t_m = t_ramp + t_w``, ``dT = r_p rho_w g A z_amp`` and ``w`` a waveform of
-peak 1: ``triangle`` (rising first), ``sine``, or ``noise`` (a sum of eight
-sines with seeded random frequencies in [0.5, 1.5] f and phases, weights
-summing to one, so the mass never leaves the water).  The immersion is
+peak 1: ``triangle`` (rising first), ``sine``, or ``narrowband`` (a sum of
+eight sines with seeded random frequencies in [0.5, 1.5] f and phases,
+weights summing to one, so the mass never leaves the water).  ``narrowband``
+is a tank motion, not the flat-band noise ``flatband`` of the fluidity
+appendix (:class:`vane_dem.fluidity.stress.BandNoise`).  The immersion is
 ``z_imm = z_mean - z_amp w``: lifting the mass raises the torque.
 """
 
@@ -21,15 +23,15 @@ import numpy as np
 
 from ..scene import Scene
 
-_NOISE_MODES = 8
+_NARROWBAND_MODES = 8
 
 
-def _noise_modes(sc: Scene) -> list[tuple[float, float, float]]:
+def _narrowband_modes(sc: Scene) -> list[tuple[float, float, float]]:
     rng = np.random.default_rng(sc.seed)
     f = sc.atwood.frequency
-    freqs = f * rng.uniform(0.5, 1.5, _NOISE_MODES)
-    phases = rng.uniform(0.0, 2 * math.pi, _NOISE_MODES)
-    w = rng.uniform(0.2, 1.0, _NOISE_MODES)
+    freqs = f * rng.uniform(0.5, 1.5, _NARROWBAND_MODES)
+    phases = rng.uniform(0.0, 2 * math.pi, _NARROWBAND_MODES)
+    w = rng.uniform(0.2, 1.0, _NARROWBAND_MODES)
     w /= w.sum()
     return list(zip(w.tolist(), freqs.tolist(), phases.tolist()))
 
@@ -58,7 +60,7 @@ def torque_formula(sc: Scene) -> str:
     elif kind == "sine":
         w = f"sin(2.0*PI*{f!r}*{tau})"
     else:
-        w = "+".join(f"{a!r}*sin(2.0*PI*{fk!r}*{tau}+{ph!r})" for a, fk, ph in _noise_modes(sc))
+        w = "+".join(f"{a!r}*sin(2.0*PI*{fk!r}*{tau}+{ph!r})" for a, fk, ph in _narrowband_modes(sc))
         w = f"({w})"
     return f"{ramp}+(time>={tm!r})*{sc.delta_torque!r}*{w}"
 
@@ -72,7 +74,13 @@ def waveform(sc: Scene, tau: np.ndarray) -> np.ndarray:
         return (2 / np.pi) * np.arcsin(np.sin(2 * np.pi * f * tau))
     if kind == "sine":
         return np.sin(2 * np.pi * f * tau)
-    return sum(a * np.sin(2 * np.pi * fk * tau + ph) for a, fk, ph in _noise_modes(sc))
+    return sum(a * np.sin(2 * np.pi * fk * tau + ph) for a, fk, ph in _narrowband_modes(sc))
+
+
+def tank_amplitude(sc: Scene, delta: float) -> float:
+    """Tank amplitude z_amp (m) that gives a stress modulation ``delta`` (Pa): delta / (r_p rho_w g A sigma/T)."""
+    a = sc.atwood
+    return delta / (a.pulley_radius * a.water_density * sc.gravity.g * a.area * sc.stress_per_torque)
 
 
 def applied_torque(sc: Scene, t: np.ndarray) -> np.ndarray:

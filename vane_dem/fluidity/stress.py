@@ -354,8 +354,8 @@ def modulation(waveform: str, mean: float, delta: float, freq: float, *, seed: i
 
     Parameters
     ----------
-    waveform : {"sine", "triangle", "noise"}
-        For ``noise``, ``delta`` is the standard deviation (Pa) and ``freq`` the
+    waveform : {"sine", "triangle", "flatband"}
+        For ``flatband`` (:class:`BandNoise`, the appendix's random forcing), ``delta`` is the standard deviation (Pa) and ``freq`` the
         cut-off frequency f_c (Hz) of the flat band.
     mean, delta, freq : float
         Mean stress (Pa), amplitude (Pa), frequency (Hz).
@@ -364,9 +364,9 @@ def modulation(waveform: str, mean: float, delta: float, freq: float, *, seed: i
         return Sine(mean, delta, freq)
     if waveform == "triangle":
         return Triangle(mean, delta, freq)
-    if waveform == "noise":
+    if waveform == "flatband":
         return BandNoise(mean, delta, freq, seed, n_modes)
-    raise InputError("waveform", waveform, "must be one of sine, triangle, noise")
+    raise InputError("waveform", waveform, "must be one of sine, triangle, flatband")
 
 
 def letter_protocol(ramp_rate: float, sigma0: float, t_w: float, mod) -> Sequence:

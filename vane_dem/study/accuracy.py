@@ -84,12 +84,6 @@ def frequency_for_period(sc: Scene, period_over_ti: float) -> float:
     return 1.0 / (period_over_ti * inertial_time(sc))
 
 
-def amplitude_for_delta(sc: Scene, delta: float) -> float:
-    """Tank amplitude z_amp (m) giving a stress modulation ``delta`` (Pa)."""
-    a = sc.atwood
-    return delta / (a.pulley_radius * a.water_density * sc.gravity.g * a.area * sc.stress_per_torque)
-
-
 # --------------------------------------------------------------------------
 # variants and probes
 
@@ -151,7 +145,7 @@ def probe_scenes(sc: Scene, probe: Probe) -> dict[str, Scene]:
     mod = with_overrides(sc, {
         "protocol.sigma0": probe.sigma0, "protocol.ramp_rate": math.inf, "protocol.t_w": probe.t_w,
         "protocol.modulation_time": probe.modulation_time, "protocol.stop_strain": 0.0,
-        "atwood.amplitude": amplitude_for_delta(sc, probe.delta), "protocol.below_threshold": False})
+        "atwood.amplitude": drive.tank_amplitude(sc, probe.delta), "protocol.below_threshold": False})
     return {"ramp": ramp, "mod": mod}
 
 

@@ -182,13 +182,6 @@ def _tag(x: float) -> str:
     return f"{x:g}".replace("+", "")
 
 
-def amplitude_for(sc: scene_mod.Scene, delta: float) -> float:
-    """Tank amplitude z_amp (m) that gives a stress modulation ``delta`` (Pa)."""
-    a = sc.atwood
-    per_m = a.pulley_radius * a.water_density * sc.gravity.g * a.area * sc.stress_per_torque
-    return delta / per_m
-
-
 def plan(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
     """Every run of the study, validated (an impossible point is refused before anything runs)."""
     runs = [RunSpec("ramp", "ramp", spec.threshold_sigma_max, 0.0, 0.0, scene_mod.with_overrides(sc, {
@@ -200,7 +193,7 @@ def plan(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
             "protocol.sigma0": s0, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
             "protocol.stop_strain": 0.0, "atwood.amplitude": 0.0})))
         for d, f in spec.points:
-            amp = amplitude_for(sc, d)
+            amp = drive.tank_amplitude(sc, d)
             if amp >= sc.atwood.immersion:
                 raise InputError("study.points", [d, f], f"delta = {d:g} Pa needs atwood.amplitude = {amp:.3g} m, beyond "
                                                          f"atwood.immersion = {sc.atwood.immersion:g} m; raise atwood.area "
