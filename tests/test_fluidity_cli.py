@@ -96,3 +96,47 @@ def test_appendix_figures(tmp_path):
     for name in ("appendix_exponents.png", "appendix_random_forcing.png"):
         data = (tmp_path / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+SIM = ["theory", "simulate", "--G", "1e4", "--a", "1", "--r", "100", "--sigma0", "700", "--delta", "50", "--freq", "1",
+       "--periods", "20", "--samples", "50"]
+
+
+@pytest.mark.parametrize("arg,value", [("--steps-per-period", "0"), ("--steps-per-period", "2.5"), ("--samples", "1"),
+                                       ("--samples", "many"), ("--seed", "-1"), ("--n-modes", "0")])
+def test_simulate_integer_arguments_are_checked_before_any_record(tmp_path, capsys, arg, value):
+    out = tmp_path / "run.h5"
+    extra = ["--waveform", "flatband"] if arg in ("--seed", "--n-modes") else []
+    with pytest.raises(SystemExit) as exc:
+        cli.main([*SIM, *extra, arg, value, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and len(err.strip().splitlines()) == 1 and arg in err and value in err
+    assert not out.exists()
+
+
+def test_general_model_needs_its_exponents_and_the_simple_one_refuses_them(capsys):
+    base = ["theory", "steady", "--G", "1e4", "--a", "1", "--r", "100", "--sigma0", "700", "--delta", "5", "--freq", "1"]
+    code, _, err = run_cli(capsys, *base, "--model", "general", "--alpha", "2", "--nu", "2")
+    assert code == 2 and "--lam" in err and "--model general" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run_cli(capsys, *base, "--alpha", "3")
+    assert code == 2 and "--alpha" in err and "only with --model general" in err
+    code, _, err = run_cli(capsys, *base, "--seed", "4")
+    assert code == 2 and "--seed" in err and "flatband" in err
+    # the general model with the simple model's exponents gives the simple model's steady state
+    code, out_g, _ = run_cli(capsys, *base, "--model", "general", "--alpha", "2", "--lam", "0", "--nu", "2", "--json")
+    code_s, out_s, _ = run_cli(capsys, *base, "--json")
+    assert code == code_s == 0
+    assert json.loads(out_g)["f_mean"] == pytest.approx(json.loads(out_s)["f_mean"], rel=1e-6)
+
+
+def test_simulate_json_and_a_failed_record_is_replaced(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    code, stdout, _ = run_cli(capsys, *SIM, "--out", str(out), "--json")
+    d = json.loads(stdout)
+    assert code == 0 and d["samples"] == 50 and d["status"] == "complete" and d["out"] == str(out)
+    assert d["t_end"] == pytest.approx(20.0) and storage.read_record(out).status == "complete"
+    # a record left "failed" (an interrupted simulation) blocks nothing: the rerun replaces it
+    with storage.RecordWriter(out, kind="fluidity_simulation", columns={"time": "s"}, overwrite=True) as w:
+        w.set_status("failed: interrupted")
+    code, _, _ = run_cli(capsys, *SIM, "--out", str(out))
+    assert code == 0 and storage.read_record(out).status == "complete" and len(storage.read_record(out)) == 50

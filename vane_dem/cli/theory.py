@@ -14,32 +14,42 @@ import time
 from pathlib import Path
 
 from .. import __version__, storage
-from ..errors import InputError
+from ..errors import InputError, require_finite, require_int, require_positive
 
 
-def _number(allowed: str, test):
-    """An argparse type: a float passing ``test``, else a one-line error naming the value."""
+def _checked(parse, check, allowed: str):
+    """An argparse type: ``parse`` the text, then ``check`` it with a :mod:`vane_dem.errors` validator.
 
-    def parse(text: str) -> float:
+    The validator's refusal becomes argparse's one-line error (exit 2), which
+    names the argument; ``allowed`` is the plain-language range.
+    """
+
+    def convert(text: str):
         try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number; allowed: {allowed}") from None
-        if not math.isfinite(x) or not test(x):
-            raise argparse.ArgumentTypeError(f"{text!r} is out of range; allowed: {allowed}")
-        return x
+            return check(parse(text))
+        except (ValueError, InputError):
+            raise argparse.ArgumentTypeError(f"{text!r} is not allowed; allowed: {allowed}") from None
 
-    return parse
+    return convert
 
 
-POSITIVE = _number("a finite number > 0", lambda x: x > 0)
-NONNEGATIVE = _number("a finite number >= 0", lambda x: x >= 0)
-FINITE = _number("any finite number", lambda x: True)
-RAMP = _number("a number > 0, or inf for a step load", lambda x: x > 0)
+def _float(text: str) -> float:
+    return float(text)
 
 
-def _ramp(text: str) -> float:
-    return math.inf if text.strip().lower() in ("inf", "infinity") else RAMP(text)
+def _integer(text: str) -> int:
+    # int("1e3") fails and int(1.5) would truncate: only whole numbers written as such
+    return int(text.strip())
+
+
+POSITIVE = _checked(_float, lambda x: require_positive("value", x), "a finite number > 0")
+NONNEGATIVE = _checked(_float, lambda x: require_positive("value", x, allow_zero=True), "a finite number >= 0")
+FINITE = _checked(_float, lambda x: require_finite("value", x), "any finite number")
+RAMP = _checked(_float, lambda x: require_positive("value", x, allow_inf=True), "a number > 0, or inf for a step load")
+SAMPLES = _checked(_integer, lambda n: require_int("value", n, lo=2, hi=10**9), "an integer in [2, 1e9]")
+STEPS = _checked(_integer, lambda n: require_int("value", n, lo=1, hi=10**6), "an integer in [1, 1e6]")
+SEED = _checked(_integer, lambda n: require_int("value", n, lo=0, hi=2**32 - 1), "an integer in [0, 2^32)")
+MODES = _checked(_integer, lambda n: require_int("value", n, lo=1, hi=100_000), "an integer in [1, 100000]")
 
 
 def _add_modulation(p, waveforms):
@@ -50,32 +60,47 @@ def _add_modulation(p, waveforms):
                    help="modulation frequency f_sigma, Hz (for flatband: the cut-off f_c of the flat band)")
     p.add_argument("--waveform", choices=waveforms, default="sine")
     if "flatband" in waveforms:
-        p.add_argument("--seed", type=int, default=0, help="seed of the noise phases")
-        p.add_argument("--n-modes", type=int, default=64, help="spectral lines of the flat-band noise")
+        p.add_argument("--seed", type=SEED, default=0, help="seed of the noise phases (flatband only)")
+        p.add_argument("--n-modes", type=MODES, default=64, help="spectral lines of the flat-band noise (flatband only)")
 
 
 def _add_model(p):
     p.add_argument("--G", type=POSITIVE, required=True, help="shear modulus, Pa")
     p.add_argument("--a", type=POSITIVE, required=True, help="ageing coefficient a")
     p.add_argument("--r", type=POSITIVE, required=True, help="rejuvenation coefficient r")
-    p.add_argument("--model", choices=("simple", "general"), default="simple")
-    p.add_argument("--alpha", type=NONNEGATIVE, default=2.0, help="general model: exponent alpha")
-    p.add_argument("--lam", type=NONNEGATIVE, default=0.0, help="general model: exponent lambda")
-    p.add_argument("--nu", type=NONNEGATIVE, default=2.0, help="general model: exponent nu")
+    p.add_argument("--model", choices=("simple", "general"), default="simple",
+                   help="simple: the letter's model; general: the appendix's (needs --alpha, --lam and --nu)")
+    for name, label in _EXPONENTS:
+        p.add_argument(f"--{name}", type=NONNEGATIVE, default=None, help=f"general model: exponent {label}")
     p.add_argument("--json", action="store_true", help="print JSON")
 
 
+_EXPONENTS = (("alpha", "alpha"), ("lam", "lambda"), ("nu", "nu"))
+
+
 def _model(args):
+    """The model the arguments name; exponents go with ``--model general`` and only with it."""
     from ..fluidity.models import GeneralModel, SimpleModel
 
+    given = [f"--{n}" for n, _ in _EXPONENTS if getattr(args, n) is not None]
     if args.model == "simple":
+        if given:
+            raise InputError(given[0], getattr(args, given[0][2:]), "only with --model general (the simple model "
+                                                                     "is (alpha, lambda, nu) = (2, 0, 2))")
         return SimpleModel(args.G, args.a, args.r)
+    missing = [f"--{n}" for n, _ in _EXPONENTS if getattr(args, n) is None]
+    if missing:
+        raise InputError(missing[0], None, "is required with --model general (give --alpha, --lam and --nu)")
     return GeneralModel(args.G, args.a, args.r, args.alpha, args.lam, args.nu)
 
 
 def _modulation(args):
     from ..fluidity.stress import modulation
 
+    if args.waveform != "flatband":
+        for flag, name, default in (("--seed", "seed", 0), ("--n-modes", "n_modes", 64)):
+            if getattr(args, name, default) != default:
+                raise InputError(flag, getattr(args, name), "only with --waveform flatband")
     return modulation(args.waveform, args.sigma0, args.delta, args.freq,
                       seed=getattr(args, "seed", 0), n_modes=getattr(args, "n_modes", 64))
 
@@ -118,7 +143,8 @@ def _simulate(args) -> int:
     hist = stress.letter_protocol(args.ramp_rate, args.sigma0, args.t_w, mod)
     t_mod = args.periods * mod.period
     t_end = float(hist.starts[-1]) + t_mod
-    if Path(args.out).exists() and not args.overwrite:
+    overwrite = args.overwrite or _failed_record(args.out)
+    if Path(args.out).exists() and not overwrite:
         raise InputError("--out", args.out, "exists already; pass --overwrite or choose another path")
     try:
         storage.check_writable(args.out)
@@ -134,13 +160,28 @@ def _simulate(args) -> int:
         "provenance": {"vane_dem": __version__},
     }
     blowup = None
-    with storage.RecordWriter(args.out, kind="fluidity_simulation", columns=columns, meta=meta, overwrite=args.overwrite) as w:
+    with storage.RecordWriter(args.out, kind="fluidity_simulation", columns=columns, meta=meta, overwrite=overwrite) as w:
         for tr in simulate(model, hist, t_end, args.f0, samples=args.samples, steps_per_period=args.steps_per_period):
             w.append({"time": tr.t, "sigma": tr.sigma, "f": tr.f, "gamma": tr.gamma, "gamma_dot": tr.gamma_dot})
             blowup = tr.blowup_time
-        w.set_status("complete" if blowup is None else f"complete: fluidity diverged at t = {blowup:.6g} s")
+        status = "complete" if blowup is None else f"complete: fluidity diverged at t = {blowup:.6g} s"
+        w.set_status(status)
+    if args.json:
+        _emit(args, {"out": str(args.out), "samples": w.n, "t_end": t_end, "status": status,
+                     "blowup_time": blowup, "units": {"t_end": "s", "blowup_time": "s"}})
     sys.stderr.write(f"vane-dem: {w.n} samples written to {args.out}\n")
     return 0
+
+
+def _failed_record(path: str) -> bool:
+    """True for an existing simulation record marked failed: it holds nothing worth keeping, a rerun replaces it."""
+    if not Path(path).is_file():
+        return False
+    try:
+        rec = storage.read_record(path)
+    except (OSError, ValueError, KeyError):
+        return False
+    return rec.kind == "fluidity_simulation" and rec.status.startswith("failed")
 
 
 def register(sub) -> None:
@@ -166,12 +207,12 @@ def register(sub) -> None:
     p = tsub.add_parser("simulate", help="integrate ramp -> hold -> modulation and write an HDF5 record")
     _add_model(p)
     _add_modulation(p, ("sine", "triangle", "flatband"))
-    p.add_argument("--ramp-rate", type=_ramp, default=math.inf, help="stress ramp rate, Pa/s (inf: step load)")
+    p.add_argument("--ramp-rate", type=RAMP, default=math.inf, help="stress ramp rate, Pa/s (inf: step load)")
     p.add_argument("--t-w", type=NONNEGATIVE, default=0.0, help="hold before the modulation, s")
     p.add_argument("--periods", type=POSITIVE, default=100.0, help="modulation periods to simulate")
     p.add_argument("--f0", type=POSITIVE, default=1.0, help="fluidity at t = 0, 1/s")
-    p.add_argument("--samples", type=int, default=5000, help="output samples, uniform in time")
-    p.add_argument("--steps-per-period", type=int, default=64, help="integration steps per modulation period")
+    p.add_argument("--samples", type=SAMPLES, default=5000, help="output samples, uniform in time")
+    p.add_argument("--steps-per-period", type=STEPS, default=64, help="integration steps per modulation period")
     p.add_argument("--out", required=True, help="HDF5 file to write")
     p.add_argument("--overwrite", action="store_true")
     p.set_defaults(func=_simulate)

@@ -20,7 +20,7 @@ from typing import Sequence as _Seq
 
 import numpy as np
 
-from ..errors import InputError, require_finite, require_positive
+from ..errors import InputError, require_finite, require_int, require_positive
 
 
 class StressHistory(_Protocol):
@@ -209,10 +209,8 @@ class BandNoise:
         require_finite("mean", self.mean)
         require_positive("std", self.std)
         require_positive("f_cut", self.f_cut)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
-            raise InputError("seed", self.seed, "must be an integer")
-        if not isinstance(self.n_modes, (int, np.integer)) or self.n_modes < 1:
-            raise InputError("n_modes", self.n_modes, "must be an integer >= 1")
+        require_int("seed", self.seed, lo=0)
+        require_int("n_modes", self.n_modes, lo=1)
 
     @property
     def period(self) -> float:
