@@ -198,7 +198,7 @@ def _figures(out: Path, rows, noise) -> None:
         rs = [r for r in rows if r["factor"] == fac]
         xs = range(len(rs))
         for q, m in zip(acc.QUANTITIES, ("o", "s", "^")):
-            ax.plot(xs, [100 * acc._num(r[f"dev_{q}"]) for r in rs], m,
+            ax.plot(xs, [100 * acc.as_number(r[f"dev_{q}"]) for r in rs], m,
                     label=acc.QUANTITY_LABEL[q])
         ax.axhspan(-5, 5, color="0.85", zorder=0)
         ax.axhline(0, color="k", lw=0.5)
@@ -219,7 +219,7 @@ def _cost_figure(out: Path, results) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rs = [r for r in results if math.isfinite(acc._num(r.get("ms_per_step")))]
+    rs = [r for r in results if math.isfinite(acc.as_number(r.get("ms_per_step")))]
     if not rs:
         return
     fig, ax = plt.subplots(figsize=(6, 0.22 * len(rs) + 1))
@@ -257,13 +257,13 @@ def report(out: Path) -> str:
             why = "within 5 % on all three quantities"
         else:
             why = "not resolvable at 5 %: deviations beyond 5 % but within the seed noise"
-        lines.append(f"- {fac}: **{d['label']}** ({why}; speed-up {acc._fmt(d['speedup'], '.2f')} vs reference)")
+        lines.append(f"- {fac}: **{d['label']}** ({why}; speed-up {acc.format_value(d['speedup'], '.2f')} vs reference)")
     if cost:
         lines += ["", "## Cost of the contact formulation and of the parallel layout (short hold)", "",
                   "| layout | ms / step | ns / atom-step | wall (s) |", "|---|---|---|---|"]
         for r in cost:
-            lines.append(f"| {r['label']} | {acc._fmt(r['ms_per_step'], '.3f')} | {acc._fmt(r['ns_per_atom_step'], '.0f')} "
-                         f"| {acc._fmt(r['wall'], '.1f')} |")
+            lines.append(f"| {r['label']} | {acc.format_value(r['ms_per_step'], '.3f')} | {acc.format_value(r['ns_per_atom_step'], '.0f')} "
+                         f"| {acc.format_value(r['wall'], '.1f')} |")
     tang = [r for r in results if r["factor"] == "tangential"]
     if tang:
         lines += ["", "## Contact-model check: drift under modulation", "",
@@ -271,8 +271,8 @@ def report(out: Path) -> str:
         for r in tang:
             d = r.get("drift", {})
             ci = d.get("ci", [math.nan, math.nan])
-            lines.append(f"| {r['label']} | {acc._fmt(d.get('gamma_dot_inf'))} | [{acc._fmt(ci[0])}, {acc._fmt(ci[1])}] "
-                         f"| {acc._fmt(r.get('eta'))} | {d.get('resolved')} |")
+            lines.append(f"| {r['label']} | {acc.format_value(d.get('gamma_dot_inf'))} | [{acc.format_value(ci[0])}, {acc.format_value(ci[1])}] "
+                         f"| {acc.format_value(r.get('eta'))} | {d.get('resolved')} |")
     text = "\n".join(lines) + "\n"
     storage.write_text(out / "report.md", text)
     storage.write_json(out / "table.json", acc.jsonable({"rows": rows, "noise": noise, "defaults": defaults}))

@@ -277,7 +277,7 @@ def measure_cost(sc: Scene, packing: engine.Packing, workdir: str | Path, probe:
 # comparison
 
 
-def _num(x: Any) -> float:
+def as_number(x: Any) -> float:
     """A float, NaN for None (JSON null) or anything not a number."""
     try:
         return float(x)
@@ -305,7 +305,7 @@ def noise_levels(results: Sequence[Mapping[str, Any]], factor: str = "seed") -> 
     reps = [r for r in results if r.get("factor") == factor]
     out = {}
     for q in QUANTITIES:
-        x = np.array([_num(r.get(q)) for r in reps], dtype=float)
+        x = np.array([as_number(r.get(q)) for r in reps], dtype=float)
         x = x[np.isfinite(x)]
         out[q] = float(np.std(x, ddof=1) / abs(np.mean(x))) if len(x) >= 2 and np.mean(x) != 0 else float("nan")
     out["n_replicas"] = len(reps)
@@ -369,11 +369,11 @@ def comparison_table(results: Sequence[Mapping[str, Any]], *, tol: float = 0.05,
         for r in rs:
             row = {k: r.get(k) for k in ("factor", "label", "value", "reference", "base", "wall", "wall_per_sim_s",
                                          "ms_per_step", "n_grains", "eta", "eta_rel_err")}
-            rw, w = _num(ref.get("wall_per_sim_s")), _num(r.get("wall_per_sim_s"))
+            rw, w = as_number(ref.get("wall_per_sim_s")), as_number(r.get("wall_per_sim_s"))
             row["speedup"] = rw / w if w and math.isfinite(w) and math.isfinite(rw) else float("nan")
             verdicts = []
             for q in QUANTITIES:
-                x, x0 = _num(r.get(q)), _num(ref.get(q))
+                x, x0 = as_number(r.get(q)), as_number(ref.get(q))
                 dev = (x - x0) / abs(x0) if math.isfinite(x) and math.isfinite(x0) and x0 != 0 else float("nan")
                 row[q] = x
                 row[f"dev_{q}"] = 0.0 if r is ref else dev
@@ -406,7 +406,7 @@ def choose_defaults(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, An
         by.setdefault(r["factor"], []).append(r)
     for fac, rs in by.items():
         def cost(r):
-            w = _num(r.get("wall_per_sim_s"))
+            w = as_number(r.get("wall_per_sim_s"))
             return w if math.isfinite(w) else math.inf
         ok = sorted([r for r in rs if r["ok_all"] in ("ok", "ref")], key=cost)
         noisy = sorted([r for r in rs if r["ok_all"] in ("ok", "ref", "noise")], key=cost)
@@ -429,7 +429,8 @@ def _fmt_pct(x: Any) -> str:
     return "-" if not math.isfinite(x) else f"{100 * x:+.1f}%"
 
 
-def _fmt(x: Any, spec: str = ".3g") -> str:
+def format_value(x: Any, spec: str = ".3g") -> str:
+    """``x`` formatted with ``spec``, or ``-`` when it is missing or not finite (tables)."""
     try:
         x = float(x)
     except (TypeError, ValueError):
@@ -448,13 +449,13 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
     for r in rows:
         def dev(q):
             return _fmt_pct(r[f"dev_{q}"]) + _MARK.get(r[f"ok_{q}"], "")
-        eta = _fmt(r.get("eta"))
-        if math.isfinite(_num(r.get("eta_rel_err"))):
+        eta = format_value(r.get("eta"))
+        if math.isfinite(as_number(r.get("eta_rel_err"))):
             eta += f" +-{100 * float(r['eta_rel_err']):.0f}%"
         lines.append(
             f"| {r['factor']} | {r['label']} | {'ref' if r['reference'] else ('base' if r.get('base') else '')} "
-            f"| {_fmt(r['wall'], '.1f')} | {_fmt(r['wall_per_sim_s'], '.0f')} | {_fmt(r['speedup'], '.2f')} "
-            f"| {_fmt(r['sigma_Y'], '.3g')} | {dev('sigma_Y')} | {_fmt(r['c1'], '.3g')} | {dev('c1')} "
+            f"| {format_value(r['wall'], '.1f')} | {format_value(r['wall_per_sim_s'], '.0f')} | {format_value(r['speedup'], '.2f')} "
+            f"| {format_value(r['sigma_Y'], '.3g')} | {dev('sigma_Y')} | {format_value(r['c1'], '.3g')} | {dev('c1')} "
             f"| {eta} | {dev('eta_fd')} | {r['ok_all']} |")
     return "\n".join(lines)
 
