@@ -7,6 +7,7 @@ before any work started.  Sub-commands live in small modules, each with a
 * :mod:`vane_dem.cli.theory` -- ``vane-dem theory predict|steady|simulate``
 * :mod:`vane_dem.cli.dem` -- ``vane-dem scene show``, ``prepare``, ``run``
 * :mod:`vane_dem.cli.study` -- ``vane-dem study``, ``demo``
+* :mod:`vane_dem.cli.export` -- ``vane-dem export`` (a record as a rheometer table)
 """
 
 from __future__ import annotations
@@ -15,9 +16,9 @@ import argparse
 import sys
 
 from ..errors import EXIT_BAD_INPUT, VaneDemError
-from . import dem, study, theory
+from . import dem, export, study, theory
 
-_COMMAND_MODULES = (theory, dem, study)
+_COMMAND_MODULES = (theory, dem, study, export)
 
 
 class _Parser(argparse.ArgumentParser):
