@@ -1,0 +1,103 @@
+"""Statistics over replicas: known answers for intervals, paired exponents, run states, verdicts and the lock-in."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vane_dem.analysis import replicas as rp
+
+
+def test_wilson_interval_matches_its_formula_and_covers():
+    iv = rp.fraction_ci(3, 10)
+    z = 1.959963984540054
+    p, n = 0.3, 10
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    assert (iv.lo, iv.hi) == pytest.approx((centre - half, centre + half), rel=1e-9)
+    assert rp.fraction_ci(0, 4).lo == 0.0 and rp.fraction_ci(4, 4).hi == pytest.approx(1.0)
+    assert not rp.fraction_ci(0, 0).finite
+    rng = np.random.default_rng(1)
+    hits = sum(rp.fraction_ci(int(k), 8).contains(0.5) for k in rng.binomial(8, 0.5, 2000))
+    assert 0.9 <= hits / 2000 <= 1.0
+
+
+def test_replica_median_and_geometric_mean_intervals_cover_the_truth():
+    rng = np.random.default_rng(2)
+    cov_med = cov_gm = 0
+    trials = 150
+    for k in range(trials):
+        x = rng.lognormal(mean=0.0, sigma=1.0, size=10)  # true median = true geometric mean = 1
+        cov_med += rp.replica_median(x, n_boot=999, seed=k).contains(1.0)
+        cov_gm += rp.geometric_mean(x, n_boot=999, seed=k).contains(1.0)
+    # percentile bootstrap of 10 samples slightly under-covers a nominal 95 %
+    assert 0.82 <= cov_med / trials <= 1.0 and 0.82 <= cov_gm / trials <= 1.0
+    assert rp.geometric_mean([2.0, 8.0, 4.0]).estimate == pytest.approx(4.0)
+    same = rp.replica_median([3.0, 3.0, 3.0])
+    assert (same.estimate, same.lo, same.hi) == (3.0, 3.0, 3.0)
+
+
+def test_too_few_replicas_give_no_interval():
+    assert not rp.replica_median([1.0, 2.0]).finite and rp.replica_median([1.0, 2.0]).estimate == 1.5
+    assert not rp.geometric_mean([1.0, -1.0, 2.0]).finite
+
+
+def test_paired_exponent_cancels_the_packing_strength():
+    rng = np.random.default_rng(3)
+    deltas = np.array([0.25, 0.5, 1.0, 2.0])
+    groups = {}
+    for r in range(6):
+        strength = 10 ** rng.uniform(-1, 1)  # packings differ 100x in their drift
+        groups[r] = (deltas, strength * deltas**1.0 * np.exp(rng.normal(0, 0.05, deltas.size)))
+    iv = rp.paired_exponent(groups, seed=1)
+    assert iv.contains(1.0) and iv.hi - iv.lo < 0.2 and iv.n == 6
+    # pooling the points instead mixes packings: the slope is lost in their scatter
+    x = np.concatenate([g[0] for g in groups.values()])
+    y = np.concatenate([g[1] for g in groups.values()])
+    resid = np.log(y) - np.polyval(np.polyfit(np.log(x), np.log(y), 1), np.log(x))
+    assert np.std(resid) > 5 * 0.05
+    ratchet = {r: (deltas, (deltas - 0.2) ** 2) for r in range(4)}
+    assert rp.paired_exponent(ratchet).estimate > 1.5
+
+
+def test_run_states():
+    floor, fci = 1e-6, (0.5e-6, 1.5e-6)
+    drifting = rp.classify_run(1e-4, (0.9e-4, 1.1e-4), floor, fci, linear=True, flowed=False)
+    assert drifting.state == "drifting" and drifting.excess.estimate == pytest.approx(0.99e-4)
+    assert rp.classify_run(1e-4, (0.9e-4, 1.1e-4), floor, fci, linear=False, flowed=False).state == "undecided"
+    assert rp.classify_run(1e-4, (0.2e-4, 1.8e-4), floor, fci, linear=True, flowed=False).state == "undecided"
+    assert rp.classify_run(1.1e-6, (0.9e-6, 1.3e-6), floor, fci, linear=True, flowed=False).state == "arrested"
+    assert rp.classify_run(1e-5, (-1e-5, 3e-5), floor, fci, linear=True, flowed=False).state == "undecided"
+    assert rp.classify_run(1.0, (0.9, 1.1), floor, fci, linear=True, flowed=True).state == "flowing"
+
+
+def test_judge_statuses():
+    ok = rp.judge("delta_exponent", rp.Interval(1.02, 0.9, 1.1, n=5), 1.0, tolerance=0.3, n_runs=20)
+    assert ok.status == "agrees" and ok.ci == (0.9, 1.1) and ok.expected == 1.0
+    bad = rp.judge("delta_exponent", rp.Interval(2.0, 1.7, 2.3, n=5), 1.0, tolerance=0.3, n_runs=20)
+    assert bad.status == "disagrees" and "excludes" in bad.why
+    wide = rp.judge("delta_exponent", rp.Interval(1.1, 0.2, 2.0, n=3), 1.0, tolerance=0.3, n_runs=9)
+    assert wide.status == "unresolved"
+    assert rp.judge("x", rp.Interval(1.0, math.nan, math.nan), 1.0, tolerance=0.3, n_runs=2).status == "unresolved"
+    ratio = rp.judge("eta_ratio", rp.Interval(1.2, 0.8, 1.6), 1.0, tolerance=math.log(2), n_runs=8, log=True)
+    assert ratio.status == "agrees"
+    assert rp.judge_no_threshold(rp.fraction_ci(8, 8), 0.1).status == "agrees"
+    assert rp.judge_no_threshold(rp.fraction_ci(0, 8), 0.1).status == "disagrees"
+    assert rp.judge_no_threshold(rp.fraction_ci(2, 4), 0.1).status == "unresolved"
+
+
+def test_lock_in_recovers_the_moduli_through_a_drift():
+    f, G1, G2 = 50.0, 2.0e4, 3.0e3
+    w = 2 * math.pi * f
+    t = np.linspace(0.0, 0.4, 801)  # 40 samples per period, the last one at 0.4 s
+    delta = 1.5
+    sigma = 10.0 + delta * np.sin(w * t)
+    # strain of a linear viscoelastic response G* = G1 + i G2, on top of a steady creep
+    Gstar = complex(G1, G2)
+    amp = delta / abs(Gstar)
+    gamma = 1e-3 + 2e-4 * t + amp * np.sin(w * t - np.angle(Gstar))
+    li = rp.lock_in(t, sigma, gamma, f, t_from=0.1)
+    assert li.G_storage == pytest.approx(G1, rel=1e-6) and li.G_loss == pytest.approx(G2, rel=1e-6)
+    assert li.n_periods == 15 and len(li.G_storage_periods) == 15
+    assert np.allclose(li.G_storage_periods, G1, rtol=1e-6)
+    assert math.isnan(rp.lock_in(t, sigma, gamma, f, t_from=0.395).G_storage)
