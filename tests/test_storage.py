@@ -53,3 +53,16 @@ def test_record_survives_sigkill_mid_run(tmp_path):
     w.set_status("complete")
     w.close()
     assert len(storage.read_record(path)) == 1381
+
+
+def test_a_ctrl_c_leaves_failed_interrupted(tmp_path):
+    path = tmp_path / "rec.h5"
+    with pytest.raises(KeyboardInterrupt):
+        with storage.RecordWriter(path, kind="dem_run", columns={"time": "s"}) as w:
+            w.append({"time": [0.0, 1.0]})
+            raise KeyboardInterrupt
+    rec = storage.read_record(path)
+    assert rec.status == "failed: interrupted" and len(rec) == 2
+    assert storage.failure_status(RuntimeError("")) == "failed: RuntimeError"
+    assert storage.failure_status(ValueError("x" * 900)).startswith("failed: xxx")
+    assert len(storage.failure_status(ValueError("x" * 900))) == 500

@@ -156,6 +156,18 @@ def now() -> str:
 _now = now
 
 
+def failure_status(exc: BaseException) -> str:
+    """The status a record keeps when its run stopped on ``exc``: ``failed: <why>`` (500 characters at most).
+
+    A Ctrl-C (KeyboardInterrupt) or a termination signal has no message of
+    its own: the status says ``failed: interrupted``.
+    """
+    if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+        return "failed: interrupted"
+    text = str(exc).strip() or type(exc).__name__
+    return f"failed: {text}"[:500]
+
+
 class RecordWriter:
     """Write one run's record to HDF5 as the run goes.
 
@@ -232,7 +244,7 @@ class RecordWriter:
     def __exit__(self, exc_type, exc, tb) -> None:
         if self._f.id.valid:
             if exc is not None:
-                self.set_status(f"failed: {exc}"[:500])
+                self.set_status(failure_status(exc))
             self.close()
 
     def append(self, rows: Mapping[str, np.ndarray | float]) -> None:
