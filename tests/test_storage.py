@@ -66,3 +66,21 @@ def test_a_ctrl_c_leaves_failed_interrupted(tmp_path):
     assert storage.failure_status(RuntimeError("")) == "failed: RuntimeError"
     assert storage.failure_status(ValueError("x" * 900)).startswith("failed: xxx")
     assert len(storage.failure_status(ValueError("x" * 900))) == 500
+
+
+def test_records_carry_their_start_and_end_times(tmp_path):
+    path = tmp_path / "rec.h5"
+    w = storage.RecordWriter(path, kind="dem_run", columns={"time": "s"})
+    w.append({"time": [0.0]})
+    running = storage.read_record(path)
+    assert running.status == "running" and running.finished == "" and running.created
+    w.set_status("complete")
+    w.close()
+    rec = storage.read_record(path)
+    assert rec.layout_version == storage.LAYOUT_VERSION == "1.1"
+    assert rec.finished >= rec.created and rec.finished[:4] == rec.created[:4]
+    w = storage.RecordWriter.reopen(path)  # a resume: running again until its new end
+    assert storage.read_record(path).finished == ""
+    w.set_status("complete")
+    w.close()
+    assert storage.read_record(path).finished

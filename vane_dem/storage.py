@@ -20,7 +20,10 @@ versioned GSD/HDF5 schemas::
     /meta                  attrs: JSON strings (scene, provenance, ...)
     /timeseries/<name>     1-D float64, resizable, attr ``units``
     /static/<name>         any array written once, attr ``units``
-    /status                scalar string: "running", "complete", "failed: ..."
+    /status                scalar string: "running", "complete", "complete (stopped: ...)",
+                           "failed: <why>" ("failed: interrupted" after Ctrl-C)
+    /finished              scalar string: ISO 8601 time the status left "running" ("" until then;
+                           since layout 1.1); the start time is the root attribute ``created``
 
 Readers should check ``layout_version``: a change of the major number means
 an incompatible layout.
@@ -60,9 +63,9 @@ import h5py
 import numpy as np
 
 LAYOUT_NAME = "vane_dem"
-LAYOUT_VERSION = "1.0"
+LAYOUT_VERSION = "1.1"
 STUDY_LAYOUT_NAME = "vane_dem_study"
-STUDY_LAYOUT_VERSION = "1.0"
+STUDY_LAYOUT_VERSION = "1.1"
 _STATUS_DTYPE = h5py.string_dtype("utf-8", 512)
 
 
@@ -233,6 +236,9 @@ class RecordWriter:
             self._ds[name] = d
         self._status = f.create_dataset("status", shape=(), dtype=_STATUS_DTYPE)
         self._status[()] = "running"
+        # SWMR allows no new attribute or dataset once it starts: the end time has its place now
+        self._finished = f.create_dataset("finished", shape=(), dtype=_STATUS_DTYPE)
+        self._finished[()] = ""
         self.n = 0
         f.swmr_mode = True
         f.flush()
@@ -280,6 +286,8 @@ class RecordWriter:
         """Set the record's status string (``running``, ``complete``, ``failed: ...``)."""
         self._status[()] = status
         self._status.flush()
+        self._finished[()] = "" if status == "running" else now()
+        self._finished.flush()
 
     def close(self) -> None:
         """Close the file; the status is left as last set."""
@@ -317,6 +325,10 @@ class RecordWriter:
                 d.resize((self.n,))
         self._status = self._f["status"]
         self._status[()] = "running"
+        if "finished" not in self._f:  # a layout 1.0 record gets its end time too
+            self._f.create_dataset("finished", shape=(), dtype=_STATUS_DTYPE)
+        self._finished = self._f["finished"]
+        self._finished[()] = ""
         self._f.swmr_mode = True
         self._f.flush()
         return self
@@ -342,6 +354,9 @@ def _rewrite_record(path: Path) -> None:
                     d.attrs[a] = v
             st = dst.create_dataset("status", shape=(), dtype=_STATUS_DTYPE)
             st[()] = src["status"][()]
+            if "finished" in src:
+                fin = dst.create_dataset("finished", shape=(), dtype=_STATUS_DTYPE)
+                fin[()] = src["finished"][()]
 
 
 @dataclass
@@ -356,6 +371,8 @@ class Record:
     timeseries: dict[str, np.ndarray]
     units: dict[str, str]
     static: dict[str, np.ndarray] = field(default_factory=dict)
+    created: str = ""
+    finished: str = ""
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.timeseries[name]
@@ -387,9 +404,13 @@ def read_record(path: str | os.PathLike) -> Record:
         units = {k: str(ts[k].attrs["units"]) for k in ts}
         meta = {k: json.loads(v) for k, v in f["meta"].attrs.items()}
         static = {k: f["static"][k][()] for k in f["static"]}
-        status = f["status"][()]
-        status = status.decode() if isinstance(status, bytes) else str(status)
-        return Record(path, str(f.attrs["kind"]), version, status, meta, series, units, static)
+        status, finished = (_text(f[k][()]) if k in f else "" for k in ("status", "finished"))
+        return Record(path, str(f.attrs["kind"]), version, status, meta, series, units, static,
+                      created=str(f.attrs.get("created", "")), finished=finished)
+
+
+def _text(v: Any) -> str:
+    return v.decode() if isinstance(v, bytes) else str(v)
 
 
 # --------------------------------------------------------------------------

@@ -16,6 +16,8 @@ import argparse
 import sys
 
 from ..errors import EXIT_BAD_INPUT, VaneDemError
+from .. import provenance
+from ..scene import parse_override
 from . import dem, export, study, theory
 
 _COMMAND_MODULES = (theory, dem, study, export)
@@ -45,8 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run ``vane-dem`` and return its exit code."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     try:
+        provenance.note_invocation(argv, dict(parse_override(s) for s in (getattr(args, "set", None) or [])))
         return int(args.func(args) or 0)
     except VaneDemError as exc:
         sys.stderr.write(f"vane-dem: error: {exc}\n")

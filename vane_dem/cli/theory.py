@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from .. import __version__, storage
+from .. import provenance, storage
 from ..errors import InputError, require_finite, require_int, require_positive
 
 
@@ -157,7 +157,7 @@ def _simulate(args) -> int:
                      "t_w": args.t_w, "waveform": args.waveform, "delta": args.delta, "freq": args.freq,
                      "periods": args.periods, "f0": args.f0, "seed": getattr(args, "seed", 0)},
         "units": columns,
-        "provenance": {"vane_dem": __version__},
+        "provenance": provenance.collect(),
     }
     blowup = None
     with storage.RecordWriter(args.out, kind="fluidity_simulation", columns=columns, meta=meta, overwrite=overwrite) as w:

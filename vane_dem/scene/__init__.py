@@ -77,6 +77,7 @@ from .derived import (
 )
 from .loading import (
     BUNDLED,
+    SceneSource,
     apply_override,
     build_scene,
     differences,
@@ -91,7 +92,7 @@ from .schema import SECTIONS, Atwood, Cell, Grains, Gravity, Numerics, Protocol,
 
 __all__ = [
     "Atwood", "BUNDLED", "Cell", "Derived", "Grains", "Gravity", "HertzLinearisation", "Numerics", "Protocol",
-    "SECTIONS", "Sampling", "Scene", "Vane", "apply_override", "build_scene", "derive", "differences",
+    "SECTIONS", "Sampling", "Scene", "SceneSource", "Vane", "apply_override", "build_scene", "derive", "differences",
     "hertz_history_coeffs", "hertz_linearisation", "inertia_eff", "lithostatic_pressure", "load_scene",
     "mean_grain_volume", "packing_key", "parse_override", "read_raw", "read_toml", "rayleigh_time", "scene_path",
     "timestep", "vane_mass_inertia", "vane_spheres", "with_overrides",

@@ -16,7 +16,7 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -52,13 +52,24 @@ def read_toml(path: str | os.PathLike) -> dict[str, Any]:
         raise InputError("SCENE", str(path), f"cannot be read ({exc.strerror})") from None
 
 
-def read_raw(name_or_path: str | os.PathLike, overrides: Mapping[str, Any] | None = None) -> tuple[dict[str, Any], str]:
-    """The raw scene mapping of a file or bundled name with ``overrides`` applied, and the scene's name."""
+@dataclass(frozen=True)
+class SceneSource:
+    """Where a scene was read from: its name, the path as resolved, and the file's text."""
+
+    name: str
+    origin: str
+    text: str
+
+
+def read_raw(name_or_path: str | os.PathLike,
+             overrides: Mapping[str, Any] | None = None) -> tuple[dict[str, Any], SceneSource]:
+    """The raw scene mapping of a file or bundled name with ``overrides`` applied, and where it came from."""
     path = scene_path(name_or_path)
     raw = read_toml(path)
     for key, value in (overrides or {}).items():
         apply_override(raw, key, value)
-    return raw, Path(path).stem
+    origin = str(name_or_path) if str(name_or_path) in BUNDLED else str(Path(path).resolve())
+    return raw, SceneSource(Path(path).stem, origin, Path(path).read_text(encoding="utf-8"))
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -92,9 +103,9 @@ def load_scene(name_or_path: str | os.PathLike, overrides: Mapping[str, Any] | N
     InputError
         One line naming the field, the value and what is allowed.
     """
-    raw, name = read_raw(name_or_path, overrides)
+    raw, src = read_raw(name_or_path, overrides)
     raw.pop("study", None)  # [study] describes a sweep over this scene; vane_dem.study reads it
-    return build_scene(raw, name=name)
+    return build_scene(raw, name=src.name, origin=src.origin, source=src.text)
 
 
 def apply_override(raw: dict, key: str, value: Any) -> None:
@@ -160,8 +171,12 @@ def _convert(fieldname: str, kind: str, v: Any, d: float | None, choices) -> Any
     return x
 
 
-def build_scene(raw: Mapping[str, Any], *, name: str = "scene") -> Scene:
-    """Validate a raw mapping (parsed TOML) into a :class:`Scene`."""
+def build_scene(raw: Mapping[str, Any], *, name: str = "scene", origin: str = "", source: str = "") -> Scene:
+    """Validate a raw mapping (parsed TOML) into a :class:`Scene`.
+
+    ``origin`` (bundled name or file path) and ``source`` (the file's text)
+    travel with the scene for provenance; they are not part of its identity.
+    """
     raw = dict(raw)
     # [study] describes a sweep over this scene; vane_dem.study reads and validates it
     unknown = set(raw) - set(SECTIONS) - {"seed", "study"}
@@ -206,7 +221,8 @@ def build_scene(raw: Mapping[str, Any], *, name: str = "scene") -> Scene:
 
     _validate_values(sections)
     _resolve_fill(sections)
-    scene = Scene(**{k: SECTIONS[k](**v) for k, v in sections.items()}, seed=seed, name=name)
+    scene = Scene(**{k: SECTIONS[k](**v) for k, v in sections.items()}, seed=seed, name=name, origin=origin,
+                  source=source)
     _validate_scene(scene)
     return scene
 
@@ -336,7 +352,7 @@ def with_overrides(sc: Scene, overrides: Mapping[str, Any]) -> Scene:
     g = raw["grains"]
     if "grains.fill_height" not in overrides:
         g["fill_height"] = None
-    return build_scene(raw, name=sc.name)
+    return build_scene(raw, name=sc.name, origin=sc.origin, source=sc.source)
 
 
 

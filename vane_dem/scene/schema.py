@@ -140,6 +140,10 @@ class Scene:
     numerics: Numerics
     seed: int
     name: str = "scene"
+    # where the scene came from, for provenance: not part of the scene's identity
+    # (equality, hashing, packing keys and to_dict ignore them)
+    origin: str = field(default="", compare=False, repr=False)
+    source: str = field(default="", compare=False, repr=False)
 
     # --- quantities everybody needs -------------------------------------
     @property
