@@ -38,3 +38,12 @@ def test_cli_notes_the_set_overrides(capsys):
     assert cli.main(["scene", "show", "tiny", "--set", "protocol.sigma0=3.5", "--json"]) == 0
     inv = provenance.invocation()
     assert inv["overrides"] == {"protocol.sigma0": 3.5} and inv["command_line"][:3] == ["vane-dem", "scene", "show"]
+
+
+def test_version_names_lammps(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    out = capsys.readouterr().out
+    assert exc.value.code == 0 and out.startswith("vane_dem ") and f"LAMMPS {provenance.versions()['lammps']}" in out

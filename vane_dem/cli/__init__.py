@@ -31,12 +31,18 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+def _version_text(own: str) -> str:
+    # from the installed distributions: reading them starts neither LAMMPS nor MPI
+    vers = provenance.versions()
+    return f"vane_dem {own} (LAMMPS {vers['lammps'] or 'not installed'}, MPICH {vers['mpich'] or 'not installed'})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the full ``vane-dem`` parser from the command modules."""
     from .. import __version__
 
     parser = _Parser(prog="vane-dem", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"vane_dem {__version__}")
+    parser.add_argument("--version", action="version", version=_version_text(__version__))
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for module in _COMMAND_MODULES:
