@@ -24,14 +24,19 @@ def test_wilson_interval_matches_its_formula_and_covers():
 
 def test_replica_median_and_geometric_mean_intervals_cover_the_truth():
     rng = np.random.default_rng(2)
-    cov_med = cov_gm = 0
-    trials = 150
-    for k in range(trials):
-        x = rng.lognormal(mean=0.0, sigma=1.0, size=10)  # true median = true geometric mean = 1
-        cov_med += rp.replica_median(x, n_boot=999, seed=k).contains(1.0)
-        cov_gm += rp.geometric_mean(x, n_boot=999, seed=k).contains(1.0)
-    # percentile bootstrap of 10 samples slightly under-covers a nominal 95 %
-    assert 0.82 <= cov_med / trials <= 1.0 and 0.82 <= cov_gm / trials <= 1.0
+    trials = 2000
+    for n in (4, 6, 10):
+        cov_med = cov_gm = cov_mean = 0
+        for _ in range(trials):
+            x = rng.lognormal(mean=0.0, sigma=1.0, size=n)  # true median = true geometric mean = 1
+            med = rp.replica_median(x)
+            cov_med += med.contains(1.0)
+            cov_gm += rp.geometric_mean(x).contains(1.0)
+            cov_mean += rp.replica_mean(np.log(x)).contains(0.0)
+        # the median's interval states its own coverage (below 95 % under six replicas), and keeps it
+        assert cov_med / trials >= med.level - 0.02, (n, cov_med / trials, med.level)
+        assert abs(cov_gm / trials - 0.95) < 0.02 and abs(cov_mean / trials - 0.95) < 0.02, n
+    assert rp.replica_median(np.arange(4.0)).level == pytest.approx(0.875)
     assert rp.geometric_mean([2.0, 8.0, 4.0]).estimate == pytest.approx(4.0)
     same = rp.replica_median([3.0, 3.0, 3.0])
     assert (same.estimate, same.lo, same.hi) == (3.0, 3.0, 3.0)
@@ -49,7 +54,7 @@ def test_paired_exponent_cancels_the_packing_strength():
     for r in range(6):
         strength = 10 ** rng.uniform(-1, 1)  # packings differ 100x in their drift
         groups[r] = (deltas, strength * deltas**1.0 * np.exp(rng.normal(0, 0.05, deltas.size)))
-    iv = rp.paired_exponent(groups, seed=1)
+    iv = rp.paired_exponent(groups)
     assert iv.contains(1.0) and iv.hi - iv.lo < 0.2 and iv.n == 6
     # pooling the points instead mixes packings: the slope is lost in their scatter
     x = np.concatenate([g[0] for g in groups.values()])

@@ -7,12 +7,21 @@ interval, a state), and the intervals users read come from the scatter
 fractions).  Exponents come from paired, within-replica comparisons, so the
 packing's own strength cancels.  Pure functions of numbers, SI units.
 
-Why a bootstrap over replicas rather than a t-interval: the drift of a
-granular packing is far from normal (a few replicas can drift ten times more
-than the rest), and the median and the geometric mean are what the letter's
-log-log plots compare; :func:`scipy.stats.bootstrap` gives their intervals
-without a distributional assumption.  With fewer than three replicas no
-interval is claimed: the answer is then ``unresolved``.
+Which interval for which statistic, at the few replicas a DEM study affords:
+
+* the **median** gets the distribution-free order-statistic interval (the
+  binomial law of how many replicas fall below the true median): its
+  coverage is exact whatever the drift's distribution, which is far from
+  normal (a few replicas can drift ten times more than the rest);
+* **means** (of exponents, of logarithms: the geometric mean) get Student's t
+  interval over replicas.  A percentile bootstrap over replicas was the
+  first choice, but at 3 to 10 replicas it under-covers badly (measured: a
+  nominal 95 % interval of the mean of 6 replicas covered about 85 %),
+  because resampling a handful of values cannot show the scatter it has not
+  seen; ``tests/test_replicas.py`` checks the coverage of what is used.
+
+With fewer than three replicas no interval is claimed: the answer is then
+``unresolved``.
 """
 
 from __future__ import annotations
@@ -85,38 +94,50 @@ def fraction_ci(k: int, n: int, level: float = LEVEL) -> Interval:
     return Interval(k / n, float(ci.low), float(ci.high), level, int(n), "Wilson score interval")
 
 
-def _bootstrap(values: np.ndarray, statistic, level: float, n_boot: int, seed: int) -> tuple[float, float]:
-    if np.ptp(values) == 0:  # every replica the same: no scatter to resample
-        v = float(statistic(values))
-        return v, v
-    res = stats.bootstrap((values,), statistic, confidence_level=level, n_resamples=n_boot, method="percentile",
-                          random_state=np.random.default_rng(seed), vectorized=False)
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+def _finite(values: Iterable[float]) -> np.ndarray:
+    return np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
 
 
-def replica_median(values: Iterable[float], *, level: float = LEVEL, n_boot: int = 4000, seed: int = 0) -> Interval:
-    """Median over replicas with a percentile-bootstrap interval over replicas (NaN below three replicas)."""
-    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
-    if len(x) == 0:
+def _t_interval(x: np.ndarray, level: float) -> tuple[float, float, float]:
+    m = float(np.mean(x))
+    half = float(stats.t.ppf(0.5 + level / 2, df=len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
+    return m, m - half, m + half
+
+
+def replica_median(values: Iterable[float], *, level: float = LEVEL) -> Interval:
+    """Median over replicas with its distribution-free order-statistic interval (NaN below three replicas).
+
+    The interval is [x_(k), x_(n+1-k)] with the largest k whose binomial
+    coverage reaches ``level``; below six replicas even [min, max] covers
+    less than 95 %, and the interval's :attr:`Interval.level` then says the
+    coverage it has (e.g. 0.75 for three replicas).
+    """
+    x = np.sort(_finite(values))
+    n = len(x)
+    if n == 0:
         return _nan(0, "no replicas")
     med = float(np.median(x))
-    if len(x) < MIN_REPLICAS:
-        return Interval(med, math.nan, math.nan, level, len(x), f"median of {len(x)} replicas: too few for an interval")
-    lo, hi = _bootstrap(x, np.median, level, n_boot, seed)
-    return Interval(med, lo, hi, level, len(x), "median; percentile bootstrap over replicas")
+    if n < MIN_REPLICAS:
+        return Interval(med, math.nan, math.nan, level, n, f"median of {n} replicas: too few for an interval")
+    k, cover = 1, 1.0 - 2.0 * stats.binom.cdf(0, n, 0.5)
+    while k + 1 <= n // 2 and 1.0 - 2.0 * stats.binom.cdf(k, n, 0.5) >= level:
+        k += 1
+        cover = 1.0 - 2.0 * stats.binom.cdf(k - 1, n, 0.5)
+    return Interval(med, float(x[k - 1]), float(x[n - k]), min(level, cover), n,
+                    f"median; order-statistic interval (ranks {k} and {n + 1 - k} of {n} replicas)")
 
 
-def geometric_mean(values: Iterable[float], *, level: float = LEVEL, n_boot: int = 4000, seed: int = 0) -> Interval:
-    """Geometric mean of positive values over replicas, bootstrap interval over replicas (NaN below three)."""
-    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+def geometric_mean(values: Iterable[float], *, level: float = LEVEL) -> Interval:
+    """Geometric mean of positive values over replicas, Student's t interval of their logarithms (NaN below three)."""
+    x = _finite(values)
     if len(x) == 0 or np.any(x <= 0):
         return _nan(len(x), "geometric mean needs positive values")
     lx = np.log(x)
     gm = float(np.exp(lx.mean()))
     if len(x) < MIN_REPLICAS:
         return Interval(gm, math.nan, math.nan, level, len(x), f"geometric mean of {len(x)} replicas: too few")
-    lo, hi = _bootstrap(lx, np.mean, level, n_boot, seed)
-    return Interval(gm, math.exp(lo), math.exp(hi), level, len(x), "geometric mean; percentile bootstrap over replicas")
+    _, lo, hi = _t_interval(lx, level)
+    return Interval(gm, math.exp(lo), math.exp(hi), level, len(x), "geometric mean; t interval of the logs over replicas")
 
 
 def log_slope(x: Sequence[float], y: Sequence[float]) -> float:
@@ -130,8 +151,8 @@ def log_slope(x: Sequence[float], y: Sequence[float]) -> float:
     return float(np.polyfit(lx, ly, 1)[0])
 
 
-def paired_exponent(by_replica: Mapping[Any, tuple[Sequence[float], Sequence[float]]], *, level: float = LEVEL,
-                    n_boot: int = 4000, seed: int = 0) -> Interval:
+def paired_exponent(by_replica: Mapping[Any, tuple[Sequence[float], Sequence[float]]], *,
+                    level: float = LEVEL) -> Interval:
     """An exponent d ln y / d ln x measured within each replica, then pooled over replicas.
 
     Parameters
@@ -144,18 +165,23 @@ def paired_exponent(by_replica: Mapping[Any, tuple[Sequence[float], Sequence[flo
     Returns
     -------
     Interval
-        The mean of the per-replica slopes, with a percentile-bootstrap
-        interval over replicas (NaN below three replicas with a slope).
+        The mean of the per-replica slopes with Student's t interval over
+        replicas (NaN below three replicas with a slope).
     """
-    slopes = [s for s in (log_slope(x, y) for x, y in by_replica.values()) if math.isfinite(s)]
-    if not slopes:
-        return _nan(0, "no replica with two drifting points")
-    est = float(np.mean(slopes))
-    if len(slopes) < MIN_REPLICAS:
-        return Interval(est, math.nan, math.nan, level, len(slopes),
-                        f"mean within-replica slope of {len(slopes)} replicas: too few for an interval")
-    lo, hi = _bootstrap(np.asarray(slopes), np.mean, level, n_boot, seed)
-    return Interval(est, lo, hi, level, len(slopes), "mean within-replica log-log slope; bootstrap over replicas")
+    slopes = [log_slope(x, y) for x, y in by_replica.values()]
+    return replica_mean(slopes, level=level, what="within-replica log-log slope")
+
+
+def replica_mean(values: Iterable[float], *, level: float = LEVEL, what: str = "value") -> Interval:
+    """Mean of one value per replica with Student's t interval over replicas (NaN below three)."""
+    x = _finite(values)
+    if len(x) == 0:
+        return _nan(0, f"no replica with a {what}")
+    if len(x) < MIN_REPLICAS:
+        return Interval(float(np.mean(x)), math.nan, math.nan, level, len(x),
+                        f"mean {what} of {len(x)} replicas: too few for an interval")
+    m, lo, hi = _t_interval(x, level)
+    return Interval(m, lo, hi, level, len(x), f"mean {what}; t interval over replicas")
 
 
 # --------------------------------------------------------------------------

@@ -1,0 +1,90 @@
+"""The verdict on synthetic replica populations with known answers (no LAMMPS)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vane_dem.analysis import replicas as rp
+from vane_dem.study import verdict as vd
+
+G, SIGMA_D = 2.0e4, 10.0
+LEVELS = (0.4, 0.6)          # sigma0 / sigma_Y
+DELTAS = (0.02, 0.04, 0.08, 0.16)  # delta / sigma0, at FREQS[0]
+FREQS = (50.0, 100.0, 200.0)       # at DELTAS[1]
+
+
+def _state(kind, g=1.0):
+    iv = rp.Interval(g, 0.95 * g, 1.05 * g, n=1)
+    return rp.RunState(kind, iv, kind)
+
+
+def _points():
+    return [(lv, dk, FREQS[0]) for lv in LEVELS for dk in DELTAS] + \
+           [(lv, DELTAS[1], f) for lv in LEVELS for f in FREQS[1:]]
+
+
+def _population(rate, n_rep=6, seed=0, noise=0.05):
+    """Replica runs whose excess drift is ``rate(replica strength, sigma0, delta, freq)`` (0: arrested)."""
+    rng = np.random.default_rng(seed)
+    runs = []
+    for rep in range(n_rep):
+        sigma_y = 6.0 * math.exp(rng.normal(0, 0.2))    # each packing its own strength
+        strength = math.exp(rng.normal(0, 0.5))          # and its own modulus G strength
+        for lv, dk, f in _points():
+            s0 = lv * sigma_y
+            d = dk * s0
+            g = rate(strength, s0, d, f) * math.exp(rng.normal(0, noise))
+            omega = 2 * math.pi * f
+            pred = strength * G * math.sqrt(2 * (1 - (s0 / SIGMA_D) ** 2)) * SIGMA_D / (omega * d) if s0 < SIGMA_D else None
+            runs.append(vd.ReplicaPoint(rep, lv, s0, dk, d, f, _state("drifting" if g > 0 else "arrested", g),
+                                        g, 2 * omega * d / math.pi, pred, SIGMA_D))
+    return runs
+
+
+def _letter(strength, s0, d, f):
+    # the secular drift: gamma_dot = sigma0 f*/G with f* = (omega delta/sqrt 2)/(sigma_D sqrt(1 - s^2)) (sine)
+    sdot = 2 * math.pi * f * d / math.sqrt(2)
+    return s0 * sdot / (strength * G * SIGMA_D * math.sqrt(1 - (s0 / SIGMA_D) ** 2))
+
+
+def test_the_letters_drift_agrees_with_every_claim():
+    runs = _population(_letter)
+    out = {c.name: c for c in vd.claims(runs)}
+    assert list(out) == list(vd.CLAIMS)
+    for name, c in out.items():
+        assert c.status == "agrees", (name, c)
+        assert c.n_runs > 0
+    assert out["eta_ratio"].ci[0] <= 1.0 <= out["eta_ratio"].ci[1]
+    assert out["delta_exponent"].estimate == pytest.approx(1.0, abs=0.1)
+    stats = vd.point_stats(runs)
+    assert len(stats) == len(_points()) and all(s.fraction_drifting.estimate == 1.0 for s in stats)
+    assert all(s.strain_per_cycle.finite and s.n_replicas == 6 for s in stats)
+
+
+def test_a_threshold_ratchet_disagrees_on_delta_and_threshold():
+    def ratchet(strength, s0, d, f):
+        dc = 0.05 * s0
+        return 1e-3 * strength * f * ((d - dc) / s0) ** 2 if d > dc else 0.0
+
+    out = {c.name: c for c in vd.claims(_population(ratchet))}
+    assert out["delta_exponent"].status == "disagrees" and out["delta_exponent"].estimate > 1.5
+    assert out["no_threshold"].status == "disagrees" and out["no_threshold"].estimate == 0.0
+
+
+def test_half_the_replicas_arrested():
+    half = _population(lambda strength, s0, d, f: _letter(strength, s0, d, f), n_rep=12, seed=3)
+    runs = [r if r.replica % 2 == 0 else vd.ReplicaPoint(r.replica, r.level, r.sigma0, r.delta_key, r.delta, r.freq,
+                                                         _state("arrested"), 0.0, r.R_sigma, r.eta_pred, r.sigma_D)
+            for r in half]
+    for s in vd.point_stats(runs):
+        assert s.fraction_drifting.estimate == pytest.approx(0.5)
+        assert s.fraction_drifting.contains(0.5) and s.fraction_drifting.n == 12
+        assert s.states == {"arrested": 6, "drifting": 6, "flowing": 0, "undecided": 0}
+    # the drift statistics come from the drifting ones only: still the letter's exponent
+    assert {c.name: c for c in vd.claims(runs)}["delta_exponent"].status == "agrees"
+
+
+def test_too_few_replicas_are_unresolved_not_agreeing():
+    out = {c.name: c for c in vd.claims(_population(_letter, n_rep=2))}
+    assert all(c.status == "unresolved" for c in out.values() if c.name != "no_threshold")

@@ -1,0 +1,217 @@
+"""The verdict: for each claim of the letter, does this DEM agree, disagree, or is it not yet resolved?
+
+Input: one :class:`ReplicaPoint` per modulated run (a replica's packing at
+one sigma0 level, one delta, one frequency), already classified
+(:func:`vane_dem.analysis.replicas.classify_run`).  Output: per-point
+statistics over replicas (:class:`PointStats`) and one
+:class:`~vane_dem.analysis.replicas.Claim` per claim.  Pure functions; SI
+units (Pa, Hz, 1/s, Pa s).
+
+How each claim is measured (replicas are the independent unit throughout;
+exponents are within-replica slopes, pooled over replicas):
+
+* ``delta_exponent`` q = d ln(strain per cycle) / d ln delta at fixed sigma0
+  level and frequency; the letter: 1.
+* ``omega_exponent`` p = d ln(gamma_dot_inf) / d ln omega at fixed level and
+  delta; the letter: 1 (a strain per cycle independent of omega).
+* ``linear_in_R_sigma``: d ln(gamma_dot_inf) / d ln R_sigma over every point
+  of a level; proportional through the origin means 1.
+* ``eta_star_collapse``: eta* R_sigma, eta* = eta / sqrt(1 - sigma0^2 /
+  sigma_D^2), compared between the highest and the lowest sigma0 level of
+  each replica (their ratio; the letter: 1).
+* ``eta_ratio``: eta_DEM / eta_pred, geometric mean per replica then over
+  replicas; the letter: 1.
+* ``no_threshold``: the fraction drifting among decided runs at the smallest
+  delta (:func:`vane_dem.analysis.replicas.judge_no_threshold`).
+
+The drift used is the *excess* over the same replica's unmodulated hold
+(logarithmic creep alone), and only drifting runs enter the drift
+statistics: arrested and drifting runs are different populations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from dataclasses import asdict, dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+from ..analysis import replicas as rp
+
+#: claim names, in the order of the report's table
+CLAIMS = ("linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse", "eta_ratio", "no_threshold")
+
+
+@dataclass(frozen=True)
+class ReplicaPoint:
+    """One modulated run of one replica, reduced to what the verdict needs.
+
+    Attributes
+    ----------
+    replica : int
+    level : float
+        The sigma0 level as the study names it (a fraction of the replica's
+        sigma_Y, or Pa).
+    sigma0 : float
+        This replica's mean stress at that level, Pa.
+    delta_key : float
+        delta as the study names it (a fraction of sigma0, or Pa).
+    delta : float
+        This run's amplitude, Pa.
+    freq : float
+        Hz.
+    state : RunState
+    gamma_dot_inf : float
+        Excess drift over the hold, 1/s (NaN where none).
+    R_sigma : float
+        2 omega delta / pi, Pa/s.
+    eta_pred : float or None
+        The secular-drift prediction from this replica's fit, Pa s.
+    sigma_D : float or None
+        This replica's fitted threshold, Pa.
+    """
+
+    replica: int
+    level: float
+    sigma0: float
+    delta_key: float
+    delta: float
+    freq: float
+    state: rp.RunState
+    gamma_dot_inf: float
+    R_sigma: float
+    eta_pred: float | None = None
+    sigma_D: float | None = None
+
+    @property
+    def drifting(self) -> bool:
+        return self.state.state == "drifting" and self.gamma_dot_inf > 0
+
+    @property
+    def strain_per_cycle(self) -> float:
+        """Excess strain per modulation cycle (dimensionless)."""
+        return self.gamma_dot_inf / self.freq
+
+    @property
+    def eta(self) -> float:
+        """sigma0 / gamma_dot_inf, Pa s (NaN unless drifting)."""
+        return self.sigma0 / self.gamma_dot_inf if self.drifting else math.nan
+
+
+@dataclass(frozen=True)
+class PointStats:
+    """One modulation point over replicas (``summary.json`` ``points[*]`` replica fields)."""
+
+    level: float
+    delta_key: float
+    freq: float
+    n_replicas: int
+    states: dict[str, int]
+    fraction_drifting: rp.Interval
+    strain_per_cycle: rp.Interval
+    strain_per_cycle_gmean: rp.Interval
+    eta_dem: rp.Interval
+    eta_dem_gmean: rp.Interval
+    reason: str | None
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def point_stats(runs: Iterable[ReplicaPoint]) -> list[PointStats]:
+    """Per-point statistics over replicas, one entry per (level, delta, frequency)."""
+    groups: dict[tuple, list[ReplicaPoint]] = defaultdict(list)
+    for r in runs:
+        groups[(r.level, r.delta_key, r.freq)].append(r)
+    out = []
+    for (level, dk, f), rs in sorted(groups.items()):
+        states = {s: sum(r.state.state == s for r in rs) for s in rp.STATES}
+        decided = states["drifting"] + states["arrested"]
+        drifting = [r for r in rs if r.drifting]
+        spc = [r.strain_per_cycle for r in drifting]
+        eta = [r.eta for r in drifting]
+        reason = None if drifting else "no replica drifts at this point: no drift statistics"
+        out.append(PointStats(level, dk, f, len(rs), states, rp.fraction_ci(states["drifting"], decided),
+                              rp.replica_median(spc), rp.geometric_mean(spc),
+                              rp.replica_median(eta), rp.geometric_mean(eta), reason))
+    return out
+
+
+def _exponent(runs: list[ReplicaPoint], fixed, x, y) -> tuple[rp.Interval, int]:
+    """Within-replica log-log slope of y on x at fixed ``fixed(run)``, averaged per replica, pooled over replicas."""
+    per: dict[int, list[float]] = defaultdict(list)
+    used = 0
+    groups: dict[tuple, list[ReplicaPoint]] = defaultdict(list)
+    for r in runs:
+        if r.drifting:
+            groups[(r.replica, *fixed(r))].append(r)
+    for (rep, *_), rs in groups.items():
+        s = rp.log_slope([x(r) for r in rs], [y(r) for r in rs])
+        if math.isfinite(s):
+            per[rep].append(s)
+            used += len(rs)
+    # a replica with several groups (e.g. several frequencies) counts once: the mean of its slopes
+    return rp.replica_mean([float(np.mean(v)) for v in per.values()], what="within-replica slope"), used
+
+
+def _eta_star_ratio(runs: list[ReplicaPoint]) -> tuple[rp.Interval, int]:
+    """Per replica: eta* R_sigma at its highest sigma0 level over that at its lowest (geometric means)."""
+    per: dict[int, dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        if r.drifting and r.sigma_D and r.sigma0 < r.sigma_D:
+            per[r.replica][r.level].append(math.log(r.eta / math.sqrt(1 - (r.sigma0 / r.sigma_D) ** 2) * r.R_sigma))
+    ratios, used = [], 0
+    for levels in per.values():
+        if len(levels) >= 2:
+            lo, hi = min(levels), max(levels)
+            ratios.append(math.exp(np.mean(levels[hi]) - np.mean(levels[lo])))
+            used += len(levels[hi]) + len(levels[lo])
+    return rp.geometric_mean(ratios), used
+
+
+def _eta_ratio(runs: list[ReplicaPoint]) -> tuple[rp.Interval, int]:
+    per: dict[int, list[float]] = defaultdict(list)
+    for r in runs:
+        if r.drifting and r.eta_pred and r.eta_pred > 0:
+            per[r.replica].append(math.log(r.eta / r.eta_pred))
+    return rp.geometric_mean([math.exp(np.mean(v)) for v in per.values()]), sum(map(len, per.values()))
+
+
+def claims(runs: Iterable[ReplicaPoint], *, exponent_tolerance: float = 0.3, ratio_tolerance: float = 2.0) -> list[rp.Claim]:
+    """One :class:`~vane_dem.analysis.replicas.Claim` per entry of :data:`CLAIMS`.
+
+    Parameters
+    ----------
+    runs : iterable of ReplicaPoint
+    exponent_tolerance : float
+        An exponent agrees when its interval contains the letter's value and
+        lies within +- this.
+    ratio_tolerance : float
+        A ratio agrees when its interval contains 1 and lies within a factor
+        of this.
+    """
+    runs = list(runs)
+    lt = math.log(ratio_tolerance)
+    q, nq = _exponent(runs, lambda r: (r.level, r.freq), lambda r: r.delta, lambda r: r.strain_per_cycle)
+    p, np_ = _exponent(runs, lambda r: (r.level, r.delta_key), lambda r: 2 * math.pi * r.freq,
+                       lambda r: r.gamma_dot_inf)
+    lin, nl = _exponent(runs, lambda r: (r.level,), lambda r: r.R_sigma, lambda r: r.gamma_dot_inf)
+    star, ns = _eta_star_ratio(runs)
+    ratio, nr = _eta_ratio(runs)
+    decided = [r for r in runs if r.state.state in ("drifting", "arrested")]
+    smallest = min((r.delta_key for r in decided), default=math.nan)
+    at_small = [r for r in decided if r.delta_key == smallest]
+    frac = rp.fraction_ci(sum(r.state.state == "drifting" for r in at_small), len(at_small))
+    d_pa = float(np.median([r.delta for r in at_small])) if at_small else math.nan
+    return [
+        rp.judge("linear_in_R_sigma", lin, 1.0, tolerance=exponent_tolerance, n_runs=nl,
+                 what="d ln gamma_dot_inf / d ln R_sigma"),
+        rp.judge("delta_exponent", q, 1.0, tolerance=exponent_tolerance, n_runs=nq, what="q"),
+        rp.judge("omega_exponent", p, 1.0, tolerance=exponent_tolerance, n_runs=np_, what="p"),
+        rp.judge("eta_star_collapse", star, 1.0, tolerance=lt, n_runs=ns, log=True,
+                 what="eta* R_sigma, highest over lowest sigma0"),
+        rp.judge("eta_ratio", ratio, 1.0, tolerance=lt, n_runs=nr, log=True, what="eta_DEM / eta_pred"),
+        rp.judge_no_threshold(frac, d_pa),
+    ]
