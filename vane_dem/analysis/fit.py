@@ -286,7 +286,7 @@ class Prepared:
         self.t, self.nodes, self.h = t, nodes, np.diff(nodes)
         self.q = (hist.sigma(t1), hist.rate(t1), hist.sigma(t2), hist.rate(t2))
         self.sig = hist.sigma(nodes)
-        self.rl, self.rr = riccati._one_sided_rates(hist, nodes)
+        self.rl, self.rr = riccati.one_sided_rates(hist, nodes)
         self.idx = np.searchsorted(nodes, t)
         self.rate_t = hist.rate(nodes[self.idx])
 

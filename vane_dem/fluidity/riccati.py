@@ -171,8 +171,23 @@ def mobius(P: np.ndarray, f0) -> tuple[np.ndarray, np.ndarray]:
     return f, v
 
 
-def _one_sided_rates(history, nodes):
-    """Stress rate at the left end (t_k+) and right end (t_{k+1}-) of each interval."""
+def one_sided_rates(history, nodes):
+    """Stress rate at the left end (t_k+) and right end (t_{k+1}-) of each interval, Pa/s.
+
+    Parameters
+    ----------
+    history : StressHistory
+        The applied stress.
+    nodes : array (n,)
+        Integration nodes, s.
+
+    Returns
+    -------
+    rate_left, rate_right : array (n-1,)
+        The rate just inside each interval, evaluated a relative 1e-9 of the
+        step from its ends so that a kink on a node is seen from the right side
+        (the end-corrected trapezoid of :func:`hermite_pieces` needs them).
+    """
     h = np.diff(nodes)
     nudge = 1e-9 * h
     return history.rate(nodes[:-1] + nudge), history.rate(nodes[1:] - nudge)
@@ -314,7 +329,7 @@ def integrate_simple(
     nodes = build_nodes(history, t0, float(t_eval[-1]), t_eval, max_step)
     P = prefix_products(magnus_steps(model, history, nodes))
     sig = history.sigma(nodes)
-    rl, rr = _one_sided_rates(history, nodes)
+    rl, rr = one_sided_rates(history, nodes)
     (f,), (gamma,), (alive,) = fluidity_and_strain(model, nodes, P, sig, rl, rr, [f0])
     gamma = gamma0 + gamma
     blowup = None
@@ -361,7 +376,7 @@ class PeriodMap:
         self.P = prefix_products(magnus_steps(model, history, self.nodes))
         self.M = self.P[-1]
         self._sig = history.sigma(self.nodes)
-        self._rl, self._rr = _one_sided_rates(history, self.nodes)
+        self._rl, self._rr = one_sided_rates(history, self.nodes)
         m11, m12, m21, m22 = self.M[0, 0], self.M[0, 1], self.M[1, 0], self.M[1, 1]
         tr, det = m11 + m22, m11 * m22 - m12 * m21
         disc = tr * tr - 4.0 * det
