@@ -54,3 +54,67 @@ def test_elastic_modulus_guess_from_the_oscillation():
     rec = recs[2]
     g0 = fit.elastic_modulus_guess(rec.t, rec.sigma, rec.gamma, 0.05, 0.01)
     assert g0 == pytest.approx(m.G, rel=0.3)
+
+
+# --------------------------------------------------------------------------
+# the Jacobian: a column that cannot be computed is never a column of zeros
+
+
+def _fail_models_above(monkeypatch, limit):
+    """Make every record's model evaluation raise for sigma_D above ``limit()`` Pa (None: never)."""
+    real = fit.Prepared.solve
+
+    def solve(self, model, f0):
+        bound = limit()
+        if bound is not None and model.sigma_D > bound:
+            raise FloatingPointError("forced failure of a perturbed model")
+        return real(self, model, f0)
+
+    monkeypatch.setattr(fit.Prepared, "solve", solve)
+
+
+def test_normal_fit_has_available_uncertainties():
+    _, recs = _records(noise=2e-6)
+    res = fit.fit_records(recs[:4], G0=1.8e4, sigma_D0=12.0)
+    assert res.uncertainty == "available"
+    assert all(math.isfinite(v) and v > 0 for v in res.stderr.values()), res.stderr
+    assert np.all(np.isfinite(res.cov_log_full)) and np.all(np.isfinite(res.cov_log))
+    assert all(math.isfinite(v) for v in res.f0_stderr_rel.values())
+
+
+def test_a_column_failing_at_the_optimum_makes_the_uncertainties_unavailable(monkeypatch):
+    _, recs = _records(noise=2e-6)
+    normal = fit.fit_records(recs[:4], G0=1.8e4, sigma_D0=12.0)
+    # the optimiser runs untouched; once it has returned, any model with sigma_D above the optimum's fails, as it
+    # would at the edge of its valid range: only the +1e-5 step of ln sigma_D in the covariance's Jacobian hits it
+    armed = {}
+    real_least_squares = fit.least_squares
+
+    def least_squares(*args, **kwargs):
+        sol = real_least_squares(*args, **kwargs)
+        armed["sigma_D"] = math.exp(sol.x[2]) * (1 + 1e-7)
+        return sol
+
+    monkeypatch.setattr(fit, "least_squares", least_squares)
+    _fail_models_above(monkeypatch, lambda: armed.get("sigma_D"))
+    res = fit.fit_records(recs[:4], G0=1.8e4, sigma_D0=12.0)
+    assert res.uncertainty.startswith("unavailable"), res.uncertainty
+    assert "column of ln sigma_D" in res.uncertainty and "forced failure" in res.uncertainty, res.uncertainty
+    assert "ln G" not in res.uncertainty and "ln f0" not in res.uncertainty  # only the failed column is named
+    assert all(math.isnan(v) for v in res.stderr.values()), res.stderr
+    assert np.all(np.isnan(res.cov_log)) and np.all(np.isnan(res.cov_log_full))
+    assert all(math.isnan(v) for v in res.f0_stderr_rel.values())
+    # the optimum itself is the normal fit's
+    assert (res.G, res.a, res.r, res.sigma_D, res.cost) == (normal.G, normal.a, normal.r, normal.sigma_D, normal.cost)
+
+
+def test_a_column_failing_during_the_optimisation_fails_the_start(monkeypatch):
+    _, recs = _records(noise=2e-6)
+    _fail_models_above(monkeypatch, lambda: 200.0)  # a start at sigma_D = 500 Pa cannot build its first Jacobian
+    with pytest.raises(fit.JacobianError, match="column of ln sigma_D") as err:
+        fit.fit_records(recs[:4], G0=1.8e4, sigma_D0=500.0)
+    assert set(err.value.failures) == {"ln G", "ln a", "ln sigma_D"} | {f"ln f0[{r.name}]" for r in recs[:4]}
+    # fit_multistart leaves the failed start out and keeps the other
+    res = fit.fit_multistart(recs[:4], G0=1.8e4, sigma_D0s=(12.0, 500.0))
+    assert res.n_starts == 1 and res.start.sigma_D == 12.0
+    assert res.uncertainty == "available"

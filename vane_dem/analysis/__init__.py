@@ -2,7 +2,8 @@
 
 * :mod:`~vane_dem.analysis.threshold` -- the static threshold sigma_Y of a ramp record;
 * :mod:`~vane_dem.analysis.creep` -- logarithmic and linear creep, gamma_dot_inf with its interval;
-* :mod:`~vane_dem.analysis.fit` -- the fluidity model fitted to recorded stress and strain;
+* :mod:`~vane_dem.analysis.fit` -- the fluidity model fitted to recorded stress and strain (its pieces:
+  ``fit_data``, ``fit_propagators``, ``fit_problem``, ``fit_starts``, ``fit_uncertainty``, ``fit_result``);
 * :mod:`~vane_dem.analysis.trajectory` -- LAMMPS dumps through MDAnalysis;
 * :mod:`~vane_dem.analysis.rearrangements` -- D2min rearrangement rates (an AnalysisBase).
 """
