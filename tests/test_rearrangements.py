@@ -1,4 +1,4 @@
-"""Tests of vane_dem.analysis.trajectory and vane_dem.analysis.rearrangements (D2min, events, maps, correlation)."""
+"""Tests of vane_dem.analysis.trajectory, .d2min, .rearrangements, .event_maps and .fluidity_correlation."""
 
 from __future__ import annotations
 
@@ -12,11 +12,13 @@ import numpy as np
 import pytest
 from MDAnalysis.coordinates.memory import MemoryReader
 
-from vane_dem.errors import InputError
-from vane_dem.analysis.rearrangements import (Rearrangements, Shell, correlate_with_fluidity, d2min, neighbour_pairs,
-                                     plot_event_maps)
+from vane_dem.analysis.d2min import d2min, neighbour_pairs
+from vane_dem.analysis.event_maps import plot_event_maps
+from vane_dem.analysis.fluidity_correlation import correlate_with_fluidity
+from vane_dem.analysis.rearrangements import Rearrangements, Shell
 from vane_dem.analysis.trajectory import (d2min_noise_bound, dump_command, index_dump, open_dump, position_resolution,
-                                 positions_si)
+                                          positions_si)
+from vane_dem.errors import InputError
 
 D = 1e-3  # grain diameter and lattice spacing of the synthetic packings, m
 

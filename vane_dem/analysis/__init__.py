@@ -5,5 +5,8 @@
 * :mod:`~vane_dem.analysis.fit` -- the fluidity model fitted to recorded stress and strain (its pieces:
   ``fit_data``, ``fit_propagators``, ``fit_problem``, ``fit_starts``, ``fit_uncertainty``, ``fit_result``);
 * :mod:`~vane_dem.analysis.trajectory` -- LAMMPS dumps through MDAnalysis;
-* :mod:`~vane_dem.analysis.rearrangements` -- D2min rearrangement rates (an AnalysisBase).
+* :mod:`~vane_dem.analysis.d2min` -- Falk and Langer's non-affine displacement of each grain;
+* :mod:`~vane_dem.analysis.rearrangements` -- rearrangement events and their rate (an AnalysisBase);
+* :mod:`~vane_dem.analysis.event_maps` -- the events' space-time maps, drawn;
+* :mod:`~vane_dem.analysis.fluidity_correlation` -- the event rate against the fitted fluidity.
 """

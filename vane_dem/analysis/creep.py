@@ -49,7 +49,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import stats
 
-from ..errors import InputError
+from ..errors import InputError, require_positive
 
 
 def period_means(t: np.ndarray, y: np.ndarray, t_start: float, period: float, t_end: float | None = None):
@@ -73,8 +73,7 @@ def period_means(t: np.ndarray, y: np.ndarray, t_start: float, period: float, t_
     """
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
-    if not period > 0:
-        raise InputError("period", period, "must be > 0")
+    period = require_positive("period", period)
     t_end = t[-1] if t_end is None else min(float(t_end), t[-1])
     t_start = max(float(t_start), t[0])
     n = int(math.floor((t_end - t_start) / period + 1e-9))

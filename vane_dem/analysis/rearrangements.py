@@ -5,21 +5,14 @@ with the rate of local plastic rearrangements ("hot spots", Amon et al.,
 PRL 2012).  This module measures that rate in the emulator's packing and
 compares it with the fluidity fitted to the same run.
 
-Non-affine displacement
------------------------
-For grain i, reference frame t - tau and current frame t, with neighbours j
-within ``cutoff`` of i *in the reference frame*, relative vectors
-d0_ij = x_j(t - tau) - x_i(t - tau) and d1_ij = x_j(t) - x_i(t), Falk and
-Langer's (PRE 57, 7192, 1998) non-affine displacement is::
-
-    D2min_i = min_J  sum_j |d1_ij - J d0_ij|^2,    J = X Y^-1,
-    X = sum_j d1_ij d0_ij^T,   Y = sum_j d0_ij d0_ij^T.
-
-It is in m^2 and, being a *sum* over neighbours, grows with the cutoff;
-``per_neighbour=True`` divides by the neighbour count (mean squared
-non-affine displacement, less biased at walls and the free surface, where
-grains have fewer neighbours).  Thresholds are given in units of d^2.
-The cell has fixed walls, so no minimum-image convention is applied.
+The pieces: :mod:`~vane_dem.analysis.d2min` (the non-affine displacement
+D2min of each grain, Falk and Langer), this module (the sheared
+:class:`Shell` and the streamed :class:`Rearrangements` analysis),
+:mod:`~vane_dem.analysis.event_maps` (drawing the event maps) and
+:mod:`~vane_dem.analysis.fluidity_correlation` (the rate against the fitted
+fluidity).  :func:`plot_event_maps` and :func:`correlate_with_fluidity` are
+importable from here too: the study reaches the whole rearrangement
+measurement through this module.
 
 Events and their rate
 ---------------------
@@ -53,12 +46,14 @@ from typing import Any
 
 import numpy as np
 from MDAnalysis.analysis.base import AnalysisBase
-from scipy import stats
-from scipy.integrate import cumulative_trapezoid
-from scipy.spatial import cKDTree
 
-from ..errors import InputError, require_finite, require_positive
+from ..errors import InputError, require_finite, require_int, require_positive
+from .d2min import d2min
+from .event_maps import plot_event_maps
+from .fluidity_correlation import FluidityCorrelation, correlate_with_fluidity
 from .trajectory import DumpIndex, index_dump, open_dump, positions_si
+
+__all__ = ["FluidityCorrelation", "Rearrangements", "Shell", "correlate_with_fluidity", "plot_event_maps"]
 
 
 # --------------------------------------------------------------------------
@@ -107,102 +102,6 @@ class Shell:
         r = self.radius(positions)
         z = np.asarray(positions, dtype=np.float64)[:, 2]
         return (r > self.r_in) & (r < self.r_out) & (z > self.z_lo) & (z < self.z_hi)
-
-
-# --------------------------------------------------------------------------
-# D2min
-
-
-def neighbour_pairs(positions: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
-    """Directed neighbour pairs (i, j), i != j, closer than ``cutoff``.
-
-    Parameters
-    ----------
-    positions : ndarray, shape (n, 3)
-        Positions, m.
-    cutoff : float
-        Neighbour distance, m.
-
-    Returns
-    -------
-    i, j : ndarray of intp
-        Every unordered pair appears twice, as (i, j) and (j, i).
-    """
-    pairs = cKDTree(positions).query_pairs(cutoff, output_type="ndarray")
-    return np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
-
-
-def _per_grain_sum(i: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
-    return np.bincount(i, weights=weights, minlength=n)
-
-
-def d2min(reference: np.ndarray, current: np.ndarray, cutoff: float | None = None, *,
-          pairs: tuple[np.ndarray, np.ndarray] | None = None, min_neighbours: int = 6,
-          max_condition: float = 1e6, per_neighbour: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Falk–Langer non-affine displacement of every grain between two frames.
-
-    Parameters
-    ----------
-    reference, current : ndarray, shape (n, 3)
-        Positions at the start and end of the window, m (float64 advised).
-    cutoff : float, optional
-        Neighbour distance in the reference frame, m.  Needed unless
-        ``pairs`` is given.
-    pairs : (ndarray, ndarray), optional
-        Directed neighbour pairs from :func:`neighbour_pairs`.
-    min_neighbours : int
-        Grains with fewer neighbours get NaN: with 3 the fit is exact and
-        D2min is trivially 0.
-    max_condition : float
-        Grains whose neighbour matrix Y has a condition number above this
-        (neighbours nearly coplanar) get NaN.
-    per_neighbour : bool
-        Divide by the neighbour count (m^2 per neighbour).
-
-    Returns
-    -------
-    d2 : ndarray of float64, shape (n,)
-        D2min, m^2 (NaN where undefined).
-    n_neighbours : ndarray of int, shape (n,)
-        Neighbours of each grain in the reference frame.
-    """
-    x0 = np.asarray(reference, dtype=np.float64)
-    x1 = np.asarray(current, dtype=np.float64)
-    if x0.shape != x1.shape or x0.ndim != 2 or x0.shape[1] != 3:
-        raise InputError("positions", f"{x0.shape} and {x1.shape}", "two arrays of the same shape (n, 3)")
-    n = len(x0)
-    if pairs is None:
-        if cutoff is None:
-            raise InputError("cutoff", cutoff, "a neighbour distance in m, or explicit pairs")
-        pairs = neighbour_pairs(x0, require_positive("cutoff", cutoff))
-    i, j = pairs
-    d0 = x0[j] - x0[i]
-    d1 = x1[j] - x1[i]
-    count = np.bincount(i, minlength=n)
-
-    # 3x3 sums per grain with bincount: vectorised, no Python loop over grains
-    X = np.empty((n, 3, 3))
-    Y = np.empty((n, 3, 3))
-    for a in range(3):
-        for b in range(3):
-            X[:, a, b] = _per_grain_sum(i, d1[:, a] * d0[:, b], n)
-            Y[:, a, b] = _per_grain_sum(i, d0[:, a] * d0[:, b], n) if b >= a else Y[:, b, a]
-
-    ok = count >= min_neighbours
-    eig = np.linalg.eigvalsh(Y[ok])
-    good = eig[:, 0] > eig[:, 2] / max_condition
-    ok[np.flatnonzero(ok)[~good]] = False
-
-    J = np.full((n, 3, 3), np.nan)
-    # Y is symmetric, so J^T = Y^-1 X^T
-    J[ok] = np.swapaxes(np.linalg.solve(Y[ok], np.swapaxes(X[ok], 1, 2)), 1, 2)
-    # explicit residuals rather than sum|d1|^2 - tr(J X^T): no cancellation, never negative
-    resid = d1 - np.einsum("pab,pb->pa", J[i], d0)
-    d2 = _per_grain_sum(i, np.einsum("pa,pa->p", resid, resid), n)
-    d2[~ok] = np.nan
-    if per_neighbour:
-        d2[ok] /= count[ok]
-    return d2, count
 
 
 # --------------------------------------------------------------------------
@@ -277,9 +176,7 @@ class Rearrangements(AnalysisBase):
         self.shell = shell
         if (lag is None) == (lag_time is None):
             raise InputError("lag", (lag, lag_time), "exactly one of lag (frames) and lag_time (s)")
-        if lag is not None and (isinstance(lag, bool) or not isinstance(lag, (int, np.integer)) or lag < 1):
-            raise InputError("lag", lag, "a whole number of frames >= 1")
-        self.lag = None if lag is None else int(lag)
+        self.lag = None if lag is None else require_int("lag", lag, lo=1)  # frames
         self.lag_time = None if lag_time is None else require_positive("lag_time", lag_time)
         self.dump_index = dump_index
         if dump_index is not None:
@@ -293,12 +190,9 @@ class Rearrangements(AnalysisBase):
                 # its positions are shifted to the box corner and its dt is per MD step, not per frame
                 raise InputError("dump_index", None, "the dump's headers (index_dump) when reading a LAMMPS dump")
             self.timestep = None
-        for name, value in (("r_bins", r_bins), ("z_bins", z_bins), ("min_neighbours", min_neighbours)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise InputError(name, value, "a whole number >= 1")
-        self.r_edges = np.linspace(shell.r_in, shell.r_out, int(r_bins) + 1)
-        self.z_edges = np.linspace(shell.z_lo, shell.z_hi, int(z_bins) + 1)
-        self.min_neighbours = int(min_neighbours)
+        self.r_edges = np.linspace(shell.r_in, shell.r_out, require_int("r_bins", r_bins, lo=1) + 1)
+        self.z_edges = np.linspace(shell.z_lo, shell.z_hi, require_int("z_bins", z_bins, lo=1) + 1)
+        self.min_neighbours = require_int("min_neighbours", min_neighbours, lo=1)
         self.per_neighbour = bool(per_neighbour)
 
     @classmethod
@@ -439,171 +333,3 @@ class Rearrangements(AnalysisBase):
             "shell_volume_m3": res.shell_volume, "n_windows": int(ok.sum()),
             "events_total": float(np.nansum(res.n_events)), "mean_rate_per_m3_s": mean_rate,
         }
-
-
-# --------------------------------------------------------------------------
-# maps
-
-
-def plot_event_maps(results, path, *, title: str | None = None):
-    """Space-time maps of the events, saved as a figure (PNG from the suffix).
-
-    Panels: the rate density in the shell against time; its radial profile
-    against time (r, t); its vertical profile against time (z, t); its
-    time-averaged (r, z) map.  Colours are events m^-3 s^-1.
-
-    Parameters
-    ----------
-    results : MDAnalysis.analysis.results.Results
-        ``Rearrangements(...).run().results``.
-    path : path-like
-        Figure file, written through :func:`vane_dem.storage.save_figure`.
-    title : str, optional
-        Figure title.
-
-    Returns
-    -------
-    Path
-        The written file.
-    """
-    from matplotlib.figure import Figure
-
-    from ..storage import save_figure
-
-    t = results.times
-    half = 0.5 * np.nanmedian(np.diff(t)) if len(t) > 1 else 0.5
-    t_edges = np.concatenate([t - half, [t[-1] + half]]) if len(t) else np.array([0.0, 1.0])
-    mm_r, mm_z = 1e3 * results.r_edges, 1e3 * results.z_edges
-
-    fig = Figure(figsize=(10, 7), layout="constrained")
-    ax = fig.subplots(2, 2)
-    ax[0, 0].plot(t, results.rate, ".-")
-    ax[0, 0].set(xlabel="t [s]", ylabel="event rate [m$^{-3}$ s$^{-1}$]", title="events in the shell")
-    panels = [
-        (ax[0, 1], t_edges, mm_r, np.ma.masked_invalid(results.map_rt).T, "t [s]", "r [mm]", "(r, t)"),
-        (ax[1, 0], t_edges, mm_z, np.ma.masked_invalid(results.map_zt).T, "t [s]", "z [mm]", "(z, t)"),
-        (ax[1, 1], mm_r, mm_z, np.asarray(results.map_rz).T, "r [mm]", "z [mm]", "(r, z), time average"),
-    ]
-    for a, xe, ye, c, xl, yl, tl in panels:
-        m = a.pcolormesh(xe, ye, c, shading="flat", vmin=0.0)
-        a.set(xlabel=xl, ylabel=yl, title=tl)
-        fig.colorbar(m, ax=a, label="m$^{-3}$ s$^{-1}$")
-    if title:
-        fig.suptitle(title)
-    return save_figure(fig, path, dpi=100)
-
-
-# --------------------------------------------------------------------------
-# against the fitted fluidity
-
-
-@dataclass(frozen=True)
-class FluidityCorrelation:
-    """How well a fluidity series follows the event rate, f = k * rate.
-
-    Attributes
-    ----------
-    pearson_r : float
-        Pearson correlation of f and rate on the common times.
-    p_value : float
-        Its two-sided p-value *assuming independent samples* (too small when
-        windows overlap; compare ``n_effective`` with ``n``).
-    k : float
-        Least-squares constant of f = k * rate through the origin, m^3
-        (f in s^-1, rate in m^-3 s^-1).
-    k_stderr : float
-        Standard error of k, m^3, with AR(1)-correlated residuals.
-    k_stderr_iid : float
-        Standard error of k if residuals were independent, m^3.
-    residual_autocorrelation : float
-        Lag-1 autocorrelation of the residuals used for ``k_stderr``.
-    n : int
-        Samples used.
-    n_effective : float
-        n (1 - rho) / (1 + rho): independent samples the series is worth.
-    """
-
-    pearson_r: float
-    p_value: float
-    k: float
-    k_stderr: float
-    k_stderr_iid: float
-    residual_autocorrelation: float
-    n: int
-    n_effective: float
-
-    def as_dict(self) -> dict[str, float]:
-        return asdict(self)
-
-
-def correlate_with_fluidity(t_rate: np.ndarray, rate: np.ndarray, t_f: np.ndarray, f: np.ndarray, *,
-                            window: float | None = None) -> FluidityCorrelation:
-    """Correlate the event rate with a fluidity time series.
-
-    Parameters
-    ----------
-    t_rate, rate : ndarray
-        Times (s) and event-rate density (events m^-3 s^-1), e.g.
-        ``results.times`` and ``results.rate``; NaN entries are dropped.
-    t_f, f : ndarray
-        Times (s, increasing) and fluidity (s^-1) fitted to the same run.
-    window : float, optional
-        Window tau of the rate, s (``results.window``).  Given, f is averaged
-        over each window (t - tau, t], as the rate is; otherwise f is
-        interpolated at ``t_rate``.
-
-    Returns
-    -------
-    FluidityCorrelation
-
-    Notes
-    -----
-    k minimises sum (f_i - k r_i)^2.  Its variance with residuals of
-    variance s^2 and lag-1 autocorrelation rho (AR(1)) is
-    s^2 [sum r_i^2 + 2 sum_l rho^l sum_i r_i r_{i+l}] / (sum r_i^2)^2,
-    which reduces to the textbook s^2 / sum r_i^2 for rho = 0.
-    """
-    tr = np.asarray(t_rate, dtype=float)
-    r = np.asarray(rate, dtype=float)
-    tf = np.asarray(t_f, dtype=float)
-    fv = np.asarray(f, dtype=float)
-    if tr.shape != r.shape or tf.shape != fv.shape or tr.ndim != 1 or tf.ndim != 1:
-        raise InputError("series", f"{tr.shape}, {r.shape}, {tf.shape}, {fv.shape}", "1-D pairs (t_rate, rate) and (t_f, f) of equal lengths")
-    keep_f = np.isfinite(tf) & np.isfinite(fv)
-    tf, fv = tf[keep_f], fv[keep_f]
-    if tf.size < 2 or np.any(np.diff(tf) <= 0):
-        raise InputError("t_f", "...", "at least two finite, strictly increasing times")
-    if window is None:
-        inside = (tr >= tf[0]) & (tr <= tf[-1])
-        fw = np.interp(tr, tf, fv)
-    else:
-        tau = require_positive("window", window)
-        inside = (tr - tau >= tf[0]) & (tr <= tf[-1])
-        F = cumulative_trapezoid(fv, tf, initial=0.0)
-        fw = (np.interp(tr, tf, F) - np.interp(tr - tau, tf, F)) / tau
-    keep = inside & np.isfinite(r) & np.isfinite(tr)
-    x, y = r[keep], fw[keep]
-    n = int(x.size)
-    if n < 3 or not np.any(x != 0):
-        raise InputError("rate", f"{n} usable samples", "at least 3 common samples with a non-zero rate")
-
-    sxx = float(x @ x)
-    k = float(x @ y) / sxx
-    e = y - k * x
-    s2 = float(e @ e) / (n - 1)
-    rho = float(np.clip((e[:-1] @ e[1:]) / (e @ e), 0.0, 0.95)) if e @ e > 0 else 0.0
-    lags = np.arange(1, n)
-    weights = rho ** lags
-    used = lags[weights > 1e-6]
-    cross = np.array([x[:-l] @ x[l:] for l in used]) if used.size else np.zeros(0)
-    var_k = s2 * (sxx + 2.0 * float(weights[: used.size] @ cross)) / sxx**2
-    var_iid = s2 / sxx
-    if np.ptp(x) > 0 and np.ptp(y) > 0:
-        pr, pv = stats.pearsonr(x, y)
-    else:
-        pr, pv = np.nan, np.nan
-    return FluidityCorrelation(
-        pearson_r=float(pr), p_value=float(pv), k=k, k_stderr=math.sqrt(max(var_k, 0.0)),
-        k_stderr_iid=math.sqrt(var_iid), residual_autocorrelation=rho, n=n,
-        n_effective=n * (1 - rho) / (1 + rho),
-    )

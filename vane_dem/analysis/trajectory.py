@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, require_int, require_positive
 
 #: Columns the engine must dump, in this order.
 DUMP_COLUMNS = ("id", "type", "x", "y", "z")
@@ -96,15 +96,14 @@ def dump_command(group: str = "grains", every: int = 1000, path: str | os.PathLi
         ``lammps.commands_string`` or write into an input script.  Positions
         are in the input's length unit: metres with ``units si``.
     """
-    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
-        raise InputError("dump.every", every, "a whole number of timesteps >= 1")
+    every = require_int("dump.every", every, lo=1)  # timesteps
     path = str(path)
     if not path or any(c in path for c in " \t*%") or path.endswith(".gz"):
         raise InputError("dump.path", path, "one plain file name without spaces, '*', '%' or '.gz'")
     for field, word in (("dump.group", group), ("dump.id", dump_id)):
         if not word or any(c.isspace() for c in word):
             raise InputError(field, word, "a LAMMPS ID without spaces")
-    return (f"dump {dump_id} {group} custom {int(every)} {path} {' '.join(DUMP_COLUMNS)}\n"
+    return (f"dump {dump_id} {group} custom {every} {path} {' '.join(DUMP_COLUMNS)}\n"
             f"dump_modify {dump_id} sort id format float %.10g")
 
 
@@ -231,8 +230,6 @@ def open_dump(path: str | os.PathLike, timestep: float, **kwargs):
     import warnings
 
     import MDAnalysis as mda
-
-    from ..errors import require_positive
 
     dt = require_positive("timestep", timestep)
     with warnings.catch_warnings():

@@ -1,0 +1,57 @@
+"""Space-time maps of rearrangement events, drawn from the results of :class:`~vane_dem.analysis.rearrangements.Rearrangements`.
+
+Plotting only: the analysis computes the maps (events m^-3 s^-1 per radial,
+vertical and (r, z) bin), this module draws them where the caller says.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def plot_event_maps(results, path, *, title: str | None = None):
+    """Space-time maps of the events, saved as a figure (PNG from the suffix).
+
+    Panels: the rate density in the shell against time; its radial profile
+    against time (r, t); its vertical profile against time (z, t); its
+    time-averaged (r, z) map.  Colours are events m^-3 s^-1.
+
+    Parameters
+    ----------
+    results : MDAnalysis.analysis.results.Results
+        ``Rearrangements(...).run().results``.
+    path : path-like
+        Figure file, written through :func:`vane_dem.storage.save_figure`.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    from matplotlib.figure import Figure
+
+    from ..storage import save_figure
+
+    t = results.times
+    half = 0.5 * np.nanmedian(np.diff(t)) if len(t) > 1 else 0.5
+    t_edges = np.concatenate([t - half, [t[-1] + half]]) if len(t) else np.array([0.0, 1.0])
+    mm_r, mm_z = 1e3 * results.r_edges, 1e3 * results.z_edges
+
+    fig = Figure(figsize=(10, 7), layout="constrained")
+    ax = fig.subplots(2, 2)
+    ax[0, 0].plot(t, results.rate, ".-")
+    ax[0, 0].set(xlabel="t [s]", ylabel="event rate [m$^{-3}$ s$^{-1}$]", title="events in the shell")
+    panels = [
+        (ax[0, 1], t_edges, mm_r, np.ma.masked_invalid(results.map_rt).T, "t [s]", "r [mm]", "(r, t)"),
+        (ax[1, 0], t_edges, mm_z, np.ma.masked_invalid(results.map_zt).T, "t [s]", "z [mm]", "(z, t)"),
+        (ax[1, 1], mm_r, mm_z, np.asarray(results.map_rz).T, "r [mm]", "z [mm]", "(r, z), time average"),
+    ]
+    for a, xe, ye, c, xl, yl, tl in panels:
+        m = a.pcolormesh(xe, ye, c, shading="flat", vmin=0.0)
+        a.set(xlabel=xl, ylabel=yl, title=tl)
+        fig.colorbar(m, ax=a, label="m$^{-3}$ s$^{-1}$")
+    if title:
+        fig.suptitle(title)
+    return save_figure(fig, path, dpi=100)
