@@ -12,7 +12,9 @@ and start fluidities from 1e-8 to 1e3 1/s.  Each case is checked against
   with four times the steps per period and must agree to 1e-7;
 * positivity: every fluidity on every node of the sampled periods is >= 0.
 
-Every tenth case runs in the default test run; ``-m slow`` runs them all.
+Every eleventh case runs in the default test run (a stride prime to the axis
+lengths, so that every s, epsilon, f0 and waveform is in it); ``-m slow`` runs
+them all.
 """
 
 import itertools
@@ -29,6 +31,9 @@ EPS = [1e-4, 1e-3, 1e-2, 3e-2, 1e-1]
 F0 = [1e-8, 1e-5, 1e-2, 1.0, 1e3]
 WAVE = ["sine", "triangle", "noise16", "noise64"]
 CASES = list(itertools.product(S, EPS, F0, WAVE))
+#: the default run's subset: a stride of 11, prime to the axis lengths (10, 5, 5, 4); a stride of 10 would keep
+#: only sine and noise16 and three of the five f0
+CI_CASES = CASES[::11]
 N_PERIODS = 100_000
 MODEL = SimpleModel.from_threshold(G=2.0e4, a=0.8, sigma_D=1000.0)
 FREQ = 2.0  # Hz
@@ -82,12 +87,26 @@ def _run(cases):
     assert not failures, "\n".join(f"{c}: {p}" for c, p in list(failures.items())[:20])
 
 
-def test_hard_grid_has_1000_cases():
-    assert len(CASES) == 1000
+def test_hard_grid_spans_what_it_claims():
+    # the ranges of the module docstring
+    assert max(S) == 0.999 and min(EPS) == 1e-4 and max(EPS) == 0.1
+    assert min(F0) == 1e-8 and max(F0) == 1e3 and N_PERIODS == 100_000
+    # sine, triangle and random band-noise forcing, each of the amplitude it is named for
+    built = {w: _history(0.5, 1e-2, w) for w in WAVE}
+    assert {type(h).__name__ for h in built.values()} == {"Sine", "Triangle", "BandNoise"}
+    t = np.linspace(0.0, built["sine"].period, 2001)
+    assert np.ptp(built["sine"].sigma(t)) / 2 == pytest.approx(1e-2 * MODEL.sigma_D, rel=1e-6)
+    assert np.ptp(built["triangle"].sigma(t)) / 2 == pytest.approx(1e-2 * MODEL.sigma_D, rel=1e-6)
+    for w in ("noise16", "noise64"):
+        tn = np.linspace(0.0, built[w].period, 40001)[:-1]
+        assert np.std(built[w].sigma(tn)) == pytest.approx(1e-2 * MODEL.sigma_D, rel=1e-3), w
+    # the default run's subset holds every value of every axis
+    for axis, values in enumerate((S, EPS, F0, WAVE)):
+        assert {c[axis] for c in CI_CASES} == set(values), axis
 
 
 def test_hard_grid_ci_subset():
-    _run(CASES[::10])
+    _run(CI_CASES)
 
 
 @pytest.mark.slow
