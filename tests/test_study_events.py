@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from vane_dem import cli, storage
 from vane_dem.analysis.rearrangements import Rearrangements, Shell
@@ -17,6 +18,26 @@ TINY = ["--set", "study.sigma0=[2.0]", "--set", "study.points=[[0.2, 400.0]]", "
         "--set", "study.modulation_time=0.03", "--set", "study.threshold_sigma_max=40.0",
         "--set", "study.threshold_ramp_rate=2000.0", "--set", "sampling.dump_interval=0.0005",
         "--set", "study.events_threshold=1e-5"]
+
+
+def _correlation_of_reported_series(entry):
+    """Pearson r, k of f = k rate and the sample count, from an entry's ``times``, ``rate``, ``fluidity`` and window.
+
+    Independent of :func:`correlate_with_fluidity`: each window's mean fluidity is the exact integral of the
+    piecewise-linear f over (t - tau, t] (the samples inside plus the interpolated ends), by np.trapezoid.
+    """
+    t = np.array([np.nan if v is None else v for v in entry["times"]], dtype=float)
+    rate = np.array([np.nan if v is None else v for v in entry["rate"]], dtype=float)
+    tf, f = np.asarray(entry["fluidity"]["times"], dtype=float), np.asarray(entry["fluidity"]["f"], dtype=float)
+    tau = entry["analysis"]["window_s"]
+    ok = np.isfinite(t) & np.isfinite(rate) & (t - tau >= tf[0]) & (t <= tf[-1])
+    fw = []
+    for b in t[ok]:
+        inner = (tf > b - tau) & (tf < b)
+        x = np.concatenate([[b - tau], tf[inner], [b]])
+        fw.append(np.trapezoid(np.interp(x, tf, f), x) / tau)
+    x, y = rate[ok], np.asarray(fw)
+    return float(stats.pearsonr(x, y)[0]), float(x @ y / (x @ x)), int(ok.sum())
 
 
 def test_engine_dump_is_grains_only_and_readable(tmp_path):
@@ -60,5 +81,9 @@ def test_tiny_study_with_dumps_reports_rearrangements(tmp_path, capsys):
         assert c is not None, e.get("correlation_reason")
         for k in ("pearson_r", "k", "k_stderr", "n", "n_effective"):
             assert c[k] is not None and math.isfinite(c[k]), (name, k, c)
-        assert -1.0 <= c["pearson_r"] <= 1.0
+        # the reported correlation is that of the reported series: recomputed here from summary.json alone
+        r_ind, k_ind, n_ind = _correlation_of_reported_series(e)
+        assert c["n"] == n_ind, (name, c["n"], n_ind)
+        assert c["pearson_r"] == pytest.approx(r_ind, rel=1e-9, abs=1e-12), (name, c["pearson_r"], r_ind)
+        assert c["k"] == pytest.approx(k_ind, rel=1e-9), (name, c["k"], k_ind)
         assert f"fig_events_{name}.png" in text
