@@ -1,0 +1,7 @@
+"""``python -m vane_dem.cli`` is ``vane-dem``."""
+
+import sys
+
+from . import main
+
+sys.exit(main())
