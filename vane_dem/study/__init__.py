@@ -1,8 +1,29 @@
-"""The study: the letter's measurement end to end (threshold, creep, modulated runs, fit, comparison).
+"""The study: sigma_Y, creep holds, modulated runs, the fluidity fit and the secular-drift comparison.
 
-See :mod:`vane_dem.study.core` for the ``[study]`` table and the outputs.
+A study is a scene with a ``[study]`` table (:mod:`~vane_dem.study.spec`).
+:func:`run_study` plans its runs (:mod:`~vane_dem.study.plan`), runs what is
+not already complete through a runner (:mod:`~vane_dem.study.runner`,
+:mod:`~vane_dem.study.execute`), analyses the records in stages that each
+return a typed result (:mod:`~vane_dem.study.analyse`,
+:mod:`~vane_dem.study.events`, :mod:`~vane_dem.study.results`) and writes the
+products from those results (:mod:`~vane_dem.study.products`).
+
+Outputs in DIR: ``runs/<name>.h5`` (the raw records; a record whose status is
+``complete`` and whose scene is the one asked for is reused on a rerun, so an
+interrupted study resumes), ``csv/<name>.csv``, ``study.h5``,
+``summary.json``, ``report.md`` and ``fig_*.png``.  With
+``sampling.dump_interval > 0`` every run also writes ``runs/<name>.dump``
+and the study adds the D2min rearrangement rate of each creep / modulated
+run, its space-time maps (``fig_events_<name>.png``, ``fig_events_rate.png``)
+and its correlation with the fitted fluidity f(t) (``summary.json``
+``rearrangements``).
 """
 
-from .core import RunSpec, StudySpec, build_spec, load_study, plan, run_study
+from .pipeline import run_study
+from .plan import RunSpec, plan
+from .results import StudyResults
+from .runner import LammpsRunner, Runner
+from .spec import StudySpec, build_spec, load_study
 
-__all__ = ["RunSpec", "StudySpec", "build_spec", "load_study", "plan", "run_study"]
+__all__ = ["LammpsRunner", "RunSpec", "Runner", "StudyResults", "StudySpec", "build_spec", "load_study", "plan",
+           "run_study"]

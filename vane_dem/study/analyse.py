@@ -1,0 +1,338 @@
+"""The study's analysis: each stage a function of the records that returns a typed result.
+
+Stages, in order (:func:`analyse` runs them all):
+
+1. :func:`measure_threshold` -- sigma_Y from the ramp;
+2. :func:`measure_creep` -- the log-creep law of each hold;
+3. :func:`measure_points` -- the secular drift gamma_dot_inf of each
+   modulated run, its interval and eta_DEM = sigma0 / gamma_dot_inf;
+4. :func:`fit_fluidity` -- the fluidity model over creep and modulated records together;
+5. :func:`predict_points` -- the secular-drift prediction and the ratio eta_DEM / eta_pred;
+6. :func:`fit_fig3_lines` -- gamma_dot_inf versus R_sigma per sigma0;
+7. :func:`vane_dem.study.events.measure_rearrangements` -- D2min events, where the runs dumped grains.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import dem, storage
+from ..analysis import creep, fit, threshold
+from ..errors import InputError, RunError
+from ..fluidity import theory
+from ..scene import Scene
+from . import events
+from .plan import CREEP, MODULATED, RAMP, RunSpec, creep_name, f0_group
+from .results import (
+    NO_FIT_RECORDS,
+    CreepHold,
+    Fig3Line,
+    FitStartInfo,
+    FitSummary,
+    ModulatedPoint,
+    PointPrediction,
+    RunInfo,
+    StudyResults,
+    Threshold,
+    Value,
+)
+from .spec import StudySpec
+
+Records = dict[str, storage.Record]
+
+
+def read_records(runs: list[RunSpec], run_dir: Path) -> Records:
+    """The complete records of ``runs`` in ``run_dir`` (missing, unreadable or unfinished ones left out)."""
+    recs: Records = {}
+    for r in runs:
+        p = run_dir / f"{r.name}.h5"
+        if p.is_file():
+            try:
+                rec = storage.read_record(p)
+            except (OSError, ValueError, KeyError):
+                continue
+            if rec.status.startswith("complete"):
+                recs[r.name] = rec
+    return recs
+
+
+def measure_threshold(sc: Scene, spec: StudySpec, recs: Records) -> Threshold:
+    """sigma_Y (Pa): the stress when gamma first exceeds ``threshold_strain`` on the ramp."""
+    ramp = recs.get(RAMP)
+    sy = threshold.threshold_stress(ramp, spec.threshold_strain) if ramp is not None else float("nan")
+    resolution = spec.threshold_ramp_rate * sc.sampling.interval
+    reason = ("the threshold ramp failed" if ramp is None else
+              f"gamma never exceeded {spec.threshold_strain} below {spec.threshold_sigma_max} Pa")
+    method = (f"stress ramp at {spec.threshold_ramp_rate:g} Pa/s, sigma when gamma > {spec.threshold_strain:g}; "
+              "stderr = sampling resolution only")
+    # a sample grid that steps sigma by `resolution` places sigma_Y uniformly within one step
+    return Threshold(Value.of(sy, resolution / math.sqrt(12.0), "Pa", reason, method), resolution)
+
+
+def measure_creep(spec: StudySpec, runs: list[RunSpec], recs: Records) -> tuple[CreepHold, ...]:
+    """The log-creep law of every hold with a complete record."""
+    out = []
+    for r in runs:
+        if r.role != CREEP or r.name not in recs:
+            continue
+        t, g = recs[r.name]["time"], recs[r.name]["gamma"]
+        t_load = r.scene.ramp_time
+        out.append(CreepHold(r.name, r.sigma0, creep.log_creep(t, g, t_load), float(g[-1]),
+                             float(np.interp(t_load + spec.t_w, t, g))))
+    return tuple(out)
+
+
+def rms_rate(t: np.ndarray, s: np.ndarray, t0: float, t1: float) -> float:
+    """RMS of the stress rate between t0 and t1 (Pa/s), from the samples as linearly interpolated."""
+    sel = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+    tt, ss = t[sel], s[sel]
+    if len(tt) < 3:
+        return float("nan")
+    rate = np.diff(ss) / np.diff(tt)
+    w = np.diff(tt)
+    return float(np.sqrt(np.sum(w * rate**2) / np.sum(w)))
+
+
+def _baseline(run: RunSpec, cr: storage.Record | None, de: creep.DriftEstimate) -> creep.DriftEstimate | None:
+    """The creep hold's drift over the modulated run's window: what logarithmic creep alone gives there."""
+    if cr is None:
+        return None
+    try:
+        return creep.drift_rate(cr["time"], cr["gamma"], de.t_start, 1.0 / run.freq, t_end=de.t_end, detect=False,
+                                seed=run.scene.seed)
+    except InputError:
+        return None
+
+
+def measure_point(run: RunSpec, rec: storage.Record, creep_rec: storage.Record | None, spec: StudySpec,
+                  waveform: str) -> ModulatedPoint:
+    """gamma_dot_inf of one modulated record, its interval, and eta_DEM where the drift is resolved."""
+    t, g, s = rec["time"], rec["gamma"], rec["sigma"]
+    t_m = dem.drive.modulation_start(run.scene)
+    t_end = t_m + spec.modulation_time
+    de = creep.drift_rate(t, g, t_m, 1.0 / run.freq, t_end=t_end, seed=run.scene.seed)
+    # the stress rate over whole periods only: a partial period would bias the RMS of a triangle
+    n_per = int(math.floor((min(t_end, t[-1]) - t_m) * run.freq + 1e-9))
+    sdot = rms_rate(t, s, t_m, t_m + n_per / run.freq)
+    sel = (t >= t_m) & (t <= t_end)
+    common = dict(name=run.name, sigma0=run.sigma0, delta=run.delta, freq=run.freq, waveform=waveform,
+                  R_sigma=theory.r_sigma(run.delta, run.freq), drift=de, sigma_dot_rms=sdot,
+                  delta_recorded=float(0.5 * np.ptp(s[sel])) if sel.any() else None,
+                  creep_baseline=_baseline(run, creep_rec, de))
+    if de.resolved:
+        eta = run.sigma0 / de.gamma_dot_inf
+        return ModulatedPoint(**common, eta_dem=eta, eta_dem_stderr=eta * de.stderr / de.gamma_dot_inf,
+                              eta_dem_ci=(run.sigma0 / de.ci[1], run.sigma0 / de.ci[0]))
+    # an unresolved drift gives no viscosity (it would be the noise's); its interval still bounds it
+    return ModulatedPoint(**common, eta_dem_reason=de.note,
+                          eta_dem_lower_bound=run.sigma0 / de.ci[1] if de.ci[1] > 0 else None)
+
+
+def measure_points(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
+                   info: dict[str, RunInfo]) -> tuple[ModulatedPoint, ...]:
+    """Every modulated run: measured, or failed with the run's error."""
+    out = []
+    for r in runs:
+        if r.role != MODULATED:
+            continue
+        rec = recs.get(r.name)
+        if rec is None:
+            ri = info.get(r.name)
+            err = (ri.error if ri is not None else None) or "no complete record"
+            out.append(ModulatedPoint(r.name, r.sigma0, r.delta, r.freq, sc.atwood.waveform,
+                                      theory.r_sigma(r.delta, r.freq), reason=f"run failed: {err}"))
+            continue
+        out.append(measure_point(r, rec, recs.get(creep_name(r.sigma0)), spec, sc.atwood.waveform))
+    return tuple(out)
+
+
+def fine_stress(sc: Scene, t: np.ndarray, sigma: np.ndarray, per_sample: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """The applied stress on a grid finer than the record (the drive law), checked against the record.
+
+    The recorded samples miss the corners of a triangle; LAMMPS applies the
+    law at every step, so the law on a fine grid is the stress the grains
+    actually felt.  Falls back to the samples if the two disagree.
+
+    Returns
+    -------
+    (t, sigma) : arrays
+        Times (s) and stress (Pa).
+    """
+    tf = np.linspace(t[0], t[-1], (len(t) - 1) * per_sample + 1)
+    sf = dem.drive.applied_torque(sc, tf) * sc.stress_per_torque
+    check = dem.drive.applied_torque(sc, t) * sc.stress_per_torque
+    if np.allclose(check, sigma, rtol=1e-7, atol=1e-9 * max(1.0, float(np.max(np.abs(sigma))))):
+        return tf, sf
+    return t, sigma
+
+
+def fit_inputs(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records) -> tuple[list[fit.FitRecord], list[float]]:
+    """The fit windows of the creep and modulated records, and the elastic moduli of the modulated ones (Pa).
+
+    The first ``fit_skip`` after the load is left out: a step load rings the
+    vane and the packing (inertia, elastic waves), which the fluidity model --
+    first order in time, no inertia -- cannot follow; fitted through, that
+    transient dominates the residuals and leaves G and a degenerate along
+    G a ~ const.  The fluidity at the window's start is fitted instead, one
+    per sigma0: runs loaded alike from the same packing have the same record
+    until the modulation starts.
+    """
+    frecs, moduli = [], []
+    for r in runs:
+        if r.role == RAMP or r.name not in recs:
+            continue
+        rec = recs[r.name]
+        t, s, g = rec["time"], rec["sigma"], rec["gamma"]
+        sel = t >= r.scene.ramp_time + max(spec.fit_skip, sc.sampling.interval * 0.5)
+        if sel.sum() < 8:
+            continue
+        ts, ss = fine_stress(r.scene, t[sel], s[sel])
+        frecs.append(fit.FitRecord(r.name, t[sel], s[sel], g[sel], 0.0, r.role, ts, ss, f0_group=f0_group(r.sigma0)))
+        if r.role == MODULATED:
+            moduli.append(fit.elastic_modulus_guess(t, s, g, dem.drive.modulation_start(r.scene), 1.0 / r.freq))
+    return frecs, [x for x in moduli if math.isfinite(x) and x > 0]
+
+
+def _start_modulus(moduli: list[float], spec: StudySpec, creeps: tuple[CreepHold, ...]) -> float:
+    """Starting G (Pa): the median in-phase elastic modulus, else sigma0 over the creep strain."""
+    if moduli:
+        return float(np.median(moduli))
+    if creeps:
+        return float(max(spec.sigma0) / max(1e-6, max(abs(c.gamma_end) for c in creeps)))
+    return 1e-3  # as the study always did; reached only when no modulated run gave a modulus and no hold exists
+
+
+def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records, thr: Threshold,
+                 creeps: tuple[CreepHold, ...]) -> FitSummary:
+    """The fluidity fit (G, a, r and one initial fluidity per sigma0) over creep and modulated records."""
+    frecs, moduli = fit_inputs(sc, spec, runs, recs)
+    G0 = _start_modulus(moduli, spec, creeps)
+    sy = thr.sigma_Y.value
+    sD0 = max(sy if sy is not None else 0.0, 1.5 * max(spec.sigma0))
+    slopes = {c.sigma0: c.log_creep.c1 for c in creeps
+              if c.log_creep.c1 is not None and math.isfinite(c.log_creep.c1)}
+    fres, error = None, None
+    t0 = time.perf_counter()
+    if frecs:
+        try:
+            # starting thresholds: just above the largest held stress, sigma_Y, and well above it
+            starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0})
+            fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=(None, 3.0), max_nfev=400, creep_slopes=slopes)
+        except (InputError, RunError, np.linalg.LinAlgError, ValueError) as exc:
+            error = str(exc)
+    wall = time.perf_counter() - t0
+    start = FitStartInfo(
+        G0, sD0, fres.start.a if fres else None,
+        "in-phase elastic response to the modulation (median over runs)" if moduli else "sigma0 / creep strain",
+        "multistart: 1.15 max sigma0, max(sigma_Y, 1.5 max sigma0) and 3x that, each with a0 = auto and 3",
+        "lowest start cost of a grid and of the creep log-slopes (gamma ~ s gamma_c / (a (1 - s^2)) ln t)",
+        spec.fit_skip)
+    if fres is None:
+        reason = error or NO_FIT_RECORDS
+        G, a, r, sD = (Value.of(None, None, u, reason) for u in ("Pa", "1", "1", "Pa"))
+        curves = {}
+    else:
+        G, a, r = (Value.of(getattr(fres, k), fres.stderr[k], u) for k, u in (("G", "Pa"), ("a", "1"), ("r", "1")))
+        sD = Value.of(fres.sigma_D, fres.stderr["sigma_D"], "Pa", method="G sqrt(a/r) of the fit")
+        curves = {fr.name: fit.fitted_curve(fres, fr) for fr in frecs}
+    return FitSummary(fres, tuple(frecs), curves, start, error, wall, G, a, r, sD)
+
+
+def dln_eta_pred(fres: fit.FitResult, sigma0: float, sdot: float) -> float:
+    """Standard error of ln eta_pred from the fit covariance (delta method, numerical gradient)."""
+    x0 = np.log([fres.G, fres.a, fres.r])
+
+    def ln_eta(x):
+        G, a, r = np.exp(x)
+        sD = G * math.sqrt(a / r)
+        if sigma0 >= sD:
+            return float("nan")
+        return math.log(G * sD * math.sqrt(1 - (sigma0 / sD) ** 2) / sdot)
+
+    grad = np.zeros(3)
+    for i in range(3):
+        h = np.zeros(3)
+        h[i] = 1e-6
+        grad[i] = (ln_eta(x0 + h) - ln_eta(x0 - h)) / 2e-6
+    v = float(grad @ fres.cov_log @ grad)
+    return math.sqrt(v) if math.isfinite(v) and v >= 0 else float("nan")
+
+
+def predict_point(p: ModulatedPoint, fs: FitSummary) -> PointPrediction:
+    """The fitted model's secular-drift prediction at one point, and eta_DEM / eta_pred."""
+    fres = fs.result
+    if fres is None or not p.complete or not (p.sigma_dot_rms is not None and p.sigma_dot_rms > 0):
+        why = fs.reason if fres is None else "no recorded modulation"
+        return PointPrediction(p.name, None, None, None, why, None, None, why)
+    pred = theory.predict(fres.G, fres.sigma_D, p.sigma0, p.sigma_dot_rms)
+    if pred.eta is None:
+        eta, eta_se, eta_why = None, None, f"sigma0 >= fitted sigma_D = {fres.sigma_D:.4g} Pa: the model predicts flow"
+    else:
+        eta, eta_se, eta_why = pred.eta, pred.eta * dln_eta_pred(fres, p.sigma0, p.sigma_dot_rms), None
+    if eta is not None and p.eta_dem is not None:
+        ratio = p.eta_dem / eta
+        ratio_se, ratio_why = ratio * math.hypot(p.eta_dem_stderr / p.eta_dem, eta_se / eta), None
+    else:
+        ratio, ratio_se, ratio_why = None, None, p.eta_dem_reason or eta_why
+    eta_star = (p.eta_dem / math.sqrt(1 - (p.sigma0 / fres.sigma_D) ** 2)
+                if p.eta_dem is not None and fres.sigma_D > p.sigma0 else None)
+    return PointPrediction(p.name, pred, eta, eta_se, eta_why, ratio, ratio_se, ratio_why, eta_star)
+
+
+def predict_points(points: tuple[ModulatedPoint, ...], fs: FitSummary) -> tuple[PointPrediction, ...]:
+    """:func:`predict_point` for every point, in order."""
+    return tuple(predict_point(p, fs) for p in points)
+
+
+def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple[Fig3Line, ...]:
+    """gamma_dot_inf = slope R_sigma + intercept per sigma0, weighted by 1/stderr^2 (two distinct R_sigma at least)."""
+    lines = []
+    for s0 in spec.sigma0:
+        ps = [p for p in points if p.sigma0 == s0 and p.complete]
+        if len(ps) < 2:
+            continue
+        x = np.array([p.R_sigma for p in ps])
+        y = np.array([p.drift.gamma_dot_inf for p in ps])
+        w = 1.0 / np.maximum(np.array([p.drift.stderr for p in ps]), 1e-300) ** 2
+        if len(set(x.tolist())) < 2:
+            continue
+        A = np.column_stack([x, np.ones_like(x)])
+        cov = np.linalg.pinv(A.T @ (A * w[:, None]))
+        coef = cov @ (A.T @ (w * y))
+        lines.append(Fig3Line(s0, float(coef[0]), float(math.sqrt(max(cov[0, 0], 0))), float(coef[1]),
+                              float(math.sqrt(max(cov[1, 1], 0)))))
+    return tuple(lines)
+
+
+def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info: dict[str, RunInfo], *,
+            runs_wall_s: float = 0.0) -> StudyResults:
+    """Read every complete record and run every stage: the study's results.
+
+    Parameters
+    ----------
+    sc : Scene
+        The study's scene.
+    spec : StudySpec
+    runs : list of RunSpec
+        The plan.
+    run_dir : Path
+        Folder of the records (``<name>.h5``, and ``<name>.dump`` where grains were dumped).
+    info : dict
+        ``{name: RunInfo}`` from the execution (a failed run's error explains its point).
+    runs_wall_s : float
+        Wall time of preparing and running, s (reported as is).
+    """
+    recs = read_records(runs, run_dir)
+    thr = measure_threshold(sc, spec, recs)
+    creeps = measure_creep(spec, runs, recs)
+    points = measure_points(sc, spec, runs, recs, info)
+    fs = fit_fluidity(sc, spec, runs, recs, thr, creeps)
+    return StudyResults(
+        scene=sc, spec=spec, runs=tuple(runs), records=recs, run_info=dict(info), threshold=thr, creep=creeps,
+        points=points, predictions=predict_points(points, fs), fit=fs, fig3_lines=fit_fig3_lines(spec, points),
+        rearrangements=events.measure_rearrangements(spec, runs, run_dir, recs, fs), runs_wall_s=runs_wall_s)
+

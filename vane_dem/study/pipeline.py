@@ -1,0 +1,71 @@
+"""One study from start to end: plan, prepare, run what is missing, analyse, write the products."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+from .. import scene as scene_mod
+from .. import storage
+from ..errors import InputError
+from .analyse import analyse
+from .execute import execute
+from .plan import plan
+from .products import write_all
+from .runner import LammpsRunner, Runner
+from .spec import StudySpec
+
+
+def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, *, runner: Runner | None = None,
+              workers: int | None = None, scheduler: str | None = None, progress: bool = True) -> dict:
+    """Run (or resume) a study and write every product into ``out_dir``.
+
+    Parameters
+    ----------
+    sc : Scene
+        The study's scene.
+    spec : StudySpec
+        Its ``[study]`` table.
+    out_dir : path-like
+        Output folder; complete records of the same scene already in
+        ``out_dir/runs`` are reused.
+    runner : Runner, optional
+        What turns each run's scene into a record
+        (:class:`~vane_dem.study.runner.Runner`); default
+        :class:`~vane_dem.study.runner.LammpsRunner`.  Prepared once here,
+        then run in worker processes: it must be picklable.
+    workers : int, optional
+        Local worker processes (default: the cores).
+    scheduler : str, optional
+        Dask scheduler address: the runs go there instead.
+    progress : bool
+        Progress on stderr.
+
+    Returns
+    -------
+    dict
+        The summary, as written to summary.json.
+
+    Raises
+    ------
+    InputError
+        If ``out_dir`` cannot be written, or a point is impossible
+        (before anything runs).
+    """
+    runner = runner if runner is not None else LammpsRunner()
+    out = Path(out_dir)
+    try:
+        storage.check_writable(out / "summary.json")
+    except OSError as exc:
+        raise InputError("--out", str(out), f"cannot write there ({exc})") from None
+    runs = plan(sc, spec)
+    t0 = time.perf_counter()
+    packing = runner.prepare(sc, progress=progress)  # once, in this process: every run starts from it
+    info = execute(runs, out / "runs", runner, packing, workers=workers, scheduler=scheduler, progress=progress)
+    res = analyse(sc, spec, runs, out / "runs", info, runs_wall_s=time.perf_counter() - t0)
+    summary = write_all(res, out)
+    if progress:
+        sys.stderr.write(f"vane-dem study: wrote {out / 'report.md'} ({time.perf_counter() - t0:.0f} s)\n")
+    return summary

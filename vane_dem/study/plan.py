@@ -1,0 +1,91 @@
+"""The runs of a study, each a scene of its own, all from the one prepared packing.
+
+* ``ramp``: a stress ramp up to ``threshold_sigma_max`` stopped at
+  ``threshold_strain`` -> sigma_Y (:func:`vane_dem.analysis.threshold.threshold_stress`);
+* ``creep_s<sigma0>``: load as the scene's protocol says, then hold for
+  ``t_w + modulation_time`` (the same length as the modulated runs);
+* ``mod_s<sigma0>_d<delta>_f<freq>``: load, hold ``t_w``, modulate.  The
+  tank amplitude is derived from delta (:func:`vane_dem.dem.drive.tank_amplitude`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .. import dem
+from .. import scene as scene_mod
+from ..errors import InputError
+from .spec import StudySpec
+
+RAMP = "ramp"
+CREEP = "creep"
+MODULATED = "modulated"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the study.
+
+    Attributes
+    ----------
+    name : str
+        File stem of its record (``runs/<name>.h5``).
+    role : str
+        ``"ramp"``, ``"creep"`` or ``"modulated"``.
+    sigma0 : float
+        Mean stress, Pa (the ramp's ceiling for the ramp).
+    delta, freq : float
+        Modulation amplitude (Pa) and frequency (Hz); 0 without modulation.
+    scene : Scene
+        The scene the run executes.
+    """
+
+    name: str
+    role: str
+    sigma0: float
+    delta: float
+    freq: float
+    scene: scene_mod.Scene
+
+
+def tag(x: float) -> str:
+    """A number as it appears in run names and in the summary's keys (``4``, ``0.5``, ``1e-05``)."""
+    return f"{x:g}".replace("+", "")
+
+
+def creep_name(sigma0: float) -> str:
+    """Name of the creep hold at ``sigma0`` (Pa)."""
+    return f"creep_s{tag(sigma0)}"
+
+
+def f0_group(sigma0: float) -> str:
+    """The fit's initial-fluidity group of the runs at ``sigma0``: loaded alike, one f0."""
+    return f"s{tag(sigma0)}"
+
+
+def plan(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
+    """Every run of the study, validated: an impossible point is refused before anything runs.
+
+    Raises
+    ------
+    InputError
+        When a point's delta needs a tank amplitude beyond ``atwood.immersion``.
+    """
+    runs = [RunSpec(RAMP, RAMP, spec.threshold_sigma_max, 0.0, 0.0, scene_mod.with_overrides(sc, {
+        "protocol.sigma0": spec.threshold_sigma_max, "protocol.ramp_rate": spec.threshold_ramp_rate,
+        "protocol.t_w": 0.0, "protocol.modulation_time": 0.0, "protocol.stop_strain": spec.threshold_strain,
+        "atwood.amplitude": 0.0}))]
+    for s0 in spec.sigma0:
+        runs.append(RunSpec(creep_name(s0), CREEP, s0, 0.0, 0.0, scene_mod.with_overrides(sc, {
+            "protocol.sigma0": s0, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
+            "protocol.stop_strain": 0.0, "atwood.amplitude": 0.0})))
+        for d, f in spec.points:
+            amp = dem.drive.tank_amplitude(sc, d)
+            if amp >= sc.atwood.immersion:
+                raise InputError("study.points", [d, f], f"delta = {d:g} Pa needs atwood.amplitude = {amp:.3g} m, beyond "
+                                                         f"atwood.immersion = {sc.atwood.immersion:g} m; raise atwood.area "
+                                                         f"or atwood.immersion")
+            runs.append(RunSpec(f"mod_s{tag(s0)}_d{tag(d)}_f{tag(f)}", MODULATED, s0, d, f, scene_mod.with_overrides(sc, {
+                "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": spec.modulation_time,
+                "protocol.stop_strain": 0.0, "atwood.amplitude": amp, "atwood.frequency": f})))
+    return runs

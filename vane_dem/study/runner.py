@@ -1,0 +1,56 @@
+"""What turns a run's scene into a record: the study's runner hook.
+
+A runner has two methods:
+
+* ``prepare(scene, *, progress=False)`` -- called once, in the study's own
+  process, before any run: returns what every run starts from (the
+  :class:`vane_dem.dem.Packing` for LAMMPS) or None;
+* ``run(scene, out_path, packing)`` -- writes a *complete* record of
+  ``scene`` to ``out_path`` (layout of :class:`vane_dem.storage.RecordWriter`,
+  kind ``dem_run``, ``meta["scene"] = scene.to_dict()``) or raises.
+
+Runs execute in other processes (spawned workers, Dask workers), so a runner
+must be picklable: an instance of a module-level class whose fields pickle.
+:class:`LammpsRunner` is the default; tests drive the whole study with a
+synthetic runner that writes records of the fluidity model instead.
+
+What the study reads from a record: the columns ``time`` (s), ``sigma``
+(Pa, the applied stress, equal to the drive law at the sample times),
+``gamma`` (1); for the CSVs also ``torque_applied`` (N m), ``alpha`` (rad)
+and ``gamma_dot`` (1/s); ``meta["scene"]`` (whether the record can be
+reused) and, where the run dumped grains (``<out_path stem>.dump``),
+``meta["run"]["dt"]`` (s).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+from .. import dem
+from .. import scene as scene_mod
+
+
+@runtime_checkable
+class Runner(Protocol):
+    """The runner hook of :func:`vane_dem.study.run_study`."""
+
+    def prepare(self, scene: scene_mod.Scene, *, progress: bool = False) -> Any:
+        """What every run of ``scene``'s study starts from (or None)."""
+
+    def run(self, scene: scene_mod.Scene, out_path: str | os.PathLike, packing: Any) -> None:
+        """Write a complete record of ``scene`` to ``out_path``, or raise."""
+
+
+@dataclass(frozen=True)
+class LammpsRunner:
+    """The DEM: :func:`vane_dem.dem.prepare` once, :func:`vane_dem.dem.run` per run (one rank per process)."""
+
+    def prepare(self, scene: scene_mod.Scene, *, progress: bool = False):
+        """Pour, settle and place the vane (cached by content and seed); the :class:`vane_dem.dem.Packing`."""
+        return dem.prepare(scene, progress=progress)
+
+    def run(self, scene: scene_mod.Scene, out_path: str | os.PathLike, packing) -> None:
+        """One LAMMPS run recorded to ``out_path`` (replacing what is there); raises on failure."""
+        dem.run(scene, out_path, overwrite=True, packing=packing)

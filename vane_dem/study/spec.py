@@ -1,0 +1,174 @@
+"""The ``[study]`` table of a scene: what to measure, validated against the scene (SI units).
+
+::
+
+    [study]
+    sigma0 = [4.0, 7.0]                  # Pa, mean stresses
+    points = [[0.5, 100.0], [1.0, 100.0]]  # (delta Pa, frequency Hz) modulation points
+    t_w = 0.05                           # s, hold before the modulation (default protocol.t_w)
+    modulation_time = 0.25               # s (default protocol.modulation_time)
+    threshold_ramp_rate = 1000.0         # Pa/s, the threshold ramp
+    threshold_sigma_max = 40.0           # Pa, ceiling of that ramp (default 10 max sigma0)
+    threshold_strain = 0.01              # yield criterion on gamma
+    fit_skip = 0.01                      # s after the load left out of the fluidity fit (default t_w / 4)
+    events_threshold = 0.05              # D2min event threshold, d^2 (only with sampling.dump_interval > 0)
+    events_lag = 2                       # D2min window, dump frames
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping
+
+from .. import scene as scene_mod
+from ..errors import InputError, require_int, require_positive
+
+#: the fields a ``[study]`` table may hold
+STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
+              "threshold_strain", "fit_skip", "events_threshold", "events_lag")
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A validated ``[study]`` table.
+
+    Attributes
+    ----------
+    sigma0 : tuple of float
+        Mean stresses of the creep holds and modulated runs, Pa.
+    points : tuple of (float, float)
+        Modulation points (delta in Pa, frequency in Hz), run at every sigma0.
+    t_w : float
+        Hold before the modulation starts, s.
+    modulation_time : float
+        Length of the modulation, s.
+    threshold_ramp_rate : float
+        Stress rate of the threshold ramp, Pa/s.
+    threshold_sigma_max : float
+        Ceiling of that ramp, Pa.
+    threshold_strain : float
+        Yield criterion on gamma (dimensionless).
+    fit_skip : float
+        Time after the load left out of the fluidity fit, s.
+    events_threshold : float
+        D2min event threshold, in squared grain diameters.
+    events_lag : int
+        D2min window, dump frames.
+    """
+
+    sigma0: tuple[float, ...]
+    points: tuple[tuple[float, float], ...]
+    t_w: float
+    modulation_time: float
+    threshold_ramp_rate: float
+    threshold_sigma_max: float
+    threshold_strain: float
+    fit_skip: float = 0.0
+    events_threshold: float = 0.05
+    events_lag: int = 2
+
+    def as_dict(self) -> dict:
+        """The table as plain JSON data (lists, not tuples)."""
+        d = asdict(self)
+        d["sigma0"] = list(self.sigma0)
+        d["points"] = [list(p) for p in self.points]
+        return d
+
+
+def _sigma0(raw: Mapping[str, Any]) -> tuple[float, ...]:
+    s0 = raw.get("sigma0")
+    if not isinstance(s0, list) or not s0:
+        raise InputError("study.sigma0", s0, "must be a non-empty list of mean stresses in Pa")
+    sigma0 = tuple(require_positive(f"study.sigma0[{i}]", v) for i, v in enumerate(s0))
+    if len(set(sigma0)) != len(sigma0):
+        raise InputError("study.sigma0", s0, "must not repeat a value")
+    return sigma0
+
+
+def _points(raw: Mapping[str, Any]) -> tuple[tuple[float, float], ...]:
+    pts = raw.get("points")
+    if not isinstance(pts, list) or not pts or not all(isinstance(p, list) and len(p) == 2 for p in pts):
+        raise InputError("study.points", pts, "must be a non-empty list of [delta (Pa), frequency (Hz)] pairs")
+    points = tuple((require_positive(f"study.points[{i}][0]", p[0]), require_positive(f"study.points[{i}][1]", p[1]))
+                   for i, p in enumerate(pts))
+    if len(set(points)) != len(points):
+        raise InputError("study.points", pts, "must not repeat a point")
+    return points
+
+
+def _check_points(sc: scene_mod.Scene, sigma0: tuple[float, ...], points, tm: float) -> None:
+    """Refuse a point the drift estimate or the sampling cannot resolve."""
+    for d, f in points:
+        if tm * f < 8:
+            raise InputError("study.modulation_time", tm, f"holds {tm * f:.3g} periods at {f:g} Hz; the drift estimate "
+                                                          f"needs >= 8 whole periods (lengthen it or raise the frequency)")
+        if 1.0 / f < 4 * sc.sampling.interval:
+            raise InputError("study.points", [d, f], f"period {1 / f:.3g} s is under 4 samples of sampling.interval = "
+                                                     f"{sc.sampling.interval:g} s; shorten the interval")
+        if d >= min(sigma0):
+            raise InputError("study.points", [d, f], f"delta must stay below every sigma0 (min {min(sigma0):g} Pa)")
+
+
+def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
+    """Validate a raw ``[study]`` table against its scene.
+
+    Parameters
+    ----------
+    raw : mapping or None
+        The table as parsed from TOML (None: the scene has none).
+    sc : Scene
+        Supplies the defaults (``protocol.t_w``, ``protocol.modulation_time``)
+        and the sampling interval the points must resolve.
+
+    Raises
+    ------
+    InputError
+        Naming the field, the value and what is allowed.
+    """
+    if raw is None:
+        raise InputError("study", None, "the scene has no [study] table (sigma0 = [...], points = [[delta, freq], ...])")
+    if not isinstance(raw, Mapping):
+        raise InputError("study", raw, "must be a table")
+    for k in raw:
+        if k not in STUDY_KEYS:
+            raise InputError(f"study.{k}", raw[k], f"unknown field of [study]; known: {', '.join(STUDY_KEYS)}")
+    sigma0 = _sigma0(raw)
+    points = _points(raw)
+    t_w = require_positive("study.t_w", raw.get("t_w", sc.protocol.t_w), allow_zero=True)
+    tm = require_positive("study.modulation_time", raw.get("modulation_time", sc.protocol.modulation_time))
+    rr = require_positive("study.threshold_ramp_rate", raw.get("threshold_ramp_rate", 1000.0))
+    smax = require_positive("study.threshold_sigma_max", raw.get("threshold_sigma_max", 10.0 * max(sigma0)))
+    strain = require_positive("study.threshold_strain", raw.get("threshold_strain", 0.01))
+    skip = require_positive("study.fit_skip", raw.get("fit_skip", 0.25 * t_w), allow_zero=True)
+    if skip >= t_w + 0.5 * tm:
+        raise InputError("study.fit_skip", skip, f"must be shorter than t_w + modulation_time / 2 = {t_w + 0.5 * tm:g} s "
+                                                 "(the fit needs the modulated part of the records)")
+    _check_points(sc, sigma0, points, tm)
+    if smax <= max(sigma0):
+        raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
+    ev_thr = require_positive("study.events_threshold", raw.get("events_threshold", 0.05))
+    ev_lag = require_int("study.events_lag", raw.get("events_lag", 2), lo=1)
+    return StudySpec(sigma0, points, t_w, tm, rr, smax, strain, skip, ev_thr, ev_lag)
+
+
+def load_study(name_or_path: str | os.PathLike,
+               overrides: Mapping[str, Any] | None = None) -> tuple[scene_mod.Scene, StudySpec]:
+    """Load a scene with its ``[study]`` table.
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        A bundled scene name (``demo``, ``tiny``, ...) or a TOML file.
+    overrides : mapping, optional
+        ``section.field`` keys as :func:`vane_dem.scene.load_scene` takes them,
+        and ``study.<field>`` keys for the study table.
+
+    Returns
+    -------
+    (Scene, StudySpec)
+    """
+    raw, name = scene_mod.read_raw(name_or_path, overrides)
+    study_raw = raw.pop("study", None)
+    sc = scene_mod.build_scene(raw, name=name)
+    return sc, build_spec(study_raw, sc)

@@ -1,0 +1,240 @@
+"""The study's data products built from :class:`~vane_dem.study.results.StudyResults`: summary.json and study.h5.
+
+:func:`summary_json` builds the plain-data summary (``summary.json``, layout
+``vane_dem_study_summary`` 1.0) and :func:`study_tree` the tree of
+``study.h5`` (layout in :mod:`vane_dem.storage`).  Units are SI and named
+next to the numbers.  JSON never holds NaN: an undetermined number is null,
+and where a result says why, the reason sits next to it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from .. import __version__, storage
+from .plan import tag
+from .results import (
+    CreepHold,
+    FitSummary,
+    ModulatedPoint,
+    PointPrediction,
+    Rearrangement,
+    StudyResults,
+    Value,
+)
+
+POINT_UNITS = {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
+               "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1", "sigma_dot_rms": "Pa/s"}
+REARRANGEMENT_UNITS = {"times": "s", "rate": "1/(m^3 s)", "f": "1/s", "k": "m^3"}
+FIT_METHOD = ("scipy least_squares (trf, x_scale='jac', analytic-structure Jacobian: central differences "
+              "with the history sampled once per record and all initial fluidities of a record sharing one "
+              "propagator) in (ln G, ln a, ln sigma_D, ln f0 per sigma0); r = a (G/sigma_D)^2; strain offset "
+              "per record projected out; model driven by the applied stress (drive law on a grid 2x finer "
+              "than the record, checked equal to the recorded sigma at the samples); the first fit_skip after "
+              "the load (inertial ringing, outside the model) left out; several starts, lowest cost kept")
+
+
+def finite_or_none(obj: Any) -> Any:
+    """``obj`` as JSON data: every non-finite float becomes None, tuples become lists, numpy scalars Python ones."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, np.floating):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_none(v) for v in obj]
+    return obj
+
+
+def value_json(v: Value) -> dict:
+    """``{value, stderr, units}``, then ``reason`` where undetermined and ``method`` where given."""
+    out: dict[str, Any] = {"value": v.value, "stderr": v.stderr, "units": v.units}
+    if v.reason is not None:
+        out["reason"] = v.reason
+    if v.method is not None:
+        out["method"] = v.method
+    return out
+
+
+def _drift_json(p: ModulatedPoint) -> dict:
+    """The measured part of a complete point."""
+    de = p.drift
+    out: dict[str, Any] = {"sigma_dot_rms": p.sigma_dot_rms, "delta_recorded": p.delta_recorded,
+                           "gamma_dot_inf": de.gamma_dot_inf, "gamma_dot_inf_stderr": de.stderr,
+                           "gamma_dot_inf_ci": list(de.ci), "resolved": de.resolved, "linear": de.linear,
+                           "resolution": de.resolution, "eta_dem": p.eta_dem}
+    if de.resolved:
+        out.update(eta_dem_stderr=p.eta_dem_stderr, eta_dem_ci=list(p.eta_dem_ci))
+    else:
+        out.update(eta_dem_lower_bound=p.eta_dem_lower_bound, eta_dem_reason=p.eta_dem_reason)
+    return out
+
+
+def _prediction_json(q: PointPrediction) -> dict:
+    out: dict[str, Any] = {"eta_pred": q.eta_pred}
+    if q.eta_pred is not None:
+        out["eta_pred_stderr"] = q.eta_pred_stderr
+    else:
+        out["eta_pred_reason"] = q.eta_pred_reason
+    if q.prediction is not None:
+        out.update(gamma_dot_inf_pred=q.prediction.gamma_dot_inf, regime_pred=q.prediction.regime)
+    out["ratio"] = q.ratio
+    if q.ratio is not None:
+        out["ratio_stderr"] = q.ratio_stderr
+    else:
+        out["ratio_reason"] = q.ratio_reason
+    if q.prediction is not None:
+        out["eta_star"] = q.eta_star
+    return out
+
+
+def point_json(p: ModulatedPoint, q: PointPrediction) -> dict:
+    """One modulated point of summary.json: what was measured, what the model predicts, the units."""
+    out: dict[str, Any] = {"name": p.name, "sigma0": p.sigma0, "delta": p.delta, "freq": p.freq,
+                           "waveform": p.waveform, "R_sigma": p.R_sigma, "status": p.status}
+    if p.complete:
+        out.update(_drift_json(p))
+    else:
+        out.update(gamma_dot_inf=None, gamma_dot_inf_ci=None, eta_dem=None)
+    out.update(_prediction_json(q))
+    if p.complete:
+        base = p.creep_baseline
+        out["creep_baseline"] = None if base is None else {"gamma_dot": base.gamma_dot_inf, "ci": list(base.ci)}
+        out["note"] = p.drift.note
+    else:
+        out["reason"] = p.reason
+    if p.complete:
+        out["drift"] = p.drift.as_dict()
+    out["units"] = dict(POINT_UNITS)
+    return out
+
+
+def creep_json(c: CreepHold) -> dict:
+    return {"name": c.name, "sigma0": c.sigma0, "log_creep": c.log_creep.as_dict(), "gamma_end": c.gamma_end,
+            "gamma_at_modulation_start": c.gamma_at_modulation_start}
+
+
+def fit_json(fs: FitSummary) -> dict | None:
+    """The fit block of summary.json (None without a fit)."""
+    f = fs.result
+    if f is None:
+        return None
+    return {
+        "method": FIT_METHOD, "success": f.success, "converged": f.success, "message": f.message, "nfev": f.nfev,
+        "njev": f.njev, "wall_s": f.wall_s, "n_starts": f.n_starts, "nfev_all_starts": f.nfev_all_starts,
+        "wall_s_all_starts": f.wall_s_all_starts, "analysis_fit_wall_s": fs.wall_s,
+        "n_samples": f.n_samples, "dof": f.dof, "chi2_red": f.chi2_red,
+        "stderr_inflation": f.inflation, "residual_lag1_correlation": f.rho_lag1,
+        "f0": f.f0, "f0_groups": f.f0_groups, "rms_residual": f.rms_residual,
+        "noise_scale": f.noise_scale, "start": asdict(fs.start),
+        "cov_log": f.cov_log.tolist(),
+        "corr_ln_G_a_r": np.asarray(f.corr_G_a_r).tolist(),
+        "corr_ln_G_a_sigmaD": np.asarray(f.corr_G_a_sigmaD).tolist(),
+        "cond_corr": f.cond_corr,
+        "local_minima": [m.as_dict() for m in f.local_minima],
+    }
+
+
+def rearrangement_json(e: Rearrangement) -> dict:
+    """One run's rearrangements: the analysis, the rate, the fitted f(t) and their correlation."""
+    out: dict[str, Any] = {"name": e.name, "role": e.role, "sigma0": e.sigma0, "delta": e.delta, "freq": e.freq,
+                           "dump": e.dump, "units": dict(REARRANGEMENT_UNITS), "status": e.status}
+    if e.status != "complete":
+        out["reason"] = e.reason
+        return out
+    out.update(analysis=e.analysis, times=np.asarray(e.results.times).tolist(),
+               rate=np.asarray(e.results.rate).tolist())
+    if e.fluidity is not None:
+        out["fluidity"] = {"times": np.asarray(e.fluidity.t).tolist(), "f": np.asarray(e.fluidity.f).tolist(),
+                           "f0": e.f0, "blowup_time": e.fluidity.blowup_time}
+    out["correlation"] = None if e.correlation is None else e.correlation.as_dict()
+    if e.correlation_reason is not None:
+        out["correlation_reason"] = e.correlation_reason
+    out["maps_figure"] = e.maps_figure
+    return out
+
+
+def summary_json(res: StudyResults) -> dict:
+    """The plain-data summary of a study (summary.json)."""
+    fs = res.fit
+    summary = {
+        "layout": "vane_dem_study_summary", "layout_version": "1.0", "vane_dem": __version__,
+        "scene": res.scene.name, "units_system": "SI",
+        "sigma_Y": value_json(res.threshold.sigma_Y), "sigma_D": value_json(fs.sigma_D), "G": value_json(fs.G),
+        "a": value_json(fs.a), "r": value_json(fs.r),
+        "points": [point_json(p, q) for p, q in res.compared()],
+        "creep": [creep_json(c) for c in res.creep],
+        "fig3_lines": {tag(ln.sigma0): {"sigma0": ln.sigma0, "slope": ln.slope, "slope_stderr": ln.slope_stderr,
+                                        "intercept": ln.intercept, "intercept_stderr": ln.intercept_stderr,
+                                        "units": {"slope": "1/Pa", "intercept": "1/s"}} for ln in res.fig3_lines},
+        "fit": fit_json(fs),
+        "fit_error": fs.error,
+        "study": res.spec.as_dict(),
+        "runs": {k: {"reused": v.reused, "ok": v.ok, "wall_s": v.wall_s, "error": v.error}
+                 for k, v in res.run_info.items()},
+        "timing": {"runs_wall_s": res.runs_wall_s},
+        "rearrangements": [rearrangement_json(e) for e in res.rearrangements],
+        "unresolved_points": sum(1 for p in res.points if p.complete and not p.drift.resolved),
+    }
+    return finite_or_none(summary)
+
+
+#: the columns of /analysis/points and their units
+POINT_COLUMNS = {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
+                 "gamma_dot_inf_stderr": "1/s", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
+                 "ci_lo": "1/s", "ci_hi": "1/s"}
+
+
+def _point_row(p: ModulatedPoint, q: PointPrediction) -> dict[str, float | None]:
+    de = p.drift
+    return {"sigma0": p.sigma0, "delta": p.delta, "freq": p.freq, "R_sigma": p.R_sigma,
+            "gamma_dot_inf": de.gamma_dot_inf if de else None, "gamma_dot_inf_stderr": de.stderr if de else None,
+            "eta_dem": p.eta_dem, "eta_pred": q.eta_pred, "ratio": q.ratio,
+            "ci_lo": de.ci[0] if de else None, "ci_hi": de.ci[1] if de else None}
+
+
+def _points_node(res: StudyResults) -> dict:
+    """/analysis/points: one entry per modulated point, NaN where undetermined."""
+    rows = [_point_row(p, q) for p, q in res.compared()]
+    node: dict[str, Any] = {k: (np.array([np.nan if r[k] is None else r[k] for r in rows], dtype=float), u)
+                            for k, u in POINT_COLUMNS.items()}
+    node["@attrs"] = {"names": [p.name for p in res.points],
+                      "null_reason": {q.name: q.ratio_reason for q in res.predictions if q.ratio is None}}
+    return node
+
+
+def _fit_node(fs: FitSummary) -> dict:
+    f = fs.result
+    node: dict[str, Any] = {"@attrs": {"G": f.G, "a": f.a, "r": f.r, "sigma_D": f.sigma_D,
+                                       **{f"{k}_stderr": v for k, v in f.stderr.items()},
+                                       "units": {"G": "Pa", "a": "1", "r": "1", "sigma_D": "Pa"},
+                                       "f0": f.f0, "success": int(f.success), "message": f.message}}
+    node["cov_log"] = (f.cov_log, "1")
+    node["curves"] = {name: {"time": (t, "s"), "gamma_model": (gm, "1")} for name, (t, gm) in fs.curves.items()}
+    return node
+
+
+def study_tree(res: StudyResults) -> dict:
+    """The tree of study.h5: spec, summary, every run's record, the points and the fit."""
+    tree: dict[str, Any] = {"spec": {"@attrs": {"scene": res.scene.to_dict(), "study": res.spec.as_dict()}},
+                            "summary": {"@attrs": {"json": storage.to_json(summary_json(res), indent=None)}}}
+    runs: dict[str, Any] = {}
+    for r in res.runs:
+        rec = res.records.get(r.name)
+        node: dict[str, Any] = {"@attrs": {"role": r.role, "sigma0": r.sigma0, "delta": r.delta, "freq": r.freq,
+                                           "status": rec.status if rec else "missing or incomplete"}}
+        if rec is not None:
+            node["timeseries"] = {k: (v, rec.units[k]) for k, v in rec.timeseries.items()}
+            node["meta"] = {"@attrs": rec.meta}
+        runs[r.name] = node
+    tree["runs"] = runs
+    tree["analysis"] = {"points": _points_node(res)}
+    if res.fit.result is not None:
+        tree["fit"] = _fit_node(res.fit)
+    return tree
+
