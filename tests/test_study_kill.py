@@ -10,7 +10,7 @@ import time
 import pytest
 
 from vane_dem import cli, storage
-from test_study_e2e import TINY
+from study_helpers import TINY
 
 pytestmark = [pytest.mark.lammps, pytest.mark.slow]
 

@@ -1,0 +1,138 @@
+"""A study runner without LAMMPS: records of the simple fluidity model, with answers known in advance.
+
+:class:`SyntheticRunner` is a :class:`vane_dem.study.Runner`.  For each run
+of a study it writes a complete ``dem_run`` record with the columns and
+metadata the study reads (``time``, ``sigma``, ``gamma``, ``gamma_dot``,
+``torque_applied``, ``alpha``, ``omega``; ``meta["scene"]``, ``meta["run"]["dt"]``):
+
+* the threshold ramp (``protocol.stop_strain > 0``): the drive law's stress,
+  an elastic strain sigma / G below :attr:`SyntheticRunner.sigma_Y` and a
+  strain of twice the stop strain from the first sample at or above it, so
+  the study must find sigma_Y to one sample's stress step;
+* every other run: the simple model (G, a, r = a (G / sigma_D)^2) integrated
+  exactly (:func:`vane_dem.fluidity.riccati.integrate_simple`) under the
+  letter's protocol with the scene's load, hold and modulation
+  (:func:`vane_dem.fluidity.stress.letter_protocol`), from fluidity
+  :attr:`SyntheticRunner.f_init` just after the load, plus white strain
+  noise of standard deviation :attr:`SyntheticRunner.noise` (seeded by the
+  run's scene).  The stress column is the drive law
+  (:func:`vane_dem.dem.drive.applied_torque`), checked equal to the history
+  that drove the model.
+
+It lives in its own module, at the top of ``tests/``, so that spawned and
+Dask worker processes can unpickle it.  SI units throughout.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from vane_dem import dem, storage
+from vane_dem.errors import RunError
+from vane_dem.fluidity import riccati, stress
+from vane_dem.fluidity.models import SimpleModel
+from vane_dem.scene import Scene
+
+COLUMNS = {"time": "s", "torque_applied": "N m", "alpha": "rad", "omega": "rad/s", "sigma": "Pa", "gamma": "1",
+           "gamma_dot": "1/s"}
+
+
+@dataclass(frozen=True)
+class SyntheticRunner:
+    """Writes records of a known fluidity model and a known static threshold.
+
+    Attributes
+    ----------
+    G : float
+        Modulus, Pa.
+    a : float
+        Ageing coefficient.
+    sigma_D : float
+        Dynamical threshold, Pa (r = a (G / sigma_D)^2).
+    sigma_Y : float
+        Static threshold of the ramp, Pa.
+    f_init : float
+        Fluidity just after the load, 1/s.
+    noise : float
+        Standard deviation of the strain noise.
+    fail_freq : float or None
+        Modulated runs at this frequency (Hz) raise instead of writing a record.
+    """
+
+    G: float = 2.0e4
+    a: float = 10.0
+    sigma_D: float = 10.0
+    sigma_Y: float = 12.2
+    f_init: float = 100.0
+    noise: float = 2.0e-6
+    fail_freq: float | None = None
+
+    @property
+    def model(self) -> SimpleModel:
+        return SimpleModel.from_threshold(self.G, self.a, self.sigma_D)
+
+    def prepare(self, scene: Scene, *, progress: bool = False) -> None:
+        return None
+
+    def run(self, scene: Scene, out_path: str | os.PathLike, packing) -> None:
+        modulated = scene.protocol.modulation_time > 0 and scene.delta_torque > 0
+        if self.fail_freq is not None and modulated and scene.atwood.frequency == self.fail_freq:
+            raise RunError(f"synthetic failure at {self.fail_freq:g} Hz")
+        dt = scene.sampling.interval
+        t = dt * np.arange(1, int(math.ceil(scene.duration / dt - 1e-9)) + 1)
+        sigma = dem.drive.applied_torque(scene, t) * scene.stress_per_torque
+        if scene.protocol.stop_strain > 0:
+            rows, status = self._ramp(scene, t, sigma)
+        else:
+            rows, status = self._model(scene, t, sigma, modulated), "complete"
+        gpa = scene.strain_per_angle
+        rows.update(torque_applied=rows["sigma"] / scene.stress_per_torque, alpha=rows["gamma"] / gpa,
+                    omega=rows["gamma_dot"] / gpa)
+        meta = {"scene": scene.to_dict(), "run": {"dt": dt, "n_samples": len(rows["time"])},
+                "synthetic": {"G": self.G, "a": self.a, "sigma_D": self.sigma_D, "sigma_Y": self.sigma_Y,
+                              "f_init": self.f_init, "noise": self.noise}}
+        with storage.RecordWriter(out_path, kind="dem_run", columns=COLUMNS, meta=meta, overwrite=True) as w:
+            w.append(rows)
+            w.set_status(status)
+
+    def _ramp(self, scene: Scene, t: np.ndarray, sigma: np.ndarray) -> tuple[dict, str]:
+        """Elastic below sigma_Y, yielded (2x the stop strain) from the first sample at or above it."""
+        stop = scene.protocol.stop_strain
+        gamma = np.where(sigma >= self.sigma_Y, 2.0 * stop, sigma / self.G)
+        above = np.flatnonzero(np.abs(gamma) > stop)
+        n = int(above[0]) + 1 if above.size else len(t)
+        rows = {"time": t[:n], "sigma": sigma[:n], "gamma": gamma[:n], "gamma_dot": np.gradient(gamma[:n], t[:n])}
+        status = (f"complete (stopped: gamma > protocol.stop_strain = {stop} at t = {t[n - 1]:.6g} s)"
+                  if above.size else "complete")
+        return rows, status
+
+    def history(self, scene: Scene, modulated: bool):
+        """The stress the model is driven by: the scene's load, hold and modulation (Pa)."""
+        s0, p = scene.protocol.sigma0, scene.protocol
+        if not modulated:
+            mod = stress.Constant(s0)
+        elif scene.atwood.waveform == "triangle":
+            mod = stress.Triangle(s0, scene.delta, scene.atwood.frequency)
+        elif scene.atwood.waveform == "sine":
+            mod = stress.Sine(s0, scene.delta, scene.atwood.frequency)
+        else:
+            raise RunError(f"the synthetic runner has no {scene.atwood.waveform!r} waveform")
+        return stress.letter_protocol(p.ramp_rate, s0, p.t_w, mod)
+
+    def _model(self, scene: Scene, t: np.ndarray, sigma: np.ndarray, modulated: bool) -> dict:
+        hist = self.history(scene, modulated)
+        if not np.allclose(hist.sigma(t), sigma, rtol=1e-9, atol=1e-12):
+            raise RunError("the synthetic history differs from the drive law")
+        # steps of 1/16 sample: Magnus steps of a whole sample would err by ~1e-3 at 8 samples per period
+        tr = riccati.integrate_simple(self.model, hist, t, self.f_init, t_start=0.0, max_step=t[0] / 16,
+                                      gamma0=float(hist.sigma(np.array([0.0]))[0]) / self.G)
+        if tr.blowup_time is not None:
+            raise RunError(f"the synthetic model flows (blow-up at t = {tr.blowup_time:.4g} s)")
+        rng = np.random.default_rng([scene.seed, round(scene.protocol.sigma0 * 1e3), round(scene.delta * 1e6),
+                                     round(scene.atwood.frequency * 1e3)])
+        return {"time": t, "sigma": sigma, "gamma": tr.gamma + rng.normal(0.0, self.noise, len(t)),
+                "gamma_dot": tr.gamma_dot}
