@@ -28,7 +28,9 @@ def _complete_runs(run_dir):
 
 def test_study_survives_sigkill(tmp_path):
     out = tmp_path / "study"
-    cmd = [sys.executable, "-m", "vane_dem.cli", "study", "tiny", "--out", str(out), "--workers", "1", "--quiet", *TINY]
+    # the CLI's own entry point (vane_dem.cli is a package without __main__, so not "python -m vane_dem.cli")
+    cmd = [sys.executable, "-c", "import sys; from vane_dem.cli import main; sys.exit(main())",
+           "study", "tiny", "--out", str(out), "--workers", "1", "--quiet", *TINY]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 300
     done = {}
