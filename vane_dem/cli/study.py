@@ -29,10 +29,10 @@ def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
 
 def _go(scene_name: str, args: argparse.Namespace) -> int:
     from .. import study
-    from ..errors import InputError
+    from ..errors import require_int
 
-    if args.workers is not None and args.workers < 1:
-        raise InputError("--workers", args.workers, "must be an integer >= 1")
+    if args.workers is not None:
+        require_int("--workers", args.workers, lo=1)
     overrides = dict(scene_mod.parse_override(s) for s in (args.set or []))
     sc, spec = study.load_study(scene_name, overrides)
     summary = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=args.scheduler,
