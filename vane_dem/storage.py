@@ -65,7 +65,7 @@ import numpy as np
 LAYOUT_NAME = "vane_dem"
 LAYOUT_VERSION = "1.1"
 STUDY_LAYOUT_NAME = "vane_dem_study"
-STUDY_LAYOUT_VERSION = "1.1"
+STUDY_LAYOUT_VERSION = "1.0"
 _STATUS_DTYPE = h5py.string_dtype("utf-8", 512)
 
 

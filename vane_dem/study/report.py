@@ -55,7 +55,8 @@ def _fit_how(fs: FitSummary) -> list[str]:
             "fluidity per σ0 (the runs at one σ0 are loaded alike and agree until the modulation starts). "
             f"Standard errors from the Jacobian and the residual scale, inflated ×{f.inflation:.2g} for "
             f"the residuals' lag-1 correlation {f.rho_lag1:.2f}. The errors are statistical "
-            "only: they do not cover the model's own inadequacy for this DEM.", "",
+            "only: they do not cover the model's own inadequacy for this DEM."
+            + ("" if f.uncertainty == "available" else f" **No standard errors:** {f.uncertainty}."), "",
             "The first part of each hold is left out because a step load rings the vane and the packing "
             "(inertia, elastic waves) for a few ms, and the fluidity model has no inertia: fitted through it, "
             "that transient dominates the residuals and G, a and r become degenerate (G·a ≈ const).", ""]

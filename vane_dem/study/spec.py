@@ -168,7 +168,7 @@ def load_study(name_or_path: str | os.PathLike,
     -------
     (Scene, StudySpec)
     """
-    raw, name = scene_mod.read_raw(name_or_path, overrides)
+    raw, src = scene_mod.read_raw(name_or_path, overrides)
     study_raw = raw.pop("study", None)
-    sc = scene_mod.build_scene(raw, name=name)
+    sc = scene_mod.build_scene(raw, name=src.name, origin=src.origin, source=src.text)
     return sc, build_spec(study_raw, sc)

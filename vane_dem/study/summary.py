@@ -137,6 +137,7 @@ def fit_json(fs: FitSummary) -> dict | None:
         "corr_ln_G_a_sigmaD": np.asarray(f.corr_G_a_sigmaD).tolist(),
         "cond_corr": f.cond_corr,
         "local_minima": [m.as_dict() for m in f.local_minima],
+        "uncertainty": f.uncertainty,
     }
 
 
