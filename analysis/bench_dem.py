@@ -6,7 +6,7 @@ Usage::
     python analysis/bench_dem.py --mpi --grains 20000 [--ranks 2] [--steps N]
 
 The first form prints, side by side in one process, the cost per atom-step
-of ``engine.run`` (rigid vane, Atwood drive, chunked runs, HDF5 recording)
+of ``dem.run`` (rigid vane, Atwood drive, chunked runs, HDF5 recording)
 and of a bare LAMMPS run of the same packing (contacts, walls, gravity,
 integration only), K interleaved repeats; target ratio <= 1.25.
 
@@ -30,11 +30,11 @@ from pathlib import Path
 import numpy as np
 
 from vane_dem import scene, storage
-from vane_dem.dem import engine
+from vane_dem import dem
 
 
 def _emulator_cost(sc, packing, out):
-    engine.run(sc, out, packing=packing, overwrite=True)
+    dem.run(sc, out, packing=packing, overwrite=True)
     rec = storage.read_record(out)
     steps = rec["step"]
     natoms = packing.stats["n_grains"] + packing.stats["vane_spheres"]
@@ -50,11 +50,11 @@ def bench_serial(name: str, nsteps: int, repeats: int) -> None:
     dur = (math.ceil(nsteps / nsample) + 1) * nsample * dt
     sc = scene.with_overrides(sc, {"protocol.ramp_rate": float("inf"), "protocol.t_w": dur,
                                    "protocol.modulation_time": 0.0})
-    packing = engine.prepare(sc, progress=True)
+    packing = dem.prepare(sc, progress=True)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeats):
-            bare = engine.bare_cost(sc, packing, nsteps)
+            bare = dem.bare_cost(sc, packing, nsteps)
             emu, steps, natoms = _emulator_cost(sc, packing, Path(tmp) / "bench.h5")
             rows.append((bare["ns_per_atom_step"], emu))
             print(f"repeat {k + 1}: bare {bare['ns_per_atom_step']:7.1f} ns/atom-step   "
@@ -65,14 +65,14 @@ def bench_serial(name: str, nsteps: int, repeats: int) -> None:
           f"(chunks of {nsample})")
     print(f"{'':24s}{'ns/atom-step':>14s}")
     print(f"{'bare LAMMPS':24s}{b:14.1f}")
-    print(f"{'emulator (engine.run)':24s}{e:14.1f}")
+    print(f"{'emulator (dem.run)':24s}{e:14.1f}")
     print(f"{'ratio (target <= 1.25)':24s}{e / b:14.3f}")
 
 
 def _mpi_child(name_json: str, out: str) -> None:
     over = json.loads(name_json)
     sc = scene.load_scene(over.pop("_scene"), over)
-    engine.run(sc, out, overwrite=True)
+    dem.run(sc, out, overwrite=True)
 
 
 def bench_mpi(name: str, grains: int, ranks: int, nsteps: int) -> None:
@@ -85,7 +85,7 @@ def bench_mpi(name: str, grains: int, ranks: int, nsteps: int) -> None:
     dt = scene.timestep(sc)
     over["protocol.t_w"] = nsteps * dt
     big = scene.load_scene(name, {k: v for k, v in over.items() if k != "_scene"})
-    engine.prepare(big, progress=True)
+    dem.prepare(big, progress=True)
     mpiexec = Path(sys.executable).parent / "mpiexec"
     times = {}
     with tempfile.TemporaryDirectory() as tmp:

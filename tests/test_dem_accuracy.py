@@ -9,7 +9,8 @@ import math
 import pytest
 
 from vane_dem import scene
-from vane_dem.dem import drive, engine
+from vane_dem import dem
+from vane_dem.dem import drive
 from vane_dem.study import accuracy as acc
 from vane_dem.errors import InputError
 
@@ -113,11 +114,11 @@ def test_omp_accepted_with_hertz_history(demo):
 
 
 def test_contact_vars_strings(demo):
-    v = engine._contact_vars(demo, 1e-2)
+    v = dem.contact_variables(demo, 1e-2)
     assert v["pairstyle"] == "granular" and v["omp"] == 0
     assert v["paircoeff"].startswith("* * hertz/material 10000000.0 0.5 0.3 tangential mindlin NULL 1.0 0.5")
     assert v["wallmodel"] == "granular " + v["paircoeff"][4:]
-    hh = engine._contact_vars(scene.with_overrides(demo, {"grains.pair_style": "gran/hertz/history"}), 1e-2)
+    hh = dem.contact_variables(scene.with_overrides(demo, {"grains.pair_style": "gran/hertz/history"}), 1e-2)
     assert hh["pairstyle"].startswith("gran/hertz/history ") and hh["paircoeff"] == "* *"
     assert hh["wallmodel"].startswith("hertz/history ") and hh["wallmodel"].endswith(" 0.5 1")
 
@@ -159,7 +160,7 @@ def test_comparison_table_on_real_runs(tmp_path, demo):
     """Two short demo-scene runs (base, and gran/hertz/history with 1 OpenMP thread) through the table."""
     probe = acc.Probe(sigma0=6.0, t_w=0.01, delta=1.0, modulation_time=0.035, creep_from=0.001)
     base = scene.with_overrides(demo, {"atwood.frequency": 200.0})
-    pk = engine.prepare(base)
+    pk = dem.prepare(base)
     variants = [acc.Variant("contact", "granular", 0, {}, "base", reference=True),
                 acc.Variant("contact", "hertz/omp1", 1, {"grains.pair_style": "gran/hertz/history",
                                                          "numerics.omp_threads": 1}, "base")]

@@ -3,7 +3,8 @@
 import pytest
 
 from vane_dem import cli
-from vane_dem.dem import engine
+from vane_dem import dem
+from vane_dem.dem import profile
 
 GOOD_TINY = """
 seed = 5
@@ -80,7 +81,7 @@ def no_lammps(monkeypatch):
         calls.append(1)
         raise AssertionError("LAMMPS must not start on bad input")
 
-    monkeypatch.setattr(engine, "new_lammps", fake)
+    monkeypatch.setattr(profile, "new_lammps", fake)  # where Lammps() looks it up
     return calls
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vane_dem import cli, scene, storage
-from vane_dem.dem import engine
+from vane_dem import dem
 
 pytestmark = pytest.mark.lammps
 
@@ -24,7 +24,7 @@ CASES = {
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_engine_failure(name, tmp_path, capsys):
-    engine.prepare(scene.load_scene("tiny"))  # the packing itself is prepared with sane numerics
+    dem.prepare(scene.load_scene("tiny"))  # the packing itself is prepared with sane numerics
     over, words = CASES[name]
     out = tmp_path / f"{name}.h5"
     argv = ["run", "tiny", "--out", str(out), "--quiet"]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vane_dem import scene, storage
-from vane_dem.dem import engine
+from vane_dem import dem
 
 pytestmark = pytest.mark.lammps
 
@@ -12,7 +12,7 @@ pytestmark = pytest.mark.lammps
 def _run(tmp_path, name, **over):
     sc = scene.load_scene("tiny", {"grains.count": 0, "protocol.ramp_rate": float("inf"),
                                    "protocol.t_w": 0.01, **over})
-    rec = storage.read_record(engine.run(sc, tmp_path / f"{name}.h5"))
+    rec = storage.read_record(dem.run(sc, tmp_path / f"{name}.h5"))
     assert rec.status == "complete"
     return sc, rec
 

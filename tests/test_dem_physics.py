@@ -10,26 +10,26 @@ import numpy as np
 import pytest
 
 from vane_dem import cli, scene, storage
-from vane_dem.dem import engine
+from vane_dem import dem
 
 pytestmark = pytest.mark.lammps
 
 
 def _record(tmp_path, name, **over):
     sc = scene.load_scene("tiny", {"protocol.t_w": 0.01, **over})
-    return sc, storage.read_record(engine.run(sc, tmp_path / f"{name}.h5"))
+    return sc, storage.read_record(dem.run(sc, tmp_path / f"{name}.h5"))
 
 
 def test_packing_is_prepared_once_and_sane():
     sc = scene.load_scene("tiny")
-    p = engine.prepare(sc)
+    p = dem.prepare(sc)
     st = p.stats
     assert st["n_created"] == st["n_requested"] == sc.n_grains
     assert 0.5 < st["phi"] < 0.7
     assert 3.0 < st["coordination"] < 7.0
     assert st["n_deleted"] > 0  # the vane took the place of some grains
     mtime = p.data_file.stat().st_mtime_ns
-    p2 = engine.prepare(scene.load_scene("tiny", {"protocol.sigma0": 7.0}))
+    p2 = dem.prepare(scene.load_scene("tiny", {"protocol.sigma0": 7.0}))
     assert p2.data_file == p.data_file and p2.data_file.stat().st_mtime_ns == mtime
 
 
@@ -81,10 +81,10 @@ def test_runaway_stops_with_message_and_keeps_samples(tmp_path, capsys):
 
 
 def test_killed_run_leaves_readable_record(tmp_path):
-    engine.prepare(scene.load_scene("tiny"))  # packing in the cache, so the child starts running at once
+    dem.prepare(scene.load_scene("tiny"))  # packing in the cache, so the child starts running at once
     out = tmp_path / "killed.h5"
-    code = ("from vane_dem import scene; from vane_dem.dem import engine; "
-            "engine.run(scene.load_scene('tiny', {'protocol.t_w': 0.5}), %r)" % str(out))
+    code = ("from vane_dem import scene, dem; "
+            "dem.run(scene.load_scene('tiny', {'protocol.t_w': 0.5}), %r)" % str(out))
     child = subprocess.Popen([sys.executable, "-c", code], env=os.environ.copy())
     try:
         deadline = time.time() + 60
@@ -125,7 +125,7 @@ def test_stress_ramp_finds_threshold(tmp_path):
 @pytest.mark.slow
 def test_two_mpi_ranks_same_physics(tmp_path):
     mpiexec = os.path.join(os.path.dirname(sys.executable), "mpiexec")
-    engine.prepare(scene.load_scene("tiny"))
+    dem.prepare(scene.load_scene("tiny"))
     args = ["--set", "protocol.sigma0=10", "--set", "protocol.t_w=0.03", "--quiet"]
     exe = os.path.join(os.path.dirname(sys.executable), "vane-dem")
     subprocess.run([mpiexec, "-n", "2", exe, "run", "tiny", "--out", str(tmp_path / "m2.h5"), *args], check=True)

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from vane_dem import cli, scene, storage
-from vane_dem.dem import engine
+from vane_dem import dem
+from vane_dem.dem import profile
 
 pytestmark = pytest.mark.lammps
 
@@ -29,9 +30,9 @@ def _args(over):
 
 def _reference(tmp_path, over):
     sc = scene.load_scene("tiny", over)
-    ref = storage.read_record(engine.run(sc, tmp_path / "ref.h5"))
+    ref = storage.read_record(dem.run(sc, tmp_path / "ref.h5"))
     assert ref.status == "complete"
-    assert not engine.checkpoint_dir(tmp_path / "ref.h5").exists()  # removed on completion
+    assert not dem.checkpoint_dir(tmp_path / "ref.h5").exists()  # removed on completion
     return sc, ref
 
 
@@ -83,30 +84,30 @@ def _kill_resume_compare(tmp_path, over, n_kills, seed):
         # the record is readable after the kill and says it was not finished
         rec = storage.read_record(out)
         assert rec.status == "running" and len(rec) > 0
-        state = engine.read_checkpoint(out)
+        state = dem.read_checkpoint(out)
         assert state is not None and state["n_samples"] <= len(rec)
         assert cli.main(["run", "tiny", "--out", str(out), "--resume", *_args(over)]) == 0
         res = storage.read_record(out)
         _compare(ref, res)
         assert res.meta["resumes"][-1]["from_sample"] == state["n_samples"]
-        assert not engine.checkpoint_dir(out).exists()
+        assert not dem.checkpoint_dir(out).exists()
 
 
 def test_kill_and_resume_matches_uninterrupted(tmp_path):
-    engine.prepare(scene.load_scene("tiny"))
+    dem.prepare(scene.load_scene("tiny"))
     _kill_resume_compare(tmp_path, OVER, n_kills=3, seed=7)
 
 
 @pytest.mark.slow
 def test_kill_and_resume_many_times(tmp_path):
-    engine.prepare(scene.load_scene("tiny"))
+    dem.prepare(scene.load_scene("tiny"))
     over = {**OVER, "protocol.t_w": 0.2, "protocol.modulation_time": 0.05, "numerics.checkpoint_interval": 0.0015}
     _kill_resume_compare(tmp_path, over, n_kills=8, seed=11)
 
 
 def test_resume_twice_in_a_row(tmp_path):
     """Kill, resume, kill the resumed run, resume again."""
-    engine.prepare(scene.load_scene("tiny"))
+    dem.prepare(scene.load_scene("tiny"))
     _, ref = _reference(tmp_path, OVER)
     out = tmp_path / "twice.h5"
     assert _kill_after(out, 20, OVER) >= 20
@@ -155,7 +156,7 @@ def test_resume_of_another_scene_is_refused(tmp_path, capsys, monkeypatch):
     def fake():
         raise AssertionError("LAMMPS must not start")
 
-    monkeypatch.setattr(engine, "new_lammps", fake)
+    monkeypatch.setattr(profile, "new_lammps", fake)  # where Lammps() looks it up
     capsys.readouterr()
     rc = cli.main(["run", "tiny", "--out", str(out), "--resume", *_args({**over, "protocol.sigma0": 3.0})])
     err = capsys.readouterr().err.strip().splitlines()

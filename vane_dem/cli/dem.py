@@ -10,7 +10,7 @@ Checkpoints: a run writes ``RUN.h5.ckpt/`` every
 ``numerics.checkpoint_interval`` of simulated time; after a crash or a kill,
 ``vane-dem run SCENE --out RUN.h5 --resume`` (same scene, same ``--set``)
 continues from the last one and gives the same series as an uninterrupted
-run (see :mod:`vane_dem.dem.engine`).
+run (see :mod:`vane_dem.dem.checkpoint`).
 
 Several cores: ``mpiexec -n 2 vane-dem run SCENE --out run.h5`` with the
 ``mpiexec`` of the venv (MPICH from ``lammps[mpi]``); rank 0 writes.
@@ -62,10 +62,10 @@ def _show(args: argparse.Namespace) -> int:
 
 def _prepare(args: argparse.Namespace) -> int:
     sc = _load(args)
-    from ..dem import engine
+    from .. import dem
 
-    pk = engine.prepare(sc, progress=not args.quiet, force=args.force)
-    if engine.mpi_rank() == 0:
+    pk = dem.prepare(sc, progress=not args.quiet, force=args.force)
+    if dem.mpi_rank() == 0:
         sys.stdout.write(storage.to_json({"key": pk.key, "data_file": str(pk.data_file), **pk.stats}) + "\n")
     return 0
 
@@ -78,11 +78,11 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--out", args.out, f"cannot write the record there ({exc})") from None
     if args.resume and args.overwrite:
         raise InputError("--resume", True, "cannot be combined with --overwrite (which starts again from t = 0)")
-    from ..dem import engine
+    from .. import dem
 
-    root = engine.mpi_rank() == 0
+    root = dem.mpi_rank() == 0
     if args.resume:
-        action, state = engine.resume_plan(sc, args.out)  # refuses a foreign record before LAMMPS starts
+        action, state = dem.resume_plan(sc, args.out)  # refuses a foreign record before LAMMPS starts
         if action == "complete":
             if root:
                 sys.stderr.write(f"vane-dem: {args.out} is already complete; nothing to resume\n")
@@ -90,7 +90,7 @@ def _run(args: argparse.Namespace) -> int:
         if root:
             sys.stderr.write(f"vane-dem: resuming {args.out} from sample {state['n_samples']} (t = {state['time']:.6g} s)\n"
                              if state else f"vane-dem: {args.out}: no checkpoint to resume from; starting from t = 0\n")
-    path = engine.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume)
+    path = dem.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume)
     if root:
         sys.stderr.write(f"vane-dem: record written to {path}\n")
     return 0

@@ -46,7 +46,8 @@ import numpy as np
 from .. import storage
 from ..analysis import creep
 from ..analysis import threshold as dem_analysis
-from ..dem import drive, engine
+from .. import dem
+from ..dem import drive
 from ..scene import Scene, lithostatic_pressure, timestep, with_overrides
 
 QUANTITIES = ("sigma_Y", "c1", "eta_fd")
@@ -194,7 +195,7 @@ def read_probes(ramp: storage.Record | None, mod: storage.Record, sc_mod: Scene,
     return out
 
 
-def measure(sc: Scene, packing: engine.Packing, workdir: str | Path, probe: Probe = Probe(), *,
+def measure(sc: Scene, packing: dem.Packing, workdir: str | Path, probe: Probe = Probe(), *,
             tag: str = "run", runner=None) -> dict[str, Any]:
     """Run the ramp and the creep + modulation probe of one variant scene.
 
@@ -202,7 +203,7 @@ def measure(sc: Scene, packing: engine.Packing, workdir: str | Path, probe: Prob
     ----------
     sc : Scene
         The variant scene (before the probe overrides).
-    packing : engine.Packing
+    packing : dem.Packing
         The packing to run on.
     workdir : path
         Folder for the two HDF5 records (``<tag>_ramp.h5``, ``<tag>_mod.h5``).
@@ -218,7 +219,7 @@ def measure(sc: Scene, packing: engine.Packing, workdir: str | Path, probe: Prob
         ``ms_per_step``, ``dt``, ``n_atoms``, ``status`` and any ``error``.
     """
     workdir = Path(workdir)
-    run = runner or (lambda s, o, p: engine.run(s, o, packing=p, overwrite=True))
+    run = runner or (lambda s, o, p: dem.run(s, o, packing=p, overwrite=True))
     scenes = probe_scenes(sc, probe)
     res: dict[str, Any] = {"dt": timestep(sc), "n_atoms": packing.stats["n_grains"] + packing.stats["vane_spheres"],
                            "n_grains": packing.stats["n_grains"], "errors": []}
@@ -251,10 +252,10 @@ def measure(sc: Scene, packing: engine.Packing, workdir: str | Path, probe: Prob
     return res
 
 
-def measure_cost(sc: Scene, packing: engine.Packing, workdir: str | Path, probe: Probe = Probe(), *,
+def measure_cost(sc: Scene, packing: dem.Packing, workdir: str | Path, probe: Probe = Probe(), *,
                  tag: str = "cost", runner=None) -> dict[str, Any]:
     """Wall time per step of a short hold (cost-only variants)."""
-    run = runner or (lambda s, o, p: engine.run(s, o, packing=p, overwrite=True))
+    run = runner or (lambda s, o, p: dem.run(s, o, packing=p, overwrite=True))
     out = Path(workdir) / f"{tag}.h5"
     s = cost_scene(sc, probe)
     t0 = time.perf_counter()

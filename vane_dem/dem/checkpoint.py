@@ -1,0 +1,222 @@
+"""Checkpoints of a driven run, and where a run starts: t = 0 or the last checkpoint.
+
+What a checkpoint holds
+-----------------------
+Every ``Scene.checkpoint_samples`` samples (``numerics.checkpoint_interval``
+of simulated time rounded to whole samples; 0 = duration / 50, ``inf`` =
+none) the run writes a checkpoint into ``<out>.ckpt/`` beside the record:
+
+* ``ckpt-<n>.restart``: LAMMPS ``write_restart``: atoms (x, v, omega,
+  radius, mass, image flags, in memory order), box, groups, step counter,
+  simulated time, timestep, and the tangential contact history of the pair
+  style (fix neigh/history) and of the wall (fix wall/gran/region);
+* ``ckpt-<n>.restart.rigid``: written by fix rigid next to it (because the
+  body comes from an ``infile``): centre, inertia tensor, centre velocity
+  and angular momentum to 17 digits;
+* ``state.json``: the Python side: samples done, step, time, the unwrapped
+  angle alpha and the last raw angle, wall time, tip atom, names of the two
+  files, byte length of the trajectory dump.
+
+Atomicity
+---------
+The two LAMMPS files get new names; ``state.json`` is replaced atomically
+(temp + rename) once both are complete; only then are the previous
+checkpoint's files deleted.  A kill at any moment leaves one complete
+checkpoint that ``state.json`` points to.
+
+Resume
+------
+``run(..., resume=True)``, ``vane-dem run ... --resume``:
+``lammps_inputs/resume.in`` reads the restart and defines regions, fixes and
+computes again in the same order as a fresh start (``stage.in``); fix rigid
+reads the ``.rigid`` file.  The record is reopened and truncated to the
+checkpoint's sample count (a killed SWMR writer leaves the file flagged open,
+so :meth:`vane_dem.storage.RecordWriter.reopen` copies it to a fresh file
+first), the dump is truncated to its length at the checkpoint, and the loop
+continues with the saved alpha.  So that the resumed run is the
+uninterrupted run *bit for bit*, the uninterrupted run does at each
+checkpoint what a resume does: it re-reads the ``.rigid`` file (fix rigid
+redefined in place, ``reinit no``) and sets the next chunk up (``pre yes``:
+neighbour lists rebuilt, atoms sorted).  Consequence: runs of one scene with
+different checkpoint intervals agree only statistically (round-off at each
+checkpoint, amplified by the chaotic dynamics), runs with the same interval
+agree exactly.  A completed run deletes its checkpoint; a failed run keeps
+it.  Resuming a complete record does nothing; a record without checkpoint
+(killed before the first) is run again from t = 0; a record of another
+scene is refused (:class:`InputError`).  Never resume while the first run
+is still going.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .. import storage
+from ..errors import InputError, RunError
+from ..scene import Scene, differences
+from .profile import Lammps
+from .templates import RIGID
+
+
+def checkpoint_dir(out_path: str | os.PathLike) -> Path:
+    """The checkpoint folder of a record: ``<out>.ckpt/`` beside it."""
+    out = Path(out_path)
+    return out.parent / f"{out.name}.ckpt"
+
+
+def read_checkpoint(out_path: str | os.PathLike) -> dict[str, Any] | None:
+    """The committed checkpoint state of a record (``<out>.ckpt/state.json``), or None.
+
+    None also when ``state.json`` is unreadable or names a file that is not
+    there (a checkpoint is usable only whole).
+    """
+    path = checkpoint_dir(out_path) / "state.json"
+    if not path.is_file():
+        return None
+    try:
+        state = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    ck = checkpoint_dir(out_path)
+    if not all((ck / state.get(k, "")).is_file() for k in ("restart", "rigid")):
+        return None
+    return state
+
+
+def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, Any] | None]:
+    """What ``run(..., resume=True)`` will do, decided before LAMMPS starts.
+
+    Returns
+    -------
+    (action, state)
+        ``("fresh", None)``: no record, or a record without a usable
+        checkpoint (killed before the first one): the run starts from t = 0
+        and rewrites the record.  ``("complete", None)``: the record is
+        complete, nothing to do.  ``("resume", state)``: continue from the
+        checkpoint ``state``.
+
+    Raises
+    ------
+    InputError
+        The record is not a vane_dem DEM record, or was written for another
+        scene (resuming must reproduce the uninterrupted run).
+    """
+    out = Path(out_path)
+    if not out.exists():
+        return "fresh", None
+    try:
+        rec = storage.read_record(out)
+    except (OSError, ValueError, KeyError) as exc:
+        raise InputError("--out", str(out), f"cannot be resumed: not a readable vane_dem record ({exc})") from None
+    if rec.kind != "dem_run":
+        raise InputError("--out", str(out), f"cannot be resumed: a {rec.kind!r} record, not a DEM run")
+    if rec.status.startswith("complete"):
+        return "complete", None
+    diff = differences(sc, rec.meta.get("scene", {}))
+    if diff:
+        raise InputError("SCENE", ", ".join(diff[:4]), f"differs from the scene of the record {out} being resumed; "
+                                                        f"resume with the same scene and --set options")
+    state = read_checkpoint(out)
+    if state is None:
+        return "fresh", None
+    if len(rec) < state["n_samples"]:
+        raise InputError("--out", str(out), f"holds {len(rec)} samples, fewer than its checkpoint's "
+                                            f"{state['n_samples']}; run again with --overwrite")
+    return "resume", state
+
+
+@dataclass(frozen=True)
+class Start:
+    """Where a run starts: t = 0, or a checkpoint (``restart`` set).
+
+    Attributes
+    ----------
+    samples : int
+        Samples already in the record.
+    step : int
+        LAMMPS step of the last of them.
+    time : float
+        Its simulated time, s.
+    alpha : float
+        Unwrapped vane angle then, rad.
+    prev_raw : float
+        Raw angle of the tip sphere then, rad (NaN at t = 0 until the tip is located).
+    wall_time : float
+        Wall-clock seconds spent so far.
+    tip : int
+        Atom ID of the blade-tip sphere that tracks the angle (0 at t = 0 until located).
+    dump_bytes : int or None
+        Length of the trajectory dump at the checkpoint.
+    restart, rigid : Path or None
+        The checkpoint's LAMMPS restart and rigid-body files.
+    """
+
+    samples: int = 0
+    step: int = 0
+    time: float = 0.0
+    alpha: float = 0.0
+    prev_raw: float = math.nan
+    wall_time: float = 0.0
+    tip: int = 0
+    dump_bytes: int | None = None
+    restart: Path | None = None
+    rigid: Path | None = None
+
+    @property
+    def resumed(self) -> bool:
+        """True when the run continues from a checkpoint."""
+        return self.restart is not None
+
+    @classmethod
+    def from_checkpoint(cls, out_path: str | os.PathLike, state: dict[str, Any]) -> Start:
+        """The start a committed checkpoint ``state`` (:func:`read_checkpoint`) describes."""
+        ck = checkpoint_dir(out_path)
+        return cls(samples=int(state["n_samples"]), step=int(state["step"]), time=float(state["time"]),
+                   alpha=float(state["alpha"]), prev_raw=float(state["prev_raw"]),
+                   wall_time=float(state["wall_time"]), tip=int(state["tip"]),
+                   dump_bytes=int(state.get("dump_bytes") or 0), restart=ck / state["restart"],
+                   rigid=ck / state["rigid"])
+
+
+def write_checkpoint(lmp: Lammps, ckdir: Path, dump_path: Path | None, state: dict[str, Any]) -> None:
+    """Write a checkpoint after sample ``state["n_samples"]`` and continue from it.
+
+    The restart and body files get new names; ``state.json`` is replaced
+    atomically once both are complete, and only then are the previous
+    checkpoint's files removed: a kill at any moment leaves one complete
+    checkpoint.  The running instance then re-reads the body state exactly
+    as a resumed one would (same fix ID, same place in the fix list); the
+    next chunk must set the fixes up (``pre yes``).
+
+    Parameters
+    ----------
+    lmp : Lammps
+    ckdir : Path
+        The checkpoint folder (:func:`checkpoint_dir`).
+    dump_path : Path or None
+        The trajectory dump, whose length is saved; None without a dump.
+    state : dict
+        ``n_samples``, ``step``, ``time``, ``alpha``, ``prev_raw``,
+        ``wall_time``, ``tip``.
+    """
+    name = f"ckpt-{state['n_samples']:09d}.restart"
+    if lmp.root:
+        ckdir.mkdir(parents=True, exist_ok=True)
+    lmp.command(f"write_restart \"{ckdir / name}\"")  # fix rigid (infile) adds <name>.rigid
+    state = {**state, "restart": name, "rigid": f"{name}.rigid", "written": storage.now(),
+             "dump_bytes": dump_path.stat().st_size if (dump_path is not None and lmp.root and dump_path.exists())
+             else None}
+    RIGID.run(lmp, {"bodyfile": str(ckdir / state["rigid"])})
+    if lmp.root:
+        if not (ckdir / state["rigid"]).is_file():
+            raise RunError(f"checkpoint: LAMMPS wrote no rigid-body file {ckdir / state['rigid']}")
+        storage.write_json(ckdir / "state.json", state)
+        keep = {"state.json", state["restart"], state["rigid"]}
+        for p in ckdir.iterdir():
+            if p.name not in keep:
+                storage.remove_file(p)

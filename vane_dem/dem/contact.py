@@ -1,0 +1,64 @@
+"""The contact model of a scene as the LAMMPS variables ``common.in`` and ``contact.in`` read.
+
+Two formulations (``grains.pair_style``):
+
+* ``granular``: ``hertz/material E e nu`` normally, ``coeff_restitution``
+  damping, and ``grains.tangential``: ``mindlin`` (k_t from the normal
+  model) or ``linear_history`` with Mindlin's no-slip stiffness at the
+  vane-depth load, :attr:`vane_dem.scene.HertzLinearisation.k_tangential`
+  (``linear_history`` takes a number where ``mindlin`` takes ``NULL``);
+* ``gran/hertz/history``: coefficients from
+  :func:`vane_dem.scene.hertz_history_coeffs` (``grains.tangential`` ignored).
+
+The wall (``fix wall/gran/region``) uses the same model as grain pairs.
+"""
+
+from __future__ import annotations
+
+from ..scene import Scene, hertz_history_coeffs, hertz_linearisation, timestep
+
+
+def contact_variables(sc: Scene, box_height: float) -> dict[str, str | float | int]:
+    """The LAMMPS variables of the contact model, walls, gravity, integration and threads (SI).
+
+    Parameters
+    ----------
+    sc : Scene
+    box_height : float
+        Height of the cylinder region of the wall, m (the box height).
+
+    Returns
+    -------
+    dict
+        ``pairstyle``, ``paircoeff``, ``wallmodel`` (LAMMPS argument strings),
+        ``omp`` (OpenMP threads, 0: none), ``R`` (m), ``Hbox`` (m), ``g``
+        (m/s^2), ``dt`` (s), ``skin`` (m), ``neigh_one``, ``neigh_page``, in
+        the order they are set.
+    """
+    g = sc.grains
+    if g.pair_style == "granular":
+        if g.tangential == "mindlin":
+            tang = "mindlin NULL"
+        else:
+            tang = f"linear_history {hertz_linearisation(sc).k_tangential!r}"
+        model = (f"hertz/material {float(g.youngs_modulus)!r} {float(g.restitution)!r} {float(g.poisson_ratio)!r} "
+                 f"tangential {tang} 1.0 {float(g.friction)!r} damping coeff_restitution")
+        pair, coeff, wall = "granular", f"* * {model}", f"granular {model}"
+    else:
+        c = hertz_history_coeffs(sc)
+        args = f"{c['kn']!r} {c['kt']!r} {c['gamma_n']!r} {c['gamma_t']!r} {float(g.friction)!r} 1"
+        pair, coeff, wall = f"gran/hertz/history {args}", "* *", f"hertz/history {args}"
+    return {
+        "pairstyle": pair,
+        "paircoeff": coeff,
+        "wallmodel": wall,
+        "omp": int(sc.numerics.omp_threads),
+        "R": float(sc.cell.R),
+        "Hbox": float(box_height),
+        "g": float(sc.gravity.g),
+        "dt": float(timestep(sc)),
+        "skin": float(sc.numerics.skin),
+        "neigh_one": int(sc.numerics.neigh_one),
+        # a neighbour page must hold at least ten grains' worth of the most neighbours
+        "neigh_page": max(100_000, 10 * int(sc.numerics.neigh_one)),
+    }

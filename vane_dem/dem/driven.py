@@ -1,0 +1,278 @@
+"""The Atwood-driven run (:func:`run`): a :class:`VaneRun` and its observers.
+
+``lammps_inputs/run.in`` reads the packing (``resume.in`` a checkpoint, see
+:mod:`vane_dem.dem.checkpoint`); the vane becomes one rigid body (``fix rigid
+single``, rotation about z only) whose I_zz in the body file is the vane's
+plus ``m r_p^2``, so ``I_eff alpha'' = T_applied(t) + T_contact``.  ``fix
+addtorque`` applies the drive, an equal-style formula of ``time`` from
+:mod:`vane_dem.dem.drive`.  LAMMPS runs in chunks of one sampling interval
+(``run N pre no post no``); after each chunk the observers of
+:mod:`vane_dem.dem.observers` act: one row is appended and flushed to the
+HDF5 record, the guards look at it, a checkpoint is written now and then.
+
+The angle is tracked on one blade-tip sphere of blade 0 (along +x): its raw
+angle ``atan2(y, x)`` is unwrapped sample by sample, so a sampling interval
+must be shorter than half a turn (``numerics.max_omega`` guards it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import storage
+from ..errors import InputError, RunError
+from ..scene import Scene, timestep, vane_mass_inertia
+from . import drive, observers
+from .checkpoint import Start, checkpoint_dir, resume_plan
+from .contact import contact_variables
+from .packing import Packing, cache_dir, prepare
+from .profile import Lammps, mpi_rank
+from .templates import RECORD, RESUME, RUN, Formula
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One sample just taken.
+
+    Attributes
+    ----------
+    done : int
+        Samples in the record with this one (1-based index).
+    step : int
+        LAMMPS step.
+    time : float
+        Simulated time, s.
+    atoms : int
+        Atoms in the box.
+    row : dict
+        The record's row (:data:`vane_dem.dem.observers.COLUMNS`).
+    """
+
+    done: int
+    step: int
+    time: float
+    atoms: int
+    row: dict[str, float]
+
+
+class VaneRun:
+    """A LAMMPS instance set up for the driven run, the scene, and the observers that act after each sample.
+
+    Constructing it runs the input stages (``run.in`` or ``resume.in``, then
+    ``record.in`` and the dump); :meth:`execute` runs the samples left.
+
+    Parameters
+    ----------
+    lmp : Lammps
+    sc : Scene
+    out : Path
+        The HDF5 record (the dump and the checkpoint folder sit beside it).
+    packing : Packing
+    start : Start
+        Where to start: ``Start()`` for t = 0, or
+        :meth:`vane_dem.dem.checkpoint.Start.from_checkpoint`.
+
+    Attributes
+    ----------
+    start : Start
+        The start, completed with the tip sphere and its angle at t = 0.
+    observers : list of Observer
+        Act after each sample, in order (empty until set).
+    done : int
+        Samples in the record.
+    alpha, prev_raw : float
+        Unwrapped vane angle and raw tip angle of the last sample, rad.
+    setup_next : bool
+        The next chunk must set the fixes up (the first, and the first after a checkpoint).
+    """
+
+    def __init__(self, lmp: Lammps, sc: Scene, out: Path, packing: Packing, start: Start):
+        self.lmp, self.sc, self.out, self.packing = lmp, sc, out, packing
+        self.dt = timestep(sc)
+        self.nsample = max(1, int(round(sc.sampling.interval / self.dt)))
+        self.n_samples = max(1, int(math.ceil(sc.duration / (self.nsample * self.dt) - 1e-9)))
+        self.formula = drive.torque_formula(sc)
+        self.start = self._load(start)
+        RECORD.run(lmp, {"nsample": self.nsample, "tip": self.start.tip})
+        self.dump_path = self._open_dump()
+        self.done = self.start.samples
+        self.alpha, self.prev_raw = self.start.alpha, self.start.prev_raw
+        self.setup_next = True
+        self.observers: list[observers.Observer] = []
+        self.wall0 = time.perf_counter() - self.start.wall_time  # restarted by execute()
+
+    def _load(self, start: Start) -> Start:
+        """Read the packing or the checkpoint into LAMMPS; the start completed with the tip sphere."""
+        sc, lmp = self.sc, self.lmp
+        values: dict[str, Any] = {**contact_variables(sc, sc.cell.H), "T": Formula(self.formula)}
+        if start.resumed:
+            RESUME.run(lmp, {**values, "restartfile": str(start.restart), "bodyfile": str(start.rigid)})
+        else:
+            body = body_file(sc, self.packing, lmp.root)
+            RUN.run(lmp, {**values, "datafile": str(self.packing.data_file), "bodyfile": str(body)})
+        x, _, t = lmp.gather()
+        vane = np.flatnonzero(t == 2)
+        self.n_grains = int(np.sum(t == 1))
+        self.n_atoms = self.n_grains + len(vane)
+        if start.resumed:
+            if lmp.step() != start.step:
+                raise RunError(f"checkpoint {checkpoint_dir(self.out)} is inconsistent (step {lmp.step()} in the "
+                               f"restart, {start.step} in state.json); run again with --overwrite")
+            return start
+        # the outermost sphere of blade 0 (along +x), nearest the vane's mid-height
+        score = x[vane, 0] - 1e-3 * np.abs(x[vane, 2] - self.packing.stats["vane_center_z"])
+        tip = int(vane[np.argmax(score)]) + 1  # gather orders by atom ID 1..N
+        return replace(start, tip=tip, prev_raw=math.atan2(x[tip - 1, 1], x[tip - 1, 0]))
+
+    def _open_dump(self) -> Path | None:
+        """Define the grain trajectory dump (``sampling.dump_interval`` > 0); at a resume, cut it back to the checkpoint."""
+        sc, lmp, start = self.sc, self.lmp, self.start
+        if sc.sampling.dump_interval <= 0:
+            return None
+        # only the grains (group "grains" = type 1; the vane's spheres are type 2) and only the columns the
+        # rearrangement analysis reads (vane_dem.analysis.trajectory.DUMP_COLUMNS), in its format
+        from ..analysis.trajectory import dump_command
+
+        path = self.out.with_suffix(".dump")
+        every = max(1, int(round(sc.sampling.dump_interval / self.dt)))
+        # LAMMPS commands are collective: every rank defines the dump, LAMMPS writes it from rank 0
+        for line in dump_command(group="grains", every=every, path=path, dump_id="traj").splitlines():
+            lmp.command(line)
+        if start.resumed:
+            # drop frames written after the checkpoint; the checkpoint's own frame is already there
+            if lmp.root and path.exists():
+                os.truncate(path, min(start.dump_bytes or 0, path.stat().st_size))
+            lmp.command(f"dump_modify traj append yes delay {start.step + 1}")
+        return path
+
+    def advance(self) -> Sample:
+        """Run one sampling interval and read the sample."""
+        sc, lmp = self.sc, self.lmp
+        lmp.run(self.nsample, pre=self.setup_next, post=False)
+        self.setup_next = False
+        th = lmp.thermo()
+        ax, ay, vx, vy = th["v_ax"], th["v_ay"], th["v_avx"], th["v_avy"]
+        raw = math.atan2(ay, ax)
+        self.alpha += (raw - self.prev_raw + math.pi) % (2 * math.pi) - math.pi
+        self.prev_raw = raw
+        omega = (ax * vy - ay * vx) / (ax * ax + ay * ay)
+        tnow = float(th["Time"])
+        T = float(th["v_T"])
+        # a reduce over no grains gives NaN: the bare vane has no contacts
+        zm = float(th["c_zm"]) if self.n_grains and math.isfinite(th["c_zm"]) else 0.0
+        spt, gpa = sc.stress_per_torque, sc.strain_per_angle
+        row = {
+            "time": tnow, "step": float(th["Step"]), "torque_applied": T, "torque_contact": float(th["f_avt"]),
+            "alpha": self.alpha, "omega": omega, "sigma": T * spt, "gamma": self.alpha * gpa,
+            "gamma_dot": omega * gpa, "immersion": float(drive.immersion(sc, np.array([tnow]))[0]),
+            "kinetic_energy": float(th["c_kg"] + th["c_rg"]) if self.n_grains else 0.0, "coordination": zm,
+            "wall_time": time.perf_counter() - self.wall0,
+        }
+        self.done += 1
+        return Sample(self.done, int(th["Step"]), tnow, int(th["Atoms"]), row)
+
+    def execute(self) -> str:
+        """Run the samples left, letting the observers act; the final status (``complete ...``)."""
+        # wall_time counts from the first chunk, the time before a resume included
+        self.wall0 = time.perf_counter() - self.start.wall_time
+        try:
+            status = self._loop()
+        except BaseException as exc:
+            for obs in self.observers:
+                obs.fail(exc)
+            raise
+        for obs in self.observers:
+            obs.finish(status)
+        return status
+
+    def _loop(self) -> str:
+        for _ in range(self.start.samples, self.n_samples):
+            sample = self.advance()
+            for obs in self.observers:
+                if obs.trigger(sample.done, self.n_samples) and (status := obs.act(self, sample)):
+                    return status
+        return "complete"
+
+
+def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
+    """The fix rigid body file of the vane in this packing (in the cache, named by its content).
+
+    Mass and centre of the vane, its inertia tensor with ``m r_p^2`` added to
+    I_zz (the hanging mass on the pulley), at rest.  Written by rank 0 when absent.
+    """
+    mv, ixx, iyy, izz = vane_mass_inertia(sc)
+    izz_eff = izz + sc.mass * sc.atwood.pulley_radius**2
+    zc = packing.stats["vane_center_z"]
+    line = " ".join(repr(float(x)) for x in (mv, 0.0, 0.0, zc, ixx, iyy, izz_eff, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+    text = ("# vane_dem rigid body: vane mass, centre, inertia (I_zz includes m r_p^2)\n"
+            "1\n" f"1 {line} 0 0 0\n")
+    path = cache_dir() / f"{packing.key}.body-{hashlib.sha256(text.encode()).hexdigest()[:12]}.txt"
+    if root and not path.exists():
+        storage.write_text(path, text)
+    return path
+
+
+def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overwrite: bool = False,
+        packing: Packing | None = None, resume: bool = False) -> Path:
+    """Run the Atwood-driven vane in the prepared packing; record to HDF5.
+
+    Parameters
+    ----------
+    sc : Scene
+    out_path : path-like
+        HDF5 record to write (layout in :mod:`vane_dem.storage`).
+    progress : bool
+        tqdm bar (stderr, rank 0) with simulated time, steps/s and ETA.
+    overwrite : bool
+        Replace an existing record (and drop its checkpoint).
+    packing : Packing, optional
+        Defaults to :func:`vane_dem.dem.prepare` (cached).
+    resume : bool
+        Continue an interrupted run of the same scene from its checkpoint
+        (see :mod:`vane_dem.dem.checkpoint`); a complete record is left as
+        it is, a record without checkpoint is started again from t = 0.
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+
+    Raises
+    ------
+    InputError
+        Unwritable or existing output, before LAMMPS starts.
+    RunError
+        LAMMPS failure or runaway vane; the record keeps every sample so far
+        and its status says ``failed: ...``.
+    """
+    out = Path(out_path)
+    try:
+        storage.check_writable(out)
+    except OSError as exc:
+        raise InputError("--out", str(out), f"cannot write the record there ({exc})") from None
+    start = Start()
+    if resume:
+        action, state = resume_plan(sc, out)
+        if action == "complete":
+            return out
+        overwrite = True  # "fresh" rewrites an unfinished record of the same scene
+        if state is not None:
+            start = Start.from_checkpoint(out, state)
+    elif out.exists() and not overwrite:  # every rank refuses, or the others would wait forever
+        raise InputError("--out", str(out), "exists; choose another path, pass overwrite, or resume it")
+    packing = packing or prepare(sc, progress=progress)
+    if not start.resumed and mpi_rank() == 0:
+        storage.remove_tree(checkpoint_dir(out))
+    with Lammps(sc) as lmp:
+        vr = VaneRun(lmp, sc, out, packing, start)
+        vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress)
+        vr.execute()
+    return out

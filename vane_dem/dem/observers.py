@@ -1,0 +1,227 @@
+"""What a driven run does after a sample, each with its own trigger.
+
+A :class:`~vane_dem.dem.driven.VaneRun` advances LAMMPS one sampling interval
+at a time; after each sample it asks its observers, in order, whether their
+trigger fires and lets those act (HOOMD's operations and triggers).  The
+standard set (:func:`standard`), in this order:
+
+* :class:`Recorder`: one row of :data:`COLUMNS` appended and flushed to the
+  HDF5 record (rank 0), every sample; the row is on disk before the guards
+  look at it, so a failed record keeps the sample that failed;
+* :class:`Guards`: non-finite values, a runaway vane, a changed atom count:
+  :class:`RunError` with advice, every sample;
+* :class:`Progress`: the tqdm bar (simulated time, steps/s), every sample;
+* :class:`StopCondition`: ``protocol.stop_strain`` reached ends the run as
+  complete, every sample when set;
+* :class:`Checkpointer`: every ``Scene.checkpoint_samples`` samples but not
+  after the last (see :mod:`vane_dem.dem.checkpoint`).
+
+Adding an observer never touches the loop.  An observer's :meth:`~Observer.act`
+returns a status string to end the run as complete with that status, or None.
+When the run ends, each observer's :meth:`~Observer.finish` (with the status)
+or :meth:`~Observer.fail` (with the exception) is called, in order.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from .. import storage
+from ..errors import RunError
+from ..scene import derive
+from .checkpoint import checkpoint_dir, write_checkpoint
+from .profile import provenance
+
+if TYPE_CHECKING:
+    from .driven import Sample, VaneRun
+
+#: columns of the record and their units
+COLUMNS = {
+    "time": "s",
+    "step": "1",
+    "torque_applied": "N m",
+    "torque_contact": "N m",
+    "alpha": "rad",
+    "omega": "rad/s",
+    "sigma": "Pa",
+    "gamma": "1",
+    "gamma_dot": "1/s",
+    "immersion": "m",
+    "kinetic_energy": "J",
+    "coordination": "1",
+    "wall_time": "s",
+}
+COLUMN_DOC = {
+    "torque_applied": "r_p (m g - B(t)) at the sample instant",
+    "torque_contact": "torque of the grains on the vane, mean over the preceding sampling interval",
+    "alpha": "vane angle, unwrapped, from one blade-tip sphere",
+    "omega": "vane angular velocity at the sample instant",
+    "sigma": "torque_applied / (2 pi R0^2 H0)",
+    "gamma": "alpha R0 / (R - R0)",
+    "gamma_dot": "omega R0 / (R - R0)",
+    "immersion": "immersion depth of the hanging mass",
+    "kinetic_energy": "translational + rotational kinetic energy of the grains",
+    "coordination": "mean number of contacts per grain (pair contacts, walls excluded)",
+    "wall_time": "wall-clock time since the first chunk started (cost measurements)",
+}
+
+
+@dataclass(frozen=True)
+class Periodic:
+    """Fires after every ``period``-th sample, counted from t = 0 (``period`` 0: never).
+
+    ``last=False`` keeps it from firing after the run's last sample.
+    """
+
+    period: int = 1
+    last: bool = True
+
+    def __call__(self, done: int, total: int) -> bool:
+        """Whether to act after sample ``done`` (1-based) of ``total``."""
+        return self.period > 0 and done % self.period == 0 and (self.last or done < total)
+
+
+class Observer:
+    """Base of the observers: acts when :attr:`trigger` fires; hooks at the end of the run."""
+
+    trigger: Periodic = Periodic()
+
+    def act(self, run: VaneRun, sample: Sample) -> str | None:
+        """Act on the sample just taken; a string ends the run as complete with that status."""
+        return None
+
+    def finish(self, status: str) -> None:
+        """The run ended normally with ``status``."""
+
+    def fail(self, exc: BaseException) -> None:
+        """The run is ending with ``exc``."""
+
+
+class Recorder(Observer):
+    """The HDF5 record (rank 0): created, or reopened and truncated at a resume; one row per sample."""
+
+    def __init__(self, run: VaneRun, *, overwrite: bool):
+        self.writer = None
+        if not run.lmp.root:
+            return
+        start = run.start
+        if start.resumed:
+            old = storage.read_record(run.out).meta.get("resumes", [])
+            resumes = [*old, {"from_sample": start.samples, "time": start.time, "at": storage.now()}]
+            self.writer = storage.RecordWriter.reopen(run.out, meta={"resumes": resumes})
+            self.writer.truncate(start.samples)
+        else:
+            self.writer = storage.RecordWriter(run.out, kind="dem_run", columns=COLUMNS, meta=self.meta(run),
+                                               overwrite=overwrite)
+
+    @staticmethod
+    def meta(run: VaneRun) -> dict:
+        """The record's metadata: scene, derived quantities, provenance, packing, drive, run layout."""
+        sc = run.sc
+        return {
+            "scene": sc.to_dict(),
+            "derived": derive(sc).as_dict(),
+            "provenance": provenance(run.lmp.version(), run.lmp.nprocs),
+            "seed": sc.seed,
+            "packing": run.packing.stats,
+            "columns": COLUMN_DOC,
+            "torque_formula": run.formula,
+            "run": {"dt": run.dt, "steps_per_sample": run.nsample, "n_samples": run.n_samples,
+                    "tip_atom": run.start.tip, "checkpoint_every_samples": sc.checkpoint_samples},
+        }
+
+    def act(self, run: VaneRun, sample: Sample) -> None:
+        if self.writer is not None:
+            self.writer.append(sample.row)
+
+    def finish(self, status: str) -> None:
+        if self.writer is not None:
+            self.writer.set_status(status)
+            self.writer.close()
+
+    def fail(self, exc: BaseException) -> None:
+        if self.writer is not None:
+            self.writer.set_status(f"failed: {exc}"[:500])
+            self.writer.close()
+
+
+class Guards(Observer):
+    """Stop a run gone wrong: non-finite values, a runaway vane, atoms lost or gained."""
+
+    def act(self, run: VaneRun, sample: Sample) -> None:
+        row, tnow = sample.row, sample.time
+        if not all(math.isfinite(x) for x in row.values()):
+            raise RunError(f"non-finite values at t = {tnow:.6g} s: the dynamics diverged; lower numerics.dt_fraction")
+        omega, limit = row["omega"], run.sc.max_omega
+        if abs(omega) > limit:
+            raise RunError(f"vane runaway at t = {tnow:.6g} s: |omega| = {abs(omega):.4g} rad/s exceeds the limit "
+                           f"{limit:.4g} rad/s (numerics.max_omega); lower protocol.sigma0 (the packing "
+                           f"flows) or raise numerics.max_omega / shorten sampling.interval")
+        if sample.atoms != run.n_atoms:
+            raise RunError(f"atom count changed to {sample.atoms} at t = {tnow:.6g} s; lower numerics.dt_fraction")
+
+
+class Progress(Observer):
+    """A tqdm bar on stderr (rank 0): simulated time, steps per second, ETA."""
+
+    def __init__(self, run: VaneRun, *, enabled: bool):
+        from tqdm import tqdm
+
+        span = run.nsample * run.dt
+        self.bar = tqdm(total=run.n_samples * span, initial=run.start.samples * span, desc="run", file=sys.stderr,
+                        mininterval=0.5, disable=not enabled or not run.lmp.root,
+                        bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} s sim [{elapsed}<{remaining}{postfix}]")
+        self.wall_start = time.perf_counter()
+
+    def act(self, run: VaneRun, sample: Sample) -> None:
+        wall = time.perf_counter() - self.wall_start
+        self.bar.update(run.nsample * run.dt)
+        self.bar.set_postfix_str(f"{(sample.done - run.start.samples) * run.nsample / max(wall, 1e-9):.0f} steps/s")
+
+    def finish(self, status: str) -> None:
+        self.bar.close()
+
+    def fail(self, exc: BaseException) -> None:
+        self.bar.close()
+
+
+class StopCondition(Observer):
+    """End the run, complete, once |gamma| exceeds ``protocol.stop_strain`` (a threshold search)."""
+
+    def __init__(self, stop_strain: float):
+        self.stop_strain = stop_strain
+        self.trigger = Periodic(1 if stop_strain > 0 else 0)
+
+    def act(self, run: VaneRun, sample: Sample) -> str | None:
+        if abs(sample.row["gamma"]) > self.stop_strain:
+            return f"complete (stopped: gamma > protocol.stop_strain = {self.stop_strain} at t = {sample.time:.6g} s)"
+        return None
+
+
+class Checkpointer(Observer):
+    """A checkpoint every ``every`` samples (0: never), not after the last; removed once the run is complete."""
+
+    def __init__(self, run: VaneRun, every: int):
+        self.trigger = Periodic(every, last=False)
+        self.root = run.lmp.root
+        self.ckdir = checkpoint_dir(run.out)
+
+    def act(self, run: VaneRun, sample: Sample) -> None:
+        write_checkpoint(run.lmp, self.ckdir, run.dump_path, {
+            "n_samples": sample.done, "step": sample.step, "time": sample.time, "alpha": run.alpha,
+            "prev_raw": run.prev_raw, "wall_time": sample.row["wall_time"], "tip": run.start.tip})
+        run.setup_next = True  # as after a resume: the redefined fix rigid must be set up
+
+    def finish(self, status: str) -> None:
+        if self.root:
+            storage.remove_tree(self.ckdir)  # the record is complete: the checkpoint has served
+
+
+def standard(run: VaneRun, *, overwrite: bool, progress: bool) -> list[Observer]:
+    """The observers of a recorded run, in the order they act (see the module docstring)."""
+    return [Recorder(run, overwrite=overwrite), Guards(), Progress(run, enabled=progress),
+            StopCondition(run.sc.protocol.stop_strain), Checkpointer(run, run.sc.checkpoint_samples)]

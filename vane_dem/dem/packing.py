@@ -1,0 +1,293 @@
+"""Packing preparation: pour, settle, place the vane, cache (:func:`prepare`).
+
+LAMMPS runs ``lammps_inputs/pack.in``: grains are inserted at random without
+overlap in a tall cylinder (at most 30 % volume fraction of exclusion
+spheres, far from the random-insertion jamming limit) and the count created
+is checked against the count asked.  They fall and settle under gravity
+until the kinetic energy per grain is below ``numerics.settle_ke * m g d``.
+The free surface is measured (median of the top grain in 1.5 d columns), the
+packing fraction in the bulk (centres in a core cylinder 2 d away from walls,
+floor and surface).  The vane spheres are then created with their mid-height
+at depth ``h`` below that surface; grains overlapping them are deleted
+(``lammps_inputs/vane.in``) and the rest resettle around the still vane.
+The packing is written with ``write_data`` to ``$VANE_DEM_CACHE`` (default
+``~/.cache/vane_dem/packings``) as ``<key>.data`` plus ``<key>.json``
+(statistics), ``key`` = :func:`vane_dem.scene.packing_key`, so a sweep over
+protocol parameters prepares once.  ``write_data`` keeps no contact history:
+the run starts with fresh tangential springs, the ramp rebuilds them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import storage
+from ..errors import InputError, RunError
+from ..scene import Scene, mean_grain_volume, packing_key, timestep, vane_spheres
+from .contact import contact_variables
+from .profile import Lammps
+from .templates import COORDINATION, PACK, TOPUP, VANE, VANE_SPHERE
+
+# RanMars (create_atoms random, random() in variables) wants seeds in [1, 9e8]
+_SEED_MODULUS = 899_999_999
+
+
+@dataclass(frozen=True)
+class Packing:
+    """A prepared packing in the cache.
+
+    Attributes
+    ----------
+    key : str
+        :func:`vane_dem.scene.packing_key` of the scene.
+    data_file : Path
+        LAMMPS data file (grains type 1, vane spheres type 2).
+    stats : dict
+        Packing statistics (``phi``, ``coordination``, ``surface_height`` m,
+        ``vane_center_z`` m, ``n_grains``, ``n_deleted`` ...).
+    """
+
+    key: str
+    data_file: Path
+    stats: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class _Column:
+    """Where the grains are inserted (m) and how high the box is."""
+
+    dmax: float
+    radius: float
+    z_lo: float
+    z_hi: float
+    box_height: float
+
+    @classmethod
+    def of(cls, sc: Scene) -> _Column:
+        g, c, d = sc.grains, sc.cell, sc.grains.diameter
+        dmax = d * (1 + g.polydispersity)
+        rins = c.R - 0.5 * dmax - 0.05 * d
+        zlo = 0.5 * dmax + 0.05 * d
+        # tall enough for the count at <= 30 % volume fraction of the exclusion spheres
+        zhi = zlo + sc.n_grains * math.pi * dmax**3 / 6 / (0.30 * math.pi * rins**2) + dmax
+        return cls(dmax, rins, zlo, zhi, max(c.H, zhi + dmax))
+
+
+def cache_dir() -> Path:
+    """The packing cache: ``$VANE_DEM_CACHE`` or ``~/.cache/vane_dem/packings``."""
+    env = os.environ.get("VANE_DEM_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "vane_dem" / "packings"
+
+
+def cached_packing(sc: Scene) -> Packing | None:
+    """The cached packing of this scene, or None."""
+    key = packing_key(sc)
+    data, js = cache_dir() / f"{key}.data", cache_dir() / f"{key}.json"
+    if data.is_file() and js.is_file():
+        return Packing(key, data, json.loads(js.read_text()))
+    return None
+
+
+def prepare(sc: Scene, *, progress: bool = False, force: bool = False) -> Packing:
+    """Prepare (or fetch from the cache) the settled packing with the vane in place.
+
+    Parameters
+    ----------
+    sc : Scene
+    progress : bool
+        Show a tqdm bar of the settling (stderr, rank 0).
+    force : bool
+        Prepare again even if cached.
+
+    Raises
+    ------
+    InputError
+        The cache is not writable (before LAMMPS starts).
+    RunError
+        Too few grains inserted, no rest within ``numerics.settle_max_time``,
+        a vane that would touch the floor, or a LAMMPS failure.
+    """
+    if not force:
+        hit = cached_packing(sc)
+        if hit is not None:
+            return hit
+    try:
+        storage.check_writable(cache_dir() / "probe")
+    except OSError as exc:
+        raise InputError("VANE_DEM_CACHE", str(cache_dir()), f"packing cache not writable ({exc})") from None
+    with Lammps(sc) as lmp:
+        return _prepare(lmp, sc, progress)
+
+
+def _prepare(lmp: Lammps, sc: Scene, progress: bool) -> Packing:
+    col = _Column.of(sc)
+    stats = _pour(lmp, sc, col)
+    if sc.n_grains > 0:
+        stats.update(_settled(lmp, sc, col, progress))
+        zc = stats["surface_height"] - sc.vane.depth
+        if zc - sc.vane.H0 / 2 < 0.5 * col.dmax:
+            raise RunError(f"the settled packing is {stats['surface_height']:.4g} m high: the vane at vane.depth = "
+                           f"{sc.vane.depth:.4g} m would touch the floor; lower vane.depth or add grains")
+    else:
+        stats.update(settle_time=0.0, settle_ke=0.0, phi=0.0, surface_height=0.0)
+        zc = sc.cell.H / 2
+    stats["vane_center_z"] = zc
+    stats.update(_place_vane(lmp, sc, col, zc, progress))
+    stats["lammps_version"] = lmp.version()
+    key = packing_key(sc)
+    data = cache_dir() / f"{key}.data"
+    with storage.lammps_output(data, root=lmp.root) as tmp:
+        lmp.command(f"write_data {tmp} nocoeff")
+    if lmp.root:
+        storage.write_json(cache_dir() / f"{key}.json", stats)
+    return Packing(key, data, stats)
+
+
+def _pour(lmp: Lammps, sc: Scene, col: _Column) -> dict[str, Any]:
+    """Create the box and insert the grains; statistics of the insertion."""
+    g, n = sc.grains, sc.n_grains
+    PACK.run(lmp, {
+        **contact_variables(sc, col.box_height),
+        "rins": col.radius, "zins_lo": col.z_lo, "zins_hi": col.z_hi, "n_grains": n, "seed": sc.seed,
+        "seed2": (sc.seed * 7919) % _SEED_MODULUS + 1, "overlap": col.dmax * 1.001,
+        "d": float(g.diameter), "poly": float(g.polydispersity), "rho": float(g.density),
+    })
+    created = lmp.natoms()
+    # random insertion now and then gives up on a grain or two of a large count
+    # (seen: 19,999 of 20,000 at 30 % exclusion fraction); top up with a derived
+    # seed, deterministic for a given scene
+    for k in range(1, 4):
+        if created >= n:
+            break
+        TOPUP.run(lmp, count=n - created, seed=(sc.seed + 104729 * k) % _SEED_MODULUS + 1,
+                  overlap=col.dmax * 1.001, rho=float(g.density))
+        created = lmp.natoms()
+    if created != n:
+        raise RunError(f"asked for grains.count = {n} grains, LAMMPS inserted {created}: the insertion column "
+                       f"is too dense; lower grains.count / fill_height or raise cell.H")
+    return {"n_requested": n, "n_created": created, "key": packing_key(sc)}
+
+
+def _settled(lmp: Lammps, sc: Scene, col: _Column, progress: bool) -> dict[str, Any]:
+    """Let the poured grains settle; the surface height and bulk packing fraction."""
+    d, R = sc.grains.diameter, sc.cell.R
+    t_fall = math.sqrt(2 * col.z_hi / sc.gravity.g)
+    settle_time, settle_ke = settle(lmp, sc, sc.n_grains, 1.5 * t_fall, "settling", progress)
+    x, r, _ = lmp.gather()
+    surface = surface_height(x, r, d)
+    core = (np.hypot(x[:, 0], x[:, 1]) < R - 2 * d) & (x[:, 2] > 2 * d) & (x[:, 2] < surface - 2 * d)
+    vol_core = math.pi * (R - 2 * d) ** 2 * max(surface - 4 * d, 1e-30)
+    phi = float(np.sum(4 / 3 * math.pi * r[core] ** 3) / vol_core) if core.any() else float("nan")
+    return {"settle_time": settle_time, "settle_ke": settle_ke, "phi": phi, "surface_height": surface}
+
+
+def _place_vane(lmp: Lammps, sc: Scene, col: _Column, zc: float, progress: bool) -> dict[str, Any]:
+    """Create the vane spheres centred at height ``zc``, delete the grains they overlap, resettle."""
+    v, n = sc.vane, sc.n_grains
+    spheres = vane_spheres(sc)
+    for (x0, y0, z0) in spheres:
+        VANE_SPHERE.run(lmp, x=x0, y=y0, z=zc + z0)
+    VANE.run(lmp, {"vt": float(v.thickness), "vrho": float(v.density), "vcut": 0.5 * (col.dmax + v.thickness)})
+    stats: dict[str, Any] = {"vane_spheres": len(spheres), "n_grains": lmp.natoms() - len(spheres)}
+    stats["n_deleted"] = n - stats["n_grains"]
+    if n > 0:
+        # the grains resettle around the still vane; KE was disturbed by the deletion
+        stats["resettle_time"], _ = settle(lmp, sc, stats["n_grains"], 2e-3, "resettling", progress)
+        COORDINATION.run(lmp)
+        lmp.run(0, post=False)
+        stats["coordination"] = float(lmp.thermo()["c_zm"])
+    else:
+        stats["resettle_time"], stats["coordination"] = 0.0, 0.0
+    return stats
+
+
+def settle(lmp: Lammps, sc: Scene, n: int, t_min: float, label: str, progress: bool) -> tuple[float, float]:
+    """Run until the kinetic energy per grain is below ``settle_ke m g d`` (and at least ``t_min`` s).
+
+    Parameters
+    ----------
+    lmp : Lammps
+        An instance whose thermo yields ``c_kg`` and ``c_rg`` (J).
+    sc : Scene
+    n : int
+        Number of grains the energy is shared by.
+    t_min : float
+        Least simulated time, s.
+    label : str
+        Name of the phase, in the progress bar and in the error.
+    progress : bool
+        tqdm bar on stderr (rank 0).
+
+    Returns
+    -------
+    (time, ke)
+        Simulated time settled (s) and the final kinetic energy per grain (J).
+
+    Raises
+    ------
+    RunError
+        No rest within ``numerics.settle_max_time``.
+    """
+    from tqdm import tqdm
+
+    g = sc.grains
+    dt = timestep(sc)
+    ke_tol = sc.numerics.settle_ke * g.density * mean_grain_volume(g.diameter, g.polydispersity) * sc.gravity.g * g.diameter
+    chunk = max(100, int(round(5e-4 / dt)))
+    t, ke, first = 0.0, math.inf, True
+    bar = tqdm(total=sc.numerics.settle_max_time, desc=label, file=sys.stderr, mininterval=0.5,
+               disable=not progress or not lmp.root, leave=False,
+               bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s sim (at most) [{elapsed}{postfix}]")
+    try:
+        while t < sc.numerics.settle_max_time:
+            # the first chunk sets the fixes up; later ones continue it
+            lmp.run(chunk, pre=first, post=first)
+            first = False
+            th = lmp.thermo()
+            t += chunk * dt
+            ke = (th["c_kg"] + th["c_rg"]) / max(n, 1)
+            bar.update(chunk * dt)
+            bar.set_postfix(ke_ratio=f"{ke / ke_tol:.2g}")
+            if t >= t_min and ke < ke_tol:
+                return t, ke
+    finally:
+        bar.close()
+    raise RunError(f"{label}: the packing did not come to rest within numerics.settle_max_time = "
+                   f"{sc.numerics.settle_max_time} s (KE per grain {ke:.3g} J > {ke_tol:.3g} J); "
+                   f"raise numerics.settle_max_time or numerics.settle_ke, or lower grains.restitution")
+
+
+def surface_height(x: np.ndarray, r: np.ndarray, d: float) -> float:
+    """Free-surface height of a packing: median over 1.5 d columns of the top of the highest grain.
+
+    Parameters
+    ----------
+    x : ndarray (N, 3)
+        Grain centres, m.
+    r : ndarray (N,)
+        Grain radii, m.
+    d : float
+        Mean grain diameter, m.
+
+    Returns
+    -------
+    float
+        Height in m (0 for no grains).
+    """
+    if len(x) == 0:
+        return 0.0
+    cell = 1.5 * d
+    ij = np.floor(x[:, :2] / cell).astype(int)
+    tops: dict[tuple[int, int], float] = {}
+    for (i, j), top in zip(map(tuple, ij), x[:, 2] + r):
+        if top > tops.get((i, j), -math.inf):
+            tops[(i, j)] = top
+    return float(np.median(list(tops.values())))

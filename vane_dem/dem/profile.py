@@ -1,0 +1,200 @@
+"""How LAMMPS is launched here: the MPI library, the instance, ranks, versions.
+
+This is the *profile* of the DEM layer (what ASE calls a ``BaseProfile``): it
+knows how to start LAMMPS on this machine and how to talk to it, nothing about
+what a stage of the rheometer needs (that is :mod:`~vane_dem.dem.templates`).
+
+* The ``lammps`` wheel links against MPICH's ``libmpi.so.12``, which sits in
+  the environment's ``lib`` folder, outside the wheel's RPATH;
+  :func:`new_lammps` loads it globally first, so no user needs
+  ``LD_LIBRARY_PATH``.
+* Under MPI (``mpiexec -n 2 vane-dem run ...``, the ``mpiexec`` of the same
+  MPICH) every rank runs the same Python code, the LAMMPS instance spans all
+  ranks (``MPI_COMM_WORLD``), every LAMMPS command is collective, and only
+  rank 0 writes vane_dem's own files.
+* :class:`Lammps` turns LAMMPS's exceptions into :class:`RunError` with advice
+  naming the scene field to change.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.metadata
+import os
+import platform
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..errors import RunError
+from ..scene import Scene
+
+_MPI_LOADED = False
+
+
+def load_libmpi() -> None:
+    """Load MPICH's ``libmpi.so.12`` globally so that the lammps wheel finds it (once per process)."""
+    global _MPI_LOADED
+    if _MPI_LOADED:
+        return
+    try:
+        files = importlib.metadata.files("mpich") or []
+    except importlib.metadata.PackageNotFoundError:
+        files = []  # a LAMMPS built against a system MPI finds its own library
+    for f in files:
+        if str(f).endswith("libmpi.so.12"):
+            ctypes.CDLL(str(f.locate()), mode=ctypes.RTLD_GLOBAL)
+            break
+    _MPI_LOADED = True
+
+
+def new_lammps():
+    """Create a LAMMPS instance (on MPI_COMM_WORLD), quiet: no screen, no log."""
+    load_libmpi()
+    import lammps
+
+    return lammps.lammps(cmdargs=["-screen", "none", "-log", "none", "-nocite"])
+
+
+def mpi_rank() -> int:
+    """This process's MPI rank, known before LAMMPS starts (0 when serial)."""
+    for var in ("PMI_RANK", "OMPI_COMM_WORLD_RANK"):
+        if var in os.environ:
+            return int(os.environ[var])
+    return 0
+
+
+def provenance(lammps_version: int | None = None, nprocs: int = 1) -> dict[str, Any]:
+    """Versions of everything that shaped a record.
+
+    Parameters
+    ----------
+    lammps_version : int, optional
+        ``lammps.version()`` of the instance that ran (e.g. 20250722).
+    nprocs : int
+        MPI ranks the instance spanned.
+    """
+    vers = {}
+    for pkg in ("lammps", "mpich", "numpy", "h5py", "scipy"):
+        try:
+            vers[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            vers[pkg] = None
+    return {"vane_dem": __version__, "lammps_version": lammps_version, "packages": vers,
+            "python": platform.python_version(), "platform": platform.platform(), "mpi_ranks": nprocs}
+
+
+def explain(msg: str, sc: Scene) -> str:
+    """A LAMMPS error message turned into one line that says which scene field to change."""
+    msg = " ".join(msg.split())
+    if "Lost atoms" in msg:
+        return (f"LAMMPS lost atoms (grains left the cell: the packing exploded or escaped): {msg}. "
+                f"Lower numerics.dt_fraction (now {sc.numerics.dt_fraction}) or the drive (protocol.sigma0), or "
+                f"raise the hanging mass's inertia (atwood.pulley_radius, now {sc.atwood.pulley_radius:.3g} m). "
+                f"The record keeps the samples so far.")
+    if "Neighbor list overflow" in msg or "neigh_modify one" in msg:
+        return (f"LAMMPS neighbour list overflow: {msg}. Raise numerics.neigh_one (now {sc.numerics.neigh_one}), "
+                f"lower numerics.skin or grains.polydispersity, or check that the packing is not collapsing "
+                f"onto itself. The record keeps the samples so far.")
+    if "Out of range atoms" in msg or "Non-numeric" in msg or "nan" in msg.lower():
+        return f"LAMMPS failed, the dynamics diverged: {msg}. Lower numerics.dt_fraction."
+    return f"LAMMPS failed: {msg}"
+
+
+class Lammps:
+    """One LAMMPS instance for one scene; its errors become :class:`RunError` with advice.
+
+    Use as a context manager (the instance is closed on leaving).  Stages
+    (:class:`vane_dem.dem.templates.Stage`) record here which LAMMPS
+    variables are defined and which thermo columns the current
+    ``thermo_style`` yields, so that a stage can refuse to start without its
+    variables and :meth:`thermo` can refuse a missing column.
+
+    Parameters
+    ----------
+    sc : Scene
+        Used only to word the advice in error messages.
+
+    Attributes
+    ----------
+    rank, nprocs : int
+        This process's rank and the number of ranks the instance spans.
+    defined : set of str
+        Names of the LAMMPS variables defined so far.
+    thermo_columns : tuple of str
+        Keys :meth:`thermo` must find (set by the stage that set ``thermo_style``).
+    """
+
+    def __init__(self, sc: Scene):
+        self.sc = sc
+        self.lmp = new_lammps()
+        self.rank = self.lmp.extract_setting("world_rank")
+        self.nprocs = self.lmp.extract_setting("world_size")
+        self.defined: set[str] = set()
+        self.thermo_columns: tuple[str, ...] = ()
+
+    def __enter__(self) -> Lammps:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def root(self) -> bool:
+        """True on rank 0, the one that writes vane_dem's files."""
+        return self.rank == 0
+
+    def command(self, line: str) -> None:
+        """Execute one LAMMPS command (collective under MPI)."""
+        try:
+            self.lmp.command(line)
+        except Exception as exc:  # LAMMPS raises plain Exception subclasses
+            raise RunError(explain(str(exc), self.sc)) from None
+
+    def file(self, path: str | os.PathLike) -> None:
+        """Execute a LAMMPS input file."""
+        try:
+            self.lmp.file(str(path))
+        except Exception as exc:
+            raise RunError(explain(str(exc), self.sc)) from None
+
+    def run(self, nsteps: int, *, pre: bool = True, post: bool = True) -> None:
+        """``run nsteps``; ``pre=False`` skips the setup (only right after a run with no new fix in between)."""
+        self.command(f"run {nsteps}" + ("" if pre else " pre no") + ("" if post else " post no"))
+
+    def thermo(self) -> dict[str, float]:
+        """The thermo output of the last step run, checked to hold :attr:`thermo_columns`."""
+        th = dict(self.lmp.last_thermo())
+        missing = [k for k in self.thermo_columns if k not in th]
+        if missing:
+            raise RunError(f"LAMMPS thermo output lacks {', '.join(missing)} (has {', '.join(th)}): "
+                           f"the thermo_style of the input files and vane_dem.dem.templates disagree")
+        return th
+
+    def gather(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions (N, 3) m, radii (N,) m and types (N,) of all atoms, ordered by atom ID 1..N."""
+        n = self.lmp.get_natoms()
+        x = np.ctypeslib.as_array(self.lmp.gather_atoms("x", 1, 3)).reshape(n, 3).copy()
+        r = np.ctypeslib.as_array(self.lmp.gather_atoms("radius", 1, 1)).copy()
+        t = np.ctypeslib.as_array(self.lmp.gather_atoms("type", 0, 1)).copy()
+        return x, r, t
+
+    def natoms(self) -> int:
+        """Number of atoms in the box."""
+        return self.lmp.get_natoms()
+
+    def step(self) -> int:
+        """The current timestep number."""
+        return int(self.lmp.get_thermo("step"))
+
+    def version(self) -> int:
+        """The LAMMPS version as a number, e.g. 20250722."""
+        return self.lmp.version()
+
+    def close(self) -> None:
+        """Close the instance; a failure to close is not worth masking the error that led here."""
+        try:
+            self.lmp.close()
+        except Exception:
+            pass
