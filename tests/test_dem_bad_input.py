@@ -1,9 +1,10 @@
 """Bad input is refused in one line, exit code 2, before LAMMPS starts."""
 
+import dataclasses
+
 import pytest
 
-from vane_dem import cli
-from vane_dem import dem
+from vane_dem import cli, dem, scene
 from vane_dem.dem import profile
 
 GOOD_TINY = """
@@ -93,12 +94,21 @@ def _check(capsys, argv, field, calls):
     assert len(lines) == 1, err
     assert field in lines[0]
     assert not calls
+    return lines[0]
+
+
+#: every scene key a --set can name
+KNOWN_KEYS = {f"{sec}.{f.name}" for sec, cls in scene.SECTIONS.items() for f in dataclasses.fields(cls)} | {"seed"}
 
 
 @pytest.mark.parametrize("setting,field", SET_CASES)
 def test_bad_set(setting, field, capsys, no_lammps, tmp_path):
     extra = ["--set", "protocol.modulation_time=0.01"] if setting.startswith("atwood.frequency") else []
-    _check(capsys, ["run", "tiny", "--out", str(tmp_path / "x.h5"), "--set", setting, *extra], field, no_lammps)
+    line = _check(capsys, ["run", "tiny", "--out", str(tmp_path / "x.h5"), "--set", setting, *extra], field, no_lammps)
+    if setting.split("=")[0] in KNOWN_KEYS:
+        # a case on a real field must be refused for its value: after a rename of the
+        # field it would still pass, as an "unknown field", and test nothing
+        assert "unknown" not in line, line
 
 
 FILE_CASES = [
@@ -173,5 +183,9 @@ def test_resume_of_a_file_that_is_not_a_record(capsys, no_lammps, tmp_path):
     _check(capsys, ["run", "tiny", "--out", str(out), "--resume"], "--out", no_lammps)
 
 
-def test_input_table_is_large():
-    assert len(SET_CASES) + len(FILE_CASES) + 7 >= 25
+def test_the_guard_sits_where_lammps_starts(no_lammps, tmp_path, monkeypatch):
+    """Good input reaches the patched new_lammps: the refusals above are not vacuous."""
+    monkeypatch.setenv("VANE_DEM_CACHE", str(tmp_path))  # empty cache: prepare must start LAMMPS
+    with pytest.raises(AssertionError, match="must not start"):
+        dem.prepare(scene.load_scene("tiny"))
+    assert no_lammps == [1]
