@@ -122,19 +122,62 @@ def test_stress_ramp_finds_threshold(tmp_path):
     assert rec["time"][-1] < sc.duration
 
 
-@pytest.mark.slow
-def test_two_mpi_ranks_same_physics(tmp_path):
+# A 2-rank run against the serial one (tiny, sigma0 = 10, step load: the packing flows, then arrests near
+# gamma = 0.1).  MPI sums forces in another order, so the two part at round-off (1e-16) and the chaotic
+# dynamics amplifies that; the tolerances are the measured round-off sensitivity of this very run
+# (2026-12-14, this LAMMPS build): 10 serial runs, each with one grain moved by one ulp in x, changed
+# alpha and omega by at most 5e-12 (relative) over the first 4 samples (2 ms), growing about x100 per ms
+# after, and a 2-rank run without checkpoints stayed as close (<= 6e-13).  Early samples: within 1e-8
+# (that bound with a 2e3 margin for other builds and compilers).  The final strain (30 ms), set by the
+# chaotic transient, scattered with sigma = 4.1 % of its value over those 11 runs (max deviation 7.4 %):
+# within 4 sqrt(2) sigma = 23 % (two independent draws, 4 sigma).  Without checkpoints: with them, a
+# 2-rank run leaves the serial one far beyond these bounds (the xfail test below).
+EARLY_SAMPLES, EARLY_REL, FINAL_REL = 4, 1e-8, 0.23
+
+
+def _serial_and_two_ranks(tmp_path, **over):
     mpiexec = os.path.join(os.path.dirname(sys.executable), "mpiexec")
     dem.prepare(scene.load_scene("tiny"))
-    args = ["--set", "protocol.sigma0=10", "--set", "protocol.t_w=0.03", "--quiet"]
+    over = {"protocol.sigma0": 10.0, **over}
+    args = [a for k, v in over.items() for a in ("--set", f"{k}={v!r}")]
     exe = os.path.join(os.path.dirname(sys.executable), "vane-dem")
-    subprocess.run([mpiexec, "-n", "2", exe, "run", "tiny", "--out", str(tmp_path / "m2.h5"), *args], check=True)
-    _, serial = _record(tmp_path, "m1", **{"protocol.sigma0": 10.0, "protocol.t_w": 0.03})
+    subprocess.run([mpiexec, "-n", "2", exe, "run", "tiny", "--out", str(tmp_path / "m2.h5"), "--quiet", *args],
+                   check=True)
+    _, serial = _record(tmp_path, "m1", **over)
     par = storage.read_record(tmp_path / "m2.h5")
     assert par.status == "complete" and par.meta["provenance"]["mpi_ranks"] == 2
     assert len(par) == len(serial)
-    # chaotic dynamics: same physics statistically, not bit for bit
-    assert par["gamma"][-1] == pytest.approx(serial["gamma"][-1], rel=0.3)
+    return serial, par
+
+
+def _assert_early_samples_agree(serial, par):
+    for k in ("alpha", "omega"):
+        a, b = serial[k][:EARLY_SAMPLES], par[k][:EARLY_SAMPLES]
+        np.testing.assert_allclose(b, a, rtol=EARLY_REL, atol=0, err_msg=k)
+
+
+@pytest.mark.slow
+def test_two_mpi_ranks_same_physics(tmp_path):
+    serial, par = _serial_and_two_ranks(tmp_path, **{"protocol.t_w": 0.03, "numerics.checkpoint_interval": float("inf")})
+    _assert_early_samples_agree(serial, par)
+    assert serial["gamma"][-1] > 0.05  # it flowed: the comparison means something
+    assert par["gamma"][-1] == pytest.approx(serial["gamma"][-1], rel=FINAL_REL)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="under MPI, write_restart (each checkpoint) changes the state: omega moves by ~3e-3 "
+                          "at the next sample (serial: bit for bit unchanged)")
+def test_two_mpi_ranks_with_checkpoints_same_physics(tmp_path):
+    """Known defect, kept visible: a 2-rank run with checkpoints leaves the serial one at the first checkpoint.
+
+    Measured: 2e-3 relative in alpha at sample 2 (checkpoint after sample 1), the
+    round-off bound being 5e-12; ``write_restart`` alone, with no other part of a
+    checkpoint, does it.  Over 30 ms it ends 4 sigma away in final strain and 9 sigma
+    in kinetic energy.  When fixed, this XPASSes (strict): drop the marker.
+    """
+    serial, par = _serial_and_two_ranks(tmp_path, **{"protocol.t_w": 0.003, "numerics.checkpoint_interval": 0.0005})
+    _assert_early_samples_agree(serial, par)
 
 
 def test_lammps_drive_equals_numpy_drive(tmp_path):
