@@ -92,6 +92,10 @@ class VaneRun:
         Unwrapped vane angle and raw tip angle of the last sample, rad.
     setup_next : bool
         The next chunk must set the fixes up (the first, and the first after a checkpoint).
+    n_grains, n_atoms : int
+        Grains, and all atoms (grains and vane spheres), at the start.
+    dump_path : Path or None
+        The grain trajectory dump, if ``sampling.dump_interval`` > 0.
     """
 
     def __init__(self, lmp: Lammps, sc: Scene, out: Path, packing: Packing, start: Start):
