@@ -39,9 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from vane_dem import accuracy as acc
-from vane_dem import scene, storage
-from vane_dem.dem import engine
+from vane_dem import dem, scene, storage
+from vane_dem.study import accuracy as acc
 
 
 def variants(base: scene.Scene) -> list[acc.Variant]:
@@ -93,7 +92,7 @@ def variants(base: scene.Scene) -> list[acc.Variant]:
 
 
 # --------------------------------------------------------------------------
-# MPI launcher: a child process runs engine.run on every rank
+# MPI launcher: a child process runs dem.run on every rank
 
 
 def _mpi_runner(ranks: int, base_name: str, overrides: dict):
@@ -124,8 +123,8 @@ def _child(spec_path: str, out: str) -> None:
     raw["grains"]["fill_height"] = None
     raw["atwood"]["mass"] = None
     sc = scene.build_scene(raw, name=spec["name"])
-    pk = engine.Packing(spec["key"], Path(spec["data"]), spec["stats"])
-    engine.run(sc, out, packing=pk, overwrite=True)
+    pk = dem.Packing(spec["key"], Path(spec["data"]), spec["stats"])
+    dem.run(sc, out, packing=pk, overwrite=True)
 
 
 # --------------------------------------------------------------------------
@@ -141,14 +140,14 @@ def run_all(out: Path, scene_name: str, budget: float, only: list[str] | None) -
     results = json.loads(res_path.read_text())["results"] if res_path.exists() else []
     done = {r["name"] for r in results}
     t_start = time.perf_counter()
-    packings: dict[str, tuple[engine.Packing, float]] = {}
+    packings: dict[str, tuple[dem.Packing, float]] = {}
     memo: dict[str, dict] = {}  # identical scene + packing + layout: measured once per invocation
 
     def packing_for(sc):
         key = scene.packing_key(sc)
         if key not in packings:
             t0 = time.perf_counter()
-            pk = engine.prepare(sc)
+            pk = dem.prepare(sc)
             packings[key] = (pk, time.perf_counter() - t0)
         return packings[key]
 

@@ -1,7 +1,6 @@
 """The ``vane-dem theory`` commands: JSON keys, refusals, HDF5 trajectories, appendix figures."""
 
 import json
-import math
 import sys
 from pathlib import Path
 

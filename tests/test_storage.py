@@ -1,7 +1,6 @@
 """The one place that writes files: whole-or-nothing products and kill-proof records."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -19,7 +19,6 @@ Several cores: ``mpiexec -n 2 vane-dem run SCENE --out run.h5`` with the
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from .. import scene as scene_mod

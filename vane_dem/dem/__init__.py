@@ -43,8 +43,8 @@ from .checkpoint import checkpoint_dir, read_checkpoint, resume_plan
 from .contact import contact_variables
 from .observers import COLUMNS
 from .packing import Packing, cache_dir, cached_packing, prepare
-from .profile import mpi_rank, provenance
+from .profile import mpi_rank
 from .driven import run
 
 __all__ = ["COLUMNS", "Packing", "bare_cost", "cache_dir", "cached_packing", "checkpoint_dir", "contact_variables",
-           "drive", "mpi_rank", "prepare", "provenance", "read_checkpoint", "resume_plan", "run"]
+           "drive", "mpi_rank", "prepare", "read_checkpoint", "resume_plan", "run"]

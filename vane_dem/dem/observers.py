@@ -25,16 +25,15 @@ or :meth:`~Observer.fail` (with the exception) is called, in order.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from .. import storage
+from .. import provenance, storage
 from ..errors import RunError
 from ..scene import derive
+from ..progress import progress
 from .checkpoint import checkpoint_dir, write_checkpoint
-from .profile import provenance
 
 if TYPE_CHECKING:
     from .driven import Sample, VaneRun
@@ -125,7 +124,7 @@ class Recorder(Observer):
         return {
             "scene": sc.to_dict(),
             "derived": derive(sc).as_dict(),
-            "provenance": provenance(run.lmp.version(), run.lmp.nprocs),
+            "provenance": provenance.collect(scene=run.sc, lammps_version=run.lmp.version(), mpi_ranks=run.lmp.nprocs),
             "seed": sc.seed,
             "packing": run.packing.stats,
             "columns": COLUMN_DOC,
@@ -145,7 +144,7 @@ class Recorder(Observer):
 
     def fail(self, exc: BaseException) -> None:
         if self.writer is not None:
-            self.writer.set_status(f"failed: {exc}"[:500])
+            self.writer.set_status(storage.failure_status(exc))
             self.writer.close()
 
 
@@ -166,15 +165,13 @@ class Guards(Observer):
 
 
 class Progress(Observer):
-    """A tqdm bar on stderr (rank 0): simulated time, steps per second, ETA."""
+    """Progress on stderr (rank 0): simulated time and steps per second; a bar on a terminal, a line in a log."""
 
     def __init__(self, run: VaneRun, *, enabled: bool):
-        from tqdm import tqdm
-
         span = run.nsample * run.dt
-        self.bar = tqdm(total=run.n_samples * span, initial=run.start.samples * span, desc="run", file=sys.stderr,
-                        mininterval=0.5, disable=not enabled or not run.lmp.root,
-                        bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} s sim [{elapsed}<{remaining}{postfix}]")
+        self.bar = progress(total=run.n_samples * span, initial=run.start.samples * span, desc="run", unit="s sim",
+                            enabled=enabled and run.lmp.root,
+                            bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} s sim [{elapsed}<{remaining}{postfix}]")
         self.wall_start = time.perf_counter()
 
     def act(self, run: VaneRun, sample: Sample) -> None:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ import numpy as np
 
 from .. import storage
 from ..errors import InputError, RunError
+from ..progress import progress as progress_bar
 from ..scene import Scene, mean_grain_volume, packing_key, timestep, vane_spheres
 from .contact import contact_variables
 from .profile import Lammps
@@ -236,16 +236,14 @@ def settle(lmp: Lammps, sc: Scene, n: int, t_min: float, label: str, progress: b
     RunError
         No rest within ``numerics.settle_max_time``.
     """
-    from tqdm import tqdm
-
     g = sc.grains
     dt = timestep(sc)
     ke_tol = sc.numerics.settle_ke * g.density * mean_grain_volume(g.diameter, g.polydispersity) * sc.gravity.g * g.diameter
     chunk = max(100, int(round(5e-4 / dt)))
     t, ke, first = 0.0, math.inf, True
-    bar = tqdm(total=sc.numerics.settle_max_time, desc=label, file=sys.stderr, mininterval=0.5,
-               disable=not progress or not lmp.root, leave=False,
-               bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s sim (at most) [{elapsed}{postfix}]")
+    bar = progress_bar(total=sc.numerics.settle_max_time, desc=label, unit="s sim (at most)",
+                       enabled=progress and lmp.root, leave=False,
+                       bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s sim (at most) [{elapsed}{postfix}]")
     try:
         while t < sc.numerics.settle_max_time:
             # the first chunk sets the fixes up; later ones continue it

@@ -1,4 +1,4 @@
-"""How LAMMPS is launched here: the MPI library, the instance, ranks, versions.
+"""How LAMMPS is launched here: the MPI library, the instance, ranks (versions: :mod:`vane_dem.provenance`).
 
 This is the *profile* of the DEM layer (what ASE calls a ``BaseProfile``): it
 knows how to start LAMMPS on this machine and how to talk to it, nothing about
@@ -21,12 +21,9 @@ from __future__ import annotations
 import ctypes
 import importlib.metadata
 import os
-import platform
-from typing import Any
 
 import numpy as np
 
-from .. import __version__
 from ..errors import RunError
 from ..scene import Scene
 
@@ -63,26 +60,6 @@ def mpi_rank() -> int:
         if var in os.environ:
             return int(os.environ[var])
     return 0
-
-
-def provenance(lammps_version: int | None = None, nprocs: int = 1) -> dict[str, Any]:
-    """Versions of everything that shaped a record.
-
-    Parameters
-    ----------
-    lammps_version : int, optional
-        ``lammps.version()`` of the instance that ran (e.g. 20250722).
-    nprocs : int
-        MPI ranks the instance spanned.
-    """
-    vers = {}
-    for pkg in ("lammps", "mpich", "numpy", "h5py", "scipy"):
-        try:
-            vers[pkg] = importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            vers[pkg] = None
-    return {"vane_dem": __version__, "lammps_version": lammps_version, "packages": vers,
-            "python": platform.python_version(), "platform": platform.platform(), "mpi_ranks": nprocs}
 
 
 def explain(msg: str, sc: Scene) -> str:

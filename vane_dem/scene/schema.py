@@ -188,7 +188,7 @@ class Scene:
 
     @property
     def checkpoint_samples(self) -> int:
-        """Samples between checkpoints (0: no checkpoints); see :mod:`vane_dem.dem.engine`."""
+        """Samples between checkpoints (0: no checkpoints); see :mod:`vane_dem.dem.checkpoint`."""
         ci = self.numerics.checkpoint_interval
         if math.isinf(ci):
             return 0

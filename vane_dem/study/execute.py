@@ -23,6 +23,7 @@ from typing import Any, Callable
 
 from .. import scene as scene_mod
 from .. import storage
+from ..progress import progress as progress_bar
 from .plan import RunSpec
 from .results import RunInfo
 from .runner import Runner
@@ -109,9 +110,7 @@ def execute(runs: list[RunSpec], run_dir: Path, runner: Runner, packing, *, work
     if progress:
         sys.stderr.write(f"vane-dem study: {len(runs)} runs, {len(runs) - len(todo)} reused, {len(todo)} to run\n")
     if todo:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(todo), desc="runs", file=sys.stderr, disable=not progress, leave=True)
+        bar = progress_bar(total=len(todo), desc="runs", unit="runs", enabled=progress, fmt="g")
 
         def done(name: str, res: RunInfo) -> None:
             info[name] = res
