@@ -63,6 +63,10 @@ class SyntheticRunner:
         Modulated runs at this frequency (Hz) raise instead of writing a record.
     """
 
+    # records of a formula: no LAMMPS to initialise, nothing to pour
+    fresh_process = False
+    costly_prepare = False
+
     G: float = 2.0e4
     a: float = 10.0
     sigma_D: float = 10.0
@@ -136,3 +140,46 @@ class SyntheticRunner:
                                      round(scene.atwood.frequency * 1e3)])
         return {"time": t, "sigma": sigma, "gamma": tr.gamma + rng.normal(0.0, self.noise, len(t)),
                 "gamma_dot": tr.gamma_dot}
+
+
+@dataclass(frozen=True)
+class ScatteredRunner(SyntheticRunner):
+    """A :class:`SyntheticRunner` whose packings differ: each seed scales G, sigma_D and sigma_Y alike.
+
+    The factor is ``exp(scatter z)``, ``z`` a standard normal drawn from the
+    scene's seed: replicas at the same sigma0 / sigma_Y then sit at the same
+    sigma0 / sigma_D, so relative stresses cancel the packing's strength
+    (as they should in a DEM), while absolute ones would not.  The replicas
+    whose seed is in ``arrested_seeds`` are arrested: their modulated runs
+    answer like their hold (no secular drift).
+    """
+
+    scatter: float = 0.2
+    arrested_seeds: tuple[int, ...] = ()
+
+    def factor(self, seed: int) -> float:
+        return math.exp(self.scatter * np.random.default_rng([seed, 17]).standard_normal())
+
+    def for_seed(self, seed: int) -> SyntheticRunner:
+        k = self.factor(seed)
+        return SyntheticRunner(G=self.G * k, a=self.a, sigma_D=self.sigma_D * k, sigma_Y=self.sigma_Y * k,
+                               f_init=self.f_init, noise=self.noise, fail_freq=self.fail_freq)
+
+    def run(self, scene: Scene, out_path: str | os.PathLike, packing) -> None:
+        if scene.seed in self.arrested_seeds and scene.protocol.modulation_time > 0:
+            # an arrested packing: the tank moves, the strain is the hold's (the modulation does nothing)
+            from vane_dem import scene as scene_mod
+
+            hold = scene_mod.with_overrides(scene, {"protocol.t_w": scene.protocol.t_w + scene.protocol.modulation_time,
+                                                    "protocol.modulation_time": 0.0, "atwood.amplitude": 0.0})
+            self.for_seed(scene.seed).run(hold, out_path, packing)
+            rec = storage.read_record(out_path)
+            t = rec["time"]
+            sigma = dem.drive.applied_torque(scene, t) * scene.stress_per_torque
+            meta = {**rec.meta, "scene": scene.to_dict()}
+            cols = dict(rec.timeseries, sigma=sigma, torque_applied=sigma / scene.stress_per_torque)
+            with storage.RecordWriter(out_path, kind="dem_run", columns=COLUMNS, meta=meta, overwrite=True) as w:
+                w.append({k: cols[k] for k in COLUMNS})
+                w.set_status("complete")
+            return
+        self.for_seed(scene.seed).run(scene, out_path, packing)

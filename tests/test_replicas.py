@@ -80,7 +80,12 @@ def test_judge_statuses():
     ok = rp.judge("delta_exponent", rp.Interval(1.02, 0.9, 1.1, n=5), 1.0, tolerance=0.3, n_runs=20)
     assert ok.status == "agrees" and ok.ci == (0.9, 1.1) and ok.expected == 1.0
     bad = rp.judge("delta_exponent", rp.Interval(2.0, 1.7, 2.3, n=5), 1.0, tolerance=0.3, n_runs=20)
-    assert bad.status == "disagrees" and "excludes" in bad.why
+    assert bad.status == "disagrees" and "lies beyond" in bad.why
+    # a real but small deviation, measured precisely, is within the letter's leading order
+    small = rp.judge("omega_exponent", rp.Interval(1.005, 1.001, 1.009, n=3), 1.0, tolerance=0.3, n_runs=9)
+    assert small.status == "agrees"
+    edge = rp.judge("delta_exponent", rp.Interval(1.4, 1.2, 1.6, n=5), 1.0, tolerance=0.3, n_runs=20)
+    assert edge.status == "unresolved"
     wide = rp.judge("delta_exponent", rp.Interval(1.1, 0.2, 2.0, n=3), 1.0, tolerance=0.3, n_runs=9)
     assert wide.status == "unresolved"
     assert rp.judge("x", rp.Interval(1.0, math.nan, math.nan), 1.0, tolerance=0.3, n_runs=2).status == "unresolved"

@@ -276,29 +276,29 @@ def _num(x: float) -> float | None:
 
 def judge(name: str, iv: Interval, expected: float, *, tolerance: float, n_runs: int, log: bool = False,
           what: str = "") -> Claim:
-    """Compare an interval with the letter's value.
+    """Compare an interval with the letter's value, within a stated tolerance (an equivalence test).
 
-    ``disagrees`` when the interval excludes ``expected``; ``agrees`` when it
-    contains it and lies within ``expected +- tolerance`` (``log``: within a
-    factor ``exp(tolerance)``), so that agreement means the DEM could have
-    told otherwise; ``unresolved`` otherwise (too wide, or no interval).
+    The letter's claims are leading-order scalings: a drift exponent of 1.02
+    measured to +-0.005 does not contradict them, an exponent of 2 does.  So
+    the tolerance band ``expected +- tolerance`` (``log``: within a factor
+    ``exp(tolerance)``) says what counts as the same: ``agrees`` when the
+    whole interval lies inside the band, ``disagrees`` when it lies wholly
+    outside it, ``unresolved`` otherwise (it straddles an edge: too wide, or
+    no interval).
     """
     label = what or name
     out = dict(name=name, estimate=_num(iv.estimate), ci=(_num(iv.lo), _num(iv.hi)), expected=expected, n_runs=n_runs)
     if not iv.finite:
         return Claim(**out, status="unresolved", why=f"{label}: no interval ({iv.method or 'no data'})")
-    if not iv.contains(expected):
-        return Claim(**out, status="disagrees",
-                     why=f"{label} = {iv.estimate:.3g}, {100 * iv.level:.0f} % CI [{iv.lo:.3g}, {iv.hi:.3g}] "
-                         f"excludes {expected:g}")
     lo, hi = ((expected * math.exp(-tolerance), expected * math.exp(tolerance)) if log
               else (expected - tolerance, expected + tolerance))
+    txt = f"{label} = {iv.estimate:.3g}, {100 * iv.level:.0f} % CI [{iv.lo:.3g}, {iv.hi:.3g}]"
     if lo <= iv.lo and iv.hi <= hi:
-        return Claim(**out, status="agrees", why=f"{label} = {iv.estimate:.3g}, CI [{iv.lo:.3g}, {iv.hi:.3g}] "
-                                                 f"contains {expected:g} and lies within [{lo:.3g}, {hi:.3g}]")
-    return Claim(**out, status="unresolved",
-                 why=f"{label}: CI [{iv.lo:.3g}, {iv.hi:.3g}] contains {expected:g} but is wider than "
-                     f"[{lo:.3g}, {hi:.3g}]: more replicas or periods needed")
+        return Claim(**out, status="agrees", why=f"{txt} lies within [{lo:.3g}, {hi:.3g}] around {expected:g}")
+    if iv.hi < lo or iv.lo > hi:
+        return Claim(**out, status="disagrees", why=f"{txt} lies beyond [{lo:.3g}, {hi:.3g}] around {expected:g}")
+    return Claim(**out, status="unresolved", why=f"{txt} straddles the edge of [{lo:.3g}, {hi:.3g}] around "
+                                                 f"{expected:g}: more replicas or periods needed")
 
 
 def judge_no_threshold(fraction: Interval, delta: float) -> Claim:

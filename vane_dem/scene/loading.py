@@ -123,6 +123,10 @@ def apply_override(raw: dict, key: str, value: Any) -> None:
         if not isinstance(raw["study"], dict):
             raise InputError("study", raw["study"], "must be a table")
         raw["study"][parts[1]] = value
+        # absolute and relative mean stresses are two spellings of one field: setting one drops the other
+        other = {"sigma0": "sigma0_fraction", "sigma0_fraction": "sigma0"}.get(parts[1])
+        if other:
+            raw["study"].pop(other, None)
         return
     if len(parts) != 2 or parts[0] not in SECTIONS:
         raise InputError(key, value, f"unknown scene key; use section.field with section in {sorted(SECTIONS)} or 'seed'")

@@ -18,6 +18,7 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -26,7 +27,7 @@ from .. import storage
 from ..progress import progress as progress_bar
 from .plan import RunSpec
 from .results import RunInfo
-from .runner import Runner
+from .runner import Runner, costly_prepare, fresh_process
 
 
 def record_path(run_dir: Path, run: RunSpec) -> Path:
@@ -55,21 +56,33 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any) -> RunI
         return RunInfo(False, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
 
 
-def _dask(todo: list[RunSpec], run_dir: Path, runner: Runner, packing, scheduler: str, done: Callable) -> None:
+@dataclass(frozen=True)
+class Job:
+    """One run to do: its key (``<replica folder>/<name>`` or the name), plan entry, record path and packing."""
+
+    key: str
+    run: RunSpec
+    path: Path
+    packing: Any
+
+
+def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> None:
     from dask.distributed import Client, as_completed as dask_completed
 
     with Client(scheduler) as client:
-        futs = {client.submit(run_one, runner, r.scene, str(record_path(run_dir, r)), packing, pure=False,
-                              key=f"vane-dem-{r.name}-{os.getpid()}-{time.time_ns()}"): r.name for r in todo}
+        futs = {client.submit(run_one, runner, j.run.scene, str(j.path), j.packing, pure=False,
+                              key=f"vane-dem-{j.key.replace('/', '-')}-{os.getpid()}-{time.time_ns()}"): j.key
+                for j in todo}
         for fut in dask_completed(futs):
             done(futs[fut], fut.result())
 
 
-def _local(todo: list[RunSpec], run_dir: Path, runner: Runner, packing, workers: int | None, done: Callable) -> None:
+def _local(todo: list[Job], runner: Runner, workers: int | None, done: Callable) -> None:
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     # spawn: a forked child would inherit the parent's initialised MPI/LAMMPS state
-    with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), max_tasks_per_child=1) as ex:
-        futs = {ex.submit(run_one, runner, r.scene, str(record_path(run_dir, r)), packing): r.name for r in todo}
+    with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"),
+                             max_tasks_per_child=1 if fresh_process(runner) else None) as ex:
+        futs = {ex.submit(run_one, runner, j.run.scene, str(j.path), j.packing): j.key for j in todo}
         for fut in as_completed(futs):
             done(futs[fut], fut.result())
 
@@ -92,36 +105,68 @@ def execute(runs: list[RunSpec], run_dir: Path, runner: Runner, packing, *, work
     scheduler : str, optional
         Dask scheduler address; the runs go there instead.
     progress : bool
-        A tqdm bar of the runs on stderr.
+        Progress of the runs on stderr.
 
     Returns
     -------
     dict
         ``{name: RunInfo}`` in the order of ``runs``.
     """
-    run_dir.mkdir(parents=True, exist_ok=True)
+    jobs = [Job(r.name, r, record_path(run_dir, r), packing) for r in runs]
+    return execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress)
+
+
+def execute_jobs(jobs: list[Job], runner: Runner, *, workers: int | None = None, scheduler: str | None = None,
+                 progress: bool = True) -> dict[str, RunInfo]:
+    """Run the jobs whose record is not already complete, all in one pool (e.g. every replica's runs at once).
+
+    Returns ``{job key: RunInfo}`` in the order of ``jobs``; see :func:`execute`.
+    """
     info: dict[str, RunInfo] = {}
     todo = []
-    for r in runs:
-        if reusable(record_path(run_dir, r), r.scene):
-            info[r.name] = RunInfo(True, True, 0.0, None)
+    for j in jobs:
+        if reusable(j.path, j.run.scene):
+            info[j.key] = RunInfo(True, True, 0.0, None)
         else:
-            todo.append(r)
+            j.path.parent.mkdir(parents=True, exist_ok=True)
+            todo.append(j)
     if progress:
-        sys.stderr.write(f"vane-dem study: {len(runs)} runs, {len(runs) - len(todo)} reused, {len(todo)} to run\n")
+        sys.stderr.write(f"vane-dem study: {len(jobs)} runs, {len(jobs) - len(todo)} reused, {len(todo)} to run\n")
     if todo:
         bar = progress_bar(total=len(todo), desc="runs", unit="runs", enabled=progress, fmt="g")
 
-        def done(name: str, res: RunInfo) -> None:
-            info[name] = res
+        def done(key: str, res: RunInfo) -> None:
+            info[key] = res
             bar.update(1)
-            bar.set_postfix_str(f"{name} {'ok' if res.ok else 'FAILED'} ({res.wall_s:.0f} s)")
+            bar.set_postfix_str(f"{key} {'ok' if res.ok else 'FAILED'} ({res.wall_s:.0f} s)")
 
         try:
             if scheduler:
-                _dask(todo, run_dir, runner, packing, scheduler, done)
+                _dask(todo, runner, scheduler, done)
             else:
-                _local(todo, run_dir, runner, packing, workers, done)
+                _local(todo, runner, workers, done)
         finally:
             bar.close()
-    return {r.name: info[r.name] for r in runs}
+    return {j.key: info[j.key] for j in jobs}
+
+
+def prepare_one(runner: Runner, sc: scene_mod.Scene) -> Any:
+    """Worker body: what every run of ``sc``'s replica starts from (a packing)."""
+    return runner.prepare(sc, progress=False)
+
+
+def prepare_all(runner: Runner, scenes: list[scene_mod.Scene], *, workers: int | None = None,
+                scheduler: str | None = None, progress: bool = True) -> list[Any]:
+    """Prepare every replica's packing, in parallel like the runs (one alone: here, with its progress)."""
+    if len(scenes) == 1 or not costly_prepare(runner):
+        return [runner.prepare(sc, progress=progress) for sc in scenes]
+    if progress:
+        sys.stderr.write(f"vane-dem study: preparing {len(scenes)} packings\n")
+    if scheduler:
+        from dask.distributed import Client
+
+        with Client(scheduler) as client:
+            return client.gather([client.submit(prepare_one, runner, sc, pure=False) for sc in scenes])
+    n = max(1, min(workers or os.cpu_count() or 1, len(scenes)))
+    with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), max_tasks_per_child=1) as ex:
+        return list(ex.map(prepare_one, [runner] * len(scenes), scenes))

@@ -8,18 +8,35 @@ import time
 from pathlib import Path
 
 from .. import scene as scene_mod
-from .. import storage
-from ..errors import InputError
 from .analyse import analyse
 from .execute import execute
 from .plan import plan
 from .products import write_all
+from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
+from .replicated import check_out, is_replicated, run_replicated
+from .replicated_products import interval_json, verdict_json, verdict_markdown
 from .runner import LammpsRunner, Runner
 from .spec import StudySpec
 
 
+def _one_packing(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner, *, figures: bool, **kw) -> dict:
+    """The study of one packing; its summary and report gain the (unresolved, one-replica) verdict."""
+    runs = plan(sc, spec)
+    t0 = time.perf_counter()
+    packing = runner.prepare(sc, progress=kw["progress"])  # once, in this process: every run starts from it
+    info = execute(runs, out / "runs", runner, packing, **kw)
+    res = analyse(sc, spec, runs, out / "runs", info, runs_wall_s=time.perf_counter() - t0)
+    agg = aggregate(spec, [ReplicaOutcome(0, sc.seed, res, inphase_modulus(res))])
+    verdict = verdict_json(agg)
+    extra = {"replicas": 1, "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation "
+                                                                             "frequency, median over the runs"),
+             "verdict": verdict}
+    return write_all(res, out, extra=extra, preface="\n".join(verdict_markdown(verdict)) + "\n", figures=figures)
+
+
 def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, *, runner: Runner | None = None,
-              workers: int | None = None, scheduler: str | None = None, progress: bool = True) -> dict:
+              workers: int | None = None, scheduler: str | None = None, progress: bool = True,
+              figures: bool = True) -> dict:
     """Run (or resume) a study and write every product into ``out_dir``.
 
     Parameters
@@ -42,6 +59,8 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
         Dask scheduler address: the runs go there instead.
     progress : bool
         Progress on stderr.
+    figures : bool
+        Draw the figures (False: the numbers alone, quicker).
 
     Returns
     -------
@@ -56,16 +75,14 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
     """
     runner = runner if runner is not None else LammpsRunner()
     out = Path(out_dir)
-    try:
-        storage.check_writable(out / "summary.json")
-    except OSError as exc:
-        raise InputError("--out", str(out), f"cannot write there ({exc})") from None
-    runs = plan(sc, spec)
+    check_out(out)
     t0 = time.perf_counter()
-    packing = runner.prepare(sc, progress=progress)  # once, in this process: every run starts from it
-    info = execute(runs, out / "runs", runner, packing, workers=workers, scheduler=scheduler, progress=progress)
-    res = analyse(sc, spec, runs, out / "runs", info, runs_wall_s=time.perf_counter() - t0)
-    summary = write_all(res, out)
+    if is_replicated(spec):
+        summary = run_replicated(sc, spec, out, runner, workers=workers, scheduler=scheduler, progress=progress,
+                                 figures=figures)
+    else:
+        summary = _one_packing(sc, spec, out, runner, workers=workers, scheduler=scheduler, progress=progress,
+                               figures=figures)
     if progress:
         sys.stderr.write(f"vane-dem study: wrote {out / 'report.md'} ({time.perf_counter() - t0:.0f} s)\n")
     return summary

@@ -38,6 +38,11 @@ class RunSpec:
         Modulation amplitude (Pa) and frequency (Hz); 0 without modulation.
     scene : Scene
         The scene the run executes.
+    level : float
+        The sigma0 level as the study names it (a fraction of sigma_Y, or Pa);
+        what groups the runs of different replicas.
+    delta_key : float
+        delta as the study names it (a fraction of sigma0, or Pa).
     """
 
     name: str
@@ -46,6 +51,8 @@ class RunSpec:
     delta: float
     freq: float
     scene: scene_mod.Scene
+    level: float = 0.0
+    delta_key: float = 0.0
 
 
 def tag(x: float) -> str:
@@ -63,29 +70,47 @@ def f0_group(sigma0: float) -> str:
     return f"s{tag(sigma0)}"
 
 
+def ramp_run(sc: scene_mod.Scene, spec: StudySpec) -> RunSpec:
+    """The threshold ramp: up to ``threshold_sigma_max``, stopped at ``threshold_strain``."""
+    return RunSpec(RAMP, RAMP, spec.threshold_sigma_max, 0.0, 0.0, scene_mod.with_overrides(sc, {
+        "protocol.sigma0": spec.threshold_sigma_max, "protocol.ramp_rate": spec.threshold_ramp_rate,
+        "protocol.t_w": 0.0, "protocol.modulation_time": 0.0, "protocol.stop_strain": spec.threshold_strain,
+        "atwood.amplitude": 0.0}))
+
+
+def check_amplitudes(sc: scene_mod.Scene, spec: StudySpec, sigma0_max: float) -> None:
+    """Refuse, before anything runs, a point whose delta needs the mass out of the water at ``sigma0_max`` (Pa)."""
+    for d, f in spec.points:
+        delta = d * sigma0_max if spec.delta_fraction else d
+        amp = dem.drive.tank_amplitude(sc, delta)
+        if amp >= sc.atwood.immersion:
+            raise InputError("study.points", [d, f], f"delta = {delta:.4g} Pa needs atwood.amplitude = {amp:.3g} m, "
+                                                     f"beyond atwood.immersion = {sc.atwood.immersion:g} m; raise "
+                                                     f"atwood.area or atwood.immersion")
+
+
 def plan(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
     """Every run of the study, validated: an impossible point is refused before anything runs.
+
+    With relative stresses not yet resolved (:func:`vane_dem.study.spec.resolve`)
+    the plan is the threshold ramp alone.
 
     Raises
     ------
     InputError
         When a point's delta needs a tank amplitude beyond ``atwood.immersion``.
     """
-    runs = [RunSpec(RAMP, RAMP, spec.threshold_sigma_max, 0.0, 0.0, scene_mod.with_overrides(sc, {
-        "protocol.sigma0": spec.threshold_sigma_max, "protocol.ramp_rate": spec.threshold_ramp_rate,
-        "protocol.t_w": 0.0, "protocol.modulation_time": 0.0, "protocol.stop_strain": spec.threshold_strain,
-        "atwood.amplitude": 0.0}))]
-    for s0 in spec.sigma0:
+    runs = [ramp_run(sc, spec)]
+    for s0, level in zip(spec.sigma0, spec.levels()):
         runs.append(RunSpec(creep_name(s0), CREEP, s0, 0.0, 0.0, scene_mod.with_overrides(sc, {
             "protocol.sigma0": s0, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
-            "protocol.stop_strain": 0.0, "atwood.amplitude": 0.0})))
-        for d, f in spec.points:
+            "protocol.stop_strain": 0.0, "atwood.amplitude": 0.0}), level=level))
+        check_amplitudes(sc, spec, s0)
+        for dk, f in spec.points:
+            d = dk * s0 if spec.delta_fraction else dk
             amp = dem.drive.tank_amplitude(sc, d)
-            if amp >= sc.atwood.immersion:
-                raise InputError("study.points", [d, f], f"delta = {d:g} Pa needs atwood.amplitude = {amp:.3g} m, beyond "
-                                                         f"atwood.immersion = {sc.atwood.immersion:g} m; raise atwood.area "
-                                                         f"or atwood.immersion")
             runs.append(RunSpec(f"mod_s{tag(s0)}_d{tag(d)}_f{tag(f)}", MODULATED, s0, d, f, scene_mod.with_overrides(sc, {
                 "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": spec.modulation_time,
-                "protocol.stop_strain": 0.0, "atwood.amplitude": amp, "atwood.frequency": f})))
+                "protocol.stop_strain": 0.0, "atwood.amplitude": amp, "atwood.frequency": f}), level=level,
+                delta_key=dk))
     return runs

@@ -16,7 +16,7 @@ from .. import storage
 from . import figures
 from .report import render_markdown
 from .results import StudyResults
-from .summary import study_tree, summary_json
+from .summary import finite_or_none, study_tree, summary_json
 
 CSV_UNITS = {"time": "s", "torque": "N m", "angle": "rad", "shear_stress": "Pa", "shear_strain": "1",
              "shear_rate": "1/s"}
@@ -55,13 +55,24 @@ def write_figures(res: StudyResults, out: Path) -> list[Path]:
     return paths
 
 
-def write_all(res: StudyResults, out: str | Path) -> dict:
-    """Write every product of a study into ``out``; return the summary (as in summary.json)."""
+def write_all(res: StudyResults, out: str | Path, *, extra: dict | None = None, preface: str = "",
+              figures: bool = True) -> dict:
+    """Write every product of a study into ``out``; return the summary (as in summary.json).
+
+    ``extra`` keys are added to the summary (the verdict of a one-packing
+    study); ``preface`` is Markdown put after the report's title (its verdict table);
+    ``figures=False`` skips the figures (a quick analysis).
+    """
     out = Path(out)
-    summary = summary_json(res)
+    summary = finite_or_none({**summary_json(res), **(extra or {})})
     write_csvs(res, out)
-    write_figures(res, out)
+    if figures:
+        write_figures(res, out)
     storage.write_tree(out / "study.h5", study_tree(res))
     storage.write_json(out / "summary.json", summary)
-    storage.write_text(out / "report.md", render_markdown(res))
+    report = render_markdown(res)
+    if preface:
+        title, _, rest = report.partition("\n")
+        report = f"{title}\n\n{preface}{rest}"
+    storage.write_text(out / "report.md", report)
     return summary

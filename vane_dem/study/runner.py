@@ -11,6 +11,10 @@ A runner has two methods:
 
 Runs execute in other processes (spawned workers, Dask workers), so a runner
 must be picklable: an instance of a module-level class whose fields pickle.
+Two optional attributes say what the runner costs: ``fresh_process`` (a run
+needs a process of its own, as LAMMPS and MPI are initialised once per
+process; default True) and ``costly_prepare`` (preparing is worth farming out
+to the workers, as pouring a packing is; default True).
 :class:`LammpsRunner` is the default; tests drive the whole study with a
 synthetic runner that writes records of the fluidity model instead.
 
@@ -43,9 +47,22 @@ class Runner(Protocol):
         """Write a complete record of ``scene`` to ``out_path``, or raise."""
 
 
+def fresh_process(runner: Runner) -> bool:
+    """Whether each run needs a fresh worker process (the default: yes)."""
+    return bool(getattr(runner, "fresh_process", True))
+
+
+def costly_prepare(runner: Runner) -> bool:
+    """Whether preparing goes to the workers, in parallel (the default: yes)."""
+    return bool(getattr(runner, "costly_prepare", True))
+
+
 @dataclass(frozen=True)
 class LammpsRunner:
     """The DEM: :func:`vane_dem.dem.prepare` once, :func:`vane_dem.dem.run` per run (one rank per process)."""
+
+    fresh_process = True  # LAMMPS and MPI are initialised once per process
+    costly_prepare = True  # pouring and settling a packing takes as long as a run
 
     def prepare(self, scene: scene_mod.Scene, *, progress: bool = False):
         """Pour, settle and place the vane (cached by content and seed); the :class:`vane_dem.dem.Packing`."""

@@ -13,12 +13,25 @@
     fit_skip = 0.01                      # s after the load left out of the fluidity fit (default t_w / 4)
     events_threshold = 0.05              # D2min event threshold, d^2 (only with sampling.dump_interval > 0)
     events_lag = 2                       # D2min window, dump frames
+
+Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
+
+    replicas = 4                 # independent packings, seeds derived from the scene's seed
+    sigma0_fraction = [0.4, 0.6] # sigma0 / sigma_Y of each replica's own packing (instead of sigma0)
+    delta_fraction = true        # the points give delta / sigma0 instead of delta in Pa
+    target_ci = 0.3              # a drifting run's excess drift known to +-30 %
+    exponent_tolerance = 0.3     # an exponent agrees within +-0.3 of the letter's value
+    ratio_tolerance = 2.0        # a ratio agrees within a factor 2 of 1
+
+With ``sigma0_fraction`` the threshold ramp runs first on every replica,
+and each replica's holds and modulated runs are planned from its own
+sigma_Y; ``threshold_sigma_max`` must then be given.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any, Mapping
 
 from .. import scene as scene_mod
@@ -26,7 +39,9 @@ from ..errors import InputError, require_int, require_positive
 
 #: the fields a ``[study]`` table may hold
 STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
-              "threshold_strain", "fit_skip", "events_threshold", "events_lag")
+              "threshold_strain", "fit_skip", "events_threshold", "events_lag", "replicas", "sigma0_fraction",
+              "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance")
+MAX_REPLICAS = 256
 
 
 @dataclass(frozen=True)
@@ -55,6 +70,18 @@ class StudySpec:
         D2min event threshold, in squared grain diameters.
     events_lag : int
         D2min window, dump frames.
+    replicas : int
+        Independent packings (replica 0 is the scene's own seed).
+    sigma0_fraction : tuple of float or None
+        sigma0 / sigma_Y levels, each replica at its own sigma_Y; :attr:`sigma0`
+        is then empty until :func:`resolve` fills it for one replica.
+    delta_fraction : bool
+        The points' first number is delta / sigma0, not delta in Pa.
+    target_ci : float
+        Relative half-width a drifting run's excess drift must reach.
+    exponent_tolerance, ratio_tolerance : float
+        How close an exponent (absolute) or a ratio (factor) must be to the
+        letter's value for the verdict ``agrees``.
     """
 
     sigma0: tuple[float, ...]
@@ -67,13 +94,49 @@ class StudySpec:
     fit_skip: float = 0.0
     events_threshold: float = 0.05
     events_lag: int = 2
+    replicas: int = 1
+    sigma0_fraction: tuple[float, ...] | None = None
+    delta_fraction: bool = False
+    target_ci: float = 0.3
+    exponent_tolerance: float = 0.3
+    ratio_tolerance: float = 2.0
+
+    @property
+    def relative(self) -> bool:
+        """sigma0 is set per replica from its own sigma_Y."""
+        return self.sigma0_fraction is not None
+
+    def levels(self) -> tuple[float, ...]:
+        """The sigma0 levels as the study names them: fractions of sigma_Y, or Pa."""
+        return self.sigma0_fraction if self.relative else self.sigma0
 
     def as_dict(self) -> dict:
         """The table as plain JSON data (lists, not tuples)."""
         d = asdict(self)
         d["sigma0"] = list(self.sigma0)
         d["points"] = [list(p) for p in self.points]
+        d["sigma0_fraction"] = None if self.sigma0_fraction is None else list(self.sigma0_fraction)
         return d
+
+
+def resolve(spec: StudySpec, sigma_Y: float) -> StudySpec:
+    """The spec of one replica whose packing yields at ``sigma_Y`` (Pa): absolute sigma0 levels.
+
+    Raises
+    ------
+    InputError
+        When a point's delta (in Pa) is not below that replica's smallest sigma0.
+    """
+    if not spec.relative:
+        return spec
+    sigma0 = tuple(f * sigma_Y for f in spec.sigma0_fraction)
+    if not spec.delta_fraction:
+        for d, f in spec.points:
+            if d >= min(sigma0):
+                raise InputError("study.points", [d, f], f"delta = {d:g} Pa is not below this replica's smallest "
+                                                         f"sigma0 = {min(sigma0):.4g} Pa (sigma_Y = {sigma_Y:.4g} Pa); "
+                                                         f"give delta as a fraction (delta_fraction = true)")
+    return replace(spec, sigma0=sigma0)
 
 
 def _sigma0(raw: Mapping[str, Any]) -> tuple[float, ...]:
@@ -97,17 +160,50 @@ def _points(raw: Mapping[str, Any]) -> tuple[tuple[float, float], ...]:
     return points
 
 
-def _check_points(sc: scene_mod.Scene, sigma0: tuple[float, ...], points, tm: float) -> None:
-    """Refuse a point the drift estimate or the sampling cannot resolve."""
+def _check_points(sc: scene_mod.Scene, sigma0: tuple[float, ...], points, tm: float, delta_fraction: bool) -> None:
+    """Refuse a point the drift estimate or the sampling cannot resolve, or whose delta reaches sigma0."""
     for d, f in points:
+        if delta_fraction:
+            if d >= 1:
+                raise InputError("study.points", [d, f], "delta / sigma0 must be < 1 (delta_fraction = true)")
+        elif sigma0 and d >= min(sigma0):
+            raise InputError("study.points", [d, f], f"delta must stay below every sigma0 (min {min(sigma0):g} Pa)")
         if tm * f < 8:
             raise InputError("study.modulation_time", tm, f"holds {tm * f:.3g} periods at {f:g} Hz; the drift estimate "
                                                           f"needs >= 8 whole periods (lengthen it or raise the frequency)")
         if 1.0 / f < 4 * sc.sampling.interval:
             raise InputError("study.points", [d, f], f"period {1 / f:.3g} s is under 4 samples of sampling.interval = "
                                                      f"{sc.sampling.interval:g} s; shorten the interval")
-        if d >= min(sigma0):
-            raise InputError("study.points", [d, f], f"delta must stay below every sigma0 (min {min(sigma0):g} Pa)")
+
+
+def _levels(raw: Mapping[str, Any]) -> tuple[tuple[float, ...], tuple[float, ...] | None]:
+    """(sigma0 in Pa, or empty; sigma0 / sigma_Y fractions, or None): exactly one of the two is given."""
+    if ("sigma0" in raw) == ("sigma0_fraction" in raw):
+        raise InputError("study.sigma0", raw.get("sigma0", raw.get("sigma0_fraction")),
+                         "give either sigma0 (Pa) or sigma0_fraction (of each replica's sigma_Y), not both or neither")
+    if "sigma0" in raw:
+        return _sigma0(raw), None
+    fr = raw["sigma0_fraction"]
+    if not isinstance(fr, list) or not fr:
+        raise InputError("study.sigma0_fraction", fr, "must be a non-empty list of sigma0 / sigma_Y in (0, 1)")
+    fracs = tuple(require_positive(f"study.sigma0_fraction[{i}]", v) for i, v in enumerate(fr))
+    if len(set(fracs)) != len(fracs) or max(fracs) >= 1:
+        raise InputError("study.sigma0_fraction", fr, "must hold distinct values in (0, 1): below each packing's threshold")
+    return (), fracs
+
+
+def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """The replica and verdict fields of the table."""
+    dfrac = raw.get("delta_fraction", False)
+    if not isinstance(dfrac, bool):
+        raise InputError("study.delta_fraction", dfrac, "must be true or false")
+    tol = require_positive("study.ratio_tolerance", raw.get("ratio_tolerance", 2.0))
+    if tol <= 1:
+        raise InputError("study.ratio_tolerance", tol, "must be a factor > 1")
+    return {"replicas": require_int("study.replicas", raw.get("replicas", 1), lo=1, hi=MAX_REPLICAS),
+            "delta_fraction": dfrac, "ratio_tolerance": tol,
+            "target_ci": require_positive("study.target_ci", raw.get("target_ci", 0.3)),
+            "exponent_tolerance": require_positive("study.exponent_tolerance", raw.get("exponent_tolerance", 0.3))}
 
 
 def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
@@ -133,23 +229,27 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
     for k in raw:
         if k not in STUDY_KEYS:
             raise InputError(f"study.{k}", raw[k], f"unknown field of [study]; known: {', '.join(STUDY_KEYS)}")
-    sigma0 = _sigma0(raw)
+    sigma0, fractions = _levels(raw)
+    opts = _verdict_options(raw)
     points = _points(raw)
     t_w = require_positive("study.t_w", raw.get("t_w", sc.protocol.t_w), allow_zero=True)
     tm = require_positive("study.modulation_time", raw.get("modulation_time", sc.protocol.modulation_time))
     rr = require_positive("study.threshold_ramp_rate", raw.get("threshold_ramp_rate", 1000.0))
-    smax = require_positive("study.threshold_sigma_max", raw.get("threshold_sigma_max", 10.0 * max(sigma0)))
+    if fractions is not None and "threshold_sigma_max" not in raw:
+        raise InputError("study.threshold_sigma_max", None, "is required with sigma0_fraction (the ramp's ceiling, "
+                                                            "Pa, above every replica's sigma_Y)")
+    smax = require_positive("study.threshold_sigma_max", raw.get("threshold_sigma_max", 10.0 * max(sigma0 or (1.0,))))
     strain = require_positive("study.threshold_strain", raw.get("threshold_strain", 0.01))
     skip = require_positive("study.fit_skip", raw.get("fit_skip", 0.25 * t_w), allow_zero=True)
     if skip >= t_w + 0.5 * tm:
         raise InputError("study.fit_skip", skip, f"must be shorter than t_w + modulation_time / 2 = {t_w + 0.5 * tm:g} s "
                                                  "(the fit needs the modulated part of the records)")
-    _check_points(sc, sigma0, points, tm)
-    if smax <= max(sigma0):
+    _check_points(sc, sigma0, points, tm, opts["delta_fraction"])
+    if sigma0 and smax <= max(sigma0):
         raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
     ev_thr = require_positive("study.events_threshold", raw.get("events_threshold", 0.05))
     ev_lag = require_int("study.events_lag", raw.get("events_lag", 2), lo=1)
-    return StudySpec(sigma0, points, t_w, tm, rr, smax, strain, skip, ev_thr, ev_lag)
+    return StudySpec(sigma0, points, t_w, tm, rr, smax, strain, skip, ev_thr, ev_lag, sigma0_fraction=fractions, **opts)
 
 
 def load_study(name_or_path: str | os.PathLike,

@@ -24,9 +24,10 @@ exponents are within-replica slopes, pooled over replicas):
 * ``no_threshold``: the fraction drifting among decided runs at the smallest
   delta (:func:`vane_dem.analysis.replicas.judge_no_threshold`).
 
-The drift used is the *excess* over the same replica's unmodulated hold
-(logarithmic creep alone), and only drifting runs enter the drift
-statistics: arrested and drifting runs are different populations.
+A run drifts when its drift exceeds that of the same replica's unmodulated
+hold (logarithmic creep alone) over the same window; only drifting runs
+enter the drift statistics: arrested and drifting runs are different
+populations.
 """
 
 from __future__ import annotations
@@ -64,7 +65,8 @@ class ReplicaPoint:
         Hz.
     state : RunState
     gamma_dot_inf : float
-        Excess drift over the hold, 1/s (NaN where none).
+        The run's linear-creep drift, 1/s (NaN where none); the state says
+        whether it exceeds the hold's.
     R_sigma : float
         2 omega delta / pi, Pa/s.
     eta_pred : float or None

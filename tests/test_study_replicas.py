@@ -1,0 +1,83 @@
+"""A study over replicas, end to end through the runner hook, with known answers (no LAMMPS).
+
+The synthetic packings differ from seed to seed (G, sigma_D and sigma_Y scaled
+alike by ~20 %); relative stresses cancel that, so the letter's model must
+come out agreeing with every claim, and a population with arrested packings
+must show them as such.
+"""
+
+import json
+import time
+
+import pytest
+
+from vane_dem import study
+from vane_dem.study import replicated
+from synthetic_runner import ScatteredRunner
+
+# small modulations, where the letter's leading order holds: the exact model's own drift exponent in delta is
+# 1.05 at delta/sigma0 = 0.05..0.2 and s = 0.43, 1.13 at s = 0.61, but 1.002 at 0.01..0.02 (steady_state)
+LEVELS = [0.25, 0.4]
+POINTS = [[0.01, 100.0], [0.04, 100.0], [0.04, 250.0]]  # delta / sigma0, Hz
+OVERRIDES = {"study.sigma0_fraction": LEVELS, "study.points": POINTS, "study.delta_fraction": True,
+             "study.replicas": 3, "study.threshold_sigma_max": 40.0,
+             # a long hold first: its log-creep rate, the noise floor, has decayed when the modulation starts
+             "study.t_w": 0.2}
+
+
+def _run(tmp_path, runner, **over):
+    sc, spec = study.load_study("demo", {**OVERRIDES, **over})
+    out = tmp_path / "study"
+    t0 = time.perf_counter()
+    summary = study.run_study(sc, spec, out, runner=runner, workers=2, progress=False, figures=False)
+    return sc, spec, out, summary, time.perf_counter() - t0
+
+
+@pytest.fixture(scope="module")
+def letter(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("replicas"), ScatteredRunner())
+
+
+def test_replicas_have_their_own_seed_sigma_y_and_stress(letter):
+    sc, spec, out, s, wall = letter
+    runner = ScatteredRunner()
+    assert s["replicas"] == 3  # wall: 20-33 s on the shared 2 cores (not asserted: load-dependent)
+    seeds = [r["seed"] for r in s["replica_list"]]
+    assert seeds[0] == sc.seed and len(set(seeds)) == 3 and seeds == [replicated.replica_seed(sc.seed, k) for k in range(3)]
+    for r in s["replica_list"]:
+        true_y = runner.for_seed(r["seed"]).sigma_Y
+        step = spec.threshold_ramp_rate * sc.sampling.interval
+        assert true_y <= r["sigma_Y"] < true_y + step
+        sub = json.loads((out / r["folder"] / "summary.json").read_text())
+        assert sorted({p["sigma0"] for p in sub["points"]}) == pytest.approx([f * r["sigma_Y"] for f in LEVELS])
+        assert {round(p["delta"] / p["sigma0"], 9) for p in sub["points"]} == {0.01, 0.04}
+
+
+def test_the_letters_model_agrees_with_every_claim(letter):
+    _, _, _, s, _ = letter
+    v = s["verdict"]
+    assert list(v) == ["linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse", "eta_ratio",
+                       "no_threshold"]
+    for name, c in v.items():
+        assert c["status"] == "agrees", (name, c)
+        assert set(c) == {"estimate", "ci", "expected", "status", "n_runs", "why"}
+    # the leading order is what the letter predicts; the exact model and the fit differ from it by ~1 %
+    lo, hi = v["eta_ratio"]["ci"]
+    assert 0.97 < lo <= v["eta_ratio"]["estimate"] <= hi < 1.03
+    for p in s["points"]:
+        assert p["n_replicas"] == 3 and p["fraction_drifting"] == 1.0 and p["states"]["drifting"] == 3
+        assert p["strain_per_cycle_ci"][0] <= p["strain_per_cycle"] <= p["strain_per_cycle_ci"][1]
+        assert p["eta_dem_ci"][0] <= p["eta_dem"] <= p["eta_dem_ci"][1]
+    g = s["G_inphase"]
+    assert g["n_replicas"] == 3 and g["units"] == "Pa" and g["ci"][0] <= g["value"] <= g["ci"][1]
+
+
+def test_arrested_replicas_are_counted_not_averaged(tmp_path):
+    sc, _ = study.load_study("demo", OVERRIDES)
+    arrested = (replicated.replica_seed(sc.seed, 1),)
+    _, _, _, s, _ = _run(tmp_path, ScatteredRunner(arrested_seeds=arrested), **{"study.points": POINTS[:2]})
+    for p in s["points"]:
+        assert p["states"]["arrested"] == 1 and p["states"]["drifting"] == 2
+        assert p["fraction_drifting"] == pytest.approx(2 / 3)
+        lo, hi = p["fraction_drifting_ci"]
+        assert lo < 2 / 3 < hi

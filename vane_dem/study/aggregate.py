@@ -1,0 +1,142 @@
+"""From each replica's results to the study's replica-level numbers and its verdict.
+
+Each replica is a complete single-packing study (:class:`StudyResults`).
+Here every modulated run is classified against its own replica's hold
+(:func:`vane_dem.analysis.replicas.classify_run`), the in-phase modulus of
+each replica is measured by a lock-in at the modulation frequency, and the
+verdict (:mod:`vane_dem.study.verdict`) is taken over replicas.  Pure
+functions of results; SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..analysis import replicas as rp
+from ..dem import drive
+from .results import ModulatedPoint, PointPrediction, StudyResults
+from .spec import StudySpec
+from .verdict import PointStats, ReplicaPoint, claims, point_stats
+
+
+@dataclass(frozen=True)
+class ReplicaOutcome:
+    """One replica: its index, seed and results, or why it has none.
+
+    Attributes
+    ----------
+    index, seed : int
+    results : StudyResults or None
+    G_inphase : float
+        Median over its modulated runs of the lock-in G' (Pa), NaN without one.
+    reason : str or None
+        Why the replica has no results (no sigma_Y, an impossible point).
+    """
+
+    index: int
+    seed: int
+    results: StudyResults | None
+    G_inphase: float
+    reason: str | None = None
+
+
+@dataclass(frozen=True)
+class Aggregate:
+    """Everything the top-level summary and report say about the replicas.
+
+    Attributes
+    ----------
+    spec : StudySpec
+    replicas : tuple of ReplicaOutcome
+    runs : tuple of ReplicaPoint
+        Every modulated run, classified.
+    points : tuple of PointStats
+    claims : tuple of Claim
+    G_inphase : Interval
+        Median over replicas of each replica's in-phase modulus, Pa.
+    sigma_Y, G, a, r, sigma_D : Interval
+        Medians over replicas of each replica's threshold and fitted parameters.
+    """
+
+    spec: StudySpec
+    replicas: tuple[ReplicaOutcome, ...]
+    runs: tuple[ReplicaPoint, ...]
+    points: tuple[PointStats, ...]
+    claims: tuple[rp.Claim, ...]
+    G_inphase: rp.Interval
+    sigma_Y: rp.Interval
+    G: rp.Interval
+    a: rp.Interval
+    r: rp.Interval
+    sigma_D: rp.Interval
+
+
+def _flowed(reason: str | None) -> bool:
+    # a runaway vane is the packing yielding under the modulation
+    return reason is not None and "runaway" in reason
+
+
+def classify(spec: StudySpec, p: ModulatedPoint) -> rp.RunState:
+    """The state of one modulated run against the hold at its sigma0 over the same window."""
+    if p.drift is None:
+        if _flowed(p.reason):
+            return rp.RunState("flowing", rp.Interval(math.nan, math.nan, math.nan), "the vane ran away: yield")
+        return rp.RunState("undecided", rp.Interval(math.nan, math.nan, math.nan), p.reason or "no record")
+    base = p.creep_baseline
+    floor, floor_ci = (0.0, (0.0, 0.0)) if base is None else (base.gamma_dot_inf, base.ci)
+    return rp.classify_run(p.drift.gamma_dot_inf, p.drift.ci, floor, floor_ci, linear=p.drift.linear, flowed=False,
+                           target=spec.target_ci)
+
+
+def replica_points(index: int, res: StudyResults) -> list[ReplicaPoint]:
+    """Every modulated run of one replica as a classified :class:`ReplicaPoint`."""
+    by_name = {r.name: r for r in res.runs}
+    sigma_D = res.fit.sigma_D.value
+    out = []
+    for p, q in res.compared():
+        run = by_name[p.name]
+        state = classify(res.spec, p)
+        # the hold decides the state (is there a drift beyond log creep?); the drift itself is the run's own
+        # linear-creep rate, as the letter measures it: subtracting the hold's decaying rate would bias the
+        # exponents at finite times (at small delta the hold's rate is a larger share of the drift)
+        gdot = p.drift.gamma_dot_inf if p.drift is not None else float("nan")
+        out.append(ReplicaPoint(index, run.level, p.sigma0, run.delta_key, p.delta, p.freq, state, gdot, p.R_sigma,
+                                _eta_pred(q), sigma_D))
+    return out
+
+
+def _eta_pred(q: PointPrediction) -> float | None:
+    return q.eta_pred if q.eta_pred is not None and math.isfinite(q.eta_pred) else None
+
+
+def inphase_modulus(res: StudyResults) -> float:
+    """Median over a replica's modulated runs of the lock-in G' at the modulation frequency, Pa."""
+    vals = []
+    by_name = {r.name: r for r in res.runs}
+    for p in res.points:
+        rec = res.records.get(p.name)
+        if rec is None:
+            continue
+        li = rp.lock_in(rec["time"], rec["sigma"], rec["gamma"], p.freq, drive.modulation_start(by_name[p.name].scene))
+        if math.isfinite(li.G_storage) and li.G_storage > 0:
+            vals.append(li.G_storage)
+    return float(np.median(vals)) if vals else math.nan
+
+
+def aggregate(spec: StudySpec, replicas: list[ReplicaOutcome]) -> Aggregate:
+    """The replica-level statistics and the verdict of a study's replicas."""
+    done = [o for o in replicas if o.results is not None]
+    runs = [rp_ for o in done for rp_ in replica_points(o.index, o.results)]
+
+    def med(get) -> rp.Interval:
+        return rp.replica_median([get(o.results) for o in done if get(o.results) is not None])
+
+    return Aggregate(
+        spec=spec, replicas=tuple(replicas), runs=tuple(runs), points=tuple(point_stats(runs)),
+        claims=tuple(claims(runs, exponent_tolerance=spec.exponent_tolerance, ratio_tolerance=spec.ratio_tolerance)),
+        G_inphase=rp.replica_median([o.G_inphase for o in done]),
+        sigma_Y=med(lambda r: r.threshold.sigma_Y.value), G=med(lambda r: r.fit.G.value),
+        a=med(lambda r: r.fit.a.value), r=med(lambda r: r.fit.r.value), sigma_D=med(lambda r: r.fit.sigma_D.value))

@@ -1,0 +1,110 @@
+"""A study over independent packings: each replica its own packing, sigma_Y and runs; one verdict.
+
+Replica ``k`` is the study's scene with the seed :func:`replica_seed` (replica
+0 keeps the scene's own), so it has its own cached packing.  The study runs in
+three waves, each over every replica at once (local pool or Dask):
+
+1. the packings are prepared;
+2. every replica's threshold ramp runs, and each replica's holds and
+   modulated runs are planned from its own sigma_Y
+   (:func:`vane_dem.study.spec.resolve`: sigma0 = fraction x sigma_Y);
+3. every hold and modulated run.
+
+Each replica is then analysed as a single-packing study and written to
+``replicas/rNN/`` (its own summary.json, report.md, study.h5, figures and
+CSVs, with records in ``replicas/rNN/runs/``); the top level holds the
+replica-level summary and the verdict (:mod:`vane_dem.study.aggregate`).  A
+rerun reuses every complete record.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from pathlib import Path
+
+from .. import scene as scene_mod
+from .. import storage
+from ..errors import InputError
+from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
+from .analyse import analyse, measure_threshold, read_records
+from .execute import Job, execute_jobs, prepare_all, record_path
+from .plan import RunSpec, plan, ramp_run
+from .products import write_all
+from .replicated_products import write_replicated
+from .results import RunInfo
+from .runner import Runner
+from .spec import StudySpec, resolve
+
+REPLICA_DIR = "replicas"
+
+
+def replica_seed(seed: int, k: int) -> int:
+    """Replica ``k``'s seed: the scene's own for ``k = 0``, else one derived from it (deterministic, in [1, 2^31))."""
+    if k == 0:
+        return seed
+    digest = hashlib.sha256(f"vane_dem replica {seed} {k}".encode()).digest()
+    return int.from_bytes(digest[:4], "big") % (2**31 - 2) + 1
+
+
+def replica_folder(out: Path, k: int) -> Path:
+    """Where replica ``k`` writes its products (``replicas/rNN``)."""
+    return out / REPLICA_DIR / f"r{k:02d}"
+
+
+def _plan_replica(sc: scene_mod.Scene, spec: StudySpec, ramp: RunSpec,
+                  runs_dir: Path) -> tuple[StudySpec | None, list[RunSpec], str | None]:
+    """This replica's resolved spec and full plan from its own ramp, or why it has none."""
+    if not spec.relative:
+        return spec, plan(sc, spec), None
+    thr = measure_threshold(sc, spec, read_records([ramp], runs_dir))
+    if thr.sigma_Y.value is None:
+        return None, [ramp], f"no sigma_Y: {thr.sigma_Y.reason}"
+    try:
+        mine = resolve(spec, thr.sigma_Y.value)
+        return mine, plan(sc, mine), None
+    except InputError as exc:
+        return None, [ramp], str(exc)
+
+
+def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner, *, workers: int | None = None,
+                   scheduler: str | None = None, progress: bool = True, figures: bool = True) -> dict:
+    """Run (or resume) a study over ``spec.replicas`` packings and write every product; the top-level summary."""
+    t0 = time.perf_counter()
+    seeds = [replica_seed(sc.seed, k) for k in range(spec.replicas)]
+    scenes = [scene_mod.with_overrides(sc, {"seed": s}) for s in seeds]
+    packings = prepare_all(runner, scenes, workers=workers, scheduler=scheduler, progress=progress)
+    folders = [replica_folder(out, k) for k in range(spec.replicas)]
+    ramps = [ramp_run(s, spec) for s in scenes]
+    info: dict[str, RunInfo] = {}
+    jobs = [Job(f"r{k:02d}/{r.name}", r, record_path(folders[k] / "runs", r), packings[k]) for k, r in enumerate(ramps)]
+    info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
+    plans = [_plan_replica(s, spec, r, f / "runs") for s, r, f in zip(scenes, ramps, folders)]
+    jobs = [Job(f"r{k:02d}/{r.name}", r, record_path(folders[k] / "runs", r), packings[k])
+            for k, (_, runs, _) in enumerate(plans) for r in runs if r.name != ramps[k].name]
+    info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
+    wall = time.perf_counter() - t0
+    outcomes = []
+    for k, (mine, runs, reason) in enumerate(plans):
+        if mine is None:
+            outcomes.append(ReplicaOutcome(k, seeds[k], None, float("nan"), reason))
+            continue
+        res = analyse(scenes[k], mine, runs, folders[k] / "runs", {r.name: info[f"r{k:02d}/{r.name}"] for r in runs},
+                      runs_wall_s=wall)
+        write_all(res, folders[k], figures=figures)
+        outcomes.append(ReplicaOutcome(k, seeds[k], res, inphase_modulus(res)))
+    agg = aggregate(spec, outcomes)
+    return write_replicated(sc, agg, info, out, wall_s=wall)
+
+
+def is_replicated(spec: StudySpec) -> bool:
+    """A study of several packings, or one at relative stresses: the replica pipeline."""
+    return spec.replicas > 1 or spec.relative
+
+
+def check_out(out: Path) -> None:
+    """Refuse an output folder that cannot be written, before anything runs."""
+    try:
+        storage.check_writable(out / "summary.json")
+    except OSError as exc:
+        raise InputError("--out", str(out), f"cannot write there ({exc})") from None
