@@ -81,3 +81,23 @@ def test_arrested_replicas_are_counted_not_averaged(tmp_path):
         assert p["fraction_drifting"] == pytest.approx(2 / 3)
         lo, hi = p["fraction_drifting_ci"]
         assert lo < 2 / 3 < hi
+
+
+def test_the_letter_scene_is_the_issue_s_design():
+    from vane_dem import scene
+
+    sc, spec = study.load_study("letter")
+    t_i = scene.derive(sc).inertial_time
+    levels, pts = spec.levels(), spec.points
+    assert spec.replicas >= 3 and len(levels) >= 3 and spec.relative and spec.delta_fraction
+    f0 = pts[0][1]
+    deltas = [d for d, f in pts if f == f0]
+    assert max(deltas) / min(deltas) >= 4 and min(deltas) <= 0.03
+    d0 = sorted({d for d, f in pts if f != f0})[0]
+    freqs = [f for d, f in pts if d == d0]
+    assert max(freqs) / min(freqs) >= 4
+    assert all(1 / f >= 3 * t_i for _, f in pts)            # quasi-static: periods >= 3 inertial times
+    assert all(spec.modulation_time * f >= 16 for _, f in pts)
+    for _, f in pts:  # the triangle's corners fall on samples
+        quarter = 0.25 / f / sc.sampling.interval
+        assert abs(quarter - round(quarter)) < 1e-9

@@ -24,7 +24,7 @@ from ..errors import InputError, require_choice, require_int, require_number, re
 from .derived import mean_grain_volume
 from .schema import SECTIONS, Scene
 
-BUNDLED = ("default", "tiny", "demo")
+BUNDLED = ("default", "tiny", "demo", "letter")
 _LENGTH_RE = re.compile(r"^\s*([-+0-9.eE]+)\s*d\s*$")
 
 
