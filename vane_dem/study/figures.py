@@ -1,18 +1,26 @@
 """The study's figures, drawn from :class:`~vane_dem.study.results.StudyResults`.
 
-Each ``*_figure`` function returns a matplotlib Figure and saves nothing;
-:mod:`vane_dem.study.products` decides where it goes.
+Every function here draws into what it is given -- an Axes for a one-panel
+figure, a Figure to fill with panels -- or, given nothing, into a new
+:class:`matplotlib.figure.Figure` (no pyplot state), and returns that Figure;
+none saves anything: :mod:`vane_dem.study.products` decides file names and
+formats.  A function returns None where the study has nothing to draw.
+Axis labels carry their SI unit in brackets; strain is dimensionless (a
+ratio, not %).
 
-* :func:`strain_figure` (``fig2_strain.png``) -- strain versus time at each
-  sigma0, the creep hold and the modulated runs, modulation shaded (the
-  letter's Fig. 2);
-* :func:`rate_figure` (``fig3_rate.png``) -- gamma_dot_inf versus
-  R_sigma = 2 omega delta / pi with a weighted straight line per sigma0
-  (Fig. 3), and its inset eta* = eta / sqrt(1 - sigma0^2/sigma_D^2) versus
-  R_sigma with the secular-drift prediction;
-* :func:`fit_figure` (``fig_fit.png``) -- every fitted record with the fitted model over it;
-* :func:`events_rate_figure` (``fig_events_rate.png``) -- each run's event
-  rate with k f(t) of the fitted model.
+Study-wide figures (the per-run ones are in :mod:`vane_dem.study.run_figures`):
+
+* :func:`strain_figure` -- strain versus time at each sigma0, the creep hold
+  and the modulated runs, modulation shaded (the letter's Fig. 2);
+* :func:`rate_figure` -- gamma_dot_inf versus R_sigma = 2 omega delta / pi
+  with a weighted straight line per sigma0 (Fig. 3), beside its inset;
+* :func:`eta_star_figure` -- the inset alone: eta* = eta / sqrt(1 -
+  sigma0^2/sigma_D^2) versus R_sigma per sigma0 with the secular-drift law;
+* :func:`creep_compliance_figure` -- J(t) = gamma / sigma0 of each creep
+  hold against the time since the load, log time;
+* :func:`fit_figure` -- every fitted record with the fitted model over it;
+* :func:`residuals_figure` -- record minus fitted strain per record;
+* :func:`events_rate_figure` -- each run's event rate with f(t) / k of the fitted model.
 """
 
 from __future__ import annotations
@@ -20,27 +28,84 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from .plan import CREEP, RAMP
 from .results import StudyResults
 
-
-def pyplot():
-    """matplotlib.pyplot on the Agg backend (no display needed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+TIME = "t [s]"
+STRAIN = "γ [dimensionless]"
+STRESS = "σ [Pa]"
+RATE = "γ̇∞ [1/s]"
+R_SIGMA = "R_σ = 2ωδ/π [Pa/s]"
+ETA_STAR = "η* = η / sqrt(1 − σ0²/σ_D²) [Pa s]"
+COMPLIANCE = "J = γ/σ0 [1/Pa]"
 
 
-def strain_figure(res: StudyResults):
-    """Strain versus time per sigma0: the hold (red) and the modulated runs, modulation shaded."""
-    plt, spec = pyplot(), res.spec
-    s0s = list(spec.sigma0)
-    fig, axes = plt.subplots(1, len(s0s), figsize=(4.2 * len(s0s), 3.4), squeeze=False)
-    for ax, s0 in zip(axes[0], s0s):
+def panels(n: int, *, fig: Figure | None = None, cols: int = 3, size: tuple[float, float] = (3.4, 2.7),
+           sharex: bool = False) -> tuple[Figure, list]:
+    """``n`` panels on a grid of at most ``cols`` columns, in ``fig`` or a new constrained-layout Figure.
+
+    Parameters
+    ----------
+    n : int
+        Number of panels (at least 1).
+    fig : Figure, optional
+        Where to draw; default a new Figure of ``size`` (in, per panel).
+    cols : int
+        Most panels in a row.
+    size : (float, float)
+        Width and height of one panel, in.
+    sharex : bool
+        Share the time axis between panels.
+
+    Returns
+    -------
+    fig, axes : Figure, list of Axes
+        Exactly ``n`` axes: the grid's spare cells are removed, not hidden,
+        so ``fig.axes`` counts the panels.
+    """
+    n = max(1, n)
+    cols = max(1, min(cols, n))
+    rows = int(math.ceil(n / cols))
+    if fig is None:
+        fig = Figure(figsize=(size[0] * cols, size[1] * rows + 0.3), layout="constrained")
+    axes = list(fig.subplots(rows, cols, squeeze=False, sharex=sharex).ravel())
+    for ax in axes[n:]:
+        fig.delaxes(ax)
+    return fig, axes[:n]
+
+
+def one_panel(ax=None, size: tuple[float, float] = (5.0, 3.6)):
+    """``(figure, ax)``: the given Axes and its figure, or a new Figure of ``size`` (in) with one Axes."""
+    if ax is None:
+        ax = Figure(figsize=size, layout="constrained").add_subplot()
+    return ax.figure, ax
+
+
+def sigma0_color(res: StudyResults, sigma0: float) -> str:
+    """The colour of one sigma0, the same in every figure (matplotlib's cycle C0, C1, ... in the study's order)."""
+    s0s = list(res.spec.sigma0)
+    return f"C{s0s.index(sigma0) if sigma0 in s0s else len(s0s)}"
+
+
+def note(ax, text: str) -> None:
+    """A centred sentence on an empty panel saying why it is empty."""
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=8, wrap=True)
+
+
+def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
+    """Strain versus time per sigma0: the hold (red) and the modulated runs, modulation shaded (Fig. 2).
+
+    Parameters
+    ----------
+    res : StudyResults
+    fig : Figure, optional
+        Where to draw (one panel per sigma0); default a new one.
+    """
+    spec = res.spec
+    fig, axes = panels(len(spec.sigma0), fig=fig, cols=len(spec.sigma0), size=(4.2, 3.4))
+    for ax, s0 in zip(axes, spec.sigma0):
         t_m = None
         for r in res.runs:
             if r.sigma0 != s0 or r.name not in res.records or r.role == RAMP:
@@ -49,96 +114,199 @@ def strain_figure(res: StudyResults):
             if r.role == CREEP:
                 ax.plot(rec["time"], rec["gamma"], color="tab:red", lw=1.2, label="hold (no modulation)")
             else:
-                ax.plot(rec["time"], rec["gamma"], lw=0.8, label=f"δ={r.delta:g} Pa, f={r.freq:g} Hz")
+                ax.plot(rec["time"], rec["gamma"], lw=0.8, label=f"δ = {r.delta:g} Pa, f = {r.freq:g} Hz")
                 t_m = r.scene.ramp_time + spec.t_w
         if t_m is not None:
             ax.axvspan(t_m, t_m + spec.modulation_time, color="0.9", zorder=0)
-        ax.set_title(f"σ0 = {s0:g} Pa")
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("γ")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
+        ax.set(title=f"σ0 = {s0:g} Pa", xlabel=TIME, ylabel=STRAIN)
+        if ax.lines:
+            ax.legend(fontsize=7)
     return fig
 
 
-def _rate_points(ax, ax2, res: StudyResults, i: int, s0: float, model: bool) -> None:
-    """One sigma0 on both panels: the drifts with their intervals, the line, eta* and the model's drifts."""
-    c = f"C{i}"
-    pq = [(p, q) for p, q in res.compared() if p.sigma0 == s0 and p.complete]
-    if not pq:
-        return
-    x = np.array([p.R_sigma for p, _ in pq])
-    y = np.array([p.drift.gamma_dot_inf for p, _ in pq])
-    lo = np.array([p.drift.ci[0] for p, _ in pq])
-    hi = np.array([p.drift.ci[1] for p, _ in pq])
-    ok = np.array([p.drift.resolved for p, _ in pq])
-    ax.errorbar(x, y, yerr=[y - lo, hi - y], fmt="none", ecolor=c, capsize=3)
-    ax.plot(x[ok], y[ok], "o", color=c, label=f"σ0 = {s0:g} Pa")
-    ax.plot(x[~ok], y[~ok], "o", mfc="none", color=c, label=f"σ0 = {s0:g} Pa (unresolved)" if (~ok).any() else None)
-    line = next((ln for ln in res.fig3_lines if ln.sigma0 == s0), None)
-    if line:
-        xx = np.linspace(0, x.max() * 1.1, 20)
-        ax.plot(xx, line.slope * xx + line.intercept, "-", color=c, lw=1)
-    for p, q in pq:
-        if q.eta_star is not None:
-            ax2.plot(p.R_sigma, q.eta_star, "o", color=c)
-    pred = [q.prediction.gamma_dot_inf if q.prediction is not None else None for _, q in pq]
-    if model and all(v is not None for v in pred):
-        ax.plot(x, pred, "x", color=c, ms=7, label=f"model, σ0 = {s0:g} Pa")
+def draw_rate(ax, res: StudyResults) -> None:
+    """Fig. 3 on ``ax``: gamma_dot_inf (1/s) with its interval versus R_sigma (Pa/s), a line per sigma0.
 
-
-def rate_figure(res: StudyResults):
-    """Fig. 3: gamma_dot_inf versus R_sigma with a line per sigma0; inset eta* with the secular-drift law."""
-    plt = pyplot()
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(9, 3.6))
-    sD, G = res.fit.sigma_D.value, res.fit.G.value
-    model = bool(G and sD)
-    for i, s0 in enumerate(res.spec.sigma0):
-        _rate_points(ax, ax2, res, i, s0, model)
-    if model:
-        allx = np.array([p.R_sigma for p in res.points])
-        xx = np.linspace(allx.min() * 0.8, allx.max() * 1.2, 50)
-        # eta* = G sigma_D / Sigma_dot with Sigma_dot = R_sigma for a triangle, pi R_sigma / (2 sqrt 2) for a sine
-        fac = 1.0 if res.points and res.points[0].waveform == "triangle" else math.pi / (2 * math.sqrt(2))
-        ax2.plot(xx, G * sD / (fac * xx), "k--", lw=1, label="secular drift, fitted G, σ_D")
-        ax2.legend(fontsize=7)
+    Open symbols are unresolved drifts; crosses the fitted model's prediction.
+    """
+    model = bool(res.fit.G.value and res.fit.sigma_D.value)
+    for s0 in res.spec.sigma0:
+        c = sigma0_color(res, s0)
+        pq = [(p, q) for p, q in res.compared() if p.sigma0 == s0 and p.complete]
+        if not pq:
+            continue
+        x = np.array([p.R_sigma for p, _ in pq])
+        y = np.array([p.drift.gamma_dot_inf for p, _ in pq])
+        lo, hi = (np.array([p.drift.ci[k] for p, _ in pq]) for k in (0, 1))
+        ok = np.array([p.drift.resolved for p, _ in pq])
+        ax.errorbar(x, y, yerr=[y - lo, hi - y], fmt="none", ecolor=c, capsize=3)
+        ax.plot(x[ok], y[ok], "o", color=c, label=f"σ0 = {s0:g} Pa")
+        if (~ok).any():
+            ax.plot(x[~ok], y[~ok], "o", mfc="none", color=c, label=f"σ0 = {s0:g} Pa (unresolved)")
+        line = next((ln for ln in res.fig3_lines if ln.sigma0 == s0), None)
+        if line:
+            xx = np.linspace(0, x.max() * 1.1, 20)
+            ax.plot(xx, line.slope * xx + line.intercept, "-", color=c, lw=1)
+        pred = [q.prediction.gamma_dot_inf if q.prediction is not None else None for _, q in pq]
+        if model and all(v is not None for v in pred):
+            ax.plot(x, pred, "x", color=c, ms=7, label=f"model, σ0 = {s0:g} Pa")
     ax.axhline(0, color="0.6", lw=0.5)
-    ax.set_xlabel("R_σ = 2ωδ/π (Pa/s)")
-    ax.set_ylabel("γ̇∞ (1/s)")
-    ax.legend(fontsize=7)
-    ax.set_title("Fig. 3: mean strain rate")
-    ax2.set_xlabel("R_σ (Pa/s)")
-    ax2.set_ylabel("η* = η / sqrt(1 - σ0²/σ_D²) (Pa s)")
-    ax2.set_title("inset: normalised viscosity")
-    ax2.set_xscale("log")
-    ax2.set_yscale("log")
-    fig.tight_layout()
+    ax.set(xlabel=R_SIGMA, ylabel=RATE, title="Fig. 3: mean strain rate")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+
+
+def _eta_star_points(ax, res: StudyResults, s0: float, scale: float | None) -> bool:
+    """One sigma0's eta* with error bars from eta_dem_ci, and its unresolved points' lower bounds; True if any."""
+    c = sigma0_color(res, s0)
+    pts = [p for p in res.points if p.sigma0 == s0 and p.complete]
+    if scale is None or not pts:
+        return False
+    # the interval of eta* is eta_dem's scaled: sigma_D's own error is left out (it moves every point together)
+    res_ = [p for p in pts if p.eta_dem is not None]
+    if res_:
+        x = np.array([p.R_sigma for p in res_])
+        y = np.array([p.eta_dem * scale for p in res_])
+        lo = np.array([(p.eta_dem_ci or (p.eta_dem, p.eta_dem))[0] * scale for p in res_])
+        hi = np.array([(p.eta_dem_ci or (p.eta_dem, p.eta_dem))[1] * scale for p in res_])
+        ax.errorbar(x, y, yerr=[y - lo, hi - y], fmt="o", color=c, capsize=3, label=f"σ0 = {s0:g} Pa")
+    bounds = [p for p in pts if p.eta_dem is None and p.eta_dem_lower_bound]
+    if bounds:
+        ax.plot([p.R_sigma for p in bounds], [p.eta_dem_lower_bound * scale for p in bounds], "^", mfc="none",
+                color=c, label=f"σ0 = {s0:g} Pa, lower bound (drift unresolved)")
+    return bool(res_ or bounds)
+
+
+def draw_eta_star(ax, res: StudyResults) -> None:
+    """The inset of Fig. 3 on ``ax``: eta* (Pa s) versus R_sigma (Pa/s) per sigma0, and the secular-drift law.
+
+    eta* = eta_DEM / sqrt(1 - sigma0^2/sigma_D^2) with the fitted sigma_D;
+    its error bars are each point's 95 % interval ``eta_dem_ci`` scaled
+    alike.  The law is eta* = G sigma_D / Sigma_dot, Sigma_dot the RMS
+    stress rate (R_sigma for a triangle, pi R_sigma / (2 sqrt 2) for a sine).
+    """
+    sD, G = res.fit.sigma_D.value, res.fit.G.value
+    drawn = False
+    for s0 in res.spec.sigma0:
+        scale = 1.0 / math.sqrt(1.0 - (s0 / sD) ** 2) if sD and sD > s0 else None
+        drawn |= _eta_star_points(ax, res, s0, scale)
+    if G and sD and res.points:
+        allx = np.array([p.R_sigma for p in res.points])
+        xx = np.geomspace(allx.min() * 0.8, allx.max() * 1.2, 50)
+        fac = 1.0 if res.points[0].waveform == "triangle" else math.pi / (2 * math.sqrt(2))
+        ax.plot(xx, G * sD / (fac * xx), "k--", lw=1, label="secular drift, fitted G, σ_D")
+        drawn = True
+    ax.set(xlabel=R_SIGMA, ylabel=ETA_STAR, title="η* (inset of Fig. 3)")
+    if drawn:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+    else:
+        note(ax, "no η*: it needs a resolved drift and a fitted σ_D above σ0")
+
+
+def rate_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
+    """Fig. 3: gamma_dot_inf versus R_sigma (left) and its inset eta* versus R_sigma (right).
+
+    Parameters
+    ----------
+    res : StudyResults
+    fig : Figure, optional
+        Where to draw (two panels); default a new one.
+    """
+    fig, (ax, ax2) = panels(2, fig=fig, cols=2, size=(4.6, 3.7))
+    draw_rate(ax, res)
+    draw_eta_star(ax2, res)
     return fig
 
 
-def fit_figure(res: StudyResults):
-    """Every fitted record (grey) with the fitted model's strain over it (blue)."""
-    plt = pyplot()
+def eta_star_figure(res: StudyResults, ax=None) -> Figure:
+    """The inset of Fig. 3 alone (:func:`draw_eta_star`) on ``ax`` or a new Figure."""
+    fig, ax = one_panel(ax)
+    draw_eta_star(ax, res)
+    return fig
+
+
+def creep_compliance_figure(res: StudyResults, ax=None) -> Figure | None:
+    """Creep compliance J(t) = gamma / sigma0 (1/Pa) of each hold against t - t_load (s), log time.
+
+    On log time the log-creep law gamma = c0 + c1 ln(t - t_load) of each hold
+    (dashed) is a straight line; the dotted line is where the modulated runs
+    start modulating (t_w after the load).  None without a creep hold.
+    """
+    holds = [c for c in res.creep if c.name in res.records]
+    if not holds:
+        return None
+    fig, ax = one_panel(ax)
+    loads = {r.name: r.scene.ramp_time for r in res.runs}
+    for c in holds:
+        rec, col = res.records[c.name], sigma0_color(res, c.sigma0)
+        dt = rec["time"] - loads.get(c.name, 0.0)
+        sel = dt > 0  # log time: only after the load
+        ax.plot(dt[sel], rec["gamma"][sel] / c.sigma0, color=col, lw=1.0, label=f"σ0 = {c.sigma0:g} Pa")
+        lc = c.log_creep
+        if all(v is not None and math.isfinite(v) for v in (lc.c0, lc.c1)):
+            ax.plot(dt[sel], (lc.c0 + lc.c1 * np.log(dt[sel])) / c.sigma0, "--", color=col, lw=0.8,
+                    label=f"log law, dγ/d ln t = {lc.c1:.3g}")
+    ax.axvline(res.spec.t_w, color="0.5", ls=":", lw=0.8, label="modulation starts (modulated runs)")
+    ax.set_xscale("log")
+    ax.set(xlabel="t − t_load [s]", ylabel=COMPLIANCE, title="creep holds: compliance")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def fit_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
+    """Every fitted record (grey) with the fitted model's strain over it (blue); the part not fitted shaded."""
     frecs = res.fit.records
-    n = max(1, len(frecs))
-    cols = min(4, n)
-    rows = int(math.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.6 * rows), squeeze=False)
-    for ax in axes.flat[n:]:
-        ax.axis("off")
-    for ax, fr in zip(axes.flat, frecs):
+    fig, axes = panels(len(frecs), fig=fig, cols=4, size=(3.3, 2.6))
+    for ax, fr in zip(axes, frecs):
         ax.plot(fr.t, fr.gamma, color="0.5", lw=0.8, label="DEM")
+        if fr.t_fit > fr.t[0]:
+            ax.axvspan(fr.t[0], fr.t_fit, color="0.92", zorder=0, label="not fitted")
         if fr.name in res.fit.curves:
             t, gm = res.fit.curves[fr.name]
             ax.plot(t, gm, color="tab:blue", lw=0.8, label="fit")
         ax.set_title(fr.name, fontsize=8)
+    for ax in axes:
+        ax.set_xlabel(TIME, fontsize=7)
+        ax.set_ylabel(STRAIN, fontsize=7)
         ax.tick_params(labelsize=7)
-    axes.flat[0].legend(fontsize=7)
-    fig.tight_layout()
+    if frecs:
+        axes[0].legend(fontsize=7)
+    else:
+        note(axes[0], f"nothing fitted: {res.fit.reason}")
     return fig
 
 
-def events_rate_figure(res: StudyResults):
+def residuals_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None:
+    """Record minus fitted strain against time, one panel per fitted record; ± its sample noise shaded.
+
+    A systematic shape here (rather than noise about zero) is the model's
+    inadequacy that the reduced chi^2 of the report summarises.  None without
+    fitted curves.
+    """
+    fitted = [fr for fr in res.fit.records if fr.name in res.fit.curves]
+    if not fitted:
+        return None
+    noise = res.fit.result.noise_scale if res.fit.result is not None else {}
+    fig, axes = panels(len(fitted), fig=fig, cols=4, size=(3.3, 2.4))
+    for ax, fr in zip(axes, fitted):
+        t, gm = res.fit.curves[fr.name]
+        resid = np.interp(t, fr.t, fr.gamma) - gm  # the curve is on the record's own samples; interp is exact there
+        s = noise.get(fr.name)
+        if s is not None and math.isfinite(s):
+            ax.axhspan(-s, s, color="0.9", zorder=0, label="± sample noise")
+        ax.axhline(0, color="0.6", lw=0.5)
+        ax.plot(t, resid, color="tab:purple", lw=0.7, label="DEM − fit")
+        ax.set_title(f"{fr.name} (RMS {np.sqrt(np.mean(resid**2)):.2g})", fontsize=8)
+        ax.set_xlabel(TIME, fontsize=7)
+        ax.set_ylabel("γ_DEM − γ_fit [dimensionless]", fontsize=7)
+        ax.tick_params(labelsize=7)
+    axes[0].legend(fontsize=6)
+    return fig
+
+
+def events_rate_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None:
     """The event rate of every run with a complete rearrangement analysis, and f(t) / k of the fitted model.
 
     Returns None when no run has one.
@@ -146,18 +314,16 @@ def events_rate_figure(res: StudyResults):
     entries = [e for e in res.rearrangements if e.status == "complete"]
     if not entries:
         return None
-    plt = pyplot()
-    fig, axes = plt.subplots(len(entries), 1, figsize=(7, 1.9 * len(entries) + 0.6), squeeze=False, sharex=True)
-    for ax, e in zip(axes[:, 0], entries):
+    fig, axes = panels(len(entries), fig=fig, cols=1, size=(7.0, 1.9))
+    for ax, e in zip(axes, entries):
         ax.plot(e.results.times, e.results.rate, ".-", lw=0.8, color="0.3", label="event rate (DEM)")
         c = e.correlation
         if c is not None and e.fluidity is not None and c.k and math.isfinite(c.k):
             ax.plot(e.fluidity.t, np.asarray(e.fluidity.f) / c.k, color="tab:blue", lw=0.8,
                     label=f"f(t) / k, fitted model (r = {c.pearson_r:.2f})")
-        ax.set_ylabel("m⁻³ s⁻¹", fontsize=7)
+        ax.set_ylabel("event rate [m⁻³ s⁻¹]", fontsize=7)
+        ax.set_xlabel(TIME, fontsize=7)
         ax.set_title(e.name, fontsize=8)
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=6)
-    axes[-1, 0].set_xlabel("t (s)")
-    fig.tight_layout()
     return fig

@@ -3,8 +3,10 @@
 ``summary.json`` (:func:`vane_dem.study.summary.summary_json`), ``study.h5``
 (:func:`vane_dem.study.summary.study_tree`), ``report.md``
 (:func:`vane_dem.study.report.render_markdown`), the figures of
-:mod:`vane_dem.study.figures` (and each rearrangement run's space-time maps,
-``fig_events_<name>.png``) and ``csv/<name>.csv`` per complete record.
+:mod:`vane_dem.study.figures` and :mod:`vane_dem.study.run_figures` (named
+here, :data:`FIGURES`, with each rearrangement run's space-time maps
+``fig_events_<name>``), as PNG and optionally SVG / PDF beside it, and
+``csv/<name>.csv`` per complete record.
 Everything goes through :mod:`vane_dem.storage` (atomic).
 """
 
@@ -13,7 +15,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import storage
-from . import figures
+from ..errors import InputError
+from . import figures, run_figures
 from .report import render_markdown
 from .results import StudyResults
 from .summary import study_tree, summary_json
@@ -32,35 +35,90 @@ def write_csvs(res: StudyResults, out: Path) -> list[Path]:
     return paths
 
 
-def _save(fig, path: Path, dpi: int) -> Path:
-    plt = figures.pyplot()
-    storage.save_figure(fig, path, dpi=dpi)
-    plt.close(fig)
-    return path
+#: the study's figures in the order report.md shows them: (file stem, drawing function, dpi for PNG)
+FIGURES = (
+    ("fig2_strain", figures.strain_figure, 120),
+    ("fig3_rate", figures.rate_figure, 120),
+    ("fig3_eta_star", figures.eta_star_figure, 120),
+    ("fig_creep_compliance", figures.creep_compliance_figure, 120),
+    ("fig_drift", run_figures.drift_figure, 110),
+    ("fig_lissajous", run_figures.lissajous_figure, 110),
+    ("fig_fit", figures.fit_figure, 110),
+    ("fig_fit_residuals", figures.residuals_figure, 110),
+    ("fig_torque", run_figures.torque_figure, 110),
+    ("fig_events_rate", figures.events_rate_figure, 110),
+)
+
+#: figure formats a study can write; PNG always (report.md links the PNGs), the others beside it
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+# without a date (and, for SVG, with a fixed salt for its element ids) a rerun writes the same bytes
+_NO_DATE = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}
 
 
-def write_figures(res: StudyResults, out: Path) -> list[Path]:
-    """The study's figures into ``out``."""
-    from ..analysis import rearrangements as rea
+def figure_formats(formats) -> tuple[str, ...]:
+    """``formats`` checked and in order, PNG first and always: e.g. ``("svg",)`` -> ``("png", "svg")``.
 
-    paths = [_save(figures.strain_figure(res), out / "fig2_strain.png", 120),
-             _save(figures.rate_figure(res), out / "fig3_rate.png", 120),
-             _save(figures.fit_figure(res), out / "fig_fit.png", 110)]
-    fig = figures.events_rate_figure(res)
-    if fig is not None:
-        paths.append(_save(fig, out / "fig_events_rate.png", 110))
-    for e in res.rearrangements:
-        if e.status == "complete":
-            paths.append(rea.plot_event_maps(e.results, out / e.maps_figure, title=e.name))
+    Raises
+    ------
+    InputError
+        For a format other than those of :data:`FIGURE_FORMATS`.
+    """
+    out = ["png"]
+    for f in formats or ():
+        f = str(f).lower().lstrip(".")
+        if f not in FIGURE_FORMATS:
+            raise InputError("--format", f, f"figure formats are {', '.join(FIGURE_FORMATS)}")
+        if f not in out:
+            out.append(f)
+    return tuple(out)
+
+
+def save_figure(fig, out: Path, stem: str, dpi: int, formats=("png",)) -> list[Path]:
+    """``fig`` as ``out/<stem>.<format>`` for each format (dpi applies to the raster parts); the written paths."""
+    import matplotlib
+
+    paths = []
+    with matplotlib.rc_context({"svg.hashsalt": stem}):
+        for f in figure_formats(formats):
+            paths.append(storage.save_figure(fig, out / f"{stem}.{f}", dpi=dpi, metadata=_NO_DATE.get(f)))
+            # the layout is in inches, the same for every format: solved once (the slow part of a save), then kept
+            fig.set_layout_engine("none")
     return paths
 
 
-def write_all(res: StudyResults, out: str | Path) -> dict:
-    """Write every product of a study into ``out``; return the summary (as in summary.json)."""
+def write_figures(res: StudyResults, out: Path, formats=("png",)) -> list[Path]:
+    """Every figure of the study that has something to draw, into ``out`` in each of ``formats`` (PNG always).
+
+    The file names are those of :data:`FIGURES` and each rearrangement
+    run's ``fig_events_<name>``; a figure with nothing to draw (no creep
+    hold, no complete modulated run, no fit) is not written.
+    """
+    from ..analysis import event_maps
+
+    formats = figure_formats(formats)
+    paths = []
+    for stem, draw, dpi in FIGURES:
+        fig = draw(res)
+        if fig is not None:
+            paths += save_figure(fig, out, stem, dpi, formats)
+    for e in res.rearrangements:
+        if e.status == "complete":
+            fig = event_maps.event_maps_figure(e.results, title=e.name)
+            paths += save_figure(fig, out, Path(e.maps_figure).stem, 100, formats)
+    return paths
+
+
+def write_all(res: StudyResults, out: str | Path, *, figure_formats: tuple[str, ...] = ("png",)) -> dict:
+    """Write every product of a study into ``out``; return the summary (as in summary.json).
+
+    ``figure_formats`` are the figures' formats besides PNG, always written
+    (:func:`write_figures`).
+    """
     out = Path(out)
     summary = summary_json(res)
     write_csvs(res, out)
-    write_figures(res, out)
+    write_figures(res, out, figure_formats)
     storage.write_tree(out / "study.h5", study_tree(res))
     storage.write_json(out / "summary.json", summary)
     storage.write_text(out / "report.md", render_markdown(res))

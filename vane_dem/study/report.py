@@ -13,6 +13,7 @@ import numpy as np
 
 from ..analysis import fit
 from .results import FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
+from .run_figures import LISSAJOUS_PERIODS
 
 
 def fmt_value(v: Value, digits: int = 3) -> str:
@@ -185,18 +186,46 @@ def _points_section(res: StudyResults) -> list[str]:
     return L
 
 
-FIGURES = [
-    "## Figures", "",
-    "![strain versus time](fig2_strain.png)", "",
-    "Strain versus time (as the letter's Fig. 2): the hold without modulation (red) and the modulated runs; "
-    "the modulation is shaded.", "",
-    "![Fig. 3](fig3_rate.png)", "",
-    "Left: γ̇∞ versus R_σ with a straight line per σ0 (open symbols: unresolved; crosses: the fitted "
-    "model's prediction). Right: η* = η/sqrt(1 − σ0²/σ_D²) versus R_σ, with the secular-drift law "
-    "η* = G σ_D / Σ̇ for the fitted parameters.", "",
-    "![fit](fig_fit.png)", "",
-    "Each record fitted (grey: DEM, blue: the fluidity model under the same stress).", "",
-]
+def _figures_section(res: StudyResults) -> list[str]:
+    """Each figure the study wrote (:data:`vane_dem.study.products.FIGURES`), linked, with what it shows."""
+    L = ["## Figures", "",
+         "PNG files; a study run with `--format svg` (or `pdf`) has a vector copy of each beside it. "
+         "Strain is dimensionless.", "",
+         "![strain versus time](fig2_strain.png)", "",
+         "Strain versus time (as the letter's Fig. 2): the hold without modulation (red) and the modulated runs; "
+         "the modulation is shaded.", "",
+         "![Fig. 3](fig3_rate.png)", "",
+         "Left: γ̇∞ versus R_σ with a straight line per σ0 (open symbols: unresolved; crosses: the fitted "
+         "model's prediction). Right: its inset, also alone below.", "",
+         "![eta star](fig3_eta_star.png)", "",
+         "The inset of Fig. 3: η* = η/sqrt(1 − σ0²/σ_D²) versus R_σ per σ0, error bars from each point's 95 % "
+         "interval (σ_D's own error left out), open triangles the lower bounds of unresolved drifts, and the "
+         "secular-drift law η* = G σ_D / Σ̇ for the fitted parameters.", ""]
+    if res.creep:
+        L += ["![creep compliance](fig_creep_compliance.png)", "",
+              "Creep compliance J = γ/σ0 of each hold against the time since the load (log time), with its "
+              "log-creep law (dashed); dotted: where the modulated runs start modulating.", ""]
+    if any(p.complete and p.name in res.records for p in res.points):
+        L += ["![drift](fig_drift.png)", "",
+              "Per-period mean strain of each modulated run (dots), the detected linear-creep window (shaded; the "
+              "last half of the modulation where none was found), "
+              "the fitted drift γ̇∞ over it (blue) and the hold's means over the same periods, shifted onto the "
+              "line's start (red): the difference of slopes is the modulation's drift beyond logarithmic creep.", "",
+              "![Lissajous](fig_lissajous.png)", "",
+              f"Stress against strain over the last {LISSAJOUS_PERIODS} periods of each modulated run, the strain's "
+              "drift removed; "
+              "G′ and G″ from the lock-in at the modulation frequency, the dashed line of slope G′.", ""]
+    L += ["![fit](fig_fit.png)", "",
+          "Each record fitted (grey: DEM, blue: the fluidity model under the same stress; shaded: not fitted).", ""]
+    if res.fit.curves:
+        L += ["![fit residuals](fig_fit_residuals.png)", "",
+              "DEM minus fitted strain per record, against time; shaded: ± the record's sample noise.", ""]
+    if res.records:
+        L += ["![torques](fig_torque.png)", "",
+              "Applied (drive) and contact (grains on the vane) torque of each run and their sum, which "
+              "accelerates the vane and the hanging mass.", ""]
+    return L
+
 
 FILES = [
     "## Files", "",
@@ -248,7 +277,7 @@ def render_markdown(res: StudyResults) -> str:
     L.append("")
     L += _creep_section(res)
     L += _points_section(res)
-    L += FIGURES
+    L += _figures_section(res)
     L += _events_section(res)
     L += FILES
     return "\n".join(L)
