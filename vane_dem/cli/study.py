@@ -4,7 +4,9 @@ SCENE is a scene with a ``[study]`` table (see :mod:`vane_dem.study`);
 ``--set`` overrides scene fields and ``study.<field>`` (e.g. ``--set
 'study.sigma0=[3.0,5.0]'``).  Runs go in parallel on the local cores
 (``--workers``) or to a Dask scheduler (``--scheduler tcp://host:8786``).
-Rerunning into the same DIR reuses every run that had finished.
+Rerunning into the same DIR reuses every run that had finished.  Figures are
+PNG; ``--format svg`` (or ``pdf``, or ``svg,pdf``) writes each also as a
+vector file beside it.
 """
 
 from __future__ import annotations
@@ -25,6 +27,20 @@ def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address instead of local workers")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--format", dest="formats", action="append", type=_formats, default=None, metavar="FMT[,FMT]",
+                   help="figure formats besides PNG, which is always written (report.md links it): svg, pdf; "
+                        "comma-separated or repeated, e.g. '--format svg' writes fig_*.svg beside each fig_*.png")
+
+
+def _formats(text: str) -> tuple[str, ...]:
+    """``--format svg,pdf`` -> ``("svg", "pdf")``; an unknown format is refused at parse time (exit 2)."""
+    from ..study.products import FIGURE_FORMATS
+
+    out = tuple(f.strip().lower() for f in text.split(",") if f.strip())
+    bad = [f for f in out if f not in FIGURE_FORMATS]
+    if bad or not out:
+        raise argparse.ArgumentTypeError(f"{text!r}: figure formats are {', '.join(FIGURE_FORMATS)}")
+    return out
 
 
 def _go(scene_name: str, args: argparse.Namespace) -> int:
@@ -35,8 +51,9 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
         require_int("--workers", args.workers, lo=1)
     overrides = dict(scene_mod.parse_override(s) for s in (args.set or []))
     sc, spec = study.load_study(scene_name, overrides)
+    formats = ("png", *(f for group in args.formats or () for f in group))
     summary = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                              progress=not args.quiet)
+                              progress=not args.quiet, figure_formats=formats)
     brief = {k: summary[k] for k in ("sigma_Y", "sigma_D", "G", "a", "r")}
     brief["points"] = [{k: p.get(k) for k in ("name", "gamma_dot_inf", "gamma_dot_inf_ci", "eta_dem", "eta_pred", "ratio")}
                        for p in summary["points"]]

@@ -19,7 +19,8 @@ from .spec import StudySpec
 
 
 def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, *, runner: Runner | None = None,
-              workers: int | None = None, scheduler: str | None = None, progress: bool = True) -> dict:
+              workers: int | None = None, scheduler: str | None = None, progress: bool = True,
+              figure_formats: tuple[str, ...] = ("png",)) -> dict:
     """Run (or resume) a study and write every product into ``out_dir``.
 
     Parameters
@@ -42,6 +43,9 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
         Dask scheduler address: the runs go there instead.
     progress : bool
         Progress on stderr.
+    figure_formats : tuple of str
+        Figure formats (``png``, ``svg``, ``pdf``); PNG is always written
+        (:func:`vane_dem.study.products.write_figures`).
 
     Returns
     -------
@@ -65,7 +69,7 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
     packing = runner.prepare(sc, progress=progress)  # once, in this process: every run starts from it
     info = execute(runs, out / "runs", runner, packing, workers=workers, scheduler=scheduler, progress=progress)
     res = analyse(sc, spec, runs, out / "runs", info, runs_wall_s=time.perf_counter() - t0)
-    summary = write_all(res, out)
+    summary = write_all(res, out, figure_formats=figure_formats)
     if progress:
         sys.stderr.write(f"vane-dem study: wrote {out / 'report.md'} ({time.perf_counter() - t0:.0f} s)\n")
     return summary
