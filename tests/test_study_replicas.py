@@ -29,7 +29,7 @@ def _run(tmp_path, runner, **over):
     sc, spec = study.load_study("demo", {**OVERRIDES, **over})
     out = tmp_path / "study"
     t0 = time.perf_counter()
-    summary = study.run_study(sc, spec, out, runner=runner, workers=2, progress=False, figures=False)
+    summary = study.run_study(sc, spec, out, runner=runner, workers=2, progress=False, figure_formats=())
     return sc, spec, out, summary, time.perf_counter() - t0
 
 

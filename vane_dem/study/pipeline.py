@@ -19,7 +19,7 @@ from .runner import LammpsRunner, Runner
 from .spec import StudySpec
 
 
-def _one_packing(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner, *, figures: bool, **kw) -> dict:
+def _one_packing(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner, *, figure_formats: tuple[str, ...], **kw) -> dict:
     """The study of one packing; its summary and report gain the (unresolved, one-replica) verdict."""
     runs = plan(sc, spec)
     t0 = time.perf_counter()
@@ -31,12 +31,12 @@ def _one_packing(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner
     extra = {"replicas": 1, "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation "
                                                                              "frequency, median over the runs"),
              "verdict": verdict}
-    return write_all(res, out, extra=extra, preface="\n".join(verdict_markdown(verdict)) + "\n", figures=figures)
+    return write_all(res, out, extra=extra, preface="\n".join(verdict_markdown(verdict)) + "\n", figure_formats=figure_formats)
 
 
 def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, *, runner: Runner | None = None,
               workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-              figures: bool = True) -> dict:
+              figure_formats: tuple[str, ...] = ("png",)) -> dict:
     """Run (or resume) a study and write every product into ``out_dir``.
 
     Parameters
@@ -59,8 +59,10 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
         Dask scheduler address: the runs go there instead.
     progress : bool
         Progress on stderr.
-    figures : bool
-        Draw the figures (False: the numbers alone, quicker).
+    figure_formats : tuple of str
+        Figure formats (``png``, ``svg``, ``pdf``); PNG is always written
+        (:func:`vane_dem.study.products.write_figures`); ``()``: no figures
+        (the numbers alone, quicker).
 
     Returns
     -------
@@ -79,10 +81,10 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
     t0 = time.perf_counter()
     if is_replicated(spec):
         summary = run_replicated(sc, spec, out, runner, workers=workers, scheduler=scheduler, progress=progress,
-                                 figures=figures)
+                                 figure_formats=figure_formats)
     else:
         summary = _one_packing(sc, spec, out, runner, workers=workers, scheduler=scheduler, progress=progress,
-                               figures=figures)
+                               figure_formats=figure_formats)
     if progress:
         sys.stderr.write(f"vane-dem study: wrote {out / 'report.md'} ({time.perf_counter() - t0:.0f} s)\n")
     return summary

@@ -68,7 +68,8 @@ def _plan_replica(sc: scene_mod.Scene, spec: StudySpec, ramp: RunSpec,
 
 
 def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner, *, workers: int | None = None,
-                   scheduler: str | None = None, progress: bool = True, figures: bool = True) -> dict:
+                   scheduler: str | None = None, progress: bool = True,
+                   figure_formats: tuple[str, ...] = ("png",)) -> dict:
     """Run (or resume) a study over ``spec.replicas`` packings and write every product; the top-level summary."""
     t0 = time.perf_counter()
     seeds = [replica_seed(sc.seed, k) for k in range(spec.replicas)]
@@ -91,7 +92,7 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
             continue
         res = analyse(scenes[k], mine, runs, folders[k] / "runs", {r.name: info[f"r{k:02d}/{r.name}"] for r in runs},
                       runs_wall_s=wall)
-        write_all(res, folders[k], figures=figures)
+        write_all(res, folders[k], figure_formats=figure_formats)
         outcomes.append(ReplicaOutcome(k, seeds[k], res, inphase_modulus(res)))
     agg = aggregate(spec, outcomes)
     return write_replicated(sc, agg, info, out, wall_s=wall)
