@@ -91,22 +91,23 @@ def rheometer_table(rec: storage.Record) -> RheometerTable:
     """
     if rec.kind != "dem_run":
         raise InputError("RUN", str(rec.path), f"is a {rec.kind!r} record; export takes a DEM run (dem_run)")
-    need = [src for _, src, _ in COLUMNS if src not in ("point", "segment", "strain_percent", "viscosity")]
-    missing = [c for c in need + ["gamma"] if c not in rec.timeseries]
+    need = ["time", "torque_applied", "alpha", "sigma", "gamma"]
+    missing = [c for c in need if c not in rec.timeseries]
     if missing:
         raise InputError("RUN", str(rec.path), f"lacks the columns {', '.join(missing)}")
     scene = rec.meta.get("scene") or {}
     derived = rec.meta.get("derived") or {}
     t = rec["time"]
-    rate = rec["gamma_dot"]
+    # a record without a column (a runner that does not measure it) leaves its cells empty
+    cols = {src: rec.timeseries.get(src, np.full(len(t), np.nan)) for _, src, _ in COLUMNS}
+    rate = cols["gamma_dot"]
     with np.errstate(divide="ignore", invalid="ignore"):
         viscosity = np.where(rate != 0, rec["sigma"] / rate, np.nan)
-    cols = {src: rec[src] for src in need}
     cols.update(point=np.arange(1, len(t) + 1), segment=segments(t, scene), strain_percent=100.0 * rec["gamma"],
                 viscosity=viscosity)
     prov = rec.meta.get("provenance") or {}
     header = (
-        ("scene", str(rec.meta.get("scene_name") or Path(rec.path).stem)),
+        ("scene", str((prov.get("scene") or {}).get("name") or rec.meta.get("scene_name") or Path(rec.path).stem)),
         ("seed", str(rec.meta.get("seed", scene.get("seed", "")))),
         ("R [m]", _g(scene.get("cell", {}).get("R"))),
         ("R0 [m]", _g(scene.get("vane", {}).get("R0"))),

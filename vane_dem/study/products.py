@@ -14,25 +14,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .. import storage
+from .. import export, storage
 from ..errors import InputError
 from . import figures, run_figures
 from .report import render_markdown
 from .results import StudyResults
 from .summary import finite_or_none, study_tree, summary_json
 
-CSV_UNITS = {"time": "s", "torque": "N m", "angle": "rad", "shear_stress": "Pa", "shear_strain": "1",
-             "shear_rate": "1/s"}
-
-
 def write_csvs(res: StudyResults, out: Path) -> list[Path]:
-    """``csv/<name>.csv`` of every complete record: time, torque, angle, shear stress, strain and rate."""
-    paths = []
-    for name, rec in res.records.items():
-        cols = {"time": rec["time"], "torque": rec["torque_applied"], "angle": rec["alpha"],
-                "shear_stress": rec["sigma"], "shear_strain": rec["gamma"], "shear_rate": rec["gamma_dot"]}
-        paths.append(storage.write_csv(out / "csv" / f"{name}.csv", cols, CSV_UNITS))
-    return paths
+    """``csv/<name>.csv`` of every complete record, in the rheometer format of ``vane-dem export``."""
+    return [export.write_table(export.rheometer_table(rec), out / "csv" / f"{name}.csv")
+            for name, rec in res.records.items()]
 
 
 #: the study's figures in the order report.md shows them: (file stem, drawing function, dpi for PNG)

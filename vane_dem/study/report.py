@@ -230,7 +230,8 @@ def _figures_section(res: StudyResults) -> list[str]:
 FILES = [
     "## Files", "",
     "`study.h5` (all runs and fits, layout in `vane_dem.storage`), `summary.json`, `runs/*.h5` (raw records), "
-    "`csv/*.csv` (time, torque, angle, shear stress, shear strain, shear rate).", "",
+    "`csv/*.csv` (the rheometer table of `vane-dem export`: point, segment, time, torques, angle, angular "
+    "velocity, shear stress, strain in %, shear rate, viscosity).", "",
 ]
 
 
