@@ -101,3 +101,14 @@ def test_the_letter_scene_is_the_issue_s_design():
     for _, f in pts:  # the triangle's corners fall on samples
         quarter = 0.25 / f / sc.sampling.interval
         assert abs(quarter - round(quarter)) < 1e-9
+
+
+def test_a_one_packing_study_says_unresolved_and_carries_its_provenance(tmp_path):
+    over = {"study.replicas": 1, "study.points": POINTS[:2]}
+    _, _, out, s, _ = _run(tmp_path, ScatteredRunner(), **over)
+    assert s["replicas"] == 1 and set(s["verdict"]) == {"linear_in_R_sigma", "delta_exponent", "omega_exponent",
+                                                         "eta_star_collapse", "eta_ratio", "no_threshold"}
+    assert all(c["status"] == "unresolved" for c in s["verdict"].values())  # one packing: no scatter, no verdict
+    p = s["provenance"]
+    assert p["scene"]["name"] == "demo" and "[study]" in p["scene"]["text"] and p["packages"]["numpy"]
+    assert (out / "report.md").read_text().splitlines()[2] == "## Verdict"

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+from .. import provenance
 from .. import scene as scene_mod
 from .analyse import analyse
 from .execute import execute
@@ -30,7 +31,7 @@ def _one_packing(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner
     verdict = verdict_json(agg)
     extra = {"replicas": 1, "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation "
                                                                              "frequency, median over the runs"),
-             "verdict": verdict}
+             "verdict": verdict, "provenance": provenance.collect(scene=sc)}
     return write_all(res, out, extra=extra, preface="\n".join(verdict_markdown(verdict)) + "\n", figure_formats=figure_formats)
 
 
