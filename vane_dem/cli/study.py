@@ -3,7 +3,9 @@
 SCENE is a scene with a ``[study]`` table (see :mod:`vane_dem.study`);
 ``--set`` overrides scene fields and ``study.<field>`` (e.g. ``--set
 'study.sigma0=[3.0,5.0]'``).  Runs go in parallel on the local cores
-(``--workers``) or to a Dask scheduler (``--scheduler tcp://host:8786``).
+(``--workers``) or to a Dask scheduler (``--scheduler tcp://host:8786``,
+needs ``pip install 'vane_dem[dask]'``; the address is checked, and the
+scheduler must answer within a few seconds, before anything runs).
 Rerunning into the same DIR reuses every run that had finished.
 """
 
@@ -23,7 +25,9 @@ def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
         p.add_argument("--out", default=out_default, metavar="DIR", help=f"output folder (default {out_default})")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene or study field (repeatable)")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: cores)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address instead of local workers")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler address (tcp://HOST:PORT, tls://, ws://, ...) instead of local workers; "
+                        "needs vane_dem[dask]")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -35,7 +39,13 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
         require_int("--workers", args.workers, lo=1)
     overrides = dict(scene_mod.parse_override(s) for s in (args.set or []))
     sc, spec = study.load_study(scene_name, overrides)
-    summary = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=args.scheduler,
+    scheduler = None
+    if args.scheduler is not None:
+        from ..study.execute import check_scheduler
+
+        # before the packing: a wrong address must not cost a pour and a settling first
+        scheduler = check_scheduler(args.scheduler)
+    summary = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=scheduler,
                               progress=not args.quiet)
     brief = {k: summary[k] for k in ("sigma_Y", "sigma_D", "G", "a", "r")}
     brief["points"] = [{k: p.get(k) for k in ("name", "gamma_dot_inf", "gamma_dot_inf_ci", "eta_dem", "eta_pred", "ratio")}

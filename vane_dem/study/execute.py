@@ -9,24 +9,136 @@ Dask workers must see the same filesystem (output folder and packing cache
 
 A record is reused when it is complete and of exactly the scene asked for
 (:func:`vane_dem.scene.differences`), so an interrupted study resumes.
+
+:func:`check_scheduler` refuses, in a few seconds, a scheduler address that
+dask.distributed cannot parse or where no scheduler answers: callers run it
+before the packing is prepared, so a typo costs no LAMMPS time.
 """
 
 from __future__ import annotations
 
+import asyncio
 import os
+import socket
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Callable
 
 from .. import scene as scene_mod
 from .. import storage
+from ..errors import InputError
 from ..progress import progress as progress_bar
 from .plan import RunSpec
 from .results import RunInfo
 from .runner import Runner
+
+
+#: seconds :func:`check_scheduler` waits for a scheduler to answer
+SCHEDULER_TIMEOUT = 5.0
+
+#: schemes whose location is HOST:PORT, which a plain socket can try first
+_HOST_PORT_SCHEMES = ("tcp", "tls", "ws", "wss")
+
+
+def check_scheduler(address: str, *, timeout: float = SCHEDULER_TIMEOUT) -> str:
+    """Refuse a Dask scheduler address that cannot be used, before any work starts.
+
+    The address is parsed as dask.distributed parses it (``tcp://HOST:PORT``,
+    ``tls://``, ``ws://``, ``wss://``, ``inproc://``, ``ucx://``; no scheme
+    means tcp), then a scheduler must answer an ``identity`` request there
+    within ``timeout``.
+
+    Parameters
+    ----------
+    address : str
+        The scheduler address (``--scheduler``).
+    timeout : float
+        Seconds to wait for the scheduler, > 0.
+
+    Returns
+    -------
+    str
+        The address with its scheme (``tcp://`` added where there was none).
+
+    Raises
+    ------
+    InputError
+        dask.distributed is not installed, the address does not parse, its
+        scheme is unknown, or no scheduler answers there in time.
+    """
+    try:
+        from distributed.comm import parse_address, registry
+    except ImportError:
+        raise InputError("--scheduler", address, "needs dask.distributed, which is not installed: "
+                                                 "pip install 'vane_dem[dask]'") from None
+    if not isinstance(address, str) or not address.strip():
+        raise InputError("--scheduler", address, "must be a Dask scheduler address such as tcp://HOST:8786")
+    try:
+        scheme, loc = parse_address(address.strip())
+        registry.get_backend(scheme)
+    except ValueError:
+        known = ", ".join(f"{k}://" for k in sorted(registry.backends))
+        raise InputError("--scheduler", address, f"unknown address scheme; dask.distributed accepts {known} "
+                                                 f"(e.g. tcp://HOST:8786)") from None
+    full = f"{scheme}://{loc}"
+    if scheme in _HOST_PORT_SCHEMES:
+        _check_reachable(address, loc, timeout)
+    # in a thread of its own: asyncio.run cannot nest in a caller's running loop (Jupyter)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        problem = pool.submit(asyncio.run, _identity_problem(full, timeout)).result()
+    if problem:
+        raise InputError("--scheduler", address, problem)
+    return full
+
+
+def _check_reachable(address: str, loc: str, timeout: float) -> None:
+    """A plain TCP connection first: a closed port or an unknown host is refused at once, not after the timeout."""
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        host, port = parse_host_port(loc)
+    except ValueError as exc:
+        raise InputError("--scheduler", address, f"must be SCHEME://HOST:PORT, e.g. tcp://127.0.0.1:8786 ({exc})") from None
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except socket.gaierror:
+        raise InputError("--scheduler", address, f"host {host!r} not found; give the scheduler's host name or IP") from None
+    except (TimeoutError, socket.timeout):
+        raise InputError("--scheduler", address, f"no answer within {timeout:g} s (firewall, or the wrong host?); "
+                                                 f"check the address the scheduler printed") from None
+    except OSError as exc:
+        raise InputError("--scheduler", address, f"nothing accepts connections there ({exc.strerror or exc}); "
+                                                 f"start the scheduler (dask scheduler) or check the address") from None
+
+
+async def _identity_problem(address: str, timeout: float) -> str | None:
+    """None if a Dask scheduler answers ``identity`` at ``address`` within ``timeout``, else what went wrong."""
+    from distributed.comm import connect
+    from distributed.core import send_recv
+    from distributed.security import Security
+
+    try:
+        # our own deadline too: a listener that accepts and never speaks outlasts connect()'s timeout
+        comm = await asyncio.wait_for(connect(address, timeout=timeout, **Security().get_connection_args("client")),
+                                      timeout)
+    except asyncio.TimeoutError:
+        return f"no Dask scheduler answered within {timeout:g} s (is something else listening there?)"
+    except (OSError, ValueError, TypeError) as exc:  # dask wraps refusals and timeouts in OSError
+        return f"no Dask scheduler could be reached there ({' '.join(str(exc).split())})"
+    try:
+        reply = await asyncio.wait_for(send_recv(comm, op="identity"), timeout)
+    except Exception as exc:  # noqa: BLE001 - whatever the peer does, it is not a scheduler
+        return f"answers, but not as a Dask scheduler ({type(exc).__name__}: {' '.join(str(exc).split())})"
+    finally:
+        comm.abort()
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
+        return f"answers as a {kind}, not a Dask scheduler; give the scheduler's address"
+    return None
 
 
 def record_path(run_dir: Path, run: RunSpec) -> Path:
