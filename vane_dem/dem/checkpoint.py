@@ -104,7 +104,7 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
     ------
     InputError
         The record is not a vane_dem DEM record, or was written for another
-        scene (resuming must reproduce the uninterrupted run).
+        scene, complete or not (resuming must reproduce the uninterrupted run).
     """
     out = Path(out_path)
     if not out.exists():
@@ -115,12 +115,13 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
         raise InputError("--out", str(out), f"cannot be resumed: not a readable vane_dem record ({exc})") from None
     if rec.kind != "dem_run":
         raise InputError("--out", str(out), f"cannot be resumed: a {rec.kind!r} record, not a DEM run")
-    if rec.status.startswith("complete"):
-        return "complete", None
+    # the scene first: "nothing to resume" would be a lie about a record of another scene
     diff = differences(sc, rec.meta.get("scene", {}))
     if diff:
         raise InputError("SCENE", ", ".join(diff[:4]), f"differs from the scene of the record {out} being resumed; "
                                                         f"resume with the same scene and --set options")
+    if rec.status.startswith("complete"):
+        return "complete", None
     state = read_checkpoint(out)
     if state is None:
         return "fresh", None
