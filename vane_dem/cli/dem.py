@@ -12,6 +12,9 @@ Checkpoints: a run writes ``RUN.h5.ckpt/`` every
 continues from the last one and gives the same series as an uninterrupted
 run (see :mod:`vane_dem.dem.checkpoint`).
 
+LAMMPS writes no log unless ``--lammps-log PATH`` asks for one (``run``,
+``prepare``); the log changes nothing in the run.
+
 Several cores: ``mpiexec -n 2 vane-dem run SCENE --out run.h5`` with the
 ``mpiexec`` of the venv (MPICH from ``lammps[mpi]``); rank 0 writes.
 """
@@ -35,6 +38,10 @@ def _load(args: argparse.Namespace) -> scene_mod.Scene:
 def _add_scene_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", metavar="SCENE", help="scene TOML file or bundled name (default, tiny)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene field (repeatable)")
+
+
+def _add_log_arg(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--lammps-log", default=None, metavar="PATH", help=f"keep LAMMPS's log of {what} in PATH")
 
 
 def _show(args: argparse.Namespace) -> int:
@@ -63,8 +70,12 @@ def _prepare(args: argparse.Namespace) -> int:
     sc = _load(args)
     from .. import dem
 
-    pk = dem.prepare(sc, progress=not args.quiet, force=args.force)
+    cached = not args.force and dem.cached_packing(sc) is not None
+    pk = dem.prepare(sc, progress=not args.quiet, force=args.force, lammps_log=args.lammps_log)
     if dem.mpi_rank() == 0:
+        if cached and args.lammps_log:
+            sys.stderr.write(f"vane-dem: the packing is cached, LAMMPS did not run: no log written to "
+                             f"{args.lammps_log} (--force prepares again)\n")
         sys.stdout.write(storage.to_json({"key": pk.key, "data_file": str(pk.data_file), **pk.stats}) + "\n")
     return 0
 
@@ -89,7 +100,8 @@ def _run(args: argparse.Namespace) -> int:
         if root:
             sys.stderr.write(f"vane-dem: resuming {args.out} from sample {state['n_samples']} (t = {state['time']:.6g} s)\n"
                              if state else f"vane-dem: {args.out}: no checkpoint to resume from; starting from t = 0\n")
-    path = dem.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume)
+    path = dem.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume,
+                   lammps_log=args.lammps_log)
     if root:
         sys.stderr.write(f"vane-dem: record written to {path}\n")
     return 0
@@ -109,6 +121,7 @@ def register(subparsers) -> None:
     _add_scene_args(p_prep)
     p_prep.add_argument("--force", action="store_true", help="prepare again even if cached")
     p_prep.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_log_arg(p_prep, "the preparation (none when the packing is cached)")
     p_prep.set_defaults(func=_prepare)
 
     p_run = subparsers.add_parser("run", help="run the Atwood-driven vane and record to HDF5")
@@ -119,4 +132,5 @@ def register(subparsers) -> None:
                        help="continue an interrupted run of the same scene from its checkpoint RUN.h5.ckpt/ "
                             "(a complete record: nothing to do; no checkpoint: start from t = 0)")
     p_run.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_log_arg(p_run, "the run (replaced; appended to by --resume, after the preparation's if it prepares)")
     p_run.set_defaults(func=_run)

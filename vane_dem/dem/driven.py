@@ -33,8 +33,8 @@ from ..scene import Scene, timestep, vane_mass_inertia
 from . import drive, observers
 from .checkpoint import Start, checkpoint_dir, resume_plan
 from .contact import contact_variables
-from .packing import Packing, cache_dir, prepare
-from .profile import Lammps, mpi_rank
+from .packing import Packing, cache_dir, cached_packing, prepare
+from .profile import Lammps, check_log_path, mpi_rank
 from .templates import RECORD, RESUME, RUN, Formula
 
 
@@ -225,7 +225,7 @@ def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
 
 
 def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overwrite: bool = False,
-        packing: Packing | None = None, resume: bool = False) -> Path:
+        packing: Packing | None = None, resume: bool = False, lammps_log: str | os.PathLike | None = None) -> Path:
     """Run the Atwood-driven vane in the prepared packing; record to HDF5.
 
     Parameters
@@ -243,6 +243,10 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         Continue an interrupted run of the same scene from its checkpoint
         (see :mod:`vane_dem.dem.checkpoint`); a complete record is left as
         it is, a record without checkpoint is started again from t = 0.
+    lammps_log : path-like, optional
+        Keep the LAMMPS log there: replaced by a fresh run, appended to by a
+        resumed one; a packing prepared on the way logs first into the same
+        file.  The run computes the same with and without it.
 
     Returns
     -------
@@ -272,10 +276,12 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
             start = Start.from_checkpoint(out, state)
     elif out.exists() and not overwrite:  # every rank refuses, or the others would wait forever
         raise InputError("--out", str(out), "exists; choose another path, pass overwrite, or resume it")
-    packing = packing or prepare(sc, progress=progress)
+    log = None if lammps_log is None else check_log_path(lammps_log)
+    prepared_here = packing is None and cached_packing(sc) is None
+    packing = packing or prepare(sc, progress=progress, lammps_log=log)
     if not start.resumed and mpi_rank() == 0:
         storage.remove_tree(checkpoint_dir(out))
-    with Lammps(sc) as lmp:
+    with Lammps(sc, log=log, append=start.resumed or prepared_here) as lmp:
         vr = VaneRun(lmp, sc, out, packing, start)
         vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress)
         vr.execute()

@@ -33,7 +33,7 @@ from ..errors import InputError, RunError
 from ..progress import progress as progress_bar
 from ..scene import Scene, mean_grain_volume, packing_key, timestep, vane_spheres
 from .contact import contact_variables
-from .profile import Lammps
+from .profile import Lammps, check_log_path
 from .templates import COORDINATION, PACK, TOPUP, VANE, VANE_SPHERE
 
 # RanMars (create_atoms random, random() in variables) wants seeds in [1, 9e8]
@@ -96,7 +96,8 @@ def cached_packing(sc: Scene) -> Packing | None:
     return None
 
 
-def prepare(sc: Scene, *, progress: bool = False, force: bool = False) -> Packing:
+def prepare(sc: Scene, *, progress: bool = False, force: bool = False,
+            lammps_log: str | os.PathLike | None = None) -> Packing:
     """Prepare (or fetch from the cache) the settled packing with the vane in place.
 
     Parameters
@@ -106,6 +107,9 @@ def prepare(sc: Scene, *, progress: bool = False, force: bool = False) -> Packin
         Show a tqdm bar of the settling (stderr, rank 0).
     force : bool
         Prepare again even if cached.
+    lammps_log : path-like, optional
+        Keep the LAMMPS log of the preparation there (replaced).  A packing
+        taken from the cache runs no LAMMPS and writes no log.
 
     Raises
     ------
@@ -123,7 +127,8 @@ def prepare(sc: Scene, *, progress: bool = False, force: bool = False) -> Packin
         storage.check_writable(cache_dir() / "probe")
     except OSError as exc:
         raise InputError("VANE_DEM_CACHE", str(cache_dir()), f"packing cache not writable ({exc})") from None
-    with Lammps(sc) as lmp:
+    log = None if lammps_log is None else check_log_path(lammps_log)
+    with Lammps(sc, log=log) as lmp:
         return _prepare(lmp, sc, progress)
 
 

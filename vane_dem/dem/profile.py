@@ -14,6 +14,9 @@ what a stage of the rheometer needs (that is :mod:`~vane_dem.dem.templates`).
   rank 0 writes vane_dem's own files.
 * :class:`Lammps` turns LAMMPS's exceptions into :class:`RunError` with advice
   naming the scene field to change.
+* LAMMPS starts quiet (``-screen none -log none``); ``Lammps(sc, log=PATH)``
+  (``--lammps-log PATH``) opens its log with the ``log`` command before any
+  other, which changes what is written, never what is computed.
 """
 
 from __future__ import annotations
@@ -21,10 +24,12 @@ from __future__ import annotations
 import ctypes
 import importlib.metadata
 import os
+from pathlib import Path
 
 import numpy as np
 
-from ..errors import RunError
+from .. import storage
+from ..errors import InputError, RunError
 from ..scene import Scene
 
 _MPI_LOADED = False
@@ -52,6 +57,27 @@ def new_lammps():
     import lammps
 
     return lammps.lammps(cmdargs=["-screen", "none", "-log", "none", "-nocite"])
+
+
+def check_log_path(path: str | os.PathLike) -> Path:
+    """The LAMMPS log path, checked before LAMMPS starts; its folder is created (rank 0).
+
+    Raises
+    ------
+    InputError
+        The path cannot be written, or holds a double quote (LAMMPS reads
+        the path as a quoted word).
+    """
+    path = Path(path)
+    if '"' in str(path):
+        raise InputError("--lammps-log", str(path), "must not contain a double quote")
+    try:
+        storage.check_writable(path)
+    except OSError as exc:
+        raise InputError("--lammps-log", str(path), f"cannot write the LAMMPS log there ({exc})") from None
+    if mpi_rank() == 0:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def mpi_rank() -> int:
@@ -92,6 +118,12 @@ class Lammps:
     ----------
     sc : Scene
         Used only to word the advice in error messages.
+    log : path-like, optional
+        Keep LAMMPS's log there (checked with :func:`check_log_path` first);
+        default: no log.
+    append : bool
+        Append to ``log`` instead of replacing it (a run after its
+        preparation, a resumed run).
 
     Attributes
     ----------
@@ -103,13 +135,19 @@ class Lammps:
         Keys :meth:`thermo` must find (set by the stage that set ``thermo_style``).
     """
 
-    def __init__(self, sc: Scene):
+    def __init__(self, sc: Scene, *, log: str | os.PathLike | None = None, append: bool = False):
         self.sc = sc
         self.lmp = new_lammps()
         self.rank = self.lmp.extract_setting("world_rank")
         self.nprocs = self.lmp.extract_setting("world_size")
         self.defined: set[str] = set()
         self.thermo_columns: tuple[str, ...] = ()
+        if log is not None:
+            try:
+                self.command(f'log "{log}"' + (" append" if append else ""))
+            except RunError:
+                self.close()
+                raise
 
     def __enter__(self) -> Lammps:
         return self
