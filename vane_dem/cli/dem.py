@@ -44,9 +44,32 @@ def _add_log_arg(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--lammps-log", default=None, metavar="PATH", help=f"keep LAMMPS's log of {what} in PATH")
 
 
+def grain_count(sc: scene_mod.Scene) -> tuple[int | None, str]:
+    """The grains a run of ``sc`` simulates (after the vane's placement), or None if not known yet; and whence.
+
+    The vane deletes the grains it overlaps when it is placed, so the count
+    is the prepared packing's (``n_grains`` of its statistics), read from the
+    cache; no LAMMPS runs here.
+    """
+    if sc.n_grains_inserted == 0:
+        return 0, "no grains"
+    from .. import dem
+
+    pk = dem.cached_packing(sc)
+    if pk is None:
+        return None, (f"known after `vane-dem prepare` of this scene (the vane deletes the grains it overlaps "
+                      f"among the {sc.n_grains_inserted} inserted)")
+    return int(pk.stats["n_grains"]), f"after vane placement, from the cached packing {pk.key}"
+
+
 def _show(args: argparse.Namespace) -> int:
     sc = _load(args)
-    der = scene_mod.derive(sc).as_dict()
+    n, note = grain_count(sc)
+    der = {}
+    for k, v in scene_mod.derive(sc).as_dict().items():
+        der[k] = v
+        if k == "n_grains_inserted":  # the two counts side by side
+            der.update(n_grains=n, n_grains_note=note)
     if args.json:
         out = dict(sc.to_dict())
         out.update(der)
@@ -62,7 +85,12 @@ def _show(args: argparse.Namespace) -> int:
             sys.stdout.write(f"{name} = {sec}\n")
     sys.stdout.write("[derived]\n")
     for k, v in der.items():
-        sys.stdout.write(f"  {k} = {v:.6g}\n" if isinstance(v, float) else f"  {k} = {v}\n")
+        if k == "n_grains_note":
+            continue
+        if k == "n_grains":
+            sys.stdout.write(f"  n_grains = {'unknown' if v is None else v}  # {note}\n")
+        else:
+            sys.stdout.write(f"  {k} = {v:.6g}\n" if isinstance(v, float) else f"  {k} = {v}\n")
     return 0
 
 
@@ -112,7 +140,8 @@ def register(subparsers) -> None:
     p_scene = subparsers.add_parser("scene", help="inspect scene files")
     sub = p_scene.add_subparsers(dest="scene_command", metavar="ACTION")
     sub.required = True
-    p_show = sub.add_parser("show", help="print the resolved scene and derived quantities")
+    p_show = sub.add_parser("show", help="print the resolved scene and derived quantities (n_grains: after the "
+                                         "vane's placement, once the packing is prepared)")
     _add_scene_args(p_show)
     p_show.add_argument("--json", action="store_true", help="JSON output")
     p_show.set_defaults(func=_show)

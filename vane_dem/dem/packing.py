@@ -52,7 +52,11 @@ class Packing:
         LAMMPS data file (grains type 1, vane spheres type 2).
     stats : dict
         Packing statistics (``phi``, ``coordination``, ``surface_height`` m,
-        ``vane_center_z`` m, ``n_grains``, ``n_deleted`` ...).
+        ``vane_center_z`` m, ...).  The grain counts: ``n_requested``
+        (:attr:`vane_dem.scene.Scene.n_grains_inserted`) and ``n_created``
+        (what LAMMPS inserted, checked equal), ``n_deleted`` (overlapped by
+        the vane) and ``n_grains``, what is left and every run simulates:
+        ``n_grains = n_created - n_deleted``.
     """
 
     key: str
@@ -77,7 +81,7 @@ class _Column:
         rins = c.R - 0.5 * dmax - 0.05 * d
         zlo = 0.5 * dmax + 0.05 * d
         # tall enough for the count at <= 30 % volume fraction of the exclusion spheres
-        zhi = zlo + sc.n_grains * math.pi * dmax**3 / 6 / (0.30 * math.pi * rins**2) + dmax
+        zhi = zlo + sc.n_grains_inserted * math.pi * dmax**3 / 6 / (0.30 * math.pi * rins**2) + dmax
         return cls(dmax, rins, zlo, zhi, max(c.H, zhi + dmax))
 
 
@@ -135,7 +139,7 @@ def prepare(sc: Scene, *, progress: bool = False, force: bool = False,
 def _prepare(lmp: Lammps, sc: Scene, progress: bool) -> Packing:
     col = _Column.of(sc)
     stats = _pour(lmp, sc, col)
-    if sc.n_grains > 0:
+    if sc.n_grains_inserted > 0:
         stats.update(_settled(lmp, sc, col, progress))
         zc = stats["surface_height"] - sc.vane.depth
         if zc - sc.vane.H0 / 2 < 0.5 * col.dmax:
@@ -158,7 +162,7 @@ def _prepare(lmp: Lammps, sc: Scene, progress: bool) -> Packing:
 
 def _pour(lmp: Lammps, sc: Scene, col: _Column) -> dict[str, Any]:
     """Create the box and insert the grains; statistics of the insertion."""
-    g, n = sc.grains, sc.n_grains
+    g, n = sc.grains, sc.n_grains_inserted
     PACK.run(lmp, {
         **contact_variables(sc, col.box_height),
         "rins": col.radius, "zins_lo": col.z_lo, "zins_hi": col.z_hi, "n_grains": n, "seed": sc.seed,
@@ -185,7 +189,7 @@ def _settled(lmp: Lammps, sc: Scene, col: _Column, progress: bool) -> dict[str, 
     """Let the poured grains settle; the surface height and bulk packing fraction."""
     d, R = sc.grains.diameter, sc.cell.R
     t_fall = math.sqrt(2 * col.z_hi / sc.gravity.g)
-    settle_time, settle_ke = settle(lmp, sc, sc.n_grains, 1.5 * t_fall, "settling", progress)
+    settle_time, settle_ke = settle(lmp, sc, sc.n_grains_inserted, 1.5 * t_fall, "settling", progress)
     x, r, _ = lmp.gather()
     surface = surface_height(x, r, d)
     core = (np.hypot(x[:, 0], x[:, 1]) < R - 2 * d) & (x[:, 2] > 2 * d) & (x[:, 2] < surface - 2 * d)
@@ -196,7 +200,7 @@ def _settled(lmp: Lammps, sc: Scene, col: _Column, progress: bool) -> dict[str, 
 
 def _place_vane(lmp: Lammps, sc: Scene, col: _Column, zc: float, progress: bool) -> dict[str, Any]:
     """Create the vane spheres centred at height ``zc``, delete the grains they overlap, resettle."""
-    v, n = sc.vane, sc.n_grains
+    v, n = sc.vane, sc.n_grains_inserted
     spheres = vane_spheres(sc)
     for (x0, y0, z0) in spheres:
         VANE_SPHERE.run(lmp, x=x0, y=y0, z=zc + z0)

@@ -171,6 +171,12 @@ class Derived:
     Times in s, lengths in m, masses in kg, inertias in kg m^2, stresses in
     Pa, torques in N m; ``stress_per_torque`` in 1/m^3, ``strain_per_angle``
     in 1/rad; ``stiffness_number`` = (E/P)^(2/3) is dimensionless.
+
+    ``n_grains_inserted`` is the count poured (``grains.count``, or
+    ``fill_height`` converted); placing the vane deletes the grains it
+    overlaps, so the count the runs simulate, ``n_grains`` of the packing
+    statistics (:class:`vane_dem.dem.Packing`), is smaller and known only
+    once the packing is prepared.
     """
 
     rayleigh_time: float
@@ -184,7 +190,7 @@ class Derived:
     vane_spheres: int
     stress_per_torque: float
     strain_per_angle: float
-    n_grains: int
+    n_grains_inserted: int
     fill_height: float
     mass: float
     torque0: float
@@ -213,7 +219,8 @@ def derive(sc: Scene) -> Derived:
         inertial_time=g.diameter * math.sqrt(g.density / P), lithostatic_pressure=P,
         inertia_eff=izz + sc.mass * sc.atwood.pulley_radius**2, inertia_vane=izz, vane_mass=mass_v,
         vane_spheres=len(vane_spheres(sc)), stress_per_torque=sc.stress_per_torque,
-        strain_per_angle=sc.strain_per_angle, n_grains=sc.n_grains, fill_height=sc.fill_height, mass=sc.mass,
+        strain_per_angle=sc.strain_per_angle, n_grains_inserted=sc.n_grains_inserted,
+        fill_height=sc.fill_height, mass=sc.mass,
         torque0=sc.torque0, buoyancy_mean=sc.buoyancy_mean, delta_torque=sc.delta_torque, delta=sc.delta,
         ramp_time=sc.ramp_time, duration=sc.duration, n_steps=int(math.ceil(sc.duration / dt)))
 

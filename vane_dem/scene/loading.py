@@ -302,7 +302,7 @@ def _validate_scene(sc: Scene) -> None:
     if sc.fill_height > c.H:
         raise InputError("grains.count" if sc.grains.count else "grains.fill_height", sc.grains.count,
                          f"the packing (nominal height {sc.fill_height:.6g} m) does not fit in cell.H = {c.H:.6g} m")
-    if sc.n_grains > 0:
+    if sc.n_grains_inserted > 0:
         if v.depth < v.H0 / 2:
             raise InputError("vane.depth", v.depth, f"the blades stick out of the packing: must be >= H0/2 = {v.H0 / 2:.6g} m")
         if v.depth + v.H0 / 2 > sc.fill_height - dmax:

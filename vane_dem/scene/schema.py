@@ -147,8 +147,23 @@ class Scene:
 
     # --- quantities everybody needs -------------------------------------
     @property
-    def n_grains(self) -> int:
+    def n_grains_inserted(self) -> int:
+        """Grains poured into the cell (``grains.count``), before the vane takes their place.
+
+        Placing the vane deletes the grains it overlaps: the count a run
+        simulates is ``n_grains`` of the packing statistics
+        (:func:`vane_dem.dem.prepare`), known once the packing is prepared.
+        """
         return int(self.grains.count)
+
+    @property
+    def n_grains(self) -> int:
+        """The same as :attr:`n_grains_inserted` (kept for old callers; prefer that name).
+
+        Not the count a run simulates: that is the packing's ``n_grains``,
+        after the vane's placement.
+        """
+        return self.n_grains_inserted
 
     @property
     def fill_height(self) -> float:
