@@ -168,7 +168,11 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any) -> RunI
 
 
 def _dask(todo: list[RunSpec], run_dir: Path, runner: Runner, packing, scheduler: str, done: Callable) -> None:
-    from dask.distributed import Client, as_completed as dask_completed
+    try:
+        from dask.distributed import Client, as_completed as dask_completed
+    except ImportError:  # callers that skipped check_scheduler still get one line
+        raise InputError("--scheduler", scheduler, "needs dask.distributed, which is not installed: "
+                                                   "pip install 'vane_dem[dask]'") from None
 
     with Client(scheduler) as client:
         futs = {client.submit(run_one, runner, r.scene, str(record_path(run_dir, r)), packing, pure=False,
