@@ -12,6 +12,9 @@ Checkpoints: a run writes ``RUN.h5.ckpt/`` every
 continues from the last one and gives the same series as an uninterrupted
 run (see :mod:`vane_dem.dem.checkpoint`).
 
+LAMMPS writes no log unless ``--lammps-log PATH`` asks for one (``run``,
+``prepare``); the log changes nothing in the run.
+
 Several cores: ``mpiexec -n 2 vane-dem run SCENE --out run.h5`` with the
 ``mpiexec`` of the venv (MPICH from ``lammps[mpi]``); rank 0 writes.
 """
@@ -37,9 +40,36 @@ def _add_scene_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene field (repeatable)")
 
 
+def _add_log_arg(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--lammps-log", default=None, metavar="PATH", help=f"keep LAMMPS's log of {what} in PATH")
+
+
+def grain_count(sc: scene_mod.Scene) -> tuple[int | None, str]:
+    """The grains a run of ``sc`` simulates (after the vane's placement), or None if not known yet; and whence.
+
+    The vane deletes the grains it overlaps when it is placed, so the count
+    is the prepared packing's (``n_grains`` of its statistics), read from the
+    cache; no LAMMPS runs here.
+    """
+    if sc.n_grains_inserted == 0:
+        return 0, "no grains"
+    from .. import dem
+
+    pk = dem.cached_packing(sc)
+    if pk is None:
+        return None, (f"known after `vane-dem prepare` of this scene (the vane deletes the grains it overlaps "
+                      f"among the {sc.n_grains_inserted} inserted)")
+    return int(pk.stats["n_grains"]), f"after vane placement, from the cached packing {pk.key}"
+
+
 def _show(args: argparse.Namespace) -> int:
     sc = _load(args)
-    der = scene_mod.derive(sc).as_dict()
+    n, note = grain_count(sc)
+    der = {}
+    for k, v in scene_mod.derive(sc).as_dict().items():
+        der[k] = v
+        if k == "n_grains_inserted":  # the two counts side by side
+            der.update(n_grains=n, n_grains_note=note)
     if args.json:
         out = dict(sc.to_dict())
         out.update(der)
@@ -55,7 +85,12 @@ def _show(args: argparse.Namespace) -> int:
             sys.stdout.write(f"{name} = {sec}\n")
     sys.stdout.write("[derived]\n")
     for k, v in der.items():
-        sys.stdout.write(f"  {k} = {v:.6g}\n" if isinstance(v, float) else f"  {k} = {v}\n")
+        if k == "n_grains_note":
+            continue
+        if k == "n_grains":
+            sys.stdout.write(f"  n_grains = {'unknown' if v is None else v}  # {note}\n")
+        else:
+            sys.stdout.write(f"  {k} = {v:.6g}\n" if isinstance(v, float) else f"  {k} = {v}\n")
     return 0
 
 
@@ -63,8 +98,12 @@ def _prepare(args: argparse.Namespace) -> int:
     sc = _load(args)
     from .. import dem
 
-    pk = dem.prepare(sc, progress=not args.quiet, force=args.force)
+    cached = not args.force and dem.cached_packing(sc) is not None
+    pk = dem.prepare(sc, progress=not args.quiet, force=args.force, lammps_log=args.lammps_log)
     if dem.mpi_rank() == 0:
+        if cached and args.lammps_log:
+            sys.stderr.write(f"vane-dem: the packing is cached, LAMMPS did not run: no log written to "
+                             f"{args.lammps_log} (--force prepares again)\n")
         sys.stdout.write(storage.to_json({"key": pk.key, "data_file": str(pk.data_file), **pk.stats}) + "\n")
     return 0
 
@@ -89,7 +128,8 @@ def _run(args: argparse.Namespace) -> int:
         if root:
             sys.stderr.write(f"vane-dem: resuming {args.out} from sample {state['n_samples']} (t = {state['time']:.6g} s)\n"
                              if state else f"vane-dem: {args.out}: no checkpoint to resume from; starting from t = 0\n")
-    path = dem.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume)
+    path = dem.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume,
+                   lammps_log=args.lammps_log)
     if root:
         sys.stderr.write(f"vane-dem: record written to {path}\n")
     return 0
@@ -100,7 +140,8 @@ def register(subparsers) -> None:
     p_scene = subparsers.add_parser("scene", help="inspect scene files")
     sub = p_scene.add_subparsers(dest="scene_command", metavar="ACTION")
     sub.required = True
-    p_show = sub.add_parser("show", help="print the resolved scene and derived quantities")
+    p_show = sub.add_parser("show", help="print the resolved scene and derived quantities (n_grains: after the "
+                                         "vane's placement, once the packing is prepared)")
     _add_scene_args(p_show)
     p_show.add_argument("--json", action="store_true", help="JSON output")
     p_show.set_defaults(func=_show)
@@ -109,6 +150,7 @@ def register(subparsers) -> None:
     _add_scene_args(p_prep)
     p_prep.add_argument("--force", action="store_true", help="prepare again even if cached")
     p_prep.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_log_arg(p_prep, "the preparation (none when the packing is cached)")
     p_prep.set_defaults(func=_prepare)
 
     p_run = subparsers.add_parser("run", help="run the Atwood-driven vane and record to HDF5")
@@ -119,4 +161,5 @@ def register(subparsers) -> None:
                        help="continue an interrupted run of the same scene from its checkpoint RUN.h5.ckpt/ "
                             "(a complete record: nothing to do; no checkpoint: start from t = 0)")
     p_run.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_log_arg(p_run, "the run (replaced; appended to by --resume, after the preparation's if it prepares)")
     p_run.set_defaults(func=_run)

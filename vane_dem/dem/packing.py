@@ -33,7 +33,7 @@ from ..errors import InputError, RunError
 from ..progress import progress as progress_bar
 from ..scene import Scene, mean_grain_volume, packing_key, timestep, vane_spheres
 from .contact import contact_variables
-from .profile import Lammps
+from .profile import Lammps, check_log_path
 from .templates import COORDINATION, PACK, TOPUP, VANE, VANE_SPHERE
 
 # RanMars (create_atoms random, random() in variables) wants seeds in [1, 9e8]
@@ -52,7 +52,11 @@ class Packing:
         LAMMPS data file (grains type 1, vane spheres type 2).
     stats : dict
         Packing statistics (``phi``, ``coordination``, ``surface_height`` m,
-        ``vane_center_z`` m, ``n_grains``, ``n_deleted`` ...).
+        ``vane_center_z`` m, ...).  The grain counts: ``n_requested``
+        (:attr:`vane_dem.scene.Scene.n_grains_inserted`) and ``n_created``
+        (what LAMMPS inserted, checked equal), ``n_deleted`` (overlapped by
+        the vane) and ``n_grains``, what is left and every run simulates:
+        ``n_grains = n_created - n_deleted``.
     """
 
     key: str
@@ -77,7 +81,7 @@ class _Column:
         rins = c.R - 0.5 * dmax - 0.05 * d
         zlo = 0.5 * dmax + 0.05 * d
         # tall enough for the count at <= 30 % volume fraction of the exclusion spheres
-        zhi = zlo + sc.n_grains * math.pi * dmax**3 / 6 / (0.30 * math.pi * rins**2) + dmax
+        zhi = zlo + sc.n_grains_inserted * math.pi * dmax**3 / 6 / (0.30 * math.pi * rins**2) + dmax
         return cls(dmax, rins, zlo, zhi, max(c.H, zhi + dmax))
 
 
@@ -96,7 +100,8 @@ def cached_packing(sc: Scene) -> Packing | None:
     return None
 
 
-def prepare(sc: Scene, *, progress: bool = False, force: bool = False) -> Packing:
+def prepare(sc: Scene, *, progress: bool = False, force: bool = False,
+            lammps_log: str | os.PathLike | None = None) -> Packing:
     """Prepare (or fetch from the cache) the settled packing with the vane in place.
 
     Parameters
@@ -106,6 +111,9 @@ def prepare(sc: Scene, *, progress: bool = False, force: bool = False) -> Packin
         Show a tqdm bar of the settling (stderr, rank 0).
     force : bool
         Prepare again even if cached.
+    lammps_log : path-like, optional
+        Keep the LAMMPS log of the preparation there (replaced).  A packing
+        taken from the cache runs no LAMMPS and writes no log.
 
     Raises
     ------
@@ -123,14 +131,15 @@ def prepare(sc: Scene, *, progress: bool = False, force: bool = False) -> Packin
         storage.check_writable(cache_dir() / "probe")
     except OSError as exc:
         raise InputError("VANE_DEM_CACHE", str(cache_dir()), f"packing cache not writable ({exc})") from None
-    with Lammps(sc) as lmp:
+    log = None if lammps_log is None else check_log_path(lammps_log)
+    with Lammps(sc, log=log) as lmp:
         return _prepare(lmp, sc, progress)
 
 
 def _prepare(lmp: Lammps, sc: Scene, progress: bool) -> Packing:
     col = _Column.of(sc)
     stats = _pour(lmp, sc, col)
-    if sc.n_grains > 0:
+    if sc.n_grains_inserted > 0:
         stats.update(_settled(lmp, sc, col, progress))
         zc = stats["surface_height"] - sc.vane.depth
         if zc - sc.vane.H0 / 2 < 0.5 * col.dmax:
@@ -153,7 +162,7 @@ def _prepare(lmp: Lammps, sc: Scene, progress: bool) -> Packing:
 
 def _pour(lmp: Lammps, sc: Scene, col: _Column) -> dict[str, Any]:
     """Create the box and insert the grains; statistics of the insertion."""
-    g, n = sc.grains, sc.n_grains
+    g, n = sc.grains, sc.n_grains_inserted
     PACK.run(lmp, {
         **contact_variables(sc, col.box_height),
         "rins": col.radius, "zins_lo": col.z_lo, "zins_hi": col.z_hi, "n_grains": n, "seed": sc.seed,
@@ -180,7 +189,7 @@ def _settled(lmp: Lammps, sc: Scene, col: _Column, progress: bool) -> dict[str, 
     """Let the poured grains settle; the surface height and bulk packing fraction."""
     d, R = sc.grains.diameter, sc.cell.R
     t_fall = math.sqrt(2 * col.z_hi / sc.gravity.g)
-    settle_time, settle_ke = settle(lmp, sc, sc.n_grains, 1.5 * t_fall, "settling", progress)
+    settle_time, settle_ke = settle(lmp, sc, sc.n_grains_inserted, 1.5 * t_fall, "settling", progress)
     x, r, _ = lmp.gather()
     surface = surface_height(x, r, d)
     core = (np.hypot(x[:, 0], x[:, 1]) < R - 2 * d) & (x[:, 2] > 2 * d) & (x[:, 2] < surface - 2 * d)
@@ -191,7 +200,7 @@ def _settled(lmp: Lammps, sc: Scene, col: _Column, progress: bool) -> dict[str, 
 
 def _place_vane(lmp: Lammps, sc: Scene, col: _Column, zc: float, progress: bool) -> dict[str, Any]:
     """Create the vane spheres centred at height ``zc``, delete the grains they overlap, resettle."""
-    v, n = sc.vane, sc.n_grains
+    v, n = sc.vane, sc.n_grains_inserted
     spheres = vane_spheres(sc)
     for (x0, y0, z0) in spheres:
         VANE_SPHERE.run(lmp, x=x0, y=y0, z=zc + z0)

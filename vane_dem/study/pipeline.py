@@ -10,7 +10,7 @@ from pathlib import Path
 from .. import provenance
 from .. import scene as scene_mod
 from .analyse import analyse
-from .execute import execute
+from .execute import check_scheduler, execute
 from .plan import plan
 from .products import write_all
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
@@ -79,6 +79,8 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
     runner = runner if runner is not None else LammpsRunner()
     out = Path(out_dir)
     check_out(out)
+    if scheduler is not None:  # before any packing: a wrong address must not cost a pour first
+        scheduler = check_scheduler(scheduler)
     t0 = time.perf_counter()
     if is_replicated(spec):
         summary = run_replicated(sc, spec, out, runner, workers=workers, scheduler=scheduler, progress=progress,

@@ -267,12 +267,21 @@ def _events_section(res: StudyResults) -> list[str]:
     return L
 
 
+def grains_text(res: StudyResults) -> str:
+    """How many grains the runs simulated: after the vane's placement (from a record's packing), else poured."""
+    for rec in res.records.values():
+        n = (rec.meta.get("packing") or {}).get("n_grains")
+        if n is not None:
+            return f"{n} grains after the vane's placement"
+    return f"{res.scene.n_grains_inserted} grains poured"
+
+
 def render_markdown(res: StudyResults) -> str:
     """The whole report.md of a study."""
     sc = res.scene
     L = [f"# vane_dem study: scene `{sc.name}`", "",
          "Granular vane rheometer driven as an Atwood machine (LAMMPS DEM, "
-         f"{sc.n_grains} grains), compared with the secular-drift scenario of the fluidity model.", ""]
+         f"{grains_text(res)}), compared with the secular-drift scenario of the fluidity model.", ""]
     L += _parameters(res)
     L += _fit_section(res.fit)
     L.append("")
