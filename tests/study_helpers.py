@@ -43,6 +43,8 @@ def summary_differences(a, b, path: str = "$") -> list[str]:
         for k in sorted(set(a) | set(b)):
             if k in TIMING_KEYS or (path.startswith("$.runs.") and k == "reused"):
                 continue
+            if path == "$" and k == "provenance":  # when, where and by which command: not a result
+                continue
             if k not in a or k not in b:
                 out.append(f"{path}.{k}: in one only")
             else:

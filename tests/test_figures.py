@@ -25,8 +25,11 @@ from vane_dem.study.analyse import analyse
 from vane_dem.study.results import RunInfo
 from synthetic_runner import SyntheticRunner
 
-OVERRIDES = {"study.sigma0": [4.0, 6.0], "study.points": [[0.5, 100.0], [1.0, 250.0]]}
-SET = ["--set", "study.sigma0=[4.0, 6.0]", "--set", "study.points=[[0.5, 100.0], [1.0, 250.0]]"]
+# one packing at absolute stresses (the demo's own [study] is two replicas at relative ones)
+OVERRIDES = {"study.sigma0": [4.0, 6.0], "study.points": [[0.5, 100.0], [1.0, 250.0]], "study.replicas": 1,
+             "study.delta_fraction": False}
+SET = ["--set", "study.sigma0=[4.0, 6.0]", "--set", "study.points=[[0.5, 100.0], [1.0, 250.0]]",
+       "--set", "study.replicas=1", "--set", "study.delta_fraction=false"]
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 #: what may stand in an axis label's brackets: SI units (strain is dimensionless)

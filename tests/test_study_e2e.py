@@ -12,7 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
-from vane_dem import cli, storage, study
+from vane_dem import cli, export, storage, study
 from vane_dem.analysis import creep, threshold
 from vane_dem.dem import drive
 from vane_dem.errors import InputError
@@ -52,8 +52,10 @@ def test_products_exist_with_units(tiny):
         assert (tiny / name).is_file() and (tiny / name).stat().st_size > 0, name
     for r in RUNS:
         assert storage.read_record(tiny / "runs" / f"{r}.h5").status.startswith("complete")
-        header = (tiny / "csv" / f"{r}.csv").read_text().splitlines()[0]
-        assert header == "time [s],torque [N m],angle [rad],shear_stress [Pa],shear_strain [1],shear_rate [1/s]"
+        lines = (tiny / "csv" / f"{r}.csv").read_text().splitlines()
+        header = next(ln for ln in lines if not ln.startswith("# "))
+        assert header == ",".join(name for name, _, _ in export.COLUMNS)  # the rheometer table of vane-dem export
+        assert "# seed: " + str(storage.read_record(tiny / "runs" / f"{r}.h5").meta["seed"]) in lines
     text = (tiny / "summary.json").read_text()
     assert "NaN" not in text and "Infinity" not in text
     s = read_summary(tiny)

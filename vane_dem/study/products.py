@@ -116,7 +116,7 @@ def write_all(res: StudyResults, out: str | Path, *, extra: dict | None = None, 
     write_csvs(res, out)
     if figure_formats:
         write_figures(res, out, figure_formats)
-    storage.write_tree(out / "study.h5", study_tree(res))
+    storage.write_tree(out / "study.h5", study_tree(res, summary))
     storage.write_json(out / "summary.json", summary)
     report = render_markdown(res)
     if preface:

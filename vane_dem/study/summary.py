@@ -220,10 +220,11 @@ def _fit_node(fs: FitSummary) -> dict:
     return node
 
 
-def study_tree(res: StudyResults) -> dict:
+def study_tree(res: StudyResults, summary: dict | None = None) -> dict:
     """The tree of study.h5: spec, summary, every run's record, the points and the fit."""
     tree: dict[str, Any] = {"spec": {"@attrs": {"scene": res.scene.to_dict(), "study": res.spec.as_dict()}},
-                            "summary": {"@attrs": {"json": storage.to_json(summary_json(res), indent=None)}}}
+                            "summary": {"@attrs": {"json": storage.to_json(
+                                summary if summary is not None else summary_json(res), indent=None)}}}
     runs: dict[str, Any] = {}
     for r in res.runs:
         rec = res.records.get(r.name)
