@@ -128,12 +128,14 @@ def replicated_report(summary: dict) -> str:
           "## Points over replicas", "",
           "Drift statistics over the drifting replicas only; the fraction drifting is over decided runs "
           "(drifting or arrested), with a Wilson interval.", "",
-          "| sigma0 level | delta level | f (Hz) | replicas | drifting | fraction (CI) | strain/cycle (CI) | "
-          "eta_DEM (Pa s, CI) | eta_pred (Pa s) | ratio |", "|---|---|---|---|---|---|---|---|---|---|"]
+          "| sigma0 level | delta level | f (Hz) | replicas | drifting / arrested / flowing / undecided | "
+          "fraction drifting (CI) | strain/cycle (CI) | eta_DEM (Pa s, CI) | eta_pred (Pa s) | ratio |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
     for p in summary["points"]:
         fr, sp, et = p["fraction_drifting_ci"], p["strain_per_cycle_ci"], p["eta_dem_ci"]
+        st = p["states"]
         L.append(f"| {p['sigma0_level']:g} | {p['delta_level']:g} | {p['freq']:g} | {p['n_replicas']} | "
-                 f"{p['states']['drifting']} | {_cell(p['fraction_drifting'], '.2f')} [{_cell(fr[0], '.2f')}, "
+                 f"{st['drifting']} / {st['arrested']} / {st['flowing']} / {st['undecided']} | {_cell(p['fraction_drifting'], '.2f')} [{_cell(fr[0], '.2f')}, "
                  f"{_cell(fr[1], '.2f')}] | {_cell(p['strain_per_cycle'])} [{_cell(sp[0])}, {_cell(sp[1])}] | "
                  f"{_cell(p['eta_dem'])} [{_cell(et[0])}, {_cell(et[1])}] | {_cell(p['eta_pred'])} | "
                  f"{_cell(p['ratio'])} |")
