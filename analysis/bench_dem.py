@@ -1,14 +1,25 @@
-"""Cost of the DEM emulator against a bare LAMMPS run, and its MPI speed-up.
+"""Cost of the DEM emulator against a bare LAMMPS run, where it goes, and its MPI speed-up.
 
 Usage::
 
-    python analysis/bench_dem.py [SCENE] [--steps N] [--repeats K]
+    python analysis/bench_dem.py [SCENE] [--steps N] [--repeats K] [--json OUT.json]
     python analysis/bench_dem.py --mpi --grains 20000 [--ranks 2] [--steps N]
 
-The first form prints, side by side in one process, the cost per atom-step
-of ``dem.run`` (rigid vane, Atwood drive, chunked runs, HDF5 recording)
-and of a bare LAMMPS run of the same packing (contacts, walls, gravity,
-integration only), K interleaved repeats; target ratio <= 1.25.
+The first form times, in one process, the first ``N / steps_per_sample + 1``
+samples of the scene's own run (:func:`vane_dem.dem.baseline.emulator_cost`:
+rigid vane, Atwood drive with the scene's torque formula, chunked runs, HDF5
+record, checkpoints at the scene's cadence; the first sample is not timed)
+and a bare LAMMPS instance of the same packing
+(:class:`vane_dem.dem.baseline.BareRun`: contacts, walls, gravity,
+integration only) that runs one chunk of the same length after every sample
+of the emulator: interleaved chunk by chunk, both see the same load on a
+shared machine.  The bare cost is its LAMMPS loop time, what one long
+``run`` costs.  K repeats, each a fresh pair of instances.  It prints every
+repeat, then the breakdown (medians over the repeats): LAMMPS's timer
+sections of both, and the emulator's time outside the LAMMPS loop (the run
+commands' setup, the thermo read-back, the row, each observer), in ms per
+step and, for the emulator, per sample.  Its last line is the median of the
+per-repeat wall-time ratios.  Target <= 1.10.
 
 The second form prepares (once, cached) a scene with the given number of
 grains, then times the emulator under ``mpiexec -n 1`` and ``-n R`` (the
@@ -25,48 +36,99 @@ import os
 import subprocess
 import sys
 import tempfile
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from vane_dem import scene, storage
 from vane_dem import dem
+from vane_dem.dem.baseline import SECTIONS, BareRun, emulator_cost
+
+#: the emulator's time outside the LAMMPS loop (keys of Cost.parts) and what each is
+PARTS = {
+    "setup": "run commands less loop: setup, first thermo, summary",
+    "thermo": "thermo read-back (last_thermo)",
+    "row": "row built (angle unwrapped, strain, immersion)",
+    "Recorder": "HDF5 record (buffered append, flush, close)",
+    "Guards": "guards (finite values, runaway, atom count)",
+    "Progress": "progress bar (disabled here)",
+    "StopCondition": "stop condition",
+    "Checkpointer": "checkpoints (write_restart, body re-read, json)",
+    "unaccounted": "the rest of the wall time",
+}
 
 
-def _emulator_cost(sc, packing, out):
-    dem.run(sc, out, packing=packing, overwrite=True)
-    rec = storage.read_record(out)
-    steps = rec["step"]
-    natoms = packing.stats["n_grains"] + packing.stats["vane_spheres"]
-    # from the end of the first chunk (setup excluded) to the last
-    ns = 1e9 * (rec["wall_time"][-1] - rec["wall_time"][0]) / ((steps[-1] - steps[0]) * natoms)
-    return ns, int(steps[-1] - steps[0]), natoms
+def _repeat(sc, packing, samples, k, tmp):
+    """One emulator run with a bare instance beside it, a bare chunk after each sample: (bare, emulator) Cost."""
+    with BareRun(sc, packing, log=tmp / f"bare{k}.log") as bare:
+        emu = emulator_cost(sc, packing, tmp / "bench.h5", samples=samples, log=tmp / f"emu{k}.log", beside=bare)
+    return bare.cost(), emu
 
 
-def bench_serial(name: str, nsteps: int, repeats: int) -> None:
+def _breakdown(bare, emu, nsample):
+    """Print the median breakdown, ms per step (bare, emulator), emulator ms per sample, share of bare."""
+    def med(costs, get):
+        return float(np.median([1e3 * get(c) / c.steps for c in costs]))
+
+    ref = med(bare, lambda c: c.seconds)
+    print(f"{'':56s}{'bare':>9s}{'emulator':>10s}{'emulator':>10s}{'diff':>8s}")
+    print(f"{'':56s}{'ms/step':>9s}{'ms/step':>10s}{'ms/sample':>10s}{'% bare':>8s}")
+
+    def line(label, b, e):
+        bt = f"{b:9.4f}" if b is not None else f"{'':9s}"
+        print(f"{label:56s}{bt}{e:10.4f}{e * nsample:10.3f}{100 * (e - (b or 0.0)) / ref:+8.2f}")
+
+    print("LAMMPS loop (timer sections)")
+    for s in (*SECTIONS, "loop"):
+        line(f"  {s if s != 'loop' else 'loop total'}", med(bare, lambda c: c.sections[s]),
+             med(emu, lambda c: c.sections[s]))
+    print("emulator outside the LAMMPS loop")
+    for key, what in PARTS.items():
+        line(f"  {what}", None, med(emu, lambda c: c.parts.get(key, 0.0)))
+    print("total")
+    line("  wall", ref, med(emu, lambda c: c.seconds))
+    line("  CPU (this process)", med(bare, lambda c: c.cpu_seconds), med(emu, lambda c: c.cpu_seconds))
+    nb = np.median([c.sections["neighbor_builds"] for c in bare])
+    ne = np.median([c.sections["neighbor_builds"] for c in emu])
+    print(f"neighbour-list builds in the loop: bare {nb:.0f}, emulator {ne:.0f}")
+    restart = med(bare, lambda c: c.parts["setup"])
+    print(f"bare's own price of a chunk (run N pre no post no, left out of its cost): {restart * nsample:.3f} ms, "
+          f"{100 * restart / ref:.2f} % of bare")
+
+
+def bench_serial(name: str, nsteps: int, repeats: int, json_out: str | None = None) -> None:
     sc = scene.load_scene(name)
-    dt = scene.timestep(sc)
-    nsample = max(1, round(sc.sampling.interval / dt))
-    dur = (math.ceil(nsteps / nsample) + 1) * nsample * dt
-    sc = scene.with_overrides(sc, {"protocol.ramp_rate": float("inf"), "protocol.t_w": dur,
-                                   "protocol.modulation_time": 0.0})
     packing = dem.prepare(sc, progress=True)
-    rows = []
+    nsample = max(1, round(sc.sampling.interval / scene.timestep(sc)))
+    # the first samples of the scene's own run: its drive formula, its checkpoint cadence
+    samples = math.ceil(nsteps / nsample) + 1
+    bare, emu = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeats):
-            bare = dem.bare_cost(sc, packing, nsteps)
-            emu, steps, natoms = _emulator_cost(sc, packing, Path(tmp) / "bench.h5")
-            rows.append((bare["ns_per_atom_step"], emu))
-            print(f"repeat {k + 1}: bare {bare['ns_per_atom_step']:7.1f} ns/atom-step   "
-                  f"emulator {emu:7.1f} ns/atom-step   ratio {emu / bare['ns_per_atom_step']:.3f}", flush=True)
-    b, e = np.median(np.array(rows), axis=0)
+            b, e = _repeat(sc, packing, samples, k, Path(tmp))
+            bare.append(b)
+            emu.append(e)
+            print(f"repeat {k + 1}: bare {b.ns_per_atom_step:7.1f} ns/atom-step   emulator {e.ns_per_atom_step:7.1f} "
+                  f"ns/atom-step   ratio {e.seconds / e.steps / (b.seconds / b.steps):.3f}   "
+                  f"(CPU time: {e.cpu_seconds / e.steps / (b.cpu_seconds / b.steps):.3f})", flush=True)
+    ratios = [e.seconds / e.steps / (b.seconds / b.steps) for b, e in zip(bare, emu)]
+    cpu = [e.cpu_seconds / e.steps / (b.cpu_seconds / b.steps) for b, e in zip(bare, emu)]
+    e0 = emu[0]
     print()
-    print(f"scene {name}: {natoms} atoms, {nsteps} steps per bare run, {steps} timed emulator steps "
-          f"(chunks of {nsample})")
-    print(f"{'':24s}{'ns/atom-step':>14s}")
-    print(f"{'bare LAMMPS':24s}{b:14.1f}")
-    print(f"{'emulator (dem.run)':24s}{e:14.1f}")
-    print(f"{'ratio (target <= 1.25)':24s}{e / b:14.3f}")
+    print(f"scene {name}: {e0.atoms} atoms, {e0.steps} timed emulator steps and {bare[0].steps} bare steps per "
+          f"repeat (chunks of {nsample}, a checkpoint every {sc.checkpoint_samples} samples)")
+    _breakdown(bare, emu, nsample)
+    print(f"ns/atom-step (median): bare {np.median([c.ns_per_atom_step for c in bare]):.1f}, "
+          f"emulator {np.median([c.ns_per_atom_step for c in emu]):.1f}")
+    print("wall-time ratios: " + ", ".join(f"{r:.3f}" for r in ratios))
+    print("CPU-time ratios:  " + ", ".join(f"{r:.3f}" for r in cpu) + f" (median {np.median(cpu):.3f})")
+    if json_out:
+        storage.write_json(json_out, {
+            "scene": name, "steps_per_sample": nsample, "checkpoint_samples": sc.checkpoint_samples,
+            "repeats": [{"bare": asdict(b), "emulator": asdict(e)} for b, e in zip(bare, emu)],
+            "wall_ratios": ratios, "cpu_ratios": cpu})
+    print(f"median emulator/bare ratio: {np.median(ratios):.3f} over {len(ratios)} repeats")
 
 
 def _mpi_child(name_json: str, out: str) -> None:
@@ -103,10 +165,11 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("scene", nargs="?", default="default")
     p.add_argument("--steps", type=int, default=5000)
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--mpi", action="store_true")
     p.add_argument("--grains", type=int, default=20000)
     p.add_argument("--ranks", type=int, default=2)
+    p.add_argument("--json", help="also write every repeat's costs (seconds, sections, parts) to this JSON file")
     p.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.child:
@@ -114,7 +177,7 @@ def main() -> None:
     elif a.mpi:
         bench_mpi(a.scene, a.grains, a.ranks, a.steps)
     else:
-        bench_serial(a.scene, a.steps, a.repeats)
+        bench_serial(a.scene, a.steps, a.repeats, a.json)
 
 
 if __name__ == "__main__":

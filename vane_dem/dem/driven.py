@@ -7,8 +7,9 @@ plus ``m r_p^2``, so ``I_eff alpha'' = T_applied(t) + T_contact``.  ``fix
 addtorque`` applies the drive, an equal-style formula of ``time`` from
 :mod:`vane_dem.dem.drive`.  LAMMPS runs in chunks of one sampling interval
 (``run N pre no post no``); after each chunk the observers of
-:mod:`vane_dem.dem.observers` act: one row is appended and flushed to the
-HDF5 record, the guards look at it, a checkpoint is written now and then.
+:mod:`vane_dem.dem.observers` act: one row goes to the HDF5 record (flushed
+at least every second and at every checkpoint), the guards look at it, a
+checkpoint is written now and then.
 
 The angle is tracked on one blade-tip sphere of blade 0 (along +x): its raw
 angle ``atan2(y, x)`` is unwrapped sample by sample, so a sampling interval
@@ -96,6 +97,15 @@ class VaneRun:
         Grains, and all atoms (grains and vane spheres), at the start.
     dump_path : Path or None
         The grain trajectory dump, if ``sampling.dump_interval`` > 0.
+    summaries : bool
+        Let LAMMPS end every chunk with its run summary (``post yes``: loop
+        time, timer sections, neighbour statistics) in its log; False in a
+        production run, True while :func:`vane_dem.dem.baseline.emulator_cost`
+        measures.
+    seconds : dict of str to float
+        Wall time spent in :meth:`advance`, s: ``lammps`` (the ``run``
+        commands, setup included), ``thermo`` (reading the thermo output back)
+        and ``row`` (building the record's row).
     """
 
     def __init__(self, lmp: Lammps, sc: Scene, out: Path, packing: Packing, start: Start):
@@ -110,6 +120,8 @@ class VaneRun:
         self.done = self.start.samples
         self.alpha, self.prev_raw = self.start.alpha, self.start.prev_raw
         self.setup_next = True
+        self.summaries = False
+        self.seconds = {"lammps": 0.0, "thermo": 0.0, "row": 0.0}
         self.observers: list[observers.Observer] = []
         self.wall0 = time.perf_counter() - self.start.wall_time  # restarted by execute()
 
@@ -160,9 +172,12 @@ class VaneRun:
     def advance(self) -> Sample:
         """Run one sampling interval and read the sample."""
         sc, lmp = self.sc, self.lmp
-        lmp.run(self.nsample, pre=self.setup_next, post=False)
+        t0 = time.perf_counter()
+        lmp.run(self.nsample, pre=self.setup_next, post=self.summaries)
+        t1 = time.perf_counter()
         self.setup_next = False
         th = lmp.thermo()
+        t2 = time.perf_counter()
         ax, ay, vx, vy = th["v_ax"], th["v_ay"], th["v_avx"], th["v_avy"]
         raw = math.atan2(ay, ax)
         self.alpha += (raw - self.prev_raw + math.pi) % (2 * math.pi) - math.pi
@@ -181,6 +196,11 @@ class VaneRun:
             "wall_time": time.perf_counter() - self.wall0,
         }
         self.done += 1
+        # a few hundred nanoseconds per sample: cheap enough to keep in production
+        t3 = time.perf_counter()
+        self.seconds["lammps"] += t1 - t0
+        self.seconds["thermo"] += t2 - t1
+        self.seconds["row"] += t3 - t2
         return Sample(self.done, int(th["Step"]), tnow, int(th["Atoms"]), row)
 
     def execute(self) -> str:

@@ -5,9 +5,11 @@ at a time; after each sample it asks its observers, in order, whether their
 trigger fires and lets those act (HOOMD's operations and triggers).  The
 standard set (:func:`standard`), in this order:
 
-* :class:`Recorder`: one row of :data:`COLUMNS` appended and flushed to the
-  HDF5 record (rank 0), every sample; the row is on disk before the guards
-  look at it, so a failed record keeps the sample that failed;
+* :class:`Recorder`: one row of :data:`COLUMNS` for the HDF5 record (rank 0),
+  every sample; the rows are appended and flushed at least every
+  :attr:`Recorder.FLUSH_SECONDS` of wall time, at every checkpoint and when
+  the run ends, normally or by an error (so a failed record keeps the sample
+  that failed; a killed process loses at most the last second);
 * :class:`Guards`: non-finite values, a runaway vane, a changed atom count:
   :class:`RunError` with advice, every sample;
 * :class:`Progress`: the tqdm bar (simulated time, steps/s), every sample;
@@ -101,10 +103,34 @@ class Observer:
 
 
 class Recorder(Observer):
-    """The HDF5 record (rank 0): created, or reopened and truncated at a resume; one row per sample."""
+    """The HDF5 record (rank 0): created, or reopened and truncated at a resume; one row per sample.
 
-    def __init__(self, run: VaneRun, *, overwrite: bool):
+    Rows wait in memory and go to the file together (appended, then flushed):
+    once :attr:`FLUSH_SECONDS` of wall time have passed since the last write,
+    after every ``flush_every``-th sample, and when the run ends (:meth:`finish`,
+    :meth:`fail`).  Why: one append costs about 3 ms whatever its length (13
+    datasets resized, written and flushed), 4 % of a 500-grain scene's sample
+    of 70 ms; batched, it costs that once a second.
+
+    Parameters
+    ----------
+    run : VaneRun
+    overwrite : bool
+        Replace an existing record.
+    flush_every : int
+        Also write after every ``flush_every``-th sample (0: only by time).
+        :func:`standard` passes the checkpoint period, so that a checkpoint
+        never counts more samples than the record holds.
+    """
+
+    #: longest wall time (s) between two writes; what a killed process may lose
+    FLUSH_SECONDS = 1.0
+
+    def __init__(self, run: VaneRun, *, overwrite: bool, flush_every: int = 0):
         self.writer = None
+        self.pending: list[dict[str, float]] = []
+        self.flush_on = Periodic(flush_every)
+        self.flushed_at = time.perf_counter()
         if not run.lmp.root:
             return
         start = run.start
@@ -134,16 +160,28 @@ class Recorder(Observer):
         }
 
     def act(self, run: VaneRun, sample: Sample) -> None:
-        if self.writer is not None:
-            self.writer.append(sample.row)
+        if self.writer is None:
+            return
+        self.pending.append(sample.row)
+        if self.flush_on(sample.done, run.n_samples) or time.perf_counter() - self.flushed_at >= self.FLUSH_SECONDS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Append the rows waiting in memory to the record and flush them to disk."""
+        if self.writer is not None and self.pending:
+            self.writer.append({k: [row[k] for row in self.pending] for k in self.writer.columns})
+            self.pending.clear()
+        self.flushed_at = time.perf_counter()
 
     def finish(self, status: str) -> None:
         if self.writer is not None:
+            self.flush()
             self.writer.set_status(status)
             self.writer.close()
 
     def fail(self, exc: BaseException) -> None:
         if self.writer is not None:
+            self.flush()
             self.writer.set_status(storage.failure_status(exc))
             self.writer.close()
 
@@ -220,5 +258,6 @@ class Checkpointer(Observer):
 
 def standard(run: VaneRun, *, overwrite: bool, progress: bool) -> list[Observer]:
     """The observers of a recorded run, in the order they act (see the module docstring)."""
-    return [Recorder(run, overwrite=overwrite), Guards(), Progress(run, enabled=progress),
-            StopCondition(run.sc.protocol.stop_strain), Checkpointer(run, run.sc.checkpoint_samples)]
+    every = run.sc.checkpoint_samples
+    return [Recorder(run, overwrite=overwrite, flush_every=every), Guards(), Progress(run, enabled=progress),
+            StopCondition(run.sc.protocol.stop_strain), Checkpointer(run, every)]
