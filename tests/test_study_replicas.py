@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+import vane_dem
 from vane_dem import study
 from vane_dem.study import replicated
 from synthetic_runner import ScatteredRunner
@@ -68,6 +69,8 @@ def test_the_letters_model_agrees_with_every_claim(letter):
         assert p["n_replicas"] == 3 and p["fraction_drifting"] == 1.0 and p["states"]["drifting"] == 3
         assert p["strain_per_cycle_ci"][0] <= p["strain_per_cycle"] <= p["strain_per_cycle_ci"][1]
         assert p["eta_dem_ci"][0] <= p["eta_dem"] <= p["eta_dem_ci"][1]
+    read = vane_dem.read_study(letter[2]).verdict  # the typed reader sees the same verdict
+    assert [(c.name, c.status) for c in read] == [(k, c["status"]) for k, c in v.items()]
     g = s["G_inphase"]
     assert g["n_replicas"] == 3 and g["units"] == "Pa" and g["ci"][0] <= g["value"] <= g["ci"][1]
 

@@ -328,7 +328,10 @@ def _read_summary(path: Path) -> dict[str, Any]:
 
 
 def _verdict(obj: Any) -> tuple[VerdictClaim, ...] | None:
-    """The verdict's claims: a list of claim entries, or a table holding one under ``claims``."""
+    """The verdict's claims: a table keyed by claim name (what the study writes), a list of claim entries,
+    or a table holding such a list under ``claims``."""
+    if isinstance(obj, Mapping) and "claims" not in obj:
+        obj = [{"name": k, **v} for k, v in obj.items() if isinstance(v, Mapping)]
     claims = obj.get("claims") if isinstance(obj, Mapping) else obj
     if not isinstance(claims, list):
         return None
