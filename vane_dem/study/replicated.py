@@ -74,6 +74,8 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     t0 = time.perf_counter()
     seeds = [replica_seed(sc.seed, k) for k in range(spec.replicas)]
     scenes = [scene_mod.with_overrides(sc, {"seed": s}) for s in seeds]
+    if not spec.relative:
+        plan(sc, spec)  # absolute stresses: an impossible point is refused before any packing
     packings = prepare_all(runner, scenes, workers=workers, scheduler=scheduler, progress=progress)
     folders = [replica_folder(out, k) for k in range(spec.replicas)]
     ramps = [ramp_run(s, spec) for s in scenes]
