@@ -2,7 +2,7 @@
 
 Usage::
 
-    python analysis/bench_dem.py [SCENE] [--steps N] [--repeats K] [--json OUT.json]
+    python analysis/bench_dem.py [SCENE] [--steps N] [--repeats K] [--step-load] [--json OUT.json]
     python analysis/bench_dem.py --mpi --grains 20000 [--ranks 2] [--steps N]
 
 The first form times, in one process, the first ``N / steps_per_sample + 1``
@@ -19,7 +19,9 @@ repeat, then the breakdown (medians over the repeats): LAMMPS's timer
 sections of both, and the emulator's time outside the LAMMPS loop (the run
 commands' setup, the thermo read-back, the row, each observer), in ms per
 step and, for the emulator, per sample.  Its last line is the median of the
-per-repeat wall-time ratios.  Target <= 1.10.
+per-repeat wall-time ratios.  Target <= 1.10.  ``--step-load`` replaces the
+scene's protocol by a load at sigma0 held from t = 0, as the first version
+of this benchmark did: the torque formula is then a constant.
 
 The second form prepares (once, cached) a scene with the given number of
 grains, then times the emulator under ``mpiexec -n 1`` and ``-n R`` (the
@@ -97,8 +99,20 @@ def _breakdown(bare, emu, nsample):
           f"{100 * restart / ref:.2f} % of bare")
 
 
-def bench_serial(name: str, nsteps: int, repeats: int, json_out: str | None = None) -> None:
+def step_load(sc: scene.Scene) -> scene.Scene:
+    """The scene loaded at sigma0 from t = 0 and held for its whole duration (a constant torque formula).
+
+    What this benchmark ran before issue 12; it leaves out the cost of the
+    scene's ramp-and-modulation formula (evaluated twice a step).  The
+    duration, hence the checkpoint cadence, is the scene's.
+    """
+    return scene.with_overrides(sc, {"protocol.ramp_rate": float("inf"), "protocol.t_w": sc.duration,
+                                     "protocol.modulation_time": 0.0})
+
+
+def bench_serial(name: str, nsteps: int, repeats: int, json_out: str | None = None, constant: bool = False) -> None:
     sc = scene.load_scene(name)
+    sc = step_load(sc) if constant else sc
     packing = dem.prepare(sc, progress=True)
     nsample = max(1, round(sc.sampling.interval / scene.timestep(sc)))
     # the first samples of the scene's own run: its drive formula, its checkpoint cadence
@@ -170,6 +184,8 @@ def main() -> None:
     p.add_argument("--grains", type=int, default=20000)
     p.add_argument("--ranks", type=int, default=2)
     p.add_argument("--json", help="also write every repeat's costs (seconds, sections, parts) to this JSON file")
+    p.add_argument("--step-load", action="store_true",
+                   help="load at sigma0 from t = 0 and hold (a constant torque formula) instead of the scene's protocol")
     p.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.child:
@@ -177,7 +193,7 @@ def main() -> None:
     elif a.mpi:
         bench_mpi(a.scene, a.grains, a.ranks, a.steps)
     else:
-        bench_serial(a.scene, a.steps, a.repeats, a.json)
+        bench_serial(a.scene, a.steps, a.repeats, a.json, a.step_load)
 
 
 if __name__ == "__main__":

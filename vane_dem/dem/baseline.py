@@ -16,7 +16,8 @@ calling process; ``analysis/bench_dem.py`` prints them side by side.
 
 Given a ``log`` path, LAMMPS writes its run summaries there (``post yes``)
 and :attr:`Cost.sections` holds their timer sections (:data:`SECTIONS`); the
-summary itself costs under 1e-4 of a chunk.  The bare cost is then its loop
+summary is part of a bare chunk's whole overhead, which is 0.1 % of a
+680-step chunk of the default scene.  The bare cost is then its loop
 time, what one long ``run`` costs; LAMMPS's own price of running in chunks
 (``run N pre no post no``) is its ``setup`` part, and the emulator pays it in
 full.
@@ -55,8 +56,9 @@ class Cost:
     seconds : float
         Wall time of the timed steps, s.
     cpu_seconds : float
-        CPU time of this process (user + system) over the same span, s:
-        less sensitive than wall time to other jobs on a shared machine.
+        CPU time of this process (user + system) over the same span, s;
+        below :attr:`seconds` where the process waited (for the disk, or for
+        a core another job held).
     steps : int
         Timesteps in the span.
     atoms : int
