@@ -161,3 +161,65 @@ def test_resume_of_another_scene_is_refused(tmp_path, capsys, monkeypatch):
     rc = cli.main(["run", "tiny", "--out", str(out), "--resume", *_args({**over, "protocol.sigma0": 3.0})])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "protocol.sigma0" in err[0]
+
+
+# --------------------------------------------------------------------------
+# extension: a complete run with its final checkpoint kept, lengthened later
+
+# modulated and flowing; the short run's 40 samples are 10 checkpoints of 4, so its end is one of the long run's
+EXT = {"protocol.sigma0": 10.0, "protocol.t_w": 0.01, "atwood.area": 1.0e-7, "atwood.frequency": 200.0,
+       "numerics.checkpoint_interval": 0.002}
+
+
+def test_extended_run_is_the_uninterrupted_longer_run(tmp_path):
+    """Short run kept, extended by --resume with a longer modulation: bit for bit the long run, twice over."""
+    dem.prepare(scene.load_scene("tiny"))
+    long_over = {**EXT, "protocol.modulation_time": 0.03}
+    _, ref = _reference(tmp_path, long_over)
+    assert ref["gamma"][-1] > 1e-2
+    out = tmp_path / "ext.h5"
+    assert cli.main(["run", "tiny", "--out", str(out), "--keep-checkpoint",
+                     *_args({**EXT, "protocol.modulation_time": 0.01})]) == 0
+    short = storage.read_record(out)
+    assert len(short) == 40 and dem.read_checkpoint(out)["n_samples"] == 40  # the final checkpoint is kept
+    for mt in (0.02, 0.03):  # two extensions in a row
+        assert cli.main(["run", "tiny", "--out", str(out), "--resume", "--keep-checkpoint",
+                         *_args({**EXT, "protocol.modulation_time": mt})]) == 0
+    rec = storage.read_record(out)
+    _compare(ref, rec)
+    assert rec.meta["scene"]["protocol"]["modulation_time"] == 0.03
+    assert rec.meta["run"]["n_samples"] == len(ref)
+    assert [r["from_sample"] for r in rec.meta["resumes"]] == [40, 60]
+
+
+def test_extending_a_hold_and_what_cannot_be_extended(tmp_path, capsys):
+    """A hold lengthens by t_w; a record without its final checkpoint, or another change, is refused in one line."""
+    over = {"grains.count": 0, "protocol.t_w": 0.002}
+    kept, plain = tmp_path / "kept.h5", tmp_path / "plain.h5"
+    assert cli.main(["run", "tiny", "--out", str(kept), "--keep-checkpoint", *_args(over)]) == 0
+    assert cli.main(["run", "tiny", "--out", str(plain), *_args(over)]) == 0
+    longer = {**over, "protocol.t_w": 0.004}
+    ref = storage.read_record(dem.run(scene.load_scene("tiny", longer), tmp_path / "ref.h5"))
+    assert cli.main(["run", "tiny", "--out", str(kept), "--resume", *_args(longer)]) == 0
+    rec = storage.read_record(kept)
+    assert len(rec) == len(ref) == 8
+    np.testing.assert_allclose(rec["alpha"], ref["alpha"], rtol=1e-12, atol=1e-15)  # no grains: T/I, exactly
+    assert not dem.checkpoint_dir(kept).exists()  # extended without --keep-checkpoint: now final
+    capsys.readouterr()
+    assert cli.main(["run", "tiny", "--out", str(plain), "--resume", *_args(longer)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "final checkpoint" in err[0] and "--keep-checkpoint" in err[0]
+    shorter = {**over, "protocol.t_w": 0.001}
+    assert cli.main(["run", "tiny", "--out", str(plain), "--resume", *_args(shorter)]) == 2
+    assert "protocol.t_w" in capsys.readouterr().err
+
+
+def test_extends_names_only_lengths():
+    sc = scene.load_scene("tiny", {"protocol.modulation_time": 0.02})
+    assert dem.extends(scene.load_scene("tiny", {"protocol.modulation_time": 0.04}), sc)
+    assert not dem.extends(scene.load_scene("tiny", {"protocol.modulation_time": 0.01}), sc)
+    assert not dem.extends(scene.load_scene("tiny", {"protocol.modulation_time": 0.04, "protocol.sigma0": 3.0}), sc)
+    assert not dem.extends(scene.load_scene("tiny", {"protocol.modulation_time": 0.02, "protocol.t_w": 0.5}), sc)
+    hold = scene.load_scene("tiny", {"protocol.t_w": 0.02})
+    assert dem.extends(scene.load_scene("tiny", {"protocol.t_w": 0.03}), hold)
+    assert not dem.extends(hold, hold)

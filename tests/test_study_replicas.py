@@ -100,7 +100,8 @@ def test_the_letter_scene_is_the_issue_s_design():
     freqs = [f for d, f in pts if d == d0]
     assert max(freqs) / min(freqs) >= 4
     assert all(1 / f >= 3 * t_i for _, f in pts)            # quasi-static: periods >= 3 inertial times
-    assert all(spec.modulation_time * f >= 16 for _, f in pts)
+    assert all(spec.modulation_time * f >= 8 for _, f in pts)  # the first segment: the drift estimate's minimum
+    assert spec.segmented and spec.max_periods >= 32            # undecided runs are lengthened up to 32 periods
     for _, f in pts:  # the triangle's corners fall on samples
         quarter = 0.25 / f / sc.sampling.interval
         assert abs(quarter - round(quarter)) < 1e-9

@@ -10,7 +10,9 @@ Checkpoints: a run writes ``RUN.h5.ckpt/`` every
 ``numerics.checkpoint_interval`` of simulated time; after a crash or a kill,
 ``vane-dem run SCENE --out RUN.h5 --resume`` (same scene, same ``--set``)
 continues from the last one and gives the same series as an uninterrupted
-run (see :mod:`vane_dem.dem.checkpoint`).
+run (see :mod:`vane_dem.dem.checkpoint`).  A run made with
+``--keep-checkpoint`` can later be extended: ``--resume`` with a longer
+``--set protocol.modulation_time=...`` continues it from its last sample.
 
 LAMMPS writes no log unless ``--lammps-log PATH`` asks for one (``run``,
 ``prepare``); the log changes nothing in the run.
@@ -129,7 +131,7 @@ def _run(args: argparse.Namespace) -> int:
             sys.stderr.write(f"vane-dem: resuming {args.out} from sample {state['n_samples']} (t = {state['time']:.6g} s)\n"
                              if state else f"vane-dem: {args.out}: no checkpoint to resume from; starting from t = 0\n")
     path = dem.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume,
-                   lammps_log=args.lammps_log)
+                   lammps_log=args.lammps_log, keep_checkpoint=args.keep_checkpoint)
     if root:
         sys.stderr.write(f"vane-dem: record written to {path}\n")
     return 0
@@ -159,7 +161,11 @@ def register(subparsers) -> None:
     p_run.add_argument("--overwrite", action="store_true", help="replace an existing record")
     p_run.add_argument("--resume", action="store_true",
                        help="continue an interrupted run of the same scene from its checkpoint RUN.h5.ckpt/ "
-                            "(a complete record: nothing to do; no checkpoint: start from t = 0)")
+                            "(a complete record: nothing to do; no checkpoint: start from t = 0); a complete "
+                            "record kept with --keep-checkpoint is extended to a longer protocol.modulation_time "
+                            "(or a hold's protocol.t_w) given with --set")
+    p_run.add_argument("--keep-checkpoint", action="store_true",
+                       help="checkpoint after the last sample too and keep it, so that --resume can extend the run")
     p_run.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_log_arg(p_run, "the run (replaced; appended to by --resume, after the preparation's if it prepares)")
     p_run.set_defaults(func=_run)

@@ -18,6 +18,7 @@ Public entry points:
 * :func:`prepare` -- pour, settle and place the vane; cached by content and seed;
 * :func:`run` -- the Atwood-driven run, recorded to HDF5, resumable;
 * :func:`resume_plan`, :func:`checkpoint_dir`, :func:`read_checkpoint` -- what a resume will do;
+  :func:`extends` -- whether a record can be extended to a longer run;
 * :func:`bare_cost` -- a bare LAMMPS run of the same packing (benchmark baseline);
 * :func:`contact_variables` -- the scene's contact model as LAMMPS variables;
 * :mod:`~vane_dem.dem.drive` -- the Atwood drive law (torque from mass and buoyancy).
@@ -39,7 +40,7 @@ Layout, one job per module:
 
 from . import drive
 from .baseline import bare_cost
-from .checkpoint import checkpoint_dir, read_checkpoint, resume_plan
+from .checkpoint import checkpoint_dir, extends, read_checkpoint, resume_plan
 from .contact import contact_variables
 from .observers import COLUMNS
 from .packing import Packing, cache_dir, cached_packing, prepare
@@ -47,4 +48,4 @@ from .profile import mpi_rank
 from .driven import run
 
 __all__ = ["COLUMNS", "Packing", "bare_cost", "cache_dir", "cached_packing", "checkpoint_dir", "contact_variables",
-           "drive", "mpi_rank", "prepare", "read_checkpoint", "resume_plan", "run"]
+           "drive", "extends", "mpi_rank", "prepare", "read_checkpoint", "resume_plan", "run"]

@@ -54,7 +54,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 from .. import storage
 from ..errors import InputError, RunError
@@ -88,6 +88,32 @@ def read_checkpoint(out_path: str | os.PathLike) -> dict[str, Any] | None:
     return state
 
 
+#: the fields an extension may lengthen (see "Extension" above)
+_LENGTHS = ("protocol.modulation_time", "protocol.t_w")
+
+
+def extends(sc: Scene, old: Scene | Mapping[str, Any]) -> bool:
+    """Whether ``sc`` is the scene ``old`` run longer, so that a record of ``old`` can be extended to it.
+
+    True when the two differ only in ``protocol.modulation_time`` (both
+    modulated, ``sc``'s longer) or, for holds without modulation, only in
+    ``protocol.t_w`` (``sc``'s longer).  The drive before the old end is then
+    the same: the torque formula does not depend on either length.
+    """
+    diff = differences(sc, old)
+    if len(diff) != 1 or diff[0] not in _LENGTHS:
+        return False
+    prot = (old.to_dict() if isinstance(old, Scene) else old).get("protocol", {})
+    try:
+        old_mt, old_tw = float(prot["modulation_time"]), float(prot["t_w"])
+    except (KeyError, TypeError, ValueError):
+        return False
+    p = sc.protocol
+    if diff[0] == "protocol.modulation_time":
+        return old_mt > 0 and p.modulation_time > old_mt
+    return old_mt == 0 and p.modulation_time == 0 and p.t_w > old_tw
+
+
 def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, Any] | None]:
     """What ``run(..., resume=True)`` will do, decided before LAMMPS starts.
 
@@ -98,13 +124,17 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
         checkpoint (killed before the first one): the run starts from t = 0
         and rewrites the record.  ``("complete", None)``: the record is
         complete, nothing to do.  ``("resume", state)``: continue from the
-        checkpoint ``state``.
+        checkpoint ``state``; also a complete record of a shorter run of
+        ``sc`` (:func:`extends`) with its final checkpoint kept: the
+        extension starts from there.
 
     Raises
     ------
     InputError
         The record is not a vane_dem DEM record, or was written for another
-        scene, complete or not (resuming must reproduce the uninterrupted run).
+        scene, complete or not (resuming must reproduce the uninterrupted run);
+        or it is a shorter run of ``sc`` that cannot be extended (stopped
+        early, or its final checkpoint was not kept).
     """
     out = Path(out_path)
     if not out.exists():
@@ -116,7 +146,10 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
     if rec.kind != "dem_run":
         raise InputError("--out", str(out), f"cannot be resumed: a {rec.kind!r} record, not a DEM run")
     # the scene first: "nothing to resume" would be a lie about a record of another scene
-    diff = differences(sc, rec.meta.get("scene", {}))
+    old = rec.meta.get("scene", {})
+    if extends(sc, old):
+        return _extension_plan(out, rec)
+    diff = differences(sc, old)
     if diff:
         raise InputError("SCENE", ", ".join(diff[:4]), f"differs from the scene of the record {out} being resumed; "
                                                         f"resume with the same scene and --set options")
@@ -128,6 +161,20 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
     if len(rec) < state["n_samples"]:
         raise InputError("--out", str(out), f"holds {len(rec)} samples, fewer than its checkpoint's "
                                             f"{state['n_samples']}; run again with --overwrite")
+    return "resume", state
+
+
+def _extension_plan(out: Path, rec: storage.Record) -> tuple[str, dict[str, Any]]:
+    """``("resume", state)`` from the final checkpoint of a complete shorter record, or why it cannot be extended."""
+    if rec.status != "complete":
+        why = ("it ended early" if rec.status.startswith("complete") else "it is not complete")
+        raise InputError("--out", str(out), f"holds a shorter run of this scene but cannot be extended: {why} "
+                                            f"(status {rec.status!r}); run again with --overwrite")
+    state = read_checkpoint(out)
+    if state is None or int(state["n_samples"]) != len(rec):
+        raise InputError("--out", str(out), "holds a shorter run of this scene without its final checkpoint "
+                                            "(run with keep_checkpoint / --keep-checkpoint to extend it later); "
+                                            "run again with --overwrite")
     return "resume", state
 
 

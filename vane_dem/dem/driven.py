@@ -30,7 +30,7 @@ import numpy as np
 
 from .. import storage
 from ..errors import InputError, RunError
-from ..scene import Scene, timestep, vane_mass_inertia
+from ..scene import Scene, sample_count, sample_steps, timestep, vane_mass_inertia
 from . import drive, observers
 from .checkpoint import Start, checkpoint_dir, resume_plan
 from .contact import contact_variables
@@ -111,8 +111,8 @@ class VaneRun:
     def __init__(self, lmp: Lammps, sc: Scene, out: Path, packing: Packing, start: Start):
         self.lmp, self.sc, self.out, self.packing = lmp, sc, out, packing
         self.dt = timestep(sc)
-        self.nsample = max(1, int(round(sc.sampling.interval / self.dt)))
-        self.n_samples = max(1, int(math.ceil(sc.duration / (self.nsample * self.dt) - 1e-9)))
+        self.nsample = sample_steps(sc)
+        self.n_samples = sample_count(sc)
         self.formula = drive.torque_formula(sc)
         self.start = self._load(start)
         RECORD.run(lmp, {"nsample": self.nsample, "tip": self.start.tip})
@@ -245,7 +245,8 @@ def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
 
 
 def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overwrite: bool = False,
-        packing: Packing | None = None, resume: bool = False, lammps_log: str | os.PathLike | None = None) -> Path:
+        packing: Packing | None = None, resume: bool = False, lammps_log: str | os.PathLike | None = None,
+        keep_checkpoint: bool = False) -> Path:
     """Run the Atwood-driven vane in the prepared packing; record to HDF5.
 
     Parameters
@@ -262,11 +263,17 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
     resume : bool
         Continue an interrupted run of the same scene from its checkpoint
         (see :mod:`vane_dem.dem.checkpoint`); a complete record is left as
-        it is, a record without checkpoint is started again from t = 0.
+        it is, a record without checkpoint is started again from t = 0.  A
+        complete record of a shorter run of ``sc`` (only
+        ``protocol.modulation_time``, or a hold's ``t_w``, longer now) is
+        extended from its kept final checkpoint.
     lammps_log : path-like, optional
         Keep the LAMMPS log there: replaced by a fresh run, appended to by a
         resumed one; a packing prepared on the way logs first into the same
         file.  The run computes the same with and without it.
+    keep_checkpoint : bool
+        Also checkpoint after the last sample and keep it, so that the
+        record can later be extended (a few restart files beside it).
 
     Returns
     -------
@@ -303,6 +310,6 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         storage.remove_tree(checkpoint_dir(out))
     with Lammps(sc, log=log, append=start.resumed or prepared_here) as lmp:
         vr = VaneRun(lmp, sc, out, packing, start)
-        vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress)
+        vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress, keep_checkpoint=keep_checkpoint)
         vr.execute()
     return out

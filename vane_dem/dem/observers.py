@@ -75,15 +75,19 @@ COLUMN_DOC = {
 class Periodic:
     """Fires after every ``period``-th sample, counted from t = 0 (``period`` 0: never).
 
-    ``last=False`` keeps it from firing after the run's last sample.
+    ``last=False`` keeps it from firing after the run's last sample;
+    ``end=True`` makes it fire there whatever the period.
     """
 
     period: int = 1
     last: bool = True
+    end: bool = False
 
     def __call__(self, done: int, total: int) -> bool:
         """Whether to act after sample ``done`` (1-based) of ``total``."""
-        return self.period > 0 and done % self.period == 0 and (self.last or done < total)
+        if done == total:
+            return self.end or (self.last and self.period > 0 and done % self.period == 0)
+        return self.period > 0 and done % self.period == 0
 
 
 class Observer:
@@ -136,8 +140,12 @@ class Recorder(Observer):
         start = run.start
         if start.resumed:
             old = storage.read_record(run.out).meta.get("resumes", [])
-            resumes = [*old, {"from_sample": start.samples, "time": start.time, "at": storage.now()}]
-            self.writer = storage.RecordWriter.reopen(run.out, meta={"resumes": resumes})
+            resumes = [*old, {"from_sample": start.samples, "time": start.time, "at": storage.now(),
+                              "duration": run.sc.duration}]
+            # an extension (a longer run of the scene) changes the scene and the run's length: rewrite them
+            meta = self.meta(run)
+            self.writer = storage.RecordWriter.reopen(run.out, meta={
+                "resumes": resumes, "scene": meta["scene"], "derived": meta["derived"], "run": meta["run"]})
             self.writer.truncate(start.samples)
         else:
             self.writer = storage.RecordWriter(run.out, kind="dem_run", columns=COLUMNS, meta=self.meta(run),
@@ -238,10 +246,16 @@ class StopCondition(Observer):
 
 
 class Checkpointer(Observer):
-    """A checkpoint every ``every`` samples (0: never), not after the last; removed once the run is complete."""
+    """A checkpoint every ``every`` samples (0: never), not after the last; removed once the run is complete.
 
-    def __init__(self, run: VaneRun, every: int):
-        self.trigger = Periodic(every, last=False)
+    With ``keep``, also one after the last sample, kept when the run
+    completes (not when it stopped early): a later, longer run of the scene
+    extends the record from it (:func:`vane_dem.dem.checkpoint.extends`).
+    """
+
+    def __init__(self, run: VaneRun, every: int, *, keep: bool = False):
+        self.trigger = Periodic(every, last=False, end=keep)
+        self.keep = keep
         self.root = run.lmp.root
         self.ckdir = checkpoint_dir(run.out)
 
@@ -252,12 +266,12 @@ class Checkpointer(Observer):
         run.setup_next = True  # as after a resume: the redefined fix rigid must be set up
 
     def finish(self, status: str) -> None:
-        if self.root:
+        if self.root and not (self.keep and status == "complete"):
             storage.remove_tree(self.ckdir)  # the record is complete: the checkpoint has served
 
 
-def standard(run: VaneRun, *, overwrite: bool, progress: bool) -> list[Observer]:
+def standard(run: VaneRun, *, overwrite: bool, progress: bool, keep_checkpoint: bool = False) -> list[Observer]:
     """The observers of a recorded run, in the order they act (see the module docstring)."""
     every = run.sc.checkpoint_samples
     return [Recorder(run, overwrite=overwrite, flush_every=every), Guards(), Progress(run, enabled=progress),
-            StopCondition(run.sc.protocol.stop_strain), Checkpointer(run, every)]
+            StopCondition(run.sc.protocol.stop_strain), Checkpointer(run, every, keep=keep_checkpoint)]

@@ -71,6 +71,8 @@ from .derived import (
     mean_grain_volume,
     packing_key,
     rayleigh_time,
+    sample_count,
+    sample_steps,
     timestep,
     vane_mass_inertia,
     vane_spheres,
@@ -94,6 +96,7 @@ __all__ = [
     "Atwood", "BUNDLED", "Cell", "Derived", "Grains", "Gravity", "HertzLinearisation", "Numerics", "Protocol",
     "SECTIONS", "Sampling", "Scene", "SceneSource", "Vane", "apply_override", "build_scene", "derive", "differences",
     "hertz_history_coeffs", "hertz_linearisation", "inertia_eff", "lithostatic_pressure", "load_scene",
-    "mean_grain_volume", "packing_key", "parse_override", "read_raw", "read_toml", "rayleigh_time", "scene_path",
+    "mean_grain_volume", "packing_key", "parse_override", "read_raw", "read_toml", "rayleigh_time", "sample_count",
+    "sample_steps", "scene_path",
     "timestep", "vane_mass_inertia", "vane_spheres", "with_overrides",
 ]

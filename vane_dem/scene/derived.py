@@ -41,6 +41,17 @@ def timestep(sc: Scene) -> float:
     return sc.numerics.dt_fraction * rayleigh_time(sc)
 
 
+def sample_steps(sc: Scene) -> int:
+    """DEM steps per sample: ``sampling.interval`` in whole timesteps (>= 1)."""
+    return max(1, int(round(sc.sampling.interval / timestep(sc))))
+
+
+def sample_count(sc: Scene, duration: float | None = None) -> int:
+    """Samples a driven run of ``duration`` (s; default the scene's) records: whole samples covering it (>= 1)."""
+    d = sc.duration if duration is None else duration
+    return max(1, int(math.ceil(d / (sample_steps(sc) * timestep(sc)) - 1e-9)))
+
+
 def vane_spheres(sc: Scene) -> list[tuple[float, float, float]]:
     """Centres (x, y, z) of the vane spheres relative to the vane centre (m).
 

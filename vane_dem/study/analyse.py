@@ -113,7 +113,7 @@ def measure_point(run: RunSpec, rec: storage.Record, creep_rec: storage.Record |
     """gamma_dot_inf of one modulated record, its interval, and eta_DEM where the drift is resolved."""
     t, g, s = rec["time"], rec["gamma"], rec["sigma"]
     t_m = dem.drive.modulation_start(run.scene)
-    t_end = t_m + spec.modulation_time
+    t_end = t_m + run.scene.protocol.modulation_time  # the run's own length: a lengthened run is longer
     de = creep.drift_rate(t, g, t_m, 1.0 / run.freq, t_end=t_end, seed=run.scene.seed)
     # the stress rate over whole periods only: a partial period would bias the RMS of a triangle
     n_per = int(math.floor((min(t_end, t[-1]) - t_m) * run.freq + 1e-9))

@@ -106,7 +106,7 @@ def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
     spec = res.spec
     fig, axes = panels(len(spec.sigma0), fig=fig, cols=len(spec.sigma0), size=(4.2, 3.4))
     for ax, s0 in zip(axes, spec.sigma0):
-        t_m = None
+        t_m, t_end = None, None
         for r in res.runs:
             if r.sigma0 != s0 or r.name not in res.records or r.role == RAMP:
                 continue
@@ -116,8 +116,9 @@ def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
             else:
                 ax.plot(rec["time"], rec["gamma"], lw=0.8, label=f"δ = {r.delta:g} Pa, f = {r.freq:g} Hz")
                 t_m = r.scene.ramp_time + spec.t_w
+                t_end = max(t_end or 0.0, t_m + r.scene.protocol.modulation_time)  # lengthened runs differ
         if t_m is not None:
-            ax.axvspan(t_m, t_m + spec.modulation_time, color="0.9", zorder=0)
+            ax.axvspan(t_m, t_end, color="0.9", zorder=0)
         ax.set(title=f"σ0 = {s0:g} Pa", xlabel=TIME, ylabel=STRAIN)
         if ax.lines:
             ax.legend(fontsize=7)

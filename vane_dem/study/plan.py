@@ -6,11 +6,18 @@
   ``t_w + modulation_time`` (the same length as the modulated runs);
 * ``mod_s<sigma0>_d<delta>_f<freq>``: load, hold ``t_w``, modulate.  The
   tank amplitude is derived from delta (:func:`vane_dem.dem.drive.tank_amplitude`).
+
+A segmented study (``max_periods`` > 0) plans the first segment; a run is
+lengthened by :func:`lengthen`.  Its holds and modulated runs then
+checkpoint every :func:`segment_checkpoint_interval`, so that every
+segment's end is a checkpoint: an extended record is the uninterrupted
+longer run bit for bit (:mod:`vane_dem.dem.checkpoint`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 from .. import dem
 from .. import scene as scene_mod
@@ -78,6 +85,39 @@ def ramp_run(sc: scene_mod.Scene, spec: StudySpec) -> RunSpec:
         "atwood.amplitude": 0.0}))
 
 
+def segment_checkpoint_interval(sc: scene_mod.Scene, spec: StudySpec) -> float | None:
+    """A checkpoint interval (s) whose checkpoints fall on every segment's end, or None where none is reasonable.
+
+    Segment ``k`` ends after ``sample_count`` of ``ramp + t_w + k x
+    modulation_time``; checkpoints every g samples hit all of them when g
+    divides the first end and the segment's length.  None when that g is
+    under 1/64 of a segment (checkpoints would cost more than they save):
+    the scene's own interval stays, and extensions agree with an
+    uninterrupted run only statistically.
+    """
+    first = scene_mod.sample_count(sc, sc.ramp_time + spec.t_w + spec.modulation_time)
+    step = scene_mod.sample_count(sc, sc.ramp_time + spec.t_w + 2 * spec.modulation_time) - first
+    g = math.gcd(first, step)
+    return g * sc.sampling.interval if 64 * g >= step else None
+
+
+def lengthen(run: RunSpec, spec: StudySpec, modulation_time: float) -> RunSpec:
+    """The run with ``modulation_time`` (s) of modulation -- for a hold, held ``t_w + modulation_time`` -- instead."""
+    if run.role == MODULATED:
+        over = {"protocol.modulation_time": modulation_time}
+    elif run.role == CREEP:
+        over = {"protocol.t_w": spec.t_w + modulation_time}
+    else:
+        raise ValueError(f"the {run.role} run {run.name} has no length to change")
+    return replace(run, scene=scene_mod.with_overrides(run.scene, over))
+
+
+def run_length(run: RunSpec, spec: StudySpec) -> float:
+    """How long the run modulates (a hold: how long it holds past ``t_w``), s."""
+    p = run.scene.protocol
+    return p.modulation_time if run.role == MODULATED else p.t_w - spec.t_w
+
+
 def check_amplitudes(sc: scene_mod.Scene, spec: StudySpec, sigma0_max: float) -> None:
     """Refuse, before anything runs, a point whose delta needs the mass out of the water at ``sigma0_max`` (Pa)."""
     for d, f in spec.points:
@@ -102,15 +142,25 @@ def plan(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
     """
     runs = [ramp_run(sc, spec)]
     for s0, level in zip(spec.sigma0, spec.levels()):
-        runs.append(RunSpec(creep_name(s0), CREEP, s0, 0.0, 0.0, scene_mod.with_overrides(sc, {
-            "protocol.sigma0": s0, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
-            "protocol.stop_strain": 0.0, "atwood.amplitude": 0.0}), level=level))
-        check_amplitudes(sc, spec, s0)
-        for dk, f in spec.points:
-            d = dk * s0 if spec.delta_fraction else dk
-            amp = dem.drive.tank_amplitude(sc, d)
-            runs.append(RunSpec(f"mod_s{tag(s0)}_d{tag(d)}_f{tag(f)}", MODULATED, s0, d, f, scene_mod.with_overrides(sc, {
-                "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": spec.modulation_time,
-                "protocol.stop_strain": 0.0, "atwood.amplitude": amp, "atwood.frequency": f}), level=level,
-                delta_key=dk))
+        runs += _level_runs(sc, spec, s0, level)
+    return runs
+
+
+def _level_runs(sc: scene_mod.Scene, spec: StudySpec, s0: float, level: float) -> list[RunSpec]:
+    """The hold and the modulated runs at one sigma0 (Pa)."""
+    if spec.segmented:  # the load's length depends on sigma0 (a finite ramp): align per level
+        at = scene_mod.with_overrides(sc, {"protocol.sigma0": s0})
+        if (ci := segment_checkpoint_interval(at, spec)) is not None:
+            sc = scene_mod.with_overrides(sc, {"numerics.checkpoint_interval": ci})
+    runs = [RunSpec(creep_name(s0), CREEP, s0, 0.0, 0.0, scene_mod.with_overrides(sc, {
+        "protocol.sigma0": s0, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
+        "protocol.stop_strain": 0.0, "atwood.amplitude": 0.0}), level=level)]
+    check_amplitudes(sc, spec, s0)
+    for dk, f in spec.points:
+        d = dk * s0 if spec.delta_fraction else dk
+        amp = dem.drive.tank_amplitude(sc, d)
+        runs.append(RunSpec(f"mod_s{tag(s0)}_d{tag(d)}_f{tag(f)}", MODULATED, s0, d, f, scene_mod.with_overrides(sc, {
+            "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": spec.modulation_time,
+            "protocol.stop_strain": 0.0, "atwood.amplitude": amp, "atwood.frequency": f}), level=level,
+            delta_key=dk))
     return runs

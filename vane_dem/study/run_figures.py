@@ -101,7 +101,7 @@ def drift_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None:
     fig, axes = panels(len(mods), fig=fig, cols=3, size=(3.6, 2.8))
     for ax, (p, run, rec) in zip(axes, mods):
         t_mod = dem.drive.modulation_start(run.scene)
-        draw_drift(ax, p, rec, t_mod, t_mod + res.spec.modulation_time, res.records.get(creep_name(p.sigma0)))
+        draw_drift(ax, p, rec, t_mod, t_mod + run.scene.protocol.modulation_time, res.records.get(creep_name(p.sigma0)))
     return fig
 
 
@@ -161,7 +161,7 @@ def lissajous_figure(res: StudyResults, fig: Figure | None = None, periods: int 
     fig, axes = panels(len(mods), fig=fig, cols=3, size=(3.3, 2.9))
     for ax, (p, run, rec) in zip(axes, mods):
         t_mod = dem.drive.modulation_start(run.scene)
-        draw_lissajous(ax, p, rec, t_mod, t_mod + res.spec.modulation_time, periods)
+        draw_lissajous(ax, p, rec, t_mod, t_mod + run.scene.protocol.modulation_time, periods)
     axes[0].legend(fontsize=6, loc="lower right")  # the same lines on every panel: one legend
     return fig
 

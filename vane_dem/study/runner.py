@@ -34,6 +34,7 @@ from typing import Any, Protocol, runtime_checkable
 
 from .. import dem
 from .. import scene as scene_mod
+from ..errors import InputError
 
 
 @runtime_checkable
@@ -69,5 +70,16 @@ class LammpsRunner:
         return dem.prepare(scene, progress=progress)
 
     def run(self, scene: scene_mod.Scene, out_path: str | os.PathLike, packing) -> None:
-        """One LAMMPS run recorded to ``out_path`` (replacing what is there); raises on failure."""
-        dem.run(scene, out_path, overwrite=True, packing=packing)
+        """One LAMMPS run recorded to ``out_path``; raises on failure.
+
+        What is there is continued where it can be -- an interrupted run of
+        ``scene`` from its checkpoint, a complete shorter run of it (a study
+        lengthening an undecided run) from its final checkpoint -- and
+        replaced otherwise.  The final checkpoint is kept, so that the study
+        can lengthen the run later.
+        """
+        try:
+            resume = dem.resume_plan(scene, out_path)[0] == "resume"
+        except InputError:  # another scene, or a shorter run that cannot be extended: start again
+            resume = False
+        dem.run(scene, out_path, overwrite=not resume, resume=resume, packing=packing, keep_checkpoint=True)

@@ -22,10 +22,18 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
     target_ci = 0.3              # a drifting run's excess drift known to +-30 %
     exponent_tolerance = 0.3     # an exponent agrees within +-0.3 of the letter's value
     ratio_tolerance = 2.0        # a ratio agrees within a factor 2 of 1
+    max_periods = 32             # lengthen undecided runs, modulation_time at a time, up to 32 periods
 
 With ``sigma0_fraction`` the threshold ramp runs first on every replica,
 and each replica's holds and modulated runs are planned from its own
 sigma_Y; ``threshold_sigma_max`` must then be given.
+
+With ``max_periods`` > 0 the run length is set by the state, not fixed:
+every modulated run first lasts ``modulation_time`` (one segment); a run
+whose state is still undecided is extended by one more segment from its
+final checkpoint, as long as it then holds at most ``max_periods`` periods,
+and its replica's hold at the same sigma0 is extended alike
+(:mod:`vane_dem.study.lengths`).
 """
 
 from __future__ import annotations
@@ -40,7 +48,7 @@ from ..errors import InputError, require_int, require_positive
 #: the fields a ``[study]`` table may hold
 STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
               "threshold_strain", "fit_skip", "events_threshold", "events_lag", "replicas", "sigma0_fraction",
-              "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance")
+              "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods")
 MAX_REPLICAS = 256
 
 
@@ -82,6 +90,9 @@ class StudySpec:
     exponent_tolerance, ratio_tolerance : float
         How close an exponent (absolute) or a ratio (factor) must be to the
         letter's value for the verdict ``agrees``.
+    max_periods : float
+        Cap on the periods of a lengthened run (0: every run lasts
+        :attr:`modulation_time`, nothing is extended).
     """
 
     sigma0: tuple[float, ...]
@@ -100,6 +111,12 @@ class StudySpec:
     target_ci: float = 0.3
     exponent_tolerance: float = 0.3
     ratio_tolerance: float = 2.0
+    max_periods: float = 0.0
+
+    @property
+    def segmented(self) -> bool:
+        """Undecided runs are lengthened, :attr:`modulation_time` at a time, up to :attr:`max_periods`."""
+        return self.max_periods > 0
 
     @property
     def relative(self) -> bool:
@@ -202,6 +219,7 @@ def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
         raise InputError("study.ratio_tolerance", tol, "must be a factor > 1")
     return {"replicas": require_int("study.replicas", raw.get("replicas", 1), lo=1, hi=MAX_REPLICAS),
             "delta_fraction": dfrac, "ratio_tolerance": tol,
+            "max_periods": require_positive("study.max_periods", raw.get("max_periods", 0.0), allow_zero=True),
             "target_ci": require_positive("study.target_ci", raw.get("target_ci", 0.3)),
             "exponent_tolerance": require_positive("study.exponent_tolerance", raw.get("exponent_tolerance", 0.3))}
 
@@ -245,6 +263,11 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
         raise InputError("study.fit_skip", skip, f"must be shorter than t_w + modulation_time / 2 = {t_w + 0.5 * tm:g} s "
                                                  "(the fit needs the modulated part of the records)")
     _check_points(sc, sigma0, points, tm, opts["delta_fraction"])
+    if opts["max_periods"] and opts["max_periods"] < min(tm * f for _, f in points):
+        raise InputError("study.max_periods", opts["max_periods"], f"is below the periods every run starts with "
+                                                                   f"(modulation_time x frequency >= "
+                                                                   f"{min(tm * f for _, f in points):g}); "
+                                                                   f"0 switches lengthening off")
     if sigma0 and smax <= max(sigma0):
         raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
     ev_thr = require_positive("study.events_threshold", raw.get("events_threshold", 0.05))
