@@ -36,7 +36,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 UNITS = {"s", "dimensionless", "Pa", "1/s", "Pa/s", "Pa s", "1/Pa", "mm", "m⁻³ s⁻¹", "m$^{-3}$ s$^{-1}$",
          "N m", "mN m", "µN m", "nN m", "pN m"}
 STEMS = {"fig2_strain", "fig3_rate", "fig3_eta_star", "fig_creep_compliance", "fig_drift", "fig_lissajous",
-         "fig_fit", "fig_fit_residuals", "fig_torque"}
+         "fig_fit", "fig_sigma_D_profile", "fig_fit_residuals", "fig_torque"}
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +89,8 @@ def test_panel_counts(synthetic):
     assert n_fit == 6 and n_runs == 7  # 2 holds + 4 modulated runs fitted; the ramp too has a record
     expect = {figures.strain_figure: 2, figures.rate_figure: 2, figures.eta_star_figure: 1,
               figures.creep_compliance_figure: 1, run_figures.drift_figure: 4, run_figures.lissajous_figure: 4,
-              figures.fit_figure: n_fit, figures.residuals_figure: n_fit, run_figures.torque_figure: n_runs}
+              figures.fit_figure: n_fit, figures.residuals_figure: n_fit, run_figures.torque_figure: n_runs,
+              figures.sigma_D_profile_figure: 1}
     for draw, n in expect.items():
         assert len(draw(res).axes) == n, draw.__name__
 

@@ -118,3 +118,39 @@ def test_a_column_failing_during_the_optimisation_fails_the_start(monkeypatch):
     res = fit.fit_multistart(recs[:4], G0=1.8e4, sigma_D0s=(12.0, 500.0))
     assert res.n_starts == 1 and res.start.sigma_D == 12.0
     assert res.uncertainty == "available"
+
+
+def test_fit_with_G_fixed_recovers_a_and_sigma_D_and_says_G_was_fixed():
+    m, recs = _records(noise=2e-6)
+    free = fit.fit_records(recs, G0=1.5e4, sigma_D0=14.0)
+    res = fit.fit_records(recs, G0=m.G, sigma_D0=14.0, fix_G=True)  # G known: the independent modulus
+    assert res.success and res.fixed == ("G",) and free.fixed == ()
+    assert res.G == pytest.approx(m.G, rel=1e-12) and res.stderr["G"] == 0.0
+    assert res.dof == free.dof + 1  # one parameter fewer
+    for name, true in (("a", m.a), ("r", m.r), ("sigma_D", m.sigma_D)):
+        got = getattr(res, name)
+        assert abs(got / true - 1) < 0.02, (name, got, true)
+        assert 0 < res.stderr[name] and abs(got - true) < 4 * res.stderr[name] + 1e-12 * true
+        # knowing G can only narrow the others' errors (the conditional covariance)
+        assert res.stderr[name] <= free.stderr[name] * (1 + 1e-6)
+    assert math.isnan(res.corr_G_a_sigmaD[0, 1]) and math.isfinite(res.corr_G_a_sigmaD[1, 2])
+
+
+def test_fit_with_a_wrong_fixed_G_is_worse_and_shifts_sigma_D():
+    m, recs = _records(noise=2e-6)
+    right = fit.fit_records(recs, G0=m.G, sigma_D0=14.0, fix_G=True)
+    wrong = fit.fit_records(recs, G0=1.3 * m.G, sigma_D0=14.0, fix_G=True)
+    assert wrong.G == pytest.approx(1.3 * m.G) and wrong.cost > 10 * right.cost
+    with pytest.raises(ValueError, match="fixed modulus"):
+        fit.FixedModulus(fit.Problem(*fit.prepare_records(recs[:1], None, None)), -1.0)
+
+
+def test_cost_profile_in_sigma_D_has_its_minimum_at_the_fixed_G_optimum():
+    m, recs = _records(noise=2e-6)
+    res = fit.fit_records(recs, G0=m.G, sigma_D0=14.0, fix_G=True)
+    grid = res.sigma_D * np.array([0.8, 0.9, 0.97, 1.0, 1.03, 1.1, 1.25])
+    cost = fit.cost_profile(recs, G=m.G, sigma_Ds=grid, sigma_D=res.sigma_D, a0=res.a, f0_groups=res.f0_groups)
+    assert np.all(np.isfinite(cost))
+    assert int(np.argmin(cost)) == 3 and cost[3] == pytest.approx(res.cost, rel=1e-3)
+    # convex around the optimum: each step away costs more
+    assert np.all(np.diff(cost[3:]) > 0) and np.all(np.diff(cost[:4]) < 0)

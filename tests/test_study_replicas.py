@@ -75,6 +75,31 @@ def test_the_letters_model_agrees_with_every_claim(letter):
     assert g["n_replicas"] == 3 and g["units"] == "Pa" and g["ci"][0] <= g["value"] <= g["ci"][1]
 
 
+def test_each_replica_fits_with_G_fixed_to_its_own_in_phase_modulus(letter):
+    """G' of the lock-in is the synthetic packing's G; with G held there the fit finds its sigma_D, and eta_pred
+    comes from that fit."""
+    _, _, out, s, _ = letter
+    runner = ScatteredRunner()
+    for r in s["replica_list"]:
+        true = runner.for_seed(r["seed"])
+        sub = json.loads((out / r["folder"] / "summary.json").read_text())
+        gi = sub["G_inphase"]
+        assert gi["value"] == pytest.approx(true.G, rel=0.02) and gi["ci"][0] <= gi["value"] <= gi["ci"][1]
+        gl = sub["G_lockin"]  # the Maxwell modulus: G itself, where G' is low by (f / omega)^2
+        assert gl["value"] == pytest.approx(true.G, rel=0.005) and gl["value"] >= gi["value"]
+        fx = sub["fit_fixed_G"]
+        assert fx["fixed"] == ["G"] and fx["G"]["value"] == pytest.approx(gl["value"], rel=1e-9)
+        assert fx["sigma_D"]["value"] == pytest.approx(true.sigma_D, rel=0.05)
+        lo, hi = fx["sigma_D_profile"]["ci"]
+        assert lo is not None and hi is not None and lo < fx["sigma_D"]["value"] < hi
+        assert sub["fit_comparison"]["eta_pred_from"] == "fit_fixed_G"
+        for p in sub["points"]:
+            assert "eta_pred_free" in p
+    cmp_ = s["fit_comparison"]
+    assert cmp_["eta_pred_from"] == "fit_fixed_G" and cmp_["G_free_over_G_lockin"]["n_replicas"] == 3
+    assert s["fit_fixed_G"]["sigma_D"]["value"] > 0
+
+
 def test_arrested_replicas_are_counted_not_averaged(tmp_path):
     sc, _ = study.load_study("demo", OVERRIDES)
     arrested = (replicated.replica_seed(sc.seed, 1),)

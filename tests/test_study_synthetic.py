@@ -67,9 +67,13 @@ def test_drift_brackets_the_exact_periodic_mean(synthetic):
         assert p["resolved"] and p["eta_dem"] == p["sigma0"] / p["gamma_dot_inf"]
         # corners on the samples: the recorded RMS stress rate is the triangle's 4 delta f
         assert p["sigma_dot_rms"] == pytest.approx(4 * p["delta"] * p["freq"], rel=1e-9)
-        # the prediction with the fitted parameters is the one with the true ones, to the fit's accuracy
+        # the prediction with the freely fitted parameters is the one with the true ones, to the fit's accuracy
         pred = theory.predict(runner.G, runner.sigma_D, p["sigma0"], p["sigma_dot_rms"])
-        assert p["eta_pred"] == pytest.approx(pred.eta, rel=0.02)
+        assert p["eta_pred_free"] == pytest.approx(pred.eta, rel=0.02)
+        # eta_pred itself comes from the fit with G held at the lock-in modulus, which at these large modulations
+        # (delta / sigma0 up to 0.25) is 0.78-0.95 G: the fluidity oscillates within each cycle, so the response
+        # is not a Maxwell element's; sigma_D absorbs most of it (measured: eta_pred 2.7 % low)
+        assert p["eta_pred"] == pytest.approx(pred.eta, rel=0.05)
         assert p["ratio"] == pytest.approx(p["eta_dem"] / p["eta_pred"], rel=1e-12)
         assert p["creep_baseline"]["gamma_dot"] < p["gamma_dot_inf"]  # the modulation, not the creep, drives it
 

@@ -88,3 +88,29 @@ def test_half_the_replicas_arrested():
 def test_too_few_replicas_are_unresolved_not_agreeing():
     out = {c.name: c for c in vd.claims(_population(_letter, n_rep=2))}
     assert all(c.status == "unresolved" for c in out.values() if c.name != "no_threshold")
+
+
+def test_replica_figure_draws_each_replica_and_the_median():
+    """The figure's median dots are the medians over replicas; arrested runs are not drawn; axes carry units."""
+    from dataclasses import replace
+
+    from vane_dem.study.aggregate import Aggregate
+    from vane_dem.study.replica_figures import replica_figure
+
+    runs = _population(_letter, n_rep=4)
+    runs[0] = replace(runs[0], state=_state("arrested", 0.0), gamma_dot_inf=0.0)
+    nan = rp.Interval(math.nan, math.nan, math.nan)
+    agg = Aggregate(None, (), tuple(runs), tuple(vd.point_stats(runs)), (), *([nan] * 10))
+    fig = replica_figure(agg)
+    ax = fig.axes[0]
+    lv, f = LEVELS[0], FREQS[0]
+    label = f"σ0/σ_Y level {lv:g} (f Hz {f:g})"
+    med = next(ln for ln in ax.lines if ln.get_label() == label)
+    for x, y in zip(med.get_xdata(), med.get_ydata()):
+        at = [r.strain_per_cycle for r in runs if r.drifting and r.level == lv and r.freq == f and r.delta_key == x]
+        assert y == pytest.approx(np.median(at))
+    thin = [ln for ln in ax.lines if ln.get_label().startswith("_")]
+    assert len(thin) == 4 * len(LEVELS)  # one line per replica and level
+    assert len(med.get_xdata()) == len(DELTAS)
+    for a in fig.axes:
+        assert a.get_xlabel().endswith("]") and a.get_ylabel().endswith("]")

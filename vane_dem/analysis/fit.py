@@ -65,14 +65,14 @@ from scipy.optimize import least_squares
 
 from ..errors import InputError
 from .fit_data import FitRecord, RecordData, prepare_records
-from .fit_problem import JacobianError, Problem, model_of
+from .fit_problem import FixedModulus, JacobianError, Problem, model_of
 from .fit_propagators import Prepared, model_strain
 from .fit_result import FitResult, FitStart, LocalMinimum
 from .fit_starts import a_candidates, choose_start, elastic_modulus_guess
 from .fit_uncertainty import Uncertainty, residual_correlation, uncertainty
 
-__all__ = ["FitRecord", "FitResult", "FitStart", "JacobianError", "LocalMinimum", "Prepared", "elastic_modulus_guess",
-           "fit_multistart", "fit_records", "fitted_curve", "model_strain"]
+__all__ = ["FitRecord", "FitResult", "FitStart", "FixedModulus", "JacobianError", "LocalMinimum", "Prepared",
+           "cost_profile", "elastic_modulus_guess", "fit_multistart", "fit_records", "fitted_curve", "model_strain"]
 
 #: a start that ends here failed; the others of fit_multistart carry on
 _START_FAILURES = (ValueError, np.linalg.LinAlgError, FloatingPointError, JacobianError)
@@ -80,7 +80,8 @@ _START_FAILURES = (ValueError, np.linalg.LinAlgError, FloatingPointError, Jacobi
 
 def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: float | None = None,
                 a_grid=(0.03, 0.3, 3.0), max_step: float | None = None, max_nfev: int = 400,
-                max_samples: int | None = None, creep_slopes: dict | None = None) -> FitResult:
+                max_samples: int | None = None, creep_slopes: dict | None = None,
+                fix_G: bool = False) -> FitResult:
     """Least-squares fit of (G, a, r) and one initial fluidity per record (or per ``f0_group``).
 
     Parameters
@@ -103,6 +104,12 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
         first samples kept); the driving stress keeps its full resolution.
     creep_slopes : dict, optional
         ``{sigma0: dgamma/d ln t}`` of creep holds, for starting values of ``a``.
+    fix_G : bool
+        Hold G at ``G0`` (measured independently, e.g. the lock-in G' of
+        the modulated runs) and fit ``a``, ``sigma_D`` and the initial
+        fluidities only (:class:`~vane_dem.analysis.fit_problem.FixedModulus`):
+        the elastic response can then not trade against the drift.
+        ``stderr["G"]`` is 0 and :attr:`FitResult.fixed` names G.
 
     Returns
     -------
@@ -117,18 +124,20 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
         start ran to the edge of the parameters' valid range).
     """
     t_start = time.perf_counter()
-    problem = Problem(*prepare_records(records, max_step, max_samples))
+    full = Problem(*prepare_records(records, max_step, max_samples))
+    problem = FixedModulus(full, G0) if fix_G else full
     candidates = a_candidates(a0, a_grid, creep_slopes, G0, sigma_D0)
-    x0, costs = choose_start(problem, G0, sigma_D0, candidates)
+    x0, costs = choose_start(full, G0, sigma_D0, candidates)
     with np.errstate(over="ignore", invalid="ignore"):  # trial steps of the optimiser may overflow the cost
-        sol = least_squares(problem.residuals, x0, jac=problem.jacobian, method="trf", x_scale="jac",
-                            max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
-    model = model_of(sol.x[:3])
+        sol = least_squares(problem.residuals, problem.reduce(x0), jac=problem.jacobian, method="trf",
+                            x_scale="jac", max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
+    x = problem.full(sol.x)
+    model = model_of(x[:3])
     dof = max(problem.n_samples - problem.n_params, 1)
     rho, inflation = residual_correlation(sol.fun, problem.rows)
-    unc = uncertainty(problem.jacobian_at(sol.x), sol.fun, dof, inflation, model)
+    unc = uncertainty(problem.jacobian_at(sol.x), sol.fun, dof, inflation, model, fixed_G=fix_G)
     start = FitStart(G0, sigma_D0, float(math.exp(x0[1])), tuple(float(a) for a in candidates), tuple(costs))
-    return _result(problem, sol, model, unc, dof, rho, inflation, start, t_start)
+    return _result(full, sol, x, model, unc, dof, rho, inflation, start, t_start, ("G",) if fix_G else ())
 
 
 def _per_record(data: tuple[RecordData, ...], model, f0g: np.ndarray) -> tuple[dict, dict, dict]:
@@ -143,10 +152,10 @@ def _per_record(data: tuple[RecordData, ...], model, f0g: np.ndarray) -> tuple[d
     return f0, offsets, rms
 
 
-def _result(problem: Problem, sol, model, unc: Uncertainty, dof: int, rho: float, inflation: float,
-            start: FitStart, t_start: float) -> FitResult:
-    """Assemble the :class:`FitResult` of one optimisation (``sol`` from least_squares, ``model`` at its optimum)."""
-    f0g = np.exp(sol.x[3:])
+def _result(problem: Problem, sol, x: np.ndarray, model, unc: Uncertainty, dof: int, rho: float, inflation: float,
+            start: FitStart, t_start: float, fixed: tuple[str, ...]) -> FitResult:
+    """Assemble the :class:`FitResult` of one optimisation (``sol`` from least_squares, ``x`` its full optimum)."""
+    f0g = np.exp(x[3:])
     f0, offsets, rms = _per_record(problem.data, model, f0g)
     return FitResult(
         model.G, model.a, model.r, model.sigma_D, unc.stderr, unc.cov_log, f0, offsets, rms,
@@ -157,7 +166,60 @@ def _result(problem: Problem, sol, model, unc: Uncertainty, dof: int, rho: float
         cost=float(sol.cost), wall_s=time.perf_counter() - t_start,
         f0_groups={g: float(v) for g, v in zip(problem.groups, f0g)},
         f0_stderr_rel=dict(zip(problem.groups, unc.f0_stderr_rel)), start=start, uncertainty=unc.text,
-        nfev_all_starts=int(sol.nfev), wall_s_all_starts=time.perf_counter() - t_start)
+        nfev_all_starts=int(sol.nfev), wall_s_all_starts=time.perf_counter() - t_start, fixed=fixed)
+
+
+def cost_profile(records: list[FitRecord], *, G: float, sigma_Ds, sigma_D: float, a0: float,
+                 f0_groups: dict[str, float], max_nfev: int = 100, max_samples: int | None = None) -> np.ndarray:
+    """The fit's cost at G fixed, minimised over a and the initial fluidities, at each threshold of ``sigma_Ds``.
+
+    The profile in sigma_D of a fixed-G fit: how well the records pin the
+    threshold down once the modulus is known.  Each point starts from its
+    neighbour nearer the optimum (continuation outward from the point
+    closest to ``sigma_D`` of the fit), so one optimisation per point of a
+    few evaluations suffices.
+
+    Parameters
+    ----------
+    records : list of FitRecord
+    G : float
+        The fixed modulus, Pa.
+    sigma_Ds : sequence of float
+        Thresholds, Pa (the profile's grid).
+    sigma_D, a0 : float
+        Threshold (Pa) and ``a`` of the fixed-G optimum, where the continuation starts.
+    f0_groups : dict
+        Its initial fluidity per group, 1/s.
+    max_nfev : int
+        Evaluations per point.
+    max_samples : int, optional
+        As :func:`fit_records`.
+
+    Returns
+    -------
+    array
+        scipy's cost (half the sum of squared scaled residuals) per threshold;
+        NaN where no finite optimum was found.
+    """
+    problem = Problem(*prepare_records(records, None, max_samples))
+    sD = np.asarray(sigma_Ds, dtype=float)
+    cost = np.full(len(sD), np.nan)
+    start = np.concatenate([np.log([G, a0, 1.0]), np.log([f0_groups[g] for g in problem.groups])])
+    mid = int(np.argmin(np.abs(np.log(sD / sigma_D))))
+    for order in (range(mid, len(sD)), range(mid - 1, -1, -1)):
+        x = start.copy()
+        for i in order:
+            held = FixedModulus(problem, G, float(sD[i]))
+            x[2] = math.log(sD[i])
+            try:
+                with np.errstate(over="ignore", invalid="ignore"):
+                    sol = least_squares(held.residuals, held.reduce(x), jac=held.jacobian, method="trf",
+                                        x_scale="jac", max_nfev=max_nfev, ftol=1e-8, xtol=1e-8, gtol=1e-8)
+            except _START_FAILURES:
+                continue
+            cost[i] = float(sol.cost)
+            x = held.full(sol.x)
+    return cost
 
 
 def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,), **kw) -> FitResult:

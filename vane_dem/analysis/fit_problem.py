@@ -122,6 +122,14 @@ class Problem:
         ends = np.cumsum([d.n for d in data])
         self.rows = tuple(slice(int(e - d.n), int(e)) for d, e in zip(data, ends))
 
+    def full(self, x: np.ndarray) -> np.ndarray:
+        """The full parameter vector: ``x`` itself (see :meth:`FixedModulus.full`)."""
+        return np.asarray(x, dtype=float)
+
+    def reduce(self, x_full: np.ndarray) -> np.ndarray:
+        """The optimiser's vector of a full one: itself."""
+        return np.asarray(x_full, dtype=float)
+
     def record_residuals(self, model: SimpleModel, k: int, f0s) -> np.ndarray:
         """Centred, scaled residuals of record ``k`` for each initial fluidity (rows); may be non-finite."""
         d = self.data[k]
@@ -159,8 +167,12 @@ class Problem:
             raise JacobianError(jac.failures)
         return jac.matrix
 
-    def jacobian_at(self, x: np.ndarray) -> Jacobian:
-        """Every column that can be computed at ``x``; the others NaN and named in ``failures``."""
+    def jacobian_at(self, x: np.ndarray, skip: tuple[int, ...] = ()) -> Jacobian:
+        """Every column that can be computed at ``x``; the others NaN and named in ``failures``.
+
+        The shared columns in ``skip`` (0 = ln G) are not computed and stay
+        zero: parameters held fixed (:class:`FixedModulus`).
+        """
         J = np.zeros((self.n_samples, self.n_params))
         failures: dict[str, str] = {}
         try:
@@ -176,6 +188,8 @@ class Problem:
                 J[:, 3 + i] = np.nan
                 failures[self.names[3 + i]] = str(exc)
         for j in range(3):
+            if j in skip:
+                continue
             try:
                 J[:, j] = self._shared_column(x, f0, j)
             except _ColumnFailed as exc:
@@ -217,3 +231,64 @@ class Problem:
             sides.append(np.concatenate([self._perturbed(m, k, [f0[d.group]], where)[0]
                                          for k, d in enumerate(self.data)]))
         return (sides[0] - sides[1]) / (2 * H_SHARED)
+
+
+class FixedModulus:
+    """The fit's :class:`Problem` with G held at a value measured independently (the lock-in G').
+
+    The optimiser sees ``(ln a, ln sigma_D, ln f0 per group)`` -- without
+    ``ln sigma_D`` too when ``sigma_D`` is also held (one point of the cost
+    profile in sigma_D).  :meth:`full` puts the held values back, so that
+    everything downstream (the model, the per-record results) reads the full
+    vector.  The Jacobian at the optimum (:meth:`jacobian_at`) has the held
+    columns zero: with ``pinv`` the covariance is then the one given them,
+    with zero variance for the held parameters.
+
+    Parameters
+    ----------
+    problem : Problem
+    G : float
+        The fixed modulus, Pa (> 0).
+    sigma_D : float, optional
+        A fixed threshold too, Pa (> 0).
+    """
+
+    def __init__(self, problem: Problem, G: float, sigma_D: float | None = None):
+        held = {0: G} if sigma_D is None else {0: G, 2: sigma_D}
+        for j, v in held.items():
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"a fixed {SHARED[j][3:]} must be a positive finite number of Pa, not {v!r} "
+                                 f"(fixed modulus / threshold)")
+        self.problem = problem
+        self.held = {j: math.log(v) for j, v in held.items()}
+        self.free = np.array([j for j in range(problem.n_params) if j not in self.held])
+        self.data, self.groups, self.rows = problem.data, problem.groups, problem.rows
+        self.n_samples, self.n_params = problem.n_samples, len(self.free)
+        self.names = tuple(problem.names[j] for j in self.free)
+
+    def full(self, x: np.ndarray) -> np.ndarray:
+        """The full parameter vector of the reduced ``x``, the held values in their places."""
+        out = np.empty(self.problem.n_params)
+        out[self.free] = x
+        for j, v in self.held.items():
+            out[j] = v
+        return out
+
+    def reduce(self, x_full: np.ndarray) -> np.ndarray:
+        """The reduced vector of a full one (the held entries dropped)."""
+        return np.asarray(x_full, dtype=float)[self.free]
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`Problem.residuals` with the held values."""
+        return self.problem.residuals(self.full(x))
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`Problem.jacobian` without the held columns (which are not computed)."""
+        jac = self.jacobian_at(x)
+        if not jac.complete:
+            raise JacobianError(jac.failures)
+        return jac.matrix[:, self.free]
+
+    def jacobian_at(self, x: np.ndarray) -> Jacobian:
+        """The full Jacobian at ``x`` (reduced) with the held columns zero: they are not parameters here."""
+        return self.problem.jacobian_at(self.full(x), skip=tuple(self.held))

@@ -101,6 +101,9 @@ class FitResult:
     n_starts, nfev_all_starts : int
     wall_s_all_starts : float
         Over every start of :func:`fit_multistart` (this fit alone otherwise).
+    fixed : tuple of str
+        Parameters held at their starting value (``("G",)``: G fixed to an
+        independent measurement); their standard error is 0.
     """
 
     G: float
@@ -137,6 +140,7 @@ class FitResult:
     n_starts: int = 1
     nfev_all_starts: int = 0
     wall_s_all_starts: float = 0.0
+    fixed: tuple[str, ...] = ()
 
     @property
     def model(self) -> SimpleModel:

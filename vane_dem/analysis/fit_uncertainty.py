@@ -87,7 +87,8 @@ def _corr(c: np.ndarray) -> np.ndarray:
     return c / np.outer(d, d)
 
 
-def uncertainty(jac: Jacobian, res: np.ndarray, dof: int, inflation: float, model: SimpleModel) -> Uncertainty:
+def uncertainty(jac: Jacobian, res: np.ndarray, dof: int, inflation: float, model: SimpleModel, *,
+                fixed_G: bool = False) -> Uncertainty:
     """Covariance and standard errors from the Jacobian at the optimum, or NaN with the reason.
 
     Parameters
@@ -102,6 +103,10 @@ def uncertainty(jac: Jacobian, res: np.ndarray, dof: int, inflation: float, mode
         Factor on the standard errors for correlated residuals (:func:`residual_correlation`).
     model : SimpleModel
         The fitted model (the delta method scales the log errors by its values).
+    fixed_G : bool
+        G was held fixed: its Jacobian column is zero, and the covariance
+        (a pseudo-inverse) is the one given G; G's correlations are NaN and
+        the condition numbers are those of the free shared parameters.
     """
     if not jac.complete:
         return unavailable(jac.matrix.shape[1], f"unavailable: at the optimum {describe_failures(jac.failures)}; "
@@ -118,9 +123,14 @@ def uncertainty(jac: Jacobian, res: np.ndarray, dof: int, inflation: float, mode
     stderr = {"G": model.G * se_ln[0], "a": model.a * se_ln[1], "r": model.r * se_ln[2],
               "sigma_D": model.sigma_D * se_sD[2]}
     # conditioning of the shared parameters: eigenvalue ratio of their correlation matrix (1 = independent)
-    cond = {"G_a_r": float(np.linalg.cond(_corr(cl))), "G_a_sigmaD": float(np.linalg.cond(_corr(c_sD)))}
+    free = slice(1, 3) if fixed_G else slice(0, 3)
+    cr, cs = _corr(cl), _corr(c_sD)
+    cond = {"G_a_r": float(np.linalg.cond(cr[free, free])), "G_a_sigmaD": float(np.linalg.cond(cs[free, free]))}
+    if fixed_G:
+        for c in (cr, cs):
+            c[0, :] = c[:, 0] = np.nan
     f0_rel = tuple(float(math.sqrt(max(cov[i, i], 0.0))) for i in range(3, cov.shape[0]))
-    return Uncertainty(AVAILABLE, cov, cl, stderr, _corr(cl), _corr(c_sD), cond, f0_rel)
+    return Uncertainty(AVAILABLE, cov, cl, stderr, cr, cs, cond, f0_rel)
 
 
 def unavailable(n_params: int, text: str) -> Uncertainty:

@@ -6,7 +6,11 @@ not already complete through a runner (:mod:`~vane_dem.study.runner`,
 :mod:`~vane_dem.study.execute`), analyses the records in stages that each
 return a typed result (:mod:`~vane_dem.study.analyse`,
 :mod:`~vane_dem.study.events`, :mod:`~vane_dem.study.results`) and writes the
-products from those results (:mod:`~vane_dem.study.products`).
+products from those results (:mod:`~vane_dem.study.products`).  Over
+several packings, :mod:`~vane_dem.study.replicated` runs every replica and
+:mod:`~vane_dem.study.aggregate` and :mod:`~vane_dem.study.verdict` judge the
+letter's claims; with ``max_periods`` :mod:`~vane_dem.study.lengths`
+lengthens undecided runs until their state is decided.
 
 Outputs in DIR: ``runs/<name>.h5`` (the raw records; a record whose status is
 ``complete`` and whose scene is the one asked for is reused on a rerun, so an

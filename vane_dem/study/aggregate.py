@@ -13,10 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 
 from ..analysis import replicas as rp
-from ..dem import drive
 from .results import ModulatedPoint, PointPrediction, StudyResults
 from .spec import StudySpec
 from .verdict import PointStats, ReplicaPoint, claims, point_stats
@@ -58,7 +56,11 @@ class Aggregate:
     G_inphase : Interval
         Median over replicas of each replica's in-phase modulus, Pa.
     sigma_Y, G, a, r, sigma_D : Interval
-        Medians over replicas of each replica's threshold and fitted parameters.
+        Medians over replicas of each replica's threshold and fitted parameters (the free fit).
+    fixed_a, fixed_sigma_D : Interval
+        The same for the fit with G fixed to each replica's G' (what eta_pred comes from).
+    G_free_over_lockin, sigma_D_free_over_fixed : Interval
+        Medians over replicas of how the free fit differs from the fixed-G one.
     """
 
     spec: StudySpec
@@ -72,6 +74,10 @@ class Aggregate:
     a: rp.Interval
     r: rp.Interval
     sigma_D: rp.Interval
+    fixed_a: rp.Interval
+    fixed_sigma_D: rp.Interval
+    G_free_over_lockin: rp.Interval
+    sigma_D_free_over_fixed: rp.Interval
 
 
 def _flowed(reason: str | None) -> bool:
@@ -94,7 +100,7 @@ def classify(spec: StudySpec, p: ModulatedPoint) -> rp.RunState:
 def replica_points(index: int, res: StudyResults) -> list[ReplicaPoint]:
     """Every modulated run of one replica as a classified :class:`ReplicaPoint`."""
     by_name = {r.name: r for r in res.runs}
-    sigma_D = res.fit.sigma_D.value
+    sigma_D = res.predicting_fit.sigma_D.value  # the threshold of the fit that predicts eta
     out = []
     for p, q in res.compared():
         run = by_name[p.name]
@@ -104,7 +110,7 @@ def replica_points(index: int, res: StudyResults) -> list[ReplicaPoint]:
         # exponents at finite times (at small delta the hold's rate is a larger share of the drift)
         gdot = p.drift.gamma_dot_inf if p.drift is not None else float("nan")
         out.append(ReplicaPoint(index, run.level, p.sigma0, run.delta_key, p.delta, p.freq, state, gdot, p.R_sigma,
-                                _eta_pred(q), sigma_D))
+                                _eta_pred(q), sigma_D, run.freq * run.scene.protocol.modulation_time))
     return out
 
 
@@ -113,17 +119,8 @@ def _eta_pred(q: PointPrediction) -> float | None:
 
 
 def inphase_modulus(res: StudyResults) -> float:
-    """Median over a replica's modulated runs of the lock-in G' at the modulation frequency, Pa."""
-    vals = []
-    by_name = {r.name: r for r in res.runs}
-    for p in res.points:
-        rec = res.records.get(p.name)
-        if rec is None:
-            continue
-        li = rp.lock_in(rec["time"], rec["sigma"], rec["gamma"], p.freq, drive.modulation_start(by_name[p.name].scene))
-        if math.isfinite(li.G_storage) and li.G_storage > 0:
-            vals.append(li.G_storage)
-    return float(np.median(vals)) if vals else math.nan
+    """A replica's in-phase modulus G' (Pa): median over its modulated runs (:func:`.analyse.measure_inphase`)."""
+    return res.inphase.estimate if res.inphase is not None else math.nan
 
 
 def aggregate(spec: StudySpec, replicas: list[ReplicaOutcome]) -> Aggregate:
@@ -139,4 +136,16 @@ def aggregate(spec: StudySpec, replicas: list[ReplicaOutcome]) -> Aggregate:
         claims=tuple(claims(runs, exponent_tolerance=spec.exponent_tolerance, ratio_tolerance=spec.ratio_tolerance)),
         G_inphase=rp.replica_median([o.G_inphase for o in done]),
         sigma_Y=med(lambda r: r.threshold.sigma_Y.value), G=med(lambda r: r.fit.G.value),
-        a=med(lambda r: r.fit.a.value), r=med(lambda r: r.fit.r.value), sigma_D=med(lambda r: r.fit.sigma_D.value))
+        a=med(lambda r: r.fit.a.value), r=med(lambda r: r.fit.r.value), sigma_D=med(lambda r: r.fit.sigma_D.value),
+        fixed_a=med(lambda r: _fixed(r, "a")), fixed_sigma_D=med(lambda r: _fixed(r, "sigma_D")),
+        G_free_over_lockin=med(lambda r: _over(r.fit.G.value, _fixed(r, "G"))),
+        sigma_D_free_over_fixed=med(lambda r: _over(r.fit.sigma_D.value, _fixed(r, "sigma_D"))))
+
+
+def _fixed(res: StudyResults, name: str) -> float | None:
+    ff = res.fit_fixed
+    return None if ff is None or ff.result is None else getattr(ff, name).value
+
+
+def _over(a: float | None, b: float | None) -> float | None:
+    return a / b if a is not None and b else None

@@ -6,8 +6,11 @@ Stages, in order (:func:`analyse` runs them all):
 2. :func:`measure_creep` -- the log-creep law of each hold;
 3. :func:`measure_points` -- the secular drift gamma_dot_inf of each
    modulated run, its interval and eta_DEM = sigma0 / gamma_dot_inf;
-4. :func:`fit_fluidity` -- the fluidity model over creep and modulated records together;
-5. :func:`predict_points` -- the secular-drift prediction and the ratio eta_DEM / eta_pred;
+4. :func:`fit_fluidity` -- the fluidity model over creep and modulated records together, free,
+   and with G fixed to the lock-in modulus of :func:`measure_inphase`
+   (with its cost profile in sigma_D, :func:`sigma_D_profile`);
+5. :func:`predict_points` -- the secular-drift prediction (from the fixed-G fit where there is
+   one, from the free fit too for comparison) and the ratio eta_DEM / eta_pred;
 6. :func:`fit_fig3_lines` -- gamma_dot_inf versus R_sigma per sigma0;
 7. :func:`vane_dem.study.events.measure_rearrangements` -- D2min events, where the runs dumped grains.
 """
@@ -16,12 +19,14 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from .. import dem, storage
 from ..analysis import creep, fit, threshold
+from ..analysis import replicas as rp
 from ..errors import InputError, RunError
 from ..fluidity import theory
 from ..scene import Scene
@@ -36,6 +41,7 @@ from .results import (
     ModulatedPoint,
     PointPrediction,
     RunInfo,
+    SigmaDProfile,
     StudyResults,
     Threshold,
     Value,
@@ -206,11 +212,41 @@ def _start_modulus(moduli: list[float], spec: StudySpec, creeps: tuple[CreepHold
     return 1e-3  # as the study always did; reached only when no modulated run gave a modulus and no hold exists
 
 
+def measure_inphase(runs: list[RunSpec], recs: Records) -> tuple[rp.Interval, rp.Interval]:
+    """The lock-in moduli at each modulated run's frequency: G' and the Maxwell modulus |G*|^2 / G' (Pa).
+
+    Over whole periods from the modulation's start to the run's end
+    (:func:`vane_dem.analysis.replicas.lock_in`); each is the median over
+    the runs with its order-statistic interval (the runs of one packing
+    scatter less than packings do: the replica-level interval is the
+    headline).  Why the second: the fluidity model is a Maxwell element of
+    modulus G and relaxation rate f, whose G' = G w^2 / (w^2 + f^2) and
+    G'' = G w f / (w^2 + f^2); so G = (G'^2 + G''^2) / G' exactly, while G'
+    alone is low by (f / w)^2 -- the modulus the fit is held to.
+    """
+    gp, gm = [], []
+    for r in runs:
+        rec = recs.get(r.name)
+        if r.role != MODULATED or rec is None:
+            continue
+        li = rp.lock_in(rec["time"], rec["sigma"], rec["gamma"], r.freq, dem.drive.modulation_start(r.scene))
+        if math.isfinite(li.G_storage) and li.G_storage > 0 and math.isfinite(li.G_loss):
+            gp.append(li.G_storage)
+            gm.append((li.G_storage**2 + li.G_loss**2) / li.G_storage)
+    a, b = rp.replica_median(gp), rp.replica_median(gm)
+    return (replace(a, method=f"lock-in G' at the modulation frequency, {a.method} (over runs)"),
+            replace(b, method=f"lock-in |G*|^2 / G' (the Maxwell modulus), {b.method} (over runs)"))
+
+
 def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records, thr: Threshold,
-                 creeps: tuple[CreepHold, ...]) -> FitSummary:
-    """The fluidity fit (G, a, r and one initial fluidity per sigma0) over creep and modulated records."""
+                 creeps: tuple[CreepHold, ...], G_fixed: float | None = None) -> FitSummary:
+    """The fluidity fit (G, a, r and one initial fluidity per sigma0) over creep and modulated records.
+
+    With ``G_fixed`` (Pa, the lock-in modulus of :func:`measure_inphase`) G is held there and a,
+    sigma_D and the initial fluidities are fitted (:func:`vane_dem.analysis.fit.fit_records`, ``fix_G``).
+    """
     frecs, moduli = fit_inputs(sc, spec, runs, recs)
-    G0 = _start_modulus(moduli, spec, creeps)
+    G0 = _start_modulus(moduli, spec, creeps) if G_fixed is None else G_fixed
     sy = thr.sigma_Y.value
     sD0 = max(sy if sy is not None else 0.0, 1.5 * max(spec.sigma0))
     slopes = {c.sigma0: c.log_creep.c1 for c in creeps
@@ -221,13 +257,15 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
         try:
             # starting thresholds: just above the largest held stress, sigma_Y, and well above it
             starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0})
-            fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=(None, 3.0), max_nfev=400, creep_slopes=slopes)
+            fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=(None, 3.0), max_nfev=400,
+                                      creep_slopes=slopes, fix_G=G_fixed is not None)
         except (InputError, RunError, np.linalg.LinAlgError, ValueError) as exc:
             error = str(exc)
     wall = time.perf_counter() - t0
     start = FitStartInfo(
         G0, sD0, fres.start.a if fres else None,
-        "in-phase elastic response to the modulation (median over runs)" if moduli else "sigma0 / creep strain",
+        ("held fixed: the lock-in |G*|^2 / G' of the modulated runs (median over runs)" if G_fixed is not None else
+         "in-phase elastic response to the modulation (median over runs)" if moduli else "sigma0 / creep strain"),
         "multistart: 1.15 max sigma0, max(sigma_Y, 1.5 max sigma0) and 3x that, each with a0 = auto and 3",
         "lowest start cost of a grid and of the creep log-slopes (gamma ~ s gamma_c / (a (1 - s^2)) ln t)",
         spec.fit_skip)
@@ -240,6 +278,47 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
         sD = Value.of(fres.sigma_D, fres.stderr["sigma_D"], "Pa", method="G sqrt(a/r) of the fit")
         curves = {fr.name: fit.fitted_curve(fres, fr) for fr in frecs}
     return FitSummary(fres, tuple(frecs), curves, start, error, wall, G, a, r, sD)
+
+
+#: the profile's grid: this many thresholds, log-spaced over these factors of the fixed-G optimum
+PROFILE_POINTS, PROFILE_SPAN = 15, (0.6, 2.5)
+
+
+def sigma_D_profile(fs: FitSummary, spec: StudySpec) -> SigmaDProfile | None:
+    """The cost profile in sigma_D of the fit with G fixed, and the 95 % interval it bounds (None without that fit).
+
+    The grid stays above the largest held stress (below it the model flows
+    under the hold); the interval's ends are interpolated in ln sigma_D.
+    """
+    f = fs.result
+    if f is None:
+        return None
+    lo = max(PROFILE_SPAN[0] * f.sigma_D, 1.02 * max(spec.sigma0))
+    grid = np.unique(np.append(np.geomspace(lo, PROFILE_SPAN[1] * f.sigma_D, PROFILE_POINTS), f.sigma_D))
+    cost = fit.cost_profile(list(fs.records), G=f.G, sigma_Ds=grid, sigma_D=f.sigma_D, a0=f.a, f0_groups=f.f0_groups)
+    dc = 0.5 * 3.841 * f.chi2_red * f.inflation**2
+    best = float(np.nanmin(cost)) if np.isfinite(cost).any() else math.nan
+    return SigmaDProfile(f.G, tuple(map(float, grid)), tuple(map(float, cost)), dc,
+                         _crossings(np.log(grid), cost, min(best, f.cost) + dc))
+
+
+def _crossings(x: np.ndarray, y: np.ndarray, level: float) -> tuple[float | None, float | None]:
+    """exp of where y (NaN-free around its minimum) rises through ``level`` on each side; None if it does not."""
+    ok = np.isfinite(y)
+    if not ok.any():
+        return None, None
+    x, y = x[ok], y[ok]
+    i = int(np.argmin(y))
+    out: list[float | None] = []
+    for rng in (range(i, 0, -1), range(i, len(y) - 1)):
+        hit = None
+        for j in rng:
+            k = j - 1 if rng.step < 0 else j + 1
+            if y[k] >= level > y[j]:
+                hit = math.exp(x[j] + (level - y[j]) / (y[k] - y[j]) * (x[k] - x[j]))
+                break
+        out.append(hit)
+    return out[0], out[1]
 
 
 def dln_eta_pred(fres: fit.FitResult, sigma0: float, sdot: float) -> float:
@@ -331,8 +410,13 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
     creeps = measure_creep(spec, runs, recs)
     points = measure_points(sc, spec, runs, recs, info)
     fs = fit_fluidity(sc, spec, runs, recs, thr, creeps)
+    gi, gmax = measure_inphase(runs, recs)
+    fixed = fit_fluidity(sc, spec, runs, recs, thr, creeps, G_fixed=gmax.estimate) if gmax.estimate > 0 else None
+    use = fixed if fixed is not None and fixed.result is not None else fs
     return StudyResults(
         scene=sc, spec=spec, runs=tuple(runs), records=recs, run_info=dict(info), threshold=thr, creep=creeps,
-        points=points, predictions=predict_points(points, fs), fit=fs, fig3_lines=fit_fig3_lines(spec, points),
-        rearrangements=events.measure_rearrangements(spec, runs, run_dir, recs, fs), runs_wall_s=runs_wall_s)
+        points=points, predictions=predict_points(points, use), fit=fs, fig3_lines=fit_fig3_lines(spec, points),
+        rearrangements=events.measure_rearrangements(spec, runs, run_dir, recs, fs), runs_wall_s=runs_wall_s,
+        inphase=gi, lockin_modulus=gmax, fit_fixed=fixed, profile=sigma_D_profile(fixed, spec) if fixed is not None else None,
+        predictions_free=predict_points(points, fs))
 

@@ -257,7 +257,7 @@ def creep_compliance_figure(res: StudyResults, ax=None) -> Figure | None:
 
 
 def fit_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
-    """Every fitted record (grey) with the fitted model's strain over it (blue); the part not fitted shaded."""
+    """Every fitted record (grey), the free fit's strain (blue) and the fixed-G fit's (orange); not fitted: shaded."""
     frecs = res.fit.records
     fig, axes = panels(len(frecs), fig=fig, cols=4, size=(3.3, 2.6))
     for ax, fr in zip(axes, frecs):
@@ -266,7 +266,10 @@ def fit_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
             ax.axvspan(fr.t[0], fr.t_fit, color="0.92", zorder=0, label="not fitted")
         if fr.name in res.fit.curves:
             t, gm = res.fit.curves[fr.name]
-            ax.plot(t, gm, color="tab:blue", lw=0.8, label="fit")
+            ax.plot(t, gm, color="tab:blue", lw=0.8, label="free fit")
+        if res.fit_fixed is not None and fr.name in res.fit_fixed.curves:
+            t, gm = res.fit_fixed.curves[fr.name]
+            ax.plot(t, gm, color="tab:orange", lw=0.8, ls="--", label="G fixed to G'")
         ax.set_title(fr.name, fontsize=8)
     for ax in axes:
         ax.set_xlabel(TIME, fontsize=7)
@@ -276,6 +279,29 @@ def fit_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
         axes[0].legend(fontsize=7)
     else:
         note(axes[0], f"nothing fitted: {res.fit.reason}")
+    return fig
+
+
+def sigma_D_profile_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None:
+    """The fixed-G fit's cost against sigma_D, its 95 % level and interval, the free fit's sigma_D; None without it."""
+    pr = res.profile
+    if pr is None:
+        return None
+    fig, axes = panels(1, fig=fig, cols=1, size=(4.6, 3.4))
+    ax = axes[0]
+    sd, cost = np.array(pr.sigma_D), np.array(pr.cost)
+    best = float(np.nanmin(cost)) if np.isfinite(cost).any() else math.nan
+    ax.plot(sd, cost - best, "o-", color="tab:orange", ms=3, lw=1.0, label=f"G fixed = {pr.G:.3g} Pa")
+    ax.axhline(pr.delta_cost, color="0.4", ls=":", lw=0.8, label="95 % level")
+    for x in pr.ci:
+        if x is not None:
+            ax.axvline(x, color="tab:orange", ls="--", lw=0.7)
+    if res.fit.result is not None:
+        ax.axvline(res.fit.result.sigma_D, color="tab:blue", lw=0.8, label="σ_D of the free fit")
+    ax.axvline(max(res.spec.sigma0), color="0.6", lw=0.6, ls="-.", label="largest σ0")
+    ax.set(xscale="log", yscale="symlog", xlabel="σ_D [Pa]", ylabel="cost − minimum [dimensionless]",
+           title="profile of the fit with G fixed")
+    ax.legend(fontsize=7)
     return fig
 
 

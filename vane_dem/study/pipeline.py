@@ -10,12 +10,13 @@ from pathlib import Path
 from .. import provenance
 from .. import scene as scene_mod
 from .analyse import analyse
-from .execute import check_scheduler, execute
+from . import lengths
+from .execute import check_scheduler, execute, execute_jobs
 from .plan import plan
 from .products import write_all
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from .replicated import check_out, is_replicated, run_replicated
-from .replicated_products import interval_json, verdict_json, verdict_markdown
+from .replicated_products import verdict_json, verdict_markdown
 from .runner import LammpsRunner, Runner
 from .spec import StudySpec
 
@@ -25,13 +26,17 @@ def _one_packing(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner
     runs = plan(sc, spec)
     t0 = time.perf_counter()
     packing = runner.prepare(sc, progress=kw["progress"])  # once, in this process: every run starts from it
+    if spec.segmented:
+        runs = lengths.adopt_lengths(runs, spec, out / "runs")
     info = execute(runs, out / "runs", runner, packing, **kw)
+    if spec.segmented:
+        rep = lengths.Replica(sc, spec, runs, out / "runs", packing)
+        runs = lengths.lengthen_until_decided([rep], lambda js: execute_jobs(js, runner, **kw), info)[0].runs
     res = analyse(sc, spec, runs, out / "runs", info, runs_wall_s=time.perf_counter() - t0)
     agg = aggregate(spec, [ReplicaOutcome(0, sc.seed, res, inphase_modulus(res))])
     verdict = verdict_json(agg)
-    extra = {"replicas": 1, "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation "
-                                                                             "frequency, median over the runs"),
-             "verdict": verdict, "provenance": provenance.collect(scene=sc)}
+    # G_inphase is the summary's own (median over runs, with their interval)
+    extra = {"replicas": 1, "verdict": verdict, "provenance": provenance.collect(scene=sc)}
     return write_all(res, out, extra=extra, preface="\n".join(verdict_markdown(verdict)) + "\n", figure_formats=figure_formats)
 
 

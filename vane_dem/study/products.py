@@ -36,6 +36,7 @@ FIGURES = (
     ("fig_drift", run_figures.drift_figure, 110),
     ("fig_lissajous", run_figures.lissajous_figure, 110),
     ("fig_fit", figures.fit_figure, 110),
+    ("fig_sigma_D_profile", figures.sigma_D_profile_figure, 110),
     ("fig_fit_residuals", figures.residuals_figure, 110),
     ("fig_torque", run_figures.torque_figure, 110),
     ("fig_events_rate", figures.events_rate_figure, 110),

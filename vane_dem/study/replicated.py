@@ -8,7 +8,9 @@ three waves, each over every replica at once (local pool or Dask):
 2. every replica's threshold ramp runs, and each replica's holds and
    modulated runs are planned from its own sigma_Y
    (:func:`vane_dem.study.spec.resolve`: sigma0 = fraction x sigma_Y);
-3. every hold and modulated run.
+3. every hold and modulated run;
+4. with ``max_periods`` (a segmented study), waves that lengthen the
+   undecided runs and their holds (:mod:`vane_dem.study.lengths`).
 
 Each replica is then analysed as a single-packing study and written to
 ``replicas/rNN/`` (its own summary.json, report.md, study.h5, figures and
@@ -20,12 +22,14 @@ rerun reuses every complete record.
 from __future__ import annotations
 
 import hashlib
+import sys
 import time
 from pathlib import Path
 
 from .. import scene as scene_mod
 from .. import storage
 from ..errors import InputError
+from . import lengths
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from .analyse import analyse, measure_threshold, read_records
 from .execute import Job, execute_jobs, prepare_all, record_path
@@ -67,6 +71,10 @@ def _plan_replica(sc: scene_mod.Scene, spec: StudySpec, ramp: RunSpec,
         return None, [ramp], str(exc)
 
 
+def _say(line: str) -> None:
+    sys.stderr.write(f"vane-dem study: {line}\n")
+
+
 def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner, *, workers: int | None = None,
                    scheduler: str | None = None, progress: bool = True,
                    figure_formats: tuple[str, ...] = ("png",)) -> dict:
@@ -83,9 +91,20 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     jobs = [Job(f"r{k:02d}/{r.name}", r, record_path(folders[k] / "runs", r), packings[k]) for k, r in enumerate(ramps)]
     info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
     plans = [_plan_replica(s, spec, r, f / "runs") for s, r, f in zip(scenes, ramps, folders)]
+    if spec.segmented:  # a rerun continues every record from the length it reached
+        plans = [(m, lengths.adopt_lengths(runs, m, f / "runs") if m is not None else runs, why)
+                 for (m, runs, why), f in zip(plans, folders)]
     jobs = [Job(f"r{k:02d}/{r.name}", r, record_path(folders[k] / "runs", r), packings[k])
             for k, (_, runs, _) in enumerate(plans) for r in runs if r.name != ramps[k].name]
     info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
+    if spec.segmented:
+        reps = {k: lengths.Replica(scenes[k], m, runs, folders[k] / "runs", packings[k], f"r{k:02d}/")
+                for k, (m, runs, _) in enumerate(plans) if m is not None}
+        done = lengths.lengthen_until_decided(
+            list(reps.values()), lambda js: execute_jobs(js, runner, workers=workers, scheduler=scheduler,
+                                                         progress=progress), info, log=_say if progress else None)
+        for k, rep in zip(reps, done):
+            plans[k] = (plans[k][0], rep.runs, plans[k][2])
     wall = time.perf_counter() - t0
     outcomes = []
     for k, (mine, runs, reason) in enumerate(plans):
@@ -97,7 +116,7 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
         write_all(res, folders[k], figure_formats=figure_formats)
         outcomes.append(ReplicaOutcome(k, seeds[k], res, inphase_modulus(res)))
     agg = aggregate(spec, outcomes)
-    return write_replicated(sc, agg, info, out, wall_s=wall)
+    return write_replicated(sc, agg, info, out, wall_s=wall, figure_formats=figure_formats)
 
 
 def is_replicated(spec: StudySpec) -> bool:

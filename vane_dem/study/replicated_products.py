@@ -6,7 +6,9 @@ replicas with an interval from their scatter; each point's
 ``gamma_dot_inf``, ``eta_dem``, ``eta_pred`` and ``ratio`` are medians over
 its drifting replicas) and adds ``replicas``, ``G_inphase``, ``verdict`` and,
 per point, ``n_replicas``, ``fraction_drifting`` (with ``_ci``),
-``strain_per_cycle`` (with ``_ci``) and ``eta_dem_ci``.  Each replica's own
+``strain_per_cycle`` (with ``_ci``), ``eta_dem_ci``, and the run length:
+``periods`` (median over replicas, with ``periods_range``) against the
+theory's ``T_obs_periods`` = sigma_D / delta (median over replicas).  Each replica's own
 products are in ``replicas/rNN/``.
 """
 
@@ -22,6 +24,7 @@ from .. import __version__, provenance, storage
 from ..analysis import replicas as rp
 from ..fluidity import theory
 from .aggregate import Aggregate
+from .lengths import observation_periods
 from .results import RunInfo
 from .summary import finite_or_none
 from .verdict import PointStats
@@ -56,6 +59,7 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
     eta_pred = _median([r.eta_pred for r in drifting])
     ratio = _median([r.eta / r.eta_pred for r in drifting if r.eta_pred])
     delta = _median([r.delta for r in runs])
+    periods = [r.periods for r in runs if math.isfinite(r.periods)]
     out = {
         "name": f"level{ps.level:g}_delta{ps.delta_key:g}_f{ps.freq:g}", "sigma0_level": ps.level,
         "sigma0": _median([r.sigma0 for r in runs]), "delta_level": ps.delta_key, "delta": delta, "freq": ps.freq,
@@ -69,8 +73,11 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
         "strain_per_cycle_gmean_ci": [ps.strain_per_cycle_gmean.lo, ps.strain_per_cycle_gmean.hi],
         "eta_dem": ps.eta_dem.estimate if drifting else None, "eta_dem_ci": [ps.eta_dem.lo, ps.eta_dem.hi],
         "eta_dem_gmean": ps.eta_dem_gmean.estimate, "eta_pred": eta_pred, "ratio": ratio if drifting else None,
+        "periods": _median(periods), "periods_range": [min(periods), max(periods)] if periods else [None, None],
+        "T_obs_periods": _median([observation_periods(r.sigma_D, r.delta) for r in runs]),
         "units": {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
-                  "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1"},
+                  "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
+                  "periods": "1", "T_obs_periods": "1"},
     }
     if not drifting:
         out["reason"] = ps.reason
@@ -91,6 +98,13 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
         **{k: interval_json(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
         "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
                                                         "replica's runs, then over replicas"),
+        "fit_fixed_G": {"a": interval_json(agg.fixed_a, "1"), "sigma_D": interval_json(agg.fixed_sigma_D, "Pa"),
+                        "method": "each replica's fit with G fixed to its own lock-in modulus |G*|^2/G' "
+                                  "(eta_pred comes from it); medians over replicas"},
+        "fit_comparison": {
+            "G_free_over_G_lockin": interval_json(agg.G_free_over_lockin, "1"),
+            "sigma_D_free_over_fixed": interval_json(agg.sigma_D_free_over_fixed, "1"),
+            "eta_pred_from": "fit_fixed_G"},
         "verdict": verdict_json(agg), "points": points,
         "creep": [], "fig3_lines": {}, "fit": None,
         "fit_error": "one fit per replica: see replicas/rNN/summary.json (medians above)",
@@ -117,20 +131,39 @@ def verdict_markdown(verdict: dict[str, dict]) -> list[str]:
     return lines + [""]
 
 
-def replicated_report(summary: dict) -> str:
-    """report.md of a study over replicas: the verdict first, then the points and the replicas."""
+def _fit_comparison_lines(summary: dict) -> list[str]:
+    """How the free fit differs from the fit with G fixed to G' (which eta_pred comes from)."""
+    fx, cmp_ = summary["fit_fixed_G"], summary["fit_comparison"]
+
+    def iv(d: dict) -> str:
+        return f"{_cell(d['value'])} [{_cell(d['ci'][0])}, {_cell(d['ci'][1])}]"
+
+    return ["eta_pred comes from each replica's fit with G fixed to its own lock-in modulus |G*|²/G' "
+            "(= G' when G'' << G'; a, sigma_D and the initial "
+            f"fluidities fitted): sigma_D = {iv(fx['sigma_D'])} Pa, a = {iv(fx['a'])}.  The free fit differs: "
+            f"G_free / G_lockin = {iv(cmp_['G_free_over_G_lockin'])}, sigma_D free / fixed = "
+            f"{iv(cmp_['sigma_D_free_over_fixed'])} (medians over replicas; each replica's report has its "
+            "cost profile in sigma_D)."]
+
+
+def replicated_report(summary: dict, *, figure: bool = False) -> str:
+    """report.md of a study over replicas: the verdict first, then the points (and ``fig_replicas``), the replicas."""
     L = [f"# vane_dem study over {summary['replicas']} replicas: scene `{summary['scene']}`", ""]
     L += verdict_markdown(summary["verdict"])
     gi = summary["G_inphase"]
     L += [f"In-phase modulus G' = {_cell(gi['value'])} Pa, CI [{_cell(gi['ci'][0])}, {_cell(gi['ci'][1])}] "
           f"({gi['n_replicas']} replicas). sigma_Y = {_cell(summary['sigma_Y']['value'])} Pa, CI "
           f"[{_cell(summary['sigma_Y']['ci'][0])}, {_cell(summary['sigma_Y']['ci'][1])}].", "",
+          *_fit_comparison_lines(summary), "",
           "## Points over replicas", "",
           "Drift statistics over the drifting replicas only; the fraction drifting is over decided runs "
-          "(drifting or arrested), with a Wilson interval.", "",
+          "(drifting or arrested), with a Wilson interval.  Periods run: the median over replicas of the "
+          "modulation periods each run held (a segmented study lengthens undecided runs up to `max_periods`); "
+          "T_obs = sigma_D / delta periods is the theory's time for the drift to settle.", "",
           "| sigma0 level | delta level | f (Hz) | replicas | drifting / arrested / flowing / undecided | "
-          "fraction drifting (CI) | strain/cycle (CI) | eta_DEM (Pa s, CI) | eta_pred (Pa s) | ratio |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+          "fraction drifting (CI) | strain/cycle (CI) | eta_DEM (Pa s, CI) | eta_pred (Pa s) | ratio | "
+          "periods run (T_obs) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in summary["points"]:
         fr, sp, et = p["fraction_drifting_ci"], p["strain_per_cycle_ci"], p["eta_dem_ci"]
         st = p["states"]
@@ -138,7 +171,13 @@ def replicated_report(summary: dict) -> str:
                  f"{st['drifting']} / {st['arrested']} / {st['flowing']} / {st['undecided']} | {_cell(p['fraction_drifting'], '.2f')} [{_cell(fr[0], '.2f')}, "
                  f"{_cell(fr[1], '.2f')}] | {_cell(p['strain_per_cycle'])} [{_cell(sp[0])}, {_cell(sp[1])}] | "
                  f"{_cell(p['eta_dem'])} [{_cell(et[0])}, {_cell(et[1])}] | {_cell(p['eta_pred'])} | "
-                 f"{_cell(p['ratio'])} |")
+                 f"{_cell(p['ratio'])} | {_cell(p['periods'], '.0f')} ({_cell(p['T_obs_periods'], '.0f')}) |")
+    if figure:
+        L += ["", "![over replicas](fig_replicas.png)", "",
+              "Strain per cycle against delta at the lowest frequency with several amplitudes, and gamma_dot_inf "
+              "against omega at fixed delta / sigma0 (thin: one replica each, drifting runs only; dots: the median; "
+              "dashed: slope 1, the letter); the fraction drifting per point with its Wilson interval; "
+              "eta_DEM / eta_pred of each drifting run."]
     L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | G' (Pa) | report |", "|---|---|---|---|---|"]
     for r in summary["replica_list"]:
         rep = f"[report]({r['folder']}/report.md)" if r["reason"] is None else r["reason"]
@@ -146,9 +185,19 @@ def replicated_report(summary: dict) -> str:
     return "\n".join(L) + "\n"
 
 
-def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *, wall_s: float) -> dict:
-    """Write the top-level summary.json and report.md of a study over replicas; return the summary."""
+def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *, wall_s: float,
+                     figure_formats: tuple[str, ...] = ("png",)) -> dict:
+    """Write the top-level summary.json, report.md and (unless ``figure_formats`` is empty) ``fig_replicas``."""
     summary = replicated_summary(sc, agg, info, wall_s)
     storage.write_json(out / "summary.json", summary)
-    storage.write_text(out / "report.md", replicated_report(summary))
+    figure = False
+    if figure_formats:
+        from .products import save_figure
+        from .replica_figures import replica_figure
+
+        fig = replica_figure(agg)
+        if fig is not None:
+            save_figure(fig, out, "fig_replicas", 120, figure_formats)
+            figure = True
+    storage.write_text(out / "report.md", replicated_report(summary, figure=figure))
     return summary

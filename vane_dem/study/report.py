@@ -36,14 +36,46 @@ def _finite(x: float | None) -> float | None:
 
 
 def _parameters(res: StudyResults) -> list[str]:
-    fs, sy = res.fit, res.threshold.sigma_Y
+    fs, sy, ff = res.fit, res.threshold.sigma_Y, res.fit_fixed
+    fixed = ff is not None and ff.result is not None
+    gi, gm = res.inphase, res.lockin_modulus
+
+    def iv(x) -> str:
+        return "-" if x is None else f"{fmt(x.estimate)} [{fmt(x.lo)}, {fmt(x.hi)}]"
+
+
+    def both(name: str, digits: int = 3) -> str:
+        return f"{fmt_value(getattr(fs, name), digits)} | {fmt_value(getattr(ff, name), digits) if fixed else '-'}"
+
     return ["## Parameters (value ± standard error)", "",
-            "| quantity | value | how |", "|---|---|---|",
-            f"| σ_Y (static threshold) | {fmt_value(sy, 4)} | {sy.method or ''} |",
-            f"| G | {fmt_value(fs.G)} | fluidity fit |",
-            f"| a | {fmt_value(fs.a)} | fluidity fit |",
-            f"| r | {fmt_value(fs.r)} | fluidity fit |",
-            f"| σ_D = G sqrt(a/r) | {fmt_value(fs.sigma_D)} | fluidity fit |", ""]
+            f"σ_Y (static threshold) = {fmt_value(sy, 4)} ({sy.method or ''}).  Lock-in at the modulation "
+            f"frequency, median over the runs [interval]: G' = {iv(gi)} Pa, |G*|²/G' = {iv(gm)} Pa (the Maxwell "
+            "modulus the fixed-G fit holds G at; G' alone is low by (f/ω)²).", "",
+            "| parameter | free fit | fit with G fixed to the lock-in |G*|²/G' (predicts η) |", "|---|---|---|",
+            f"| G | {both('G')} |", f"| a | {both('a')} |", f"| r | {both('r')} |",
+            f"| σ_D = G sqrt(a/r) | {both('sigma_D')} |",
+            f"| reduced χ² | {fmt(fs.result.chi2_red) if fs.result else '-'} | "
+            f"{fmt(ff.result.chi2_red) if fixed else '-'} |", ""] + _fixed_lines(res)
+
+
+def _fixed_lines(res: StudyResults) -> list[str]:
+    """What the fixed-G fit says that the free one does not: its profile in σ_D, and how the two differ."""
+    ff, pr, fs = res.fit_fixed, res.profile, res.fit
+    if ff is None or ff.result is None:
+        return ["No fit with G fixed: " + ("no in-phase modulus was measured." if ff is None else ff.reason), ""]
+    L = []
+    if pr is not None:
+        lo, hi = pr.ci
+        L.append(f"Cost profile in σ_D at G = {pr.G:.4g} Pa (a and the initial fluidities refitted at each σ_D): "
+                 f"95 % interval [{fmt(lo) if lo else 'below the grid'}, {fmt(hi) if hi else 'above the grid'}] Pa "
+                 f"(where the cost stays within {pr.delta_cost:.3g} of its minimum; figure `fig_sigma_D_profile`).")
+    if fs.result is not None:
+        f, x = fs.result, ff.result
+        L.append(f"The free fit differs: G_free / G_lockin = {f.G / x.G:.3g}, "
+                 f"σ_D free / fixed = {f.sigma_D / x.sigma_D:.3g}, "
+                 f"a free / fixed = {f.a / x.a:.3g}; its reduced χ² is {f.chi2_red:.3g} against {x.chi2_red:.3g}.  "
+                 "The standard errors of the fixed fit are given G (the interval of the lock-in is not propagated).")
+    return L + [""]
 
 
 def _fit_how(fs: FitSummary) -> list[str]:
@@ -216,7 +248,12 @@ def _figures_section(res: StudyResults) -> list[str]:
               "drift removed; "
               "G′ and G″ from the lock-in at the modulation frequency, the dashed line of slope G′.", ""]
     L += ["![fit](fig_fit.png)", "",
-          "Each record fitted (grey: DEM, blue: the fluidity model under the same stress; shaded: not fitted).", ""]
+          "Each record fitted (grey: DEM, blue: the free fit of the fluidity model under the same stress, "
+          "orange dashed: the fit with G fixed to G'; shaded: not fitted).", ""]
+    if res.profile is not None:
+        L += ["![sigma_D profile](fig_sigma_D_profile.png)", "",
+              "Cost of the fit with G fixed to G', minimised over a and the initial fluidities at each σ_D, above "
+              "its minimum; dotted: the 95 % level, dashed: the interval it bounds.", ""]
     if res.fit.curves:
         L += ["![fit residuals](fig_fit_residuals.png)", "",
               "DEM minus fitted strain per record, against time; shaded: ± the record's sample noise.", ""]

@@ -270,6 +270,33 @@ class FitSummary:
 
 
 @dataclass(frozen=True)
+class SigmaDProfile:
+    """The cost of the fit with G fixed, minimised over a and the initial fluidities, against sigma_D.
+
+    Attributes
+    ----------
+    G : float
+        The fixed modulus, Pa.
+    sigma_D : tuple of float
+        The grid, Pa (the optimum among it).
+    cost : tuple of float
+        scipy's cost (half the sum of squared scaled residuals) at each; NaN where no optimum was found.
+    delta_cost : float
+        The rise above the minimum that bounds the interval: 1.92 x chi^2_red x the correlation inflation^2
+        (a 95 % profile-likelihood interval for one parameter).
+    ci : (float or None, float or None)
+        Where the profile crosses minimum + delta_cost, Pa; None where it stays below within the grid
+        (the records do not bound sigma_D on that side).
+    """
+
+    G: float
+    sigma_D: tuple[float, ...]
+    cost: tuple[float, ...]
+    delta_cost: float
+    ci: tuple[float | None, float | None]
+
+
+@dataclass(frozen=True)
 class Fig3Line:
     """Weighted straight line gamma_dot_inf = slope R_sigma + intercept at one sigma0 (the letter's Fig. 3).
 
@@ -368,6 +395,21 @@ class StudyResults:
     rearrangements : tuple of Rearrangement
     runs_wall_s : float
         Wall time of preparing and running, s.
+    inphase : Interval or None
+        The in-phase modulus G' (Pa): lock-in at the modulation frequency,
+        median over the modulated runs with its order-statistic interval
+        (:class:`vane_dem.analysis.replicas.Interval`).
+    lockin_modulus : Interval or None
+        |G*|^2 / G' from the same lock-in (Pa): the modulus of the fluidity
+        model's Maxwell element, which G' underestimates by (f / omega)^2.
+    fit_fixed : FitSummary or None
+        The fit with G fixed to :attr:`lockin_modulus` (a, sigma_D and the
+        initial fluidities fitted); None without a lock-in.
+    profile : SigmaDProfile or None
+        That fit's cost profile in sigma_D.
+    predictions_free : tuple of PointPrediction
+        The predictions of the free fit, for comparison (:attr:`predictions`
+        come from :attr:`predicting_fit`).
     """
 
     scene: scene_mod.Scene
@@ -383,6 +425,16 @@ class StudyResults:
     fig3_lines: tuple[Fig3Line, ...]
     rearrangements: tuple[Rearrangement, ...]
     runs_wall_s: float
+    inphase: Any = None
+    lockin_modulus: Any = None
+    fit_fixed: FitSummary | None = None
+    profile: SigmaDProfile | None = None
+    predictions_free: tuple[PointPrediction, ...] = ()
+
+    @property
+    def predicting_fit(self) -> FitSummary:
+        """The fit the predictions come from: G fixed to G' where that fit exists, else the free one."""
+        return self.fit_fixed if self.fit_fixed is not None and self.fit_fixed.result is not None else self.fit
 
     def compared(self) -> list[tuple[ModulatedPoint, PointPrediction]]:
         """Each modulated point with its prediction."""

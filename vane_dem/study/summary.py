@@ -93,7 +93,7 @@ def _prediction_json(q: PointPrediction) -> dict:
     return out
 
 
-def point_json(p: ModulatedPoint, q: PointPrediction) -> dict:
+def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | None = None) -> dict:
     """One modulated point of summary.json: what was measured, what the model predicts, the units."""
     out: dict[str, Any] = {"name": p.name, "sigma0": p.sigma0, "delta": p.delta, "freq": p.freq,
                            "waveform": p.waveform, "R_sigma": p.R_sigma, "status": p.status}
@@ -102,6 +102,8 @@ def point_json(p: ModulatedPoint, q: PointPrediction) -> dict:
     else:
         out.update(gamma_dot_inf=None, gamma_dot_inf_ci=None, eta_dem=None)
     out.update(_prediction_json(q))
+    if q_free is not None:  # the free fit's prediction beside the fixed-G fit's
+        out.update(eta_pred_free=q_free.eta_pred, ratio_free=q_free.ratio)
     if p.complete:
         base = p.creep_baseline
         out["creep_baseline"] = None if base is None else {"gamma_dot": base.gamma_dot_inf, "ci": list(base.ci)}
@@ -141,6 +143,46 @@ def fit_json(fs: FitSummary) -> dict | None:
     }
 
 
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return a / b if a is not None and b is not None and b != 0 else None
+
+
+def fixed_fit_json(res: StudyResults) -> dict:
+    """``G_inphase``, ``G_lockin``, ``fit_fixed_G`` (with ``sigma_D_profile``), ``fit_comparison``: summary.json."""
+    def iv(x) -> dict | None:
+        return None if x is None else {"value": x.estimate, "ci": [x.lo, x.hi], "level": x.level, "n_runs": x.n,
+                                       "units": "Pa", "method": x.method}
+
+    out: dict[str, Any] = {"G_inphase": iv(res.inphase), "G_lockin": iv(res.lockin_modulus)}
+    ff = res.fit_fixed
+    if ff is None or ff.result is None:
+        out["fit_fixed_G"] = None
+        out["fit_fixed_G_reason"] = "no in-phase modulus" if ff is None else ff.reason
+        return out
+    f, free = ff.result, res.fit.result
+    block = {k: value_json(getattr(ff, k)) for k in ("G", "a", "r", "sigma_D")}
+    block.update(fixed=list(f.fixed), chi2_red=f.chi2_red, cost=f.cost, dof=f.dof, success=f.success,
+                 n_starts=f.n_starts, uncertainty=f.uncertainty, start=asdict(ff.start),
+                 local_minima=[m.as_dict() for m in f.local_minima], analysis_fit_wall_s=ff.wall_s,
+                 note="G held at G_lockin; standard errors given G (its own interval is not propagated)")
+    pr = res.profile
+    if pr is not None:
+        block["sigma_D_profile"] = {"G": pr.G, "sigma_D": list(pr.sigma_D), "cost": list(pr.cost),
+                                    "delta_cost": pr.delta_cost, "ci": list(pr.ci), "level": 0.95,
+                                    "units": {"G": "Pa", "sigma_D": "Pa", "cost": "1"},
+                                    "method": "cost minimised over a and f0 at each sigma_D, G fixed; interval where "
+                                              "it stays within 1.92 chi2_red inflation^2 of the minimum"}
+    out["fit_fixed_G"] = block
+    etas = [_ratio(q.eta_pred, qf.eta_pred) for q, qf in zip(res.predictions, res.predictions_free)]
+    etas = [x for x in etas if x is not None]
+    out["fit_comparison"] = None if free is None else {
+        "G_free_over_G_lockin": _ratio(free.G, f.G), "sigma_D_free_over_fixed": _ratio(free.sigma_D, f.sigma_D),
+        "a_free_over_fixed": _ratio(free.a, f.a), "chi2_red_free": free.chi2_red, "chi2_red_fixed": f.chi2_red,
+        "eta_pred_free_over_fixed_median": float(np.median(etas)) if etas else None,
+        "eta_pred_from": "fit_fixed_G"}
+    return out
+
+
 def rearrangement_json(e: Rearrangement) -> dict:
     """One run's rearrangements: the analysis, the rate, the fitted f(t) and their correlation."""
     out: dict[str, Any] = {"name": e.name, "role": e.role, "sigma0": e.sigma0, "delta": e.delta, "freq": e.freq,
@@ -168,13 +210,15 @@ def summary_json(res: StudyResults) -> dict:
         "scene": res.scene.name, "units_system": "SI",
         "sigma_Y": value_json(res.threshold.sigma_Y), "sigma_D": value_json(fs.sigma_D), "G": value_json(fs.G),
         "a": value_json(fs.a), "r": value_json(fs.r),
-        "points": [point_json(p, q) for p, q in res.compared()],
+        "points": [point_json(p, q, qf) for (p, q), qf in zip(res.compared(), res.predictions_free or
+                                                                 (None,) * len(res.points))],
         "creep": [creep_json(c) for c in res.creep],
         "fig3_lines": {tag(ln.sigma0): {"sigma0": ln.sigma0, "slope": ln.slope, "slope_stderr": ln.slope_stderr,
                                         "intercept": ln.intercept, "intercept_stderr": ln.intercept_stderr,
                                         "units": {"slope": "1/Pa", "intercept": "1/s"}} for ln in res.fig3_lines},
         "fit": fit_json(fs),
         "fit_error": fs.error,
+        **fixed_fit_json(res),
         "study": res.spec.as_dict(),
         "runs": {k: {"reused": v.reused, "ok": v.ok, "wall_s": v.wall_s, "error": v.error}
                  for k, v in res.run_info.items()},

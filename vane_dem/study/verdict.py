@@ -73,6 +73,8 @@ class ReplicaPoint:
         The secular-drift prediction from this replica's fit, Pa s.
     sigma_D : float or None
         This replica's fitted threshold, Pa.
+    periods : float
+        Modulation periods the run held (a lengthened run more than the first segment).
     """
 
     replica: int
@@ -86,6 +88,7 @@ class ReplicaPoint:
     R_sigma: float
     eta_pred: float | None = None
     sigma_D: float | None = None
+    periods: float = math.nan
 
     @property
     def drifting(self) -> bool:

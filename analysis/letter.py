@@ -1,0 +1,68 @@
+"""Run (or resume) the bundled ``letter`` study and keep its products in ``analysis/letter/``.
+
+Usage::
+
+    python analysis/letter.py --out letter_out [--workers 2]
+
+The study itself is ``vane-dem study letter --out letter_out``; a rerun
+reuses every complete record and lengthens only runs still undecided.  This
+script then copies what the repository keeps -- the top-level ``report.md``,
+``summary.json`` and ``fig_replicas.png``, and each replica's
+``report.md``, ``summary.json`` and figures -- into ``analysis/letter/``
+(records, CSVs and checkpoints stay in ``--out``: hundreds of MB).  The wall
+time of each invocation is appended to ``analysis/letter/timing.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent / "letter"
+KEEP = ("report.md", "summary.json")
+
+
+def keep(out: Path, dest: Path) -> list[Path]:
+    """Copy the products worth committing from the study folder ``out`` to ``dest``; the files written."""
+    written = []
+    for src in [out / k for k in KEEP] + sorted(out.glob("fig_*.png")):
+        written.append(Path(shutil.copy2(src, dest / src.name)))
+    for rep in sorted((out / "replicas").glob("r*")):
+        (dest / "replicas" / rep.name).mkdir(parents=True, exist_ok=True)
+        for src in [rep / k for k in KEEP] + sorted(rep.glob("fig_*.png")):
+            if src.exists():
+                written.append(Path(shutil.copy2(src, dest / "replicas" / rep.name / src.name)))
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True, type=Path, help="the study folder (resumable)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--no-run", action="store_true", help="only copy the products of a finished study")
+    args = p.parse_args(argv)
+    from vane_dem import cli
+
+    t0 = time.perf_counter()
+    if not args.no_run:
+        rc = cli.main(["study", "letter", "--out", str(args.out), "--workers", str(args.workers)])
+        if rc:
+            return rc
+    wall = time.perf_counter() - t0
+    HERE.mkdir(parents=True, exist_ok=True)
+    files = keep(args.out, HERE)
+    timing = HERE / "timing.json"
+    log = json.loads(timing.read_text()) if timing.exists() else []
+    if not args.no_run:
+        log.append({"wall_s": wall, "workers": args.workers, "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
+        timing.write_text(json.dumps(log, indent=1) + "\n")
+    sys.stderr.write(f"letter: {len(files)} files kept in {HERE} ({wall:.0f} s)\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,188 @@
+"""Run length set by the state: lengthen undecided runs a segment at a time (``[study] max_periods`` > 0).
+
+Every modulated run first modulates ``modulation_time`` (one segment).  After
+each wave its state is read against its replica's hold over the same window
+(:func:`vane_dem.study.aggregate.classify`): ``arrested``, ``drifting``
+(a steady linear creep whose excess over the hold is known to
+``target_ci``), ``flowing``, or ``undecided``.  An undecided run whose next
+segment keeps it within ``max_periods`` periods is lengthened by one segment
+(:func:`vane_dem.study.plan.lengthen`); the runner extends its record from
+the kept final checkpoint, so the earlier segments are never run again.
+The replica's hold at the same sigma0 is lengthened to the longest of its
+modulated runs, so that every run is still compared with the hold over its
+own window.  The loop ends when nothing is left to lengthen.
+
+A study that is run again picks every record up at the length it reached
+(:func:`adopt_lengths`) and carries on from there.  Pure decisions (which
+run becomes how long) are separated from the execution, which the caller
+passes in (local pool or Dask, like every other wave).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Callable
+
+from .. import scene as scene_mod
+from .. import storage
+from .aggregate import classify
+from .analyse import measure_points, read_records
+from .execute import Job, record_path
+from .plan import CREEP, MODULATED, RunSpec, lengthen, run_length
+from .results import RunInfo
+from .spec import StudySpec
+
+#: a lengthened run may hold at most max_periods periods, to this relative slack (a float's round-off)
+_SLACK = 1e-9
+
+
+@dataclass(frozen=True)
+class Replica:
+    """What the lengthening of one replica needs.
+
+    Attributes
+    ----------
+    scene : Scene
+        The replica's scene (its own seed).
+    spec : StudySpec
+        Resolved for this replica (absolute sigma0).
+    runs : list of RunSpec
+        Its plan, every run at its current length.
+    run_dir : Path
+        Folder of its records.
+    packing
+        What the runner prepared for it.
+    prefix : str
+        Its key prefix in the study's ``{key: RunInfo}`` (``"r03/"``; ``""`` for a one-packing study).
+    """
+
+    scene: scene_mod.Scene
+    spec: StudySpec
+    runs: list[RunSpec]
+    run_dir: Path
+    packing: Any
+    prefix: str = ""
+
+    def job(self, run: RunSpec) -> Job:
+        """The execution job of one of its runs."""
+        return Job(self.prefix + run.name, run, record_path(self.run_dir, run), self.packing)
+
+
+def periods(run: RunSpec) -> float:
+    """Modulation periods a modulated run holds (0 for the others)."""
+    return run.freq * run.scene.protocol.modulation_time if run.role == MODULATED else 0.0
+
+
+def adopt_lengths(runs: list[RunSpec], spec: StudySpec, run_dir: Path) -> list[RunSpec]:
+    """The plan with every hold and modulated run as long as the record already there, where that is longer.
+
+    A record is adopted only when it is exactly the planned scene run longer
+    (a study that lengthened it before); anything else is left to the runner.
+    """
+    out = []
+    for run in runs:
+        path = record_path(run_dir, run)
+        if run.role in (MODULATED, CREEP) and path.is_file():
+            run = _as_recorded(run, spec, path)
+        out.append(run)
+    return out
+
+
+def _as_recorded(run: RunSpec, spec: StudySpec, path: Path) -> RunSpec:
+    try:
+        old = storage.read_record(path).meta.get("scene") or {}
+        prot = old["protocol"]
+        length = float(prot["modulation_time"]) if run.role == MODULATED else float(prot["t_w"]) - spec.t_w
+    except (OSError, ValueError, KeyError, TypeError):
+        return run
+    if not length > run_length(run, spec) + 1e-12:
+        return run
+    longer = lengthen(run, spec, length)
+    return longer if not scene_mod.differences(longer.scene, old) else run
+
+
+def to_lengthen(rep: Replica, info: dict[str, RunInfo]) -> list[RunSpec]:
+    """The runs of one replica that the next wave lengthens: the undecided ones, then their holds.
+
+    Parameters
+    ----------
+    rep : Replica
+    info : dict
+        The study's ``{key: RunInfo}`` (a failed run's error explains its state).
+
+    Returns
+    -------
+    list of RunSpec
+        Lengthened copies of the runs to extend (holds included), in plan order.
+    """
+    spec = rep.spec
+    seg = spec.modulation_time
+    recs = read_records(rep.runs, rep.run_dir)
+    mine = {r.name: info[rep.prefix + r.name] for r in rep.runs if rep.prefix + r.name in info}
+    points = {p.name: p for p in measure_points(rep.scene, spec, rep.runs, recs, mine)}
+    longer: dict[str, RunSpec] = {}
+    for run in rep.runs:
+        p = points.get(run.name)
+        if p is None or p.drift is None or classify(spec, p).state != "undecided":
+            continue  # decided, or failed: a failed run is not made longer
+        new = run_length(run, spec) + seg
+        if run.freq * new <= spec.max_periods * (1 + _SLACK):
+            longer[run.name] = lengthen(run, spec, new)
+    # each hold as long as the longest modulated run at its sigma0, lengthened or not
+    need: dict[float, float] = {}
+    for run in rep.runs:
+        if run.role == MODULATED:
+            r = longer.get(run.name, run)
+            need[run.sigma0] = max(need.get(run.sigma0, 0.0), run_length(r, spec))
+    for run in rep.runs:
+        if run.role == CREEP and run_length(run, spec) < need.get(run.sigma0, 0.0) - 1e-12:
+            longer[run.name] = lengthen(run, spec, need[run.sigma0])
+    return [longer[r.name] for r in rep.runs if r.name in longer]
+
+
+def lengthen_until_decided(replicas: list[Replica], execute: Callable[[list[Job]], dict[str, RunInfo]],
+                           info: dict[str, RunInfo], *, log: Callable[[str], None] | None = None) -> list[Replica]:
+    """Lengthen every replica's undecided runs, wave after wave, until none is left to lengthen.
+
+    Parameters
+    ----------
+    replicas : list of Replica
+        Their plans as they stand (see :func:`adopt_lengths`).
+    execute : callable
+        Runs a list of :class:`~vane_dem.study.execute.Job` (the runner
+        extends each record) and returns their ``{key: RunInfo}``.
+    info : dict
+        The study's ``{key: RunInfo}``, updated in place.
+    log : callable, optional
+        Gets one line per wave.
+
+    Returns
+    -------
+    list of Replica
+        The replicas with their final plans (every run at the length it ran).
+    """
+    reps = list(replicas)
+    wave = 0
+    while True:
+        todo = [(rep, run) for rep in reps for run in to_lengthen(rep, info)]
+        if not todo:
+            return reps
+        wave += 1
+        if log is not None:
+            n_mod = sum(run.role == MODULATED for _, run in todo)
+            log(f"lengthening {n_mod} undecided runs and {len(todo) - n_mod} holds by a segment (wave {wave})")
+        info.update(execute([rep.job(run) for rep, run in todo]))
+        by_rep: dict[int, dict[str, RunSpec]] = {}
+        for rep, run in todo:
+            by_rep.setdefault(id(rep), {})[run.name] = run
+        reps = [replace(rep, runs=[by_rep.get(id(rep), {}).get(r.name, r) for r in rep.runs]) for rep in reps]
+
+
+def observation_periods(sigma_D: float | None, delta: float) -> float:
+    """The theory's T_obs in periods: sigma_D / delta (NaN without a threshold), how long the drift takes to settle."""
+    if sigma_D is None or not (math.isfinite(sigma_D) and sigma_D > 0 and delta > 0):
+        return math.nan
+    return sigma_D / delta
+

@@ -1,0 +1,107 @@
+"""The figures of a study over replicas: the letter's scalings seen through the packing-to-packing scatter.
+
+One figure, ``fig_replicas``, four panels, from the classified runs of
+:class:`vane_dem.study.aggregate.Aggregate` (pure drawing, SI units):
+
+1. strain per cycle against delta (as the study names it: delta / sigma0
+   or Pa) at the lowest frequency with several amplitudes, one thin line per replica
+   and sigma0 level (drifting runs only), the median over replicas with
+   its interval, and the letter's slope 1;
+2. gamma_dot_inf against omega at fixed delta / sigma0, likewise, and slope 1;
+3. the fraction drifting per point (Wilson interval) against delta;
+4. eta_DEM / eta_pred per drifting run against R_sigma, and 1.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .aggregate import Aggregate
+from .figures import panels
+
+_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+
+
+def _groups(agg: Aggregate, fixed, x):
+    """{(level, fixed value): {replica: [(x, run)]}} over drifting runs."""
+    out: dict = defaultdict(lambda: defaultdict(list))
+    for r in agg.runs:
+        if r.drifting:
+            out[(r.level, fixed(r))][r.replica].append((x(r), r))
+    return out
+
+
+def _scaling(ax, agg: Aggregate, fixed, x, y, xlabel: str, ylabel: str, what: str) -> None:
+    """One thin line per replica and level, the median per x with its interval, and a slope-1 guide."""
+    groups = _groups(agg, fixed, x)
+    levels = sorted({lv for lv, _ in groups})
+    for (lv, fx), reps in sorted(groups.items()):
+        c = _COLOURS[levels.index(lv) % len(_COLOURS)]
+        for pts in reps.values():
+            pts.sort(key=lambda p: p[0])
+            ax.plot([p[0] for p in pts], [y(p[1]) for p in pts], color=c, lw=0.5, alpha=0.4)
+        by_x: dict = defaultdict(list)
+        for pts in reps.values():
+            for px, r in pts:
+                by_x[px].append(y(r))
+        xs = sorted(k for k, v in by_x.items() if len(v) >= 1)
+        med = [float(np.median(by_x[k])) for k in xs]
+        ax.plot(xs, med, "o-", color=c, lw=1.4, ms=3, label=f"σ0/σ_Y level {lv:g} ({what} {fx:g})")
+    if ax.lines:
+        x0 = np.array(ax.get_xlim())
+        y_all = [ln.get_ydata() for ln in ax.lines]
+        ym = float(np.exp(np.mean(np.log(np.concatenate([np.asarray(v, float) for v in y_all])))))
+        xm = float(np.sqrt(x0[0] * x0[1]))
+        ax.plot(x0, ym * x0 / xm, "k--", lw=0.8, label="slope 1 (the letter)")
+        ax.legend(fontsize=6)
+    else:
+        ax.text(0.5, 0.5, "no drifting run", ha="center", va="center", transform=ax.transAxes)
+    ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel)
+
+
+def replica_figure(agg: Aggregate, fig: Figure | None = None) -> Figure | None:
+    """The four panels of the module docstring; None without any classified run."""
+    if not agg.runs:
+        return None
+    fig, axes = panels(4, fig=fig, cols=2, size=(4.6, 3.6))
+    freqs = defaultdict(set)
+    for r in agg.runs:
+        freqs[r.freq].add(r.delta_key)
+    f_delta = min((f for f, ds in freqs.items() if len(ds) >= 2), default=None)
+    # x is delta as the study names it (delta / sigma0 in a relative study): the same for every replica
+    _scaling(axes[0], _only(agg, lambda r: r.freq == f_delta), lambda r: r.freq, lambda r: r.delta_key,
+             lambda r: r.strain_per_cycle, "δ level: δ/σ0, or δ in Pa [dimensionless or Pa]",
+             "strain per cycle [dimensionless]", "f Hz")
+    _scaling(axes[1], agg, lambda r: r.delta_key, lambda r: 2 * np.pi * r.freq, lambda r: r.gamma_dot_inf,
+             "ω [rad/s]", "γ̇∞ [1/s]", "δ level")
+    ax = axes[2]
+    for i, lv in enumerate(sorted({p.level for p in agg.points})):
+        ps = sorted((p for p in agg.points if p.level == lv), key=lambda p: (p.freq, p.delta_key))
+        xs = [p.delta_key + 0.002 * i * p.delta_key for p in ps]
+        fr = [p.fraction_drifting for p in ps]
+        est = np.array([f.estimate for f in fr])
+        err = np.array([[e - f.lo, f.hi - e] for e, f in zip(est, fr)]).T
+        ax.errorbar(xs, est, yerr=np.nan_to_num(err), fmt="o", ms=3, capsize=2, color=_COLOURS[i % len(_COLOURS)],
+                    label=f"level {lv:g}")
+    ax.set(xscale="log", ylim=(-0.05, 1.05), xlabel="δ level: δ/σ0, or δ in Pa [dimensionless or Pa]",
+           ylabel="fraction drifting [dimensionless]")
+    ax.legend(fontsize=6)
+    ax = axes[3]
+    pts = [(r.R_sigma, r.eta / r.eta_pred) for r in agg.runs if r.drifting and r.eta_pred]
+    if pts:
+        ax.plot(*zip(*pts), "o", ms=3, color="tab:blue", alpha=0.7, label="drifting runs")
+        ax.axhline(1.0, color="k", ls="--", lw=0.8, label="the letter")
+        ax.legend(fontsize=6)
+    ax.set(xscale="log", yscale="log", xlabel="R_σ = 2ωδ/π [Pa/s]", ylabel="η_DEM / η_pred [dimensionless]")
+    fig.suptitle("over replicas: thin lines one replica each, dots the median", fontsize=8)
+    return fig
+
+
+def _only(agg: Aggregate, keep) -> Aggregate:
+    """``agg`` with only the runs that ``keep`` accepts (for one panel)."""
+    from dataclasses import replace
+
+    return replace(agg, runs=tuple(r for r in agg.runs if keep(r)))
