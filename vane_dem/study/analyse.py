@@ -257,8 +257,9 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
         try:
             # starting thresholds: just above the largest held stress, sigma_Y, and well above it
             starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0})
-            fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=(None, 3.0), max_nfev=400,
-                                      creep_slopes=slopes, fix_G=G_fixed is not None)
+            fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=(None, 3.0), max_nfev=spec.fit_evaluations,
+                                      creep_slopes=slopes, fix_G=G_fixed is not None,
+                                      max_samples=spec.fit_samples or None)
         except (InputError, RunError, np.linalg.LinAlgError, ValueError) as exc:
             error = str(exc)
     wall = time.perf_counter() - t0
@@ -295,7 +296,8 @@ def sigma_D_profile(fs: FitSummary, spec: StudySpec) -> SigmaDProfile | None:
         return None
     lo = max(PROFILE_SPAN[0] * f.sigma_D, 1.02 * max(spec.sigma0))
     grid = np.unique(np.append(np.geomspace(lo, PROFILE_SPAN[1] * f.sigma_D, PROFILE_POINTS), f.sigma_D))
-    cost = fit.cost_profile(list(fs.records), G=f.G, sigma_Ds=grid, sigma_D=f.sigma_D, a0=f.a, f0_groups=f.f0_groups)
+    cost = fit.cost_profile(list(fs.records), G=f.G, sigma_Ds=grid, sigma_D=f.sigma_D, a0=f.a, f0_groups=f.f0_groups,
+                            max_nfev=max(10, spec.fit_evaluations // 4), max_samples=spec.fit_samples or None)
     dc = 0.5 * 3.841 * f.chi2_red * f.inflation**2
     best = float(np.nanmin(cost)) if np.isfinite(cost).any() else math.nan
     return SigmaDProfile(f.G, tuple(map(float, grid)), tuple(map(float, cost)), dc,

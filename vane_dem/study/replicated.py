@@ -22,8 +22,11 @@ rerun reuses every complete record.
 from __future__ import annotations
 
 import hashlib
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 from .. import scene as scene_mod
@@ -106,17 +109,42 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
         for k, rep in zip(reps, done):
             plans[k] = (plans[k][0], rep.runs, plans[k][2])
     wall = time.perf_counter() - t0
+    tasks = {k: (scenes[k], mine, runs, folders[k], {r.name: info[f"r{k:02d}/{r.name}"] for r in runs}, wall,
+                 figure_formats) for k, (mine, runs, _) in enumerate(plans) if mine is not None}
+    results = _analyse_all(tasks, workers=1 if scheduler else workers, progress=progress)
     outcomes = []
     for k, (mine, runs, reason) in enumerate(plans):
         if mine is None:
             outcomes.append(ReplicaOutcome(k, seeds[k], None, float("nan"), reason))
             continue
-        res = analyse(scenes[k], mine, runs, folders[k] / "runs", {r.name: info[f"r{k:02d}/{r.name}"] for r in runs},
-                      runs_wall_s=wall)
-        write_all(res, folders[k], figure_formats=figure_formats)
-        outcomes.append(ReplicaOutcome(k, seeds[k], res, inphase_modulus(res)))
+        outcomes.append(ReplicaOutcome(k, seeds[k], results[k], inphase_modulus(results[k])))
     agg = aggregate(spec, outcomes)
     return write_replicated(sc, agg, info, out, wall_s=wall, figure_formats=figure_formats)
+
+
+def analyse_replica(sc: scene_mod.Scene, spec: StudySpec, runs: list[RunSpec], folder: Path, info: dict[str, RunInfo],
+                    wall: float, figure_formats: tuple[str, ...]):
+    """One replica analysed as a one-packing study and its products written to ``folder``; its results."""
+    res = analyse(sc, spec, runs, folder / "runs", info, runs_wall_s=wall)
+    write_all(res, folder, figure_formats=figure_formats)
+    return res
+
+
+def _analyse_all(tasks: dict, *, workers: int | None, progress: bool) -> dict:
+    """:func:`analyse_replica` for every replica: on local processes when there are several cores and replicas.
+
+    Each replica's fits are independent and take minutes on long records, so
+    they go to spawned processes like the runs (results come back pickled);
+    one worker, or a study on a Dask cluster, analyses here one after another.
+    """
+    n = max(1, min(workers or os.cpu_count() or 1, len(tasks)))
+    if progress:
+        _say(f"analysing {len(tasks)} replicas ({n} at a time)")
+    if n == 1:
+        return {k: analyse_replica(*t) for k, t in tasks.items()}
+    with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn")) as ex:
+        futs = {k: ex.submit(analyse_replica, *t) for k, t in tasks.items()}
+        return {k: f.result() for k, f in futs.items()}
 
 
 def is_replicated(spec: StudySpec) -> bool:

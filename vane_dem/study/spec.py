@@ -11,6 +11,8 @@
     threshold_sigma_max = 40.0           # Pa, ceiling of that ramp (default 10 max sigma0)
     threshold_strain = 0.01              # yield criterion on gamma
     fit_skip = 0.01                      # s after the load left out of the fluidity fit (default t_w / 4)
+    fit_samples = 0                      # thin each fitted record to at most this many samples (0: all)
+    fit_evaluations = 400                # evaluation budget of each start of the fit
     events_threshold = 0.05              # D2min event threshold, d^2 (only with sampling.dump_interval > 0)
     events_lag = 2                       # D2min window, dump frames
 
@@ -47,7 +49,7 @@ from ..errors import InputError, require_int, require_positive
 
 #: the fields a ``[study]`` table may hold
 STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
-              "threshold_strain", "fit_skip", "events_threshold", "events_lag", "replicas", "sigma0_fraction",
+              "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "events_threshold", "events_lag", "replicas", "sigma0_fraction",
               "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods")
 MAX_REPLICAS = 256
 
@@ -74,6 +76,12 @@ class StudySpec:
         Yield criterion on gamma (dimensionless).
     fit_skip : float
         Time after the load left out of the fluidity fit, s.
+    fit_samples : int
+        Thin each fitted record to at most this many samples (0: every
+        sample; the driving stress keeps its resolution).
+    fit_evaluations : int
+        Evaluation budget of each start of the fit (a start that runs out
+        is reported as not converged).
     events_threshold : float
         D2min event threshold, in squared grain diameters.
     events_lag : int
@@ -103,6 +111,8 @@ class StudySpec:
     threshold_sigma_max: float
     threshold_strain: float
     fit_skip: float = 0.0
+    fit_samples: int = 0
+    fit_evaluations: int = 400
     events_threshold: float = 0.05
     events_lag: int = 2
     replicas: int = 1
@@ -270,6 +280,10 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
                                                                    f"0 switches lengthening off")
     if sigma0 and smax <= max(sigma0):
         raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
+    opts["fit_samples"] = require_int("study.fit_samples", raw.get("fit_samples", 0), lo=0)
+    if 0 < opts["fit_samples"] < 16:
+        raise InputError("study.fit_samples", opts["fit_samples"], "must be 0 (every sample) or >= 16")
+    opts["fit_evaluations"] = require_int("study.fit_evaluations", raw.get("fit_evaluations", 400), lo=10)
     ev_thr = require_positive("study.events_threshold", raw.get("events_threshold", 0.05))
     ev_lag = require_int("study.events_lag", raw.get("events_lag", 2), lo=1)
     return StudySpec(sigma0, points, t_w, tm, rr, smax, strain, skip, ev_thr, ev_lag, sigma0_fraction=fractions, **opts)
