@@ -111,8 +111,6 @@ class StudySpec:
     threshold_sigma_max: float
     threshold_strain: float
     fit_skip: float = 0.0
-    fit_samples: int = 0
-    fit_evaluations: int = 400
     events_threshold: float = 0.05
     events_lag: int = 2
     replicas: int = 1
@@ -122,6 +120,8 @@ class StudySpec:
     exponent_tolerance: float = 0.3
     ratio_tolerance: float = 2.0
     max_periods: float = 0.0
+    fit_samples: int = 0
+    fit_evaluations: int = 400
 
     @property
     def segmented(self) -> bool:
