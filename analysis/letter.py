@@ -8,7 +8,7 @@ The study itself is ``vane-dem study letter --out letter_out``; a rerun
 reuses every complete record and lengthens only runs still undecided.  This
 script then copies what the repository keeps -- the top-level ``report.md``,
 ``summary.json`` and ``fig_replicas.png``, and each replica's
-``report.md``, ``summary.json`` and figures -- into ``analysis/letter/``
+``report.md`` and ``summary.json`` (figures: replica 0's) -- into ``analysis/letter/``
 (records, CSVs and checkpoints stay in ``--out``: hundreds of MB).  The wall
 time of each invocation is appended to ``analysis/letter/timing.json``.
 """
@@ -29,11 +29,13 @@ KEEP = ("report.md", "summary.json")
 def keep(out: Path, dest: Path) -> list[Path]:
     """Copy the products worth committing from the study folder ``out`` to ``dest``; the files written."""
     written = []
-    for src in [out / k for k in KEEP] + sorted(out.glob("fig_*.png")):
+    for src in [out / k for k in KEEP] + sorted(out.glob("fig*.png")):
         written.append(Path(shutil.copy2(src, dest / src.name)))
     for rep in sorted((out / "replicas").glob("r*")):
         (dest / "replicas" / rep.name).mkdir(parents=True, exist_ok=True)
-        for src in [rep / k for k in KEEP] + sorted(rep.glob("fig_*.png")):
+        # every replica's numbers, but the figures of replica 0 only (~2 MB a replica)
+        figs = sorted(rep.glob("fig*.png")) if rep.name == "r00" else []
+        for src in [rep / k for k in KEEP] + figs:
             if src.exists():
                 written.append(Path(shutil.copy2(src, dest / "replicas" / rep.name / src.name)))
     return written
@@ -44,23 +46,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, type=Path, help="the study folder (resumable)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--no-run", action="store_true", help="only copy the products of a finished study")
+    p.add_argument("--dest", type=Path, default=HERE, help=f"where to keep the products (default {HERE})")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed on to vane-dem study")
     args = p.parse_args(argv)
     from vane_dem import cli
 
     t0 = time.perf_counter()
     if not args.no_run:
-        rc = cli.main(["study", "letter", "--out", str(args.out), "--workers", str(args.workers)])
+        sets = [x for kv in args.set for x in ("--set", kv)]
+        rc = cli.main(["study", "letter", "--out", str(args.out), "--workers", str(args.workers), *sets])
         if rc:
             return rc
     wall = time.perf_counter() - t0
-    HERE.mkdir(parents=True, exist_ok=True)
-    files = keep(args.out, HERE)
-    timing = HERE / "timing.json"
+    args.dest.mkdir(parents=True, exist_ok=True)
+    files = keep(args.out, args.dest)
+    timing = args.dest / "timing.json"
     log = json.loads(timing.read_text()) if timing.exists() else []
     if not args.no_run:
-        log.append({"wall_s": wall, "workers": args.workers, "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
+        log.append({"wall_s": wall, "workers": args.workers, "set": args.set,
+                    "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
         timing.write_text(json.dumps(log, indent=1) + "\n")
-    sys.stderr.write(f"letter: {len(files)} files kept in {HERE} ({wall:.0f} s)\n")
+    sys.stderr.write(f"letter: {len(files)} files kept in {args.dest} ({wall:.0f} s)\n")
     return 0
 
 

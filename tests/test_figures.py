@@ -163,7 +163,7 @@ def test_eta_star_has_a_legend_per_sigma0_and_the_point_intervals(synthetic):
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert {f"σ0 = {s:g} Pa" for s in res.spec.sigma0} <= set(labels)
     assert len(ax.containers) == 2 and (ax.get_xscale(), ax.get_yscale()) == ("log", "log")
-    sD = res.fit.sigma_D.value
+    sD = res.predicting_fit.sigma_D.value  # the fit the predictions come from (G fixed to the lock-in)
     for cont, s0 in zip(ax.containers, res.spec.sigma0):
         pts = [p for p in res.points if p.sigma0 == s0 and p.eta_dem is not None]
         scale = 1 / math.sqrt(1 - (s0 / sD) ** 2)

@@ -130,7 +130,8 @@ def draw_rate(ax, res: StudyResults) -> None:
 
     Open symbols are unresolved drifts; crosses the fitted model's prediction.
     """
-    model = bool(res.fit.G.value and res.fit.sigma_D.value)
+    fs = res.predicting_fit  # the fit the predictions (crosses) come from
+    model = bool(fs.G.value and fs.sigma_D.value)
     for s0 in res.spec.sigma0:
         c = sigma0_color(res, s0)
         pq = [(p, q) for p, q in res.compared() if p.sigma0 == s0 and p.complete]
@@ -181,12 +182,13 @@ def _eta_star_points(ax, res: StudyResults, s0: float, scale: float | None) -> b
 def draw_eta_star(ax, res: StudyResults) -> None:
     """The inset of Fig. 3 on ``ax``: eta* (Pa s) versus R_sigma (Pa/s) per sigma0, and the secular-drift law.
 
-    eta* = eta_DEM / sqrt(1 - sigma0^2/sigma_D^2) with the fitted sigma_D;
+    eta* = eta_DEM / sqrt(1 - sigma0^2/sigma_D^2) with sigma_D of the fit that
+    predicts (G fixed to the lock-in where there is one);
     its error bars are each point's 95 % interval ``eta_dem_ci`` scaled
     alike.  The law is eta* = G sigma_D / Sigma_dot, Sigma_dot the RMS
     stress rate (R_sigma for a triangle, pi R_sigma / (2 sqrt 2) for a sine).
     """
-    sD, G = res.fit.sigma_D.value, res.fit.G.value
+    sD, G = res.predicting_fit.sigma_D.value, res.predicting_fit.G.value
     drawn = False
     for s0 in res.spec.sigma0:
         scale = 1.0 / math.sqrt(1.0 - (s0 / sD) ** 2) if sD and sD > s0 else None
@@ -299,6 +301,7 @@ def sigma_D_profile_figure(res: StudyResults, fig: Figure | None = None) -> Figu
     if res.fit.result is not None:
         ax.axvline(res.fit.result.sigma_D, color="tab:blue", lw=0.8, label="σ_D of the free fit")
     ax.axvline(max(res.spec.sigma0), color="0.6", lw=0.6, ls="-.", label="largest σ0")
+    ax.set_ylim(bottom=0.0)  # the minimum of the grid is 0; symlog keeps both the well and its walls visible
     ax.set(xscale="log", yscale="symlog", xlabel="σ_D [Pa]", ylabel="cost − minimum [dimensionless]",
            title="profile of the fit with G fixed")
     ax.legend(fontsize=7)
