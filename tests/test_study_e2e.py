@@ -94,10 +94,14 @@ def test_summary_numbers_are_the_analysis_of_the_records(tiny):
     sel = (t >= t_m - 1e-12) & (t <= t_m + n / run.freq + 1e-12)
     w, rate = np.diff(t[sel]), np.diff(sig[sel]) / np.diff(t[sel])
     assert p["sigma_dot_rms"] == pytest.approx(math.sqrt(np.sum(w * rate**2) / np.sum(w)), rel=1e-12)
-    # the prediction is the secular-drift law with the summary's own fitted G and sigma_D
-    G, sD = s["G"]["value"], s["sigma_D"]["value"]
-    pred = theory.predict(G, sD, p["sigma0"], p["sigma_dot_rms"])
+    # the prediction is the secular-drift law with the summary's own fit with G held at the lock-in modulus ...
+    fx = s["fit_fixed_G"]
+    assert fx["fixed"] == ["G"] and fx["G"]["value"] == pytest.approx(s["G_lockin"]["value"], rel=1e-12)
+    pred = theory.predict(fx["G"]["value"], fx["sigma_D"]["value"], p["sigma0"], p["sigma_dot_rms"])
     assert (p["eta_pred"], p["gamma_dot_inf_pred"], p["regime_pred"]) == (pred.eta, pred.gamma_dot_inf, pred.regime)
+    # ... and the free fit's beside it
+    G, sD = s["G"]["value"], s["sigma_D"]["value"]
+    assert p["eta_pred_free"] == theory.predict(G, sD, p["sigma0"], p["sigma_dot_rms"]).eta
     assert sD == pytest.approx(G * math.sqrt(s["a"]["value"] / s["r"]["value"]), rel=1e-9)
     assert set(s["fit"]["f0"]) == {"creep_s2", run.name}
     assert s["fit"]["start"]["sigma_D0"] == max(s["sigma_Y"]["value"], 1.5 * 2.0)
@@ -112,7 +116,8 @@ def test_point_state_agrees_with_its_numbers(tiny):
     assert p["resolved"] == (lo > 0) == (p["eta_dem"] is not None) == ("eta_dem_reason" not in p)
     assert p["eta_dem"] == (p["sigma0"] / p["gamma_dot_inf"] if p["resolved"] else None)
     assert p.get("eta_dem_lower_bound") == (None if p["resolved"] else p["sigma0"] / hi if hi > 0 else None)
-    assert (p["eta_pred"] is None) == (p["regime_pred"] == "flow") == (p["sigma0"] >= s["sigma_D"]["value"])
+    sD = (s["fit_fixed_G"] or s)["sigma_D"]["value"]  # of the fit that predicts
+    assert (p["eta_pred"] is None) == (p["regime_pred"] == "flow") == (p["sigma0"] >= sD)
     both = p["eta_dem"] is not None and p["eta_pred"] is not None
     assert p["ratio"] == (p["eta_dem"] / p["eta_pred"] if both else None)
     assert (p["ratio"] is None) == bool(p.get("ratio_reason"))
