@@ -138,14 +138,10 @@ def aggregate(spec: StudySpec, replicas: list[ReplicaOutcome]) -> Aggregate:
         sigma_Y=med(lambda r: r.threshold.sigma_Y.value), G=med(lambda r: r.fit.G.value),
         a=med(lambda r: r.fit.a.value), r=med(lambda r: r.fit.r.value), sigma_D=med(lambda r: r.fit.sigma_D.value),
         fixed_a=med(lambda r: _fixed(r, "a")), fixed_sigma_D=med(lambda r: _fixed(r, "sigma_D")),
-        G_free_over_lockin=med(lambda r: _over(r.fit.G.value, _fixed(r, "G"))),
-        sigma_D_free_over_fixed=med(lambda r: _over(r.fit.sigma_D.value, _fixed(r, "sigma_D"))))
+        G_free_over_lockin=med(lambda r: r.free_over_fixed("G")),
+        sigma_D_free_over_fixed=med(lambda r: r.free_over_fixed("sigma_D")))
 
 
 def _fixed(res: StudyResults, name: str) -> float | None:
     ff = res.fit_fixed
     return None if ff is None or ff.result is None else getattr(ff, name).value
-
-
-def _over(a: float | None, b: float | None) -> float | None:
-    return a / b if a is not None and b else None

@@ -269,6 +269,11 @@ class FitSummary:
         return self.error or NO_FIT_RECORDS
 
 
+def ratio_or_none(a: float | None, b: float | None) -> float | None:
+    """a / b, or None where either is missing or b is 0."""
+    return a / b if a is not None and b else None
+
+
 @dataclass(frozen=True)
 class SigmaDProfile:
     """The cost of the fit with G fixed, minimised over a and the initial fluidities, against sigma_D.
@@ -430,6 +435,13 @@ class StudyResults:
     fit_fixed: FitSummary | None = None
     profile: SigmaDProfile | None = None
     predictions_free: tuple[PointPrediction, ...] = ()
+
+    def free_over_fixed(self, name: str) -> float | None:
+        """Parameter ``name`` (``G``, ``a``, ``sigma_D``) of the free fit over the fixed-G fit's; None without both."""
+        ff = self.fit_fixed
+        if ff is None or ff.result is None:
+            return None
+        return ratio_or_none(getattr(self.fit, name).value, getattr(ff, name).value)
 
     @property
     def predicting_fit(self) -> FitSummary:

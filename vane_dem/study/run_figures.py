@@ -37,6 +37,18 @@ def modulated_runs(res: StudyResults) -> list[tuple[ModulatedPoint, RunSpec, sto
             if p.complete and p.name in runs and p.name in res.records]
 
 
+def per_run_panels(res: StudyResults, fig: Figure | None, size: tuple[float, float], draw) -> Figure | None:
+    """A panel per complete modulated run: ``draw(ax, point, record, t_mod, t_end)``; None without one."""
+    mods = modulated_runs(res)
+    if not mods:
+        return None
+    fig, axes = panels(len(mods), fig=fig, cols=3, size=size)
+    for ax, (p, run, rec) in zip(axes, mods):
+        t_mod = dem.drive.modulation_start(run.scene)
+        draw(ax, p, rec, t_mod, t_mod + run.scene.protocol.modulation_time)  # the run's own length
+    return fig
+
+
 def point_title(p: ModulatedPoint) -> str:
     """``σ0 = .. Pa, δ = .. Pa, f = .. Hz``."""
     return f"σ0 = {p.sigma0:g} Pa, δ = {p.delta:g} Pa, f = {p.freq:g} Hz"
@@ -95,13 +107,8 @@ def _drift_labels(ax, p: ModulatedPoint) -> None:
 
 def drift_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None:
     """:func:`draw_drift` for every complete modulated run; None without one."""
-    mods = modulated_runs(res)
-    if not mods:
-        return None
-    fig, axes = panels(len(mods), fig=fig, cols=3, size=(3.6, 2.8))
-    for ax, (p, run, rec) in zip(axes, mods):
-        t_mod = dem.drive.modulation_start(run.scene)
-        draw_drift(ax, p, rec, t_mod, t_mod + run.scene.protocol.modulation_time, res.records.get(creep_name(p.sigma0)))
+    fig = per_run_panels(res, fig, (3.6, 2.8), lambda ax, p, rec, t0, t1:
+                         draw_drift(ax, p, rec, t0, t1, res.records.get(creep_name(p.sigma0))))
     return fig
 
 
@@ -155,14 +162,9 @@ def draw_lissajous(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_e
 
 def lissajous_figure(res: StudyResults, fig: Figure | None = None, periods: int = LISSAJOUS_PERIODS) -> Figure | None:
     """:func:`draw_lissajous` for every complete modulated run; None without one."""
-    mods = modulated_runs(res)
-    if not mods:
-        return None
-    fig, axes = panels(len(mods), fig=fig, cols=3, size=(3.3, 2.9))
-    for ax, (p, run, rec) in zip(axes, mods):
-        t_mod = dem.drive.modulation_start(run.scene)
-        draw_lissajous(ax, p, rec, t_mod, t_mod + run.scene.protocol.modulation_time, periods)
-    axes[0].legend(fontsize=6, loc="lower right")  # the same lines on every panel: one legend
+    fig = per_run_panels(res, fig, (3.3, 2.9), lambda ax, p, rec, t0, t1: draw_lissajous(ax, p, rec, t0, t1, periods))
+    if fig is not None:
+        fig.axes[0].legend(fontsize=6, loc="lower right")  # the same lines on every panel: one legend
     return fig
 
 

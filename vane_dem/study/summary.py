@@ -18,6 +18,7 @@ import numpy as np
 from .. import __version__, storage
 from .plan import tag
 from .results import (
+    ratio_or_none,
     CreepHold,
     FitSummary,
     ModulatedPoint,
@@ -143,10 +144,6 @@ def fit_json(fs: FitSummary) -> dict | None:
     }
 
 
-def _ratio(a: float | None, b: float | None) -> float | None:
-    return a / b if a is not None and b is not None and b != 0 else None
-
-
 def fixed_fit_json(res: StudyResults) -> dict:
     """``G_inphase``, ``G_lockin``, ``fit_fixed_G`` (with ``sigma_D_profile``), ``fit_comparison``: summary.json."""
     def iv(x) -> dict | None:
@@ -173,11 +170,11 @@ def fixed_fit_json(res: StudyResults) -> dict:
                                     "method": "cost minimised over a and f0 at each sigma_D, G fixed; interval where "
                                               "it stays within 1.92 chi2_red inflation^2 of the minimum"}
     out["fit_fixed_G"] = block
-    etas = [_ratio(q.eta_pred, qf.eta_pred) for q, qf in zip(res.predictions, res.predictions_free)]
+    etas = [ratio_or_none(q.eta_pred, qf.eta_pred) for q, qf in zip(res.predictions, res.predictions_free)]
     etas = [x for x in etas if x is not None]
     out["fit_comparison"] = None if free is None else {
-        "G_free_over_G_lockin": _ratio(free.G, f.G), "sigma_D_free_over_fixed": _ratio(free.sigma_D, f.sigma_D),
-        "a_free_over_fixed": _ratio(free.a, f.a), "chi2_red_free": free.chi2_red, "chi2_red_fixed": f.chi2_red,
+        "G_free_over_G_lockin": res.free_over_fixed("G"), "sigma_D_free_over_fixed": res.free_over_fixed("sigma_D"),
+        "a_free_over_fixed": res.free_over_fixed("a"), "chi2_red_free": free.chi2_red, "chi2_red_fixed": f.chi2_red,
         "eta_pred_free_over_fixed_median": float(np.median(etas)) if etas else None,
         "eta_pred_from": "fit_fixed_G"}
     return out
