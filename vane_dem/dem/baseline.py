@@ -149,7 +149,7 @@ class BareRun:
         self.wall = self.cpu = 0.0
         self.steps = 0
         try:
-            BARE.run(self.lmp, {**contact_variables(sc, sc.cell.H), "datafile": str(packing.data_file)})
+            BARE.run(self.lmp, {**contact_variables(sc, sc.cell.H, run=True), "datafile": str(packing.data_file)})
             self.lmp.run(0, post=False)
             self.atoms = self.lmp.natoms()
             if log is not None:

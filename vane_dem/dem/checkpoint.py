@@ -58,7 +58,7 @@ from typing import Any, Mapping
 
 from .. import storage
 from ..errors import InputError, RunError
-from ..scene import Scene, differences
+from ..scene import Scene, differences, packing_key, same_packing
 from .profile import Lammps
 from .templates import RIGID
 
@@ -147,12 +147,18 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
         raise InputError("--out", str(out), f"cannot be resumed: a {rec.kind!r} record, not a DEM run")
     # the scene first: "nothing to resume" would be a lie about a record of another scene
     old = rec.meta.get("scene", {})
-    if extends(sc, old):
-        return _extension_plan(out, rec)
-    diff = differences(sc, old)
+    longer = extends(sc, old)
+    diff = [] if longer else differences(sc, old)
     if diff:
         raise InputError("SCENE", ", ".join(diff[:4]), f"differs from the scene of the record {out} being resumed; "
                                                         f"resume with the same scene and --set options")
+    # a record of an older preparation recipe must not be continued beside runs on the new packing
+    if not same_packing(sc, rec.meta):
+        raise InputError("--out", str(out), f"was run on packing {rec.meta['packing']['key']}, not on this scene's "
+                                            f"{packing_key(sc)} (the preparation changed since): run it again "
+                                            f"without --resume")
+    if longer:
+        return _extension_plan(out, rec)
     if rec.status.startswith("complete"):
         return "complete", None
     state = read_checkpoint(out)

@@ -3,14 +3,17 @@
 Two formulations (``grains.pair_style``):
 
 * ``granular``: ``hertz/material E e nu`` normally, ``coeff_restitution``
-  damping, and ``grains.tangential``: ``mindlin`` (k_t from the normal
+  damping, and ``grains.tangential``: ``mindlin``, ``mindlin/force``,
+  ``mindlin_rescale`` or ``mindlin_rescale/force`` (k_t from the normal
   model) or ``linear_history`` with Mindlin's no-slip stiffness at the
   vane-depth load, :attr:`vane_dem.scene.HertzLinearisation.k_tangential`
-  (``linear_history`` takes a number where ``mindlin`` takes ``NULL``);
+  (``linear_history`` takes a number where the mindlin family takes ``NULL``);
 * ``gran/hertz/history``: coefficients from
   :func:`vane_dem.scene.hertz_history_coeffs` (``grains.tangential`` ignored).
 
-The wall (``fix wall/gran/region``) uses the same model as grain pairs.
+The wall (``fix wall/gran/region``) uses the same model as grain pairs.  A
+run uses ``[run_contact]``'s tangential model and friction where they are
+set (``run=True``); the preparation always uses ``[grains]``'.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from __future__ import annotations
 from ..scene import Scene, hertz_history_coeffs, hertz_linearisation, timestep
 
 
-def contact_variables(sc: Scene, box_height: float) -> dict[str, str | float | int]:
+def contact_variables(sc: Scene, box_height: float, *, run: bool = False) -> dict[str, str | float | int]:
     """The LAMMPS variables of the contact model, walls, gravity, integration and threads (SI).
 
     Parameters
@@ -26,6 +29,9 @@ def contact_variables(sc: Scene, box_height: float) -> dict[str, str | float | i
     sc : Scene
     box_height : float
         Height of the cylinder region of the wall, m (the box height).
+    run : bool
+        The contact law of a run (``[run_contact]`` where it is set) rather
+        than the preparation's (``[grains]``).
 
     Returns
     -------
@@ -35,18 +41,22 @@ def contact_variables(sc: Scene, box_height: float) -> dict[str, str | float | i
         (m/s^2), ``dt`` (s), ``skin`` (m), ``neigh_one``, ``neigh_page``, in
         the order they are set.
     """
-    g = sc.grains
+    g, rc = sc.grains, sc.run_contact
+    tangential, friction = g.tangential, float(g.friction)
+    if run:
+        tangential = rc.tangential or tangential
+        friction = friction if rc.friction is None else float(rc.friction)
     if g.pair_style == "granular":
-        if g.tangential == "mindlin":
-            tang = "mindlin NULL"
-        else:
+        if tangential == "linear_history":
             tang = f"linear_history {hertz_linearisation(sc).k_tangential!r}"
+        else:  # the mindlin family takes k_t from the normal model
+            tang = f"{tangential} NULL"
         model = (f"hertz/material {float(g.youngs_modulus)!r} {float(g.restitution)!r} {float(g.poisson_ratio)!r} "
-                 f"tangential {tang} 1.0 {float(g.friction)!r} damping coeff_restitution")
+                 f"tangential {tang} 1.0 {friction!r} damping coeff_restitution")
         pair, coeff, wall = "granular", f"* * {model}", f"granular {model}"
     else:
         c = hertz_history_coeffs(sc)
-        args = f"{c['kn']!r} {c['kt']!r} {c['gamma_n']!r} {c['gamma_t']!r} {float(g.friction)!r} 1"
+        args = f"{c['kn']!r} {c['kt']!r} {c['gamma_n']!r} {c['gamma_t']!r} {friction!r} 1"
         pair, coeff, wall = f"gran/hertz/history {args}", "* *", f"hertz/history {args}"
     return {
         "pairstyle": pair,

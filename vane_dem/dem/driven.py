@@ -128,7 +128,7 @@ class VaneRun:
     def _load(self, start: Start) -> Start:
         """Read the packing or the checkpoint into LAMMPS; the start completed with the tip sphere."""
         sc, lmp = self.sc, self.lmp
-        values: dict[str, Any] = {**contact_variables(sc, sc.cell.H), "T": Formula(self.formula)}
+        values: dict[str, Any] = {**contact_variables(sc, sc.cell.H, run=True), "T": Formula(self.formula)}
         if start.resumed:
             RESUME.run(lmp, {**values, "restartfile": str(start.restart), "bodyfile": str(start.rigid)})
         else:

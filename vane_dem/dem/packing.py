@@ -4,7 +4,16 @@ LAMMPS runs ``lammps_inputs/pack.in``: grains are inserted at random without
 overlap in a tall cylinder (at most 30 % volume fraction of exclusion
 spheres, far from the random-insertion jamming limit) and the count created
 is checked against the count asked.  They fall and settle under gravity
-until the kinetic energy per grain is below ``numerics.settle_ke * m g d``.
+until the *translational* kinetic energy per grain is below
+``numerics.settle_ke * m g d``; then every grain's velocity and spin are set
+to zero.  Rotation is left out of the test because a rattler resting on the
+floor alone (one contact) can spin about the vertical for most of a second:
+no contact resists a spin about its own normal (the contact model has no
+twisting friction), so that one grain's spin kept a settled bed of
+seed 1812779509 (letter scene, replica 3) "moving" four times longer than
+its translation took to die out.  A rolling grain moves its centre, so the
+translational test still sees it.  The poured bed is only settled to
+:data:`SURFACE_KE_FACTOR` times that energy before the vane goes in.
 The free surface is measured (median of the top grain in 1.5 d columns), the
 packing fraction in the bulk (centres in a core cylinder 2 d away from walls,
 floor and surface).  The vane spheres are then created with their mid-height
@@ -22,6 +31,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +45,13 @@ from ..scene import Scene, mean_grain_volume, packing_key, timestep, vane_sphere
 from .contact import contact_variables
 from .profile import Lammps, check_log_path
 from .templates import COORDINATION, PACK, TOPUP, VANE, VANE_SPHERE
+
+#: the poured bed, before the vane goes in, counts as settled at this multiple of
+#: numerics.settle_ke (the final resettling uses 1).  With the translational test it
+#: took the letter's 8 replicas 0.062 + 0.036 s of simulated time to prepare instead
+#: of 0.081 + 0.047 s (medians), with the same distributions of packing fraction,
+#: coordination and sigma_Y (analysis/bench_prepare/)
+SURFACE_KE_FACTOR = 10.0
 
 # RanMars (create_atoms random, random() in variables) wants seeds in [1, 9e8]
 _SEED_MODULUS = 899_999_999
@@ -56,7 +73,12 @@ class Packing:
         (:attr:`vane_dem.scene.Scene.n_grains_inserted`) and ``n_created``
         (what LAMMPS inserted, checked equal), ``n_deleted`` (overlapped by
         the vane) and ``n_grains``, what is left and every run simulates:
-        ``n_grains = n_created - n_deleted``.
+        ``n_grains = n_created - n_deleted``.  ``settle_time`` and
+        ``resettle_time`` (s simulated), ``settle_ke`` (J, translational,
+        per grain), ``rest_spin_ke`` (J per grain, the rotational energy
+        left when the packing came to rest and was stopped), ``wall_s``
+        (s of wall time of the phases ``pour``, ``settle``, ``vane`` and
+        ``total``).
     """
 
     key: str
@@ -138,7 +160,14 @@ def prepare(sc: Scene, *, progress: bool = False, force: bool = False,
 
 def _prepare(lmp: Lammps, sc: Scene, progress: bool) -> Packing:
     col = _Column.of(sc)
+    clock = [time.perf_counter()]
+
+    def lap() -> float:
+        clock.append(time.perf_counter())
+        return clock[-1] - clock[-2]
+
     stats = _pour(lmp, sc, col)
+    wall = {"pour": lap()}
     if sc.n_grains_inserted > 0:
         stats.update(_settled(lmp, sc, col, progress))
         zc = stats["surface_height"] - sc.vane.depth
@@ -149,7 +178,11 @@ def _prepare(lmp: Lammps, sc: Scene, progress: bool) -> Packing:
         stats.update(settle_time=0.0, settle_ke=0.0, phi=0.0, surface_height=0.0)
         zc = sc.cell.H / 2
     stats["vane_center_z"] = zc
+    wall["settle"] = lap()
     stats.update(_place_vane(lmp, sc, col, zc, progress))
+    wall["vane"] = lap()
+    # what each phase cost here (s of wall time, this machine's load included)
+    stats["wall_s"] = {**wall, "total": clock[-1] - clock[0]}
     stats["lammps_version"] = lmp.version()
     key = packing_key(sc)
     data = cache_dir() / f"{key}.data"
@@ -188,8 +221,13 @@ def _pour(lmp: Lammps, sc: Scene, col: _Column) -> dict[str, Any]:
 def _settled(lmp: Lammps, sc: Scene, col: _Column, progress: bool) -> dict[str, Any]:
     """Let the poured grains settle; the surface height and bulk packing fraction."""
     d, R = sc.grains.diameter, sc.cell.R
+    # by t_fall the highest grain would have reached the floor in free fall: every grain has
+    # landed, and what moves then is the bed's own motion (at t = 0 nothing moves yet)
     t_fall = math.sqrt(2 * col.z_hi / sc.gravity.g)
-    settle_time, settle_ke = settle(lmp, sc, sc.n_grains_inserted, 1.5 * t_fall, "settling", progress)
+    # this bed need only be still enough for its surface to stay put (grains ~1e-3 d/ms at 10x):
+    # the vane's placement disturbs it anyway, and the resettling after it applies the full test
+    settle_time, settle_ke, _ = settle(lmp, sc, sc.n_grains_inserted, t_fall, "settling", progress,
+                                    factor=SURFACE_KE_FACTOR)
     x, r, _ = lmp.gather()
     surface = surface_height(x, r, d)
     core = (np.hypot(x[:, 0], x[:, 1]) < R - 2 * d) & (x[:, 2] > 2 * d) & (x[:, 2] < surface - 2 * d)
@@ -209,17 +247,26 @@ def _place_vane(lmp: Lammps, sc: Scene, col: _Column, zc: float, progress: bool)
     stats["n_deleted"] = n - stats["n_grains"]
     if n > 0:
         # the grains resettle around the still vane; KE was disturbed by the deletion
-        stats["resettle_time"], _ = settle(lmp, sc, stats["n_grains"], 2e-3, "resettling", progress)
+        stats["resettle_time"], _, stats["rest_spin_ke"] = settle(lmp, sc, stats["n_grains"], 2e-3, "resettling",
+                                                                  progress)
         COORDINATION.run(lmp)
         lmp.run(0, post=False)
         stats["coordination"] = float(lmp.thermo()["c_zm"])
     else:
-        stats["resettle_time"], stats["coordination"] = 0.0, 0.0
+        stats["resettle_time"], stats["coordination"], stats["rest_spin_ke"] = 0.0, 0.0, 0.0
     return stats
 
 
-def settle(lmp: Lammps, sc: Scene, n: int, t_min: float, label: str, progress: bool) -> tuple[float, float]:
-    """Run until the kinetic energy per grain is below ``settle_ke m g d`` (and at least ``t_min`` s).
+def settle(lmp: Lammps, sc: Scene, n: int, t_min: float, label: str, progress: bool, *,
+           factor: float = 1.0) -> tuple[float, float, float]:
+    """Run until the translational kinetic energy per grain is below ``factor settle_ke m g d``, at least ``t_min`` s.
+
+    With ``factor = 1`` (the packing at rest) the grains' velocities and
+    angular velocities are then set to zero: what is left is a spin about a
+    lone contact's normal, which nothing damps (see the module's docstring).
+    Above 1 the grains keep moving: stopping a bed that still rearranges
+    would freeze it with fewer contacts (seen: coordination 3.8 instead of
+    3.93 in the letter's cell).
 
     Parameters
     ----------
@@ -234,11 +281,15 @@ def settle(lmp: Lammps, sc: Scene, n: int, t_min: float, label: str, progress: b
         Name of the phase, in the progress bar and in the error.
     progress : bool
         tqdm bar on stderr (rank 0).
+    factor : float
+        Multiple of ``numerics.settle_ke`` that counts as settled here.
 
     Returns
     -------
-    (time, ke)
-        Simulated time settled (s) and the final kinetic energy per grain (J).
+    (time, ke, spin)
+        Simulated time settled (s) and the final translational and
+        rotational kinetic energies per grain (J), before the grains were
+        stopped.
 
     Raises
     ------
@@ -247,7 +298,8 @@ def settle(lmp: Lammps, sc: Scene, n: int, t_min: float, label: str, progress: b
     """
     g = sc.grains
     dt = timestep(sc)
-    ke_tol = sc.numerics.settle_ke * g.density * mean_grain_volume(g.diameter, g.polydispersity) * sc.gravity.g * g.diameter
+    m_grain = g.density * mean_grain_volume(g.diameter, g.polydispersity)
+    ke_tol = factor * sc.numerics.settle_ke * m_grain * sc.gravity.g * g.diameter
     chunk = max(100, int(round(5e-4 / dt)))
     t, ke, first = 0.0, math.inf, True
     bar = progress_bar(total=sc.numerics.settle_max_time, desc=label, unit="s sim (at most)",
@@ -260,15 +312,18 @@ def settle(lmp: Lammps, sc: Scene, n: int, t_min: float, label: str, progress: b
             first = False
             th = lmp.thermo()
             t += chunk * dt
-            ke = (th["c_kg"] + th["c_rg"]) / max(n, 1)
+            ke, spin = th["c_kg"] / max(n, 1), th["c_rg"] / max(n, 1)
             bar.update(chunk * dt)
             bar.set_postfix(ke_ratio=f"{ke / ke_tol:.2g}")
             if t >= t_min and ke < ke_tol:
-                return t, ke
+                if factor == 1.0:
+                    lmp.command("velocity grains set 0.0 0.0 0.0 units box")
+                    lmp.command("set group grains omega 0.0 0.0 0.0")
+                return t, ke, spin
     finally:
         bar.close()
     raise RunError(f"{label}: the packing did not come to rest within numerics.settle_max_time = "
-                   f"{sc.numerics.settle_max_time} s (KE per grain {ke:.3g} J > {ke_tol:.3g} J); "
+                   f"{sc.numerics.settle_max_time} s (translational KE per grain {ke:.3g} J > {ke_tol:.3g} J); "
                    f"raise numerics.settle_max_time or numerics.settle_ke, or lower grains.restitution")
 
 

@@ -71,6 +71,7 @@ from .derived import (
     mean_grain_volume,
     packing_key,
     rayleigh_time,
+    same_packing,
     sample_count,
     sample_steps,
     timestep,
@@ -90,13 +91,26 @@ from .loading import (
     scene_path,
     with_overrides,
 )
-from .schema import SECTIONS, Atwood, Cell, Grains, Gravity, Numerics, Protocol, Sampling, Scene, Vane
+from .schema import (
+    SECTIONS,
+    TANGENTIAL,
+    Atwood,
+    Cell,
+    Grains,
+    Gravity,
+    Numerics,
+    Protocol,
+    RunContact,
+    Sampling,
+    Scene,
+    Vane,
+)
 
 __all__ = [
     "Atwood", "BUNDLED", "Cell", "Derived", "Grains", "Gravity", "HertzLinearisation", "Numerics", "Protocol",
-    "SECTIONS", "Sampling", "Scene", "SceneSource", "Vane", "apply_override", "build_scene", "derive", "differences",
-    "hertz_history_coeffs", "hertz_linearisation", "inertia_eff", "lithostatic_pressure", "load_scene",
-    "mean_grain_volume", "packing_key", "parse_override", "read_raw", "read_toml", "rayleigh_time", "sample_count",
-    "sample_steps", "scene_path",
-    "timestep", "vane_mass_inertia", "vane_spheres", "with_overrides",
+    "RunContact", "SECTIONS", "Sampling", "Scene", "SceneSource", "TANGENTIAL", "Vane", "apply_override",
+    "build_scene", "derive", "differences", "hertz_history_coeffs", "hertz_linearisation", "inertia_eff",
+    "lithostatic_pressure", "load_scene", "mean_grain_volume", "packing_key", "parse_override", "rayleigh_time",
+    "read_raw", "read_toml", "same_packing", "sample_count", "sample_steps", "scene_path", "timestep",
+    "vane_mass_inertia", "vane_spheres", "with_overrides",
 ]

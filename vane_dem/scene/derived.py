@@ -244,7 +244,16 @@ def packing_key(sc: Scene) -> str:
     relevant["grains"] = {k: v for k, v in relevant["grains"].items() if k not in ("fill_height", "phi_nominal")}
     relevant["numerics"] = {k: d["numerics"][k] for k in ("dt_fraction", "skin", "settle_ke", "settle_max_time")}
     relevant["seed"] = sc.seed
-    relevant["format"] = 2  # bump when the preparation procedure changes
+    relevant["format"] = 3  # bump when the preparation procedure changes
     blob = json.dumps(relevant, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
+
+
+def same_packing(sc: Scene, meta: dict) -> bool:
+    """False when a record's metadata names a packing other than this scene's (the preparation changed since).
+
+    Records without a packing key (not from the DEM) count as the same.
+    """
+    key = (meta.get("packing") or {}).get("key")
+    return key is None or key == packing_key(sc)

@@ -22,7 +22,7 @@ from typing import Any, Mapping
 
 from ..errors import InputError, require_choice, require_int, require_number, require_positive
 from .derived import mean_grain_volume
-from .schema import SECTIONS, Scene
+from .schema import SECTIONS, Scene, _jsonable
 
 BUNDLED = ("default", "tiny", "demo", "letter")
 _LENGTH_RE = re.compile(r"^\s*([-+0-9.eE]+)\s*d\s*$")
@@ -247,7 +247,7 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
         _finite_pos(name, s[sec][f])
     for name in ("atwood.amplitude", "atwood.frequency", "protocol.t_w", "protocol.modulation_time",
                  "protocol.stop_strain", "sampling.dump_interval", "numerics.max_omega", "grains.friction",
-                 "protocol.sigma_Y"):
+                 "protocol.sigma_Y", "run_contact.friction"):
         sec, f = name.split(".")
         _finite_pos(name, s[sec][f], zero=True)
     _finite_pos("protocol.ramp_rate", s["protocol"]["ramp_rate"], inf=True)
@@ -360,6 +360,17 @@ def with_overrides(sc: Scene, overrides: Mapping[str, Any]) -> Scene:
 
 
 
+def _defaults(section: str) -> dict[str, Any] | None:
+    """A section's fields at their defaults, as JSON data (None: not a section, or one without defaults)."""
+    cls = SECTIONS.get(section)
+    if cls is None:
+        return None
+    try:
+        return json.loads(json.dumps({f.name: _jsonable(getattr(cls(), f.name)) for f in fields(cls)}))
+    except TypeError:  # a required field
+        return None
+
+
 def differences(a: Scene | Mapping[str, Any], b: Scene | Mapping[str, Any]) -> list[str]:
     """Dotted names of the fields in which two scenes differ (``[]``: the same scene).
 
@@ -370,7 +381,9 @@ def differences(a: Scene | Mapping[str, Any], b: Scene | Mapping[str, Any]) -> l
     da, db = (json.loads(json.dumps(x.to_dict() if isinstance(x, Scene) else x, sort_keys=True)) for x in (a, b))
     out = []
     for sec in sorted(set(da) | set(db)):
-        va, vb = da.get(sec), db.get(sec)
+        # a record written before a section existed holds that section's defaults
+        default = _defaults(sec)
+        va, vb = da.get(sec, default), db.get(sec, default)
         if isinstance(va, dict) and isinstance(vb, dict):
             out += [f"{sec}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k) != vb.get(k)]
         elif va != vb:

@@ -30,6 +30,10 @@ class Cell:
     H: float = _f("length", unit="m", doc="cell height")
 
 
+#: tangential models of pair_style granular that a scene may name
+TANGENTIAL = ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force", "linear_history")
+
+
 @dataclass(frozen=True)
 class Grains:
     diameter: float = _f("float", unit="m", doc="mean grain diameter d")
@@ -41,7 +45,10 @@ class Grains:
     poisson_ratio: float = _f("float", 0.3)
     friction: float = _f("float", 0.5)
     restitution: float = _f("float", 0.5)
-    tangential: str = _f("str", "mindlin", choices=("mindlin", "linear_history"))
+    tangential: str = _f("str", "mindlin", choices=TANGENTIAL,
+                         doc="tangential model of pair_style granular: mindlin (the default), its variants "
+                             "mindlin/force, mindlin_rescale, mindlin_rescale/force (k_t from the normal model), "
+                             "or linear_history (Mindlin's no-slip k_t at the vane-depth load)")
     pair_style: str = _f("str", "granular", choices=("granular", "gran/hertz/history"),
                          doc="contact formulation: LAMMPS pair_style granular (hertz/material, grains.tangential, "
                              "velocity-independent restitution) or the classic gran/hertz/history (Hertz + "
@@ -105,13 +112,29 @@ class Numerics:
     dt_fraction: float = _f("float", 0.2, doc="timestep / Rayleigh time (<= 0.3)")
     skin: float = _f("length", "0.2 d", unit="m", doc="neighbour skin")
     max_omega: float = _f("float", 0.0, unit="rad/s", doc="vane runaway limit (0: derived from the sampling)")
-    settle_ke: float = _f("float", 1.0e-6, doc="settled when KE per grain < settle_ke * m_grain g d")
+    settle_ke: float = _f("float", 1.0e-6, doc="settled when the translational KE per grain < settle_ke * m_grain g d")
     settle_max_time: float = _f("float", 1.0, unit="s", doc="give up settling after this simulated time")
     checkpoint_interval: float = _f("float", 0.0, unit="s",
                                     doc="simulated time between checkpoints (0: duration/50; inf: none)")
     neigh_one: int = _f("int", 2000, doc="most neighbours per grain (LAMMPS neigh_modify one)")
     omp_threads: int = _f("int", 0, doc="OpenMP threads per MPI rank (0: no OPENMP package; >= 1: 'package omp N' "
                                         "+ 'suffix omp', needs grains.pair_style = gran/hertz/history)")
+
+
+@dataclass(frozen=True)
+class RunContact:
+    """The contact law of the runs where it differs from the preparation's (None: the ``[grains]`` value).
+
+    The packing is poured and settled with ``[grains]``; these fields change
+    only what the runs use, and the packing's key ignores them, so scenes that
+    differ only here run on the same prepared packings: contact laws compared
+    pairwise, packing by packing (a no-sliding control: ``friction`` raised
+    far above the grains').  ``write_data`` keeps no contact history, so a run
+    starts from fresh tangential springs under either law.
+    """
+
+    tangential: str | None = _f("optstr", None, choices=TANGENTIAL, doc="tangential model of the runs")
+    friction: float | None = _f("optfloat", None, doc="sliding friction coefficient of the runs, grains and walls")
 
 
 SECTIONS: dict[str, type] = {
@@ -123,6 +146,7 @@ SECTIONS: dict[str, type] = {
     "protocol": Protocol,
     "sampling": Sampling,
     "numerics": Numerics,
+    "run_contact": RunContact,
 }
 
 
@@ -140,6 +164,7 @@ class Scene:
     numerics: Numerics
     seed: int
     name: str = "scene"
+    run_contact: RunContact = field(default_factory=RunContact)
     # where the scene came from, for provenance: not part of the scene's identity
     # (equality, hashing, packing keys and to_dict ignore them)
     origin: str = field(default="", compare=False, repr=False)

@@ -148,14 +148,15 @@ def record_path(run_dir: Path, run: RunSpec) -> Path:
 
 
 def reusable(path: Path, sc: scene_mod.Scene) -> bool:
-    """True if ``path`` holds a complete record of exactly this scene."""
+    """True if ``path`` holds a complete record of exactly this scene, run on this scene's packing."""
     if not path.is_file():
         return False
     try:
         rec = storage.read_record(path)
     except (OSError, ValueError, KeyError):
         return False
-    return rec.status.startswith("complete") and not scene_mod.differences(sc, rec.meta.get("scene") or {})
+    return (rec.status.startswith("complete") and not scene_mod.differences(sc, rec.meta.get("scene") or {})
+            and scene_mod.same_packing(sc, rec.meta))
 
 
 def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any) -> RunInfo:

@@ -12,8 +12,8 @@ A runner has two methods:
 Runs execute in other processes (spawned workers, Dask workers), so a runner
 must be picklable: an instance of a module-level class whose fields pickle.
 Two optional attributes say what the runner costs: ``fresh_process`` (a run
-needs a process of its own, as LAMMPS and MPI are initialised once per
-process; default True) and ``costly_prepare`` (preparing is worth farming out
+needs a process of its own, for a runner whose state cannot be set up twice
+in one process; default True, :class:`LammpsRunner` does not need it) and ``costly_prepare`` (preparing is worth farming out
 to the workers, as pouring a packing is; default True).
 :class:`LammpsRunner` is the default; tests drive the whole study with a
 synthetic runner that writes records of the fluidity model instead.
@@ -62,7 +62,10 @@ def costly_prepare(runner: Runner) -> bool:
 class LammpsRunner:
     """The DEM: :func:`vane_dem.dem.prepare` once, :func:`vane_dem.dem.run` per run (one rank per process)."""
 
-    fresh_process = True  # LAMMPS and MPI are initialised once per process
+    # one worker runs many instances in turn, as a Dask worker does (MPI is initialised once
+    # per process; each run opens and closes its own LAMMPS): a fresh process per run cost
+    # 2-4 s of start-up each (analysis/bench_throughput/letter.txt, pool against Dask at 1 worker)
+    fresh_process = False
     costly_prepare = True  # pouring and settling a packing takes as long as a run
 
     def prepare(self, scene: scene_mod.Scene, *, progress: bool = False):

@@ -1,0 +1,226 @@
+"""Secular drift or contact ratcheting: the drift of the vane under each contact law, size, stiffness and time step.
+
+Usage::
+
+    python analysis/drift_origin.py [--groups models,size,stiffness,timestep] [--only NAME,...]
+                                    [--replicas N] [--workers N | --scheduler ADDRESS]
+                                    [--out analysis/drift_origin] [--set KEY=VALUE ...] [--table-only]
+
+Every *variant* is one replicated study of the ``letter`` scene (its cell, its
+replica seeds, its threshold ramp per replica) at one stress level,
+sigma0 = 0.45 sigma_Y, with four amplitudes delta/sigma0 = 0.03-0.24 at 40 Hz
+and three frequencies 20-80 Hz at delta/sigma0 = 0.06 (:data:`POINTS`): what the
+fraction drifting, the strain per cycle against delta and omega, and the
+exponents q and p need, and no more.  The groups, in the order that informs
+most per core-hour:
+
+* ``models``: the tangential models ``mindlin`` (the default),
+  ``mindlin/force``, ``mindlin_rescale``, ``mindlin_rescale/force``,
+  ``linear_history``, and ``no_sliding`` (``run_contact.friction = 1000``).  They
+  change ``[run_contact]`` only, so all run on the *same* prepared packings,
+  replica by replica (paired): each replica's packing strength cancels;
+* ``size``: vane radius R0 = 2, 3 and 4 d, with the cell, blade height, depth
+  and fill height scaled alike (460, ~1,550 and ~3,700 grains);
+* ``stiffness``: Young's modulus 1e6, 1e7 (the default) and 1e8 Pa (stiffness
+  number ~2e3, 1e4, 5e4 at the vane; the time step follows);
+* ``timestep``: ``numerics.dt_fraction`` 0.10, 0.15 and 0.25 (the default).
+
+Each study goes to ``OUT/<group>/<variant>/`` through
+:func:`vane_dem.study.run_study`: locally on ``--workers`` processes or on a Dask
+cluster (``--scheduler``), and resumable -- rerunning the script reuses every
+finished run and packing, so an interrupted sweep goes on where it stopped.
+The fits of the fluidity model, which this comparison does not read, run at a
+token budget (``study.fit_evaluations = 20``).  After every study the script
+rewrites ``OUT/table.md`` and ``OUT/table.json`` from the summaries written so
+far: per variant the verdict's q, p and no_threshold entries, per point the
+fraction drifting (Wilson interval) and the strain per cycle over the drifting
+replicas (median, interval from their scatter), and the core-seconds spent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vane_dem import study
+
+HERE = Path(__file__).resolve().parent
+POINTS = [[0.03, 40.0], [0.06, 40.0], [0.12, 40.0], [0.24, 40.0], [0.06, 20.0], [0.06, 80.0]]
+BASE = {"study.sigma0_fraction": [0.45], "study.points": POINTS, "study.delta_fraction": True,
+        "study.fit_evaluations": 20, "study.fit_samples": 100}
+CLAIMS = ("delta_exponent", "omega_exponent", "no_threshold")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One study of the sweep: its group, name and scene overrides."""
+
+    group: str
+    name: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+def _scaled(s: float) -> dict[str, Any]:
+    """The letter cell with the vane radius 2 d x s and everything else scaled alike."""
+    return {"cell.R": f"{4.5 * s:g} d", "cell.H": f"{14 * s:g} d", "vane.R0": f"{2 * s:g} d",
+            "vane.H0": f"{2 * s:g} d", "vane.depth": f"{3 * s:g} d", "grains.fill_height": f"{7 * s:g} d"}
+
+
+VARIANTS = (
+    [Variant("models", m.replace("/", "_"), {"run_contact.tangential": m})
+     for m in ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force", "linear_history")]
+    + [Variant("models", "no_sliding", {"run_contact.friction": 1000.0})]
+    + [Variant("size", f"R0_{r}d", _scaled(r / 2)) for r in (2, 3, 4)]
+    + [Variant("stiffness", f"E_{e:.0e}", {"grains.youngs_modulus": e}) for e in (1e6, 1e7, 1e8)]
+    + [Variant("timestep", f"dt_{f:g}", {"numerics.dt_fraction": f}) for f in (0.10, 0.15, 0.25)]
+)
+GROUPS = ("models", "size", "stiffness", "timestep")
+
+
+def folder(out: Path, v: Variant) -> Path:
+    """Where variant ``v``'s study writes."""
+    return out / v.group / v.name
+
+
+def run_variant(v: Variant, out: Path, *, extra: dict[str, Any], runner=None, workers: int | None = None,
+                scheduler: str | None = None, progress: bool = True) -> dict:
+    """Run (or resume) one variant's study; its summary."""
+    sc, spec = study.load_study("letter", {**BASE, **v.overrides, **extra})
+    return study.run_study(sc, spec, folder(out, v), runner=runner, workers=workers, scheduler=scheduler,
+                           progress=progress, figure_formats=())
+
+
+def _interval(ci) -> str:
+    return "-" if not ci or ci[0] is None else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
+
+
+def _num(x) -> str:
+    return "-" if x is None else f"{x:.3g}"
+
+
+def row(v: Variant, summary: dict) -> dict:
+    """What the table keeps of one variant's summary."""
+    points = [{k: p.get(k) for k in ("name", "delta_level", "freq", "n_replicas", "states", "fraction_drifting",
+                                     "fraction_drifting_ci", "strain_per_cycle", "strain_per_cycle_ci")}
+              for p in summary.get("points", [])]
+    verdict = {c: {k: summary.get("verdict", {}).get(c, {}).get(k) for k in ("estimate", "ci", "status", "why")}
+               for c in CLAIMS}
+    return {"group": v.group, "variant": v.name, "overrides": v.overrides, "replicas": summary.get("replicas"),
+            "sigma_Y": summary.get("sigma_Y"), "verdict": verdict, "points": points,
+            "timing": summary.get("timing")}
+
+
+def table(rows: list[dict]) -> str:
+    """The Markdown table of every variant done so far."""
+    out = ["# Drift origin: the sweep so far", "",
+           "Written by `analysis/drift_origin.py` from each variant's `summary.json`; q and p are the",
+           "within-replica exponents of the strain per cycle in delta and of gamma_dot_inf in omega (the",
+           "letter: 1 and 1).", "",
+           "| group | variant | replicas | q | p | no_threshold | fraction drifting per point |",
+           "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        vd = r["verdict"]
+        frac = "; ".join(f"{p['delta_level']:g}@{p['freq']:g} Hz: {_num(p['fraction_drifting'])} "
+                         f"{_interval(p['fraction_drifting_ci'])}" for p in r["points"])
+        out.append(f"| {r['group']} | {r['variant']} | {r['replicas']} | "
+                   f"{_num(vd['delta_exponent']['estimate'])} {_interval(vd['delta_exponent']['ci'])} "
+                   f"({vd['delta_exponent']['status']}) | "
+                   f"{_num(vd['omega_exponent']['estimate'])} {_interval(vd['omega_exponent']['ci'])} "
+                   f"({vd['omega_exponent']['status']}) | {vd['no_threshold']['status']} | {frac} |")
+    points = sorted({(p["delta_level"], p["freq"]) for r in rows for p in r["points"]}, key=lambda x: (x[1], x[0]))
+    out += ["", "Strain per cycle over the drifting replicas (median and interval), per point:", "",
+            "| group | variant | " + " | ".join(f"{d:g} @ {f:g} Hz" for d, f in points) + " |",
+            "|---|---|" + "---|" * len(points)]
+    for r in rows:
+        by = {(p["delta_level"], p["freq"]): p for p in r["points"]}
+        cells = [f"{_num(by[(d, f)]['strain_per_cycle'])} {_interval(by[(d, f)]['strain_per_cycle_ci'])}"
+                 if (d, f) in by else "-" for d, f in points]
+        out.append(f"| {r['group']} | {r['variant']} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def collect(out: Path, variants: list[Variant]) -> list[dict]:
+    """The rows of every variant whose summary exists."""
+    rows = []
+    for v in variants:
+        f = folder(out, v) / "summary.json"
+        if f.is_file():
+            rows.append(row(v, json.loads(f.read_text())))
+    return rows
+
+
+def write_table(out: Path, variants: list[Variant]) -> list[dict]:
+    rows = collect(out, variants)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table.json").write_text(json.dumps(rows, indent=1))
+    (out / "table.md").write_text(table(rows))
+    return rows
+
+
+def select(groups: list[str], only: list[str] | None) -> list[Variant]:
+    """The variants of the groups asked for (in the groups' order), or of the names in ``only``."""
+    for g in groups:
+        if g not in GROUPS:
+            raise SystemExit(f"--groups: unknown group {g!r}; known: {', '.join(GROUPS)}")
+    chosen = [v for g in groups for v in VARIANTS if v.group == g]
+    if only:
+        unknown = set(only) - {v.name for v in chosen}
+        if unknown:
+            raise SystemExit(f"--only: no variant {sorted(unknown)} in groups {groups}")
+        chosen = [v for v in chosen if v.name in only]
+    return chosen
+
+
+def sweep(variants: list[Variant], out: Path, *, extra: dict[str, Any] | None = None, runner=None,
+          workers: int | None = None, scheduler: str | None = None, progress: bool = True) -> list[dict]:
+    """Run (or resume) every variant in order, rewriting the table after each; the table's rows."""
+    for v in variants:
+        if progress:
+            sys.stderr.write(f"drift_origin: {v.group}/{v.name}\n")
+        run_variant(v, out, extra=extra or {}, runner=runner, workers=workers, scheduler=scheduler,
+                    progress=progress)
+        write_table(out, variants)
+    return write_table(out, variants)
+
+
+def _parse_set(items: list[str]) -> dict[str, Any]:
+    extra = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        try:
+            extra[key] = json.loads(value)
+        except json.JSONDecodeError:
+            extra[key] = value
+    return extra
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--groups", default=",".join(GROUPS))
+    ap.add_argument("--only", help="comma-separated variant names within the groups")
+    ap.add_argument("--replicas", type=int, help="replicas per variant (default: the letter scene's 8)")
+    ap.add_argument("--workers", type=int)
+    ap.add_argument("--scheduler", help="Dask scheduler address")
+    ap.add_argument("--out", default=str(HERE / "drift_origin"))
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene or study.* override")
+    ap.add_argument("--table-only", action="store_true", help="only rewrite the table from the summaries")
+    a = ap.parse_args(argv)
+    variants = select(a.groups.split(","), a.only.split(",") if a.only else None)
+    extra = _parse_set(a.set)
+    if a.replicas:
+        extra["study.replicas"] = a.replicas
+    out = Path(a.out)
+    if a.table_only:
+        write_table(out, variants)
+    else:
+        sweep(variants, out, extra=extra, workers=a.workers, scheduler=a.scheduler)
+    sys.stdout.write((out / "table.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,39 @@
+"""The drift-origin sweep (analysis/drift_origin.py) through the runner hook: variants and table (no LAMMPS).
+
+The synthetic runner writes records of one fluidity model whatever the
+contact law, so two tangential models must give the same points: what
+differs between the variants is only what the script put in their scenes.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+from vane_dem import storage
+from synthetic_runner import SyntheticRunner
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
+import drift_origin  # noqa: E402
+
+# a short version of the sweep: 3 replicas, one amplitude pair and two frequencies, no lengthening
+EXTRA = {"study.replicas": 3, "study.points": [[0.02, 40.0], [0.04, 40.0], [0.04, 80.0]], "study.max_periods": 0,
+         "study.modulation_time": 0.2, "study.t_w": 0.1}
+
+
+def test_models_sweep_table_and_resume(tmp_path):
+    variants = drift_origin.select(["models"], ["mindlin", "linear_history"])
+    assert [v.name for v in variants] == ["mindlin", "linear_history"]
+    rows = drift_origin.sweep(variants, tmp_path, extra=EXTRA, runner=SyntheticRunner(), workers=2, progress=False)
+    assert [r["variant"] for r in rows] == ["mindlin", "linear_history"]
+    runs = tmp_path / "models" / "linear_history" / "replicas" / "r01" / "runs"
+    rec = storage.read_record(next(runs.glob("mod_*.h5")))
+    assert rec.meta["scene"]["run_contact"]["tangential"] == "linear_history"
+    a, b = rows
+    assert len(a["points"]) == 3 and a["points"] == b["points"]  # the synthetic DEM ignores the contact law
+    assert all(p["fraction_drifting"] == 1.0 for p in a["points"])  # the letter's model drifts at every delta
+    assert a["verdict"]["delta_exponent"]["status"] in ("agrees", "unresolved")
+    md = (tmp_path / "table.md").read_text()
+    assert "| models | linear_history | 3 |" in md and "0.04 @ 80 Hz" in md
+    assert json.loads((tmp_path / "table.json").read_text()) == rows
+    # the table is rebuilt from the summaries alone (what --table-only does after an interrupted sweep)
+    assert drift_origin.write_table(tmp_path, variants) == rows
