@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from vane_dem import study
+from vane_dem.scene import parse_override
 
 HERE = Path(__file__).resolve().parent
 POINTS = [[0.03, 40.0], [0.06, 40.0], [0.12, 40.0], [0.24, 40.0], [0.06, 20.0], [0.06, 80.0]]
@@ -187,17 +188,6 @@ def sweep(variants: list[Variant], out: Path, *, extra: dict[str, Any] | None = 
     return write_table(out, variants)
 
 
-def _parse_set(items: list[str]) -> dict[str, Any]:
-    extra = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        try:
-            extra[key] = json.loads(value)
-        except json.JSONDecodeError:
-            extra[key] = value
-    return extra
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--groups", default=",".join(GROUPS))
@@ -210,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--table-only", action="store_true", help="only rewrite the table from the summaries")
     a = ap.parse_args(argv)
     variants = select(a.groups.split(","), a.only.split(",") if a.only else None)
-    extra = _parse_set(a.set)
+    extra = dict(parse_override(item) for item in a.set)  # the CLI's own --set syntax and refusal
     if a.replicas:
         extra["study.replicas"] = a.replicas
     out = Path(a.out)
