@@ -2,7 +2,7 @@
 
 Usage::
 
-    python analysis/bench_dem.py [SCENE] [--steps N] [--repeats K] [--step-load] [--json OUT.json]
+    python analysis/bench_dem.py [SCENE] [--steps N] [--repeats K] [--step-load | --modulated] [--json OUT.json]
     python analysis/bench_dem.py --mpi --grains 20000 [--ranks 2] [--steps N]
 
 The first form times, in one process, the first ``N / steps_per_sample + 1``
@@ -21,7 +21,10 @@ commands' setup, the thermo read-back, the row, each observer), in ms per
 step and, for the emulator, per sample.  Its last line is the median of the
 per-repeat wall-time ratios.  Target <= 1.10.  ``--step-load`` replaces the
 scene's protocol by a load at sigma0 held from t = 0, as the first version
-of this benchmark did: the torque formula is then a constant.
+of this benchmark did: the torque formula is then a constant.  The first
+samples of the scene's own run are its ramp; ``--modulated`` loads at sigma0
+and modulates from t = 0, the phase where a study's runs spend their steps
+and the drive's longest formula.
 
 The second form prepares (once, cached) a scene with the given number of
 grains, then times the emulator under ``mpiexec -n 1`` and ``-n R`` (the
@@ -110,9 +113,21 @@ def step_load(sc: scene.Scene) -> scene.Scene:
                                      "protocol.modulation_time": 0.0})
 
 
-def bench_serial(name: str, nsteps: int, repeats: int, json_out: str | None = None, constant: bool = False) -> None:
+def modulated_load(sc: scene.Scene) -> scene.Scene:
+    """The scene loaded at sigma0 and modulated from t = 0 for its whole duration.
+
+    The first samples of the scene's own run are its ramp; this times the
+    phase a modulated study spends its runs in, with the drive's longest
+    formula (:func:`vane_dem.dem.drive.torque_piece`).
+    """
+    return scene.with_overrides(sc, {"protocol.ramp_rate": float("inf"), "protocol.t_w": 0.0,
+                                     "protocol.modulation_time": sc.duration})
+
+
+def bench_serial(name: str, nsteps: int, repeats: int, json_out: str | None = None, constant: bool = False,
+                 modulated: bool = False) -> None:
     sc = scene.load_scene(name)
-    sc = step_load(sc) if constant else sc
+    sc = step_load(sc) if constant else modulated_load(sc) if modulated else sc
     packing = dem.prepare(sc, progress=True)
     nsample = max(1, round(sc.sampling.interval / scene.timestep(sc)))
     # the first samples of the scene's own run: its drive formula, its checkpoint cadence
@@ -186,6 +201,9 @@ def main() -> None:
     p.add_argument("--json", help="also write every repeat's costs (seconds, sections, parts) to this JSON file")
     p.add_argument("--step-load", action="store_true",
                    help="load at sigma0 from t = 0 and hold (a constant torque formula) instead of the scene's protocol")
+    p.add_argument("--modulated", action="store_true",
+                   help="load at sigma0 and modulate from t = 0 instead of the scene's protocol (whose first samples "
+                        "are its ramp)")
     p.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.child:
@@ -193,7 +211,7 @@ def main() -> None:
     elif a.mpi:
         bench_mpi(a.scene, a.grains, a.ranks, a.steps)
     else:
-        bench_serial(a.scene, a.steps, a.repeats, a.json, a.step_load)
+        bench_serial(a.scene, a.steps, a.repeats, a.json, a.step_load, a.modulated)
 
 
 if __name__ == "__main__":

@@ -43,3 +43,20 @@ def test_hanging_mass_inertia_lowers_acceleration(tmp_path):
     assert acc1 / acc3 > 2.0
     # without m r_p^2 the vane would accelerate several times faster
     assert acc1 < 0.5 * sc1.torque0 / I_vane
+
+
+def test_drive_through_every_phase_turns_the_vane_by_the_torque_integral(tmp_path):
+    # ramp (8 samples), hold, then one triangle period: the drive's formula changes text at each phase
+    sc, rec = _run(tmp_path, "phases", **{"protocol.ramp_rate": 2.0 / 0.004, "protocol.t_w": 0.003,
+                                          "protocol.modulation_time": 0.01})
+    assert sc.ramp_time > 0 and sc.delta_torque > 0.05 * sc.torque0
+    dt, I = scene.timestep(sc), scene.inertia_eff(sc)
+    steps = rec["step"].astype(int)
+    t = dt * np.arange(steps[-1] + 1)
+    T = dem.drive.applied_torque(sc, t)
+    # fix rigid's half kicks integrate the torque by the trapezoid rule on the step grid
+    L = np.concatenate([[0.0], np.cumsum(0.5 * dt * (T[1:] + T[:-1]))])
+    np.testing.assert_allclose(rec["omega"], L[steps] / I, rtol=1e-9, atol=1e-12 * np.max(np.abs(L)) / I)
+    np.testing.assert_allclose(rec["torque_applied"], T[steps], rtol=1e-14)
+    # the contact torque is the body's torque less the applied one averaged over the same steps: here nothing
+    assert np.max(np.abs(rec["torque_contact"])) < 1e-12 * sc.torque0

@@ -10,7 +10,8 @@ from vane_dem.dem import profile, templates
 from vane_dem.dem.observers import Periodic
 from vane_dem.errors import RunError
 
-FILE_STAGES = [templates.PACK, templates.VANE, templates.RUN, templates.RESUME, templates.RECORD, templates.RIGID]
+FILE_STAGES = [templates.PACK, templates.VANE, templates.RUN, templates.RESUME, templates.STAGE, templates.RECORD,
+               templates.RIGID]
 INPUT_FILES = sorted(p.name for p in templates.INPUTS.glob("*.in"))
 REFERENCE = re.compile(r"\$\{(\w+)\}|\bv_(\w+)")
 
@@ -49,7 +50,7 @@ def test_file_stage_declares_what_its_file_reads_defines_and_yields(stage):
 
 def test_every_input_file_has_a_stage_or_is_included():
     staged = {s.parts[0].name for s in FILE_STAGES}
-    included = {"common.in", "contact.in", "stage.in"}  # read through include, or by BARE as parts
+    included = {"common.in", "contact.in"}  # read through include, or by BARE as parts
     assert set(INPUT_FILES) == staged | included
 
 
@@ -133,15 +134,18 @@ def test_variable_no_file_reads_is_refused(fake):
 def test_stage_sets_values_in_order_then_reads_its_file(fake):
     sc = scene.load_scene("tiny")
     with profile.Lammps(sc) as lmp:
-        values = {**dem.contact_variables(sc, sc.cell.H), "T": templates.Formula("2.0*time"),
-                  "datafile": "p.data", "bodyfile": "b.txt"}
-        templates.RUN.run(lmp, values)
+        contact = dem.contact_variables(sc, sc.cell.H)
+        templates.RUN.run(lmp, {"omp": contact.pop("omp"), "datafile": "p.data"})
         sent = fake["lmp"].sent
         assert sent[0] == f'variable inputs string "{templates.INPUTS}"'
-        assert [s.split()[1] for s in sent[1:-1]] == list(values)
-        assert 'variable T equal "2.0*time"' in sent and 'variable dt string "%r"' % values["dt"] in sent
         assert sent[-1] == "<run.in>"
-        templates.RECORD.run(lmp, {"nsample": 10, "tip": 3})  # T is defined now
+        values = {**contact, "tip": 3, "fx": templates.Formula("-2.0*time*y[3]"),
+                  "fy": templates.Formula("2.0*time*x[3]"), "bodyfile": "b.txt"}
+        templates.STAGE.run(lmp, values)
+        assert [s.split()[1] for s in sent[4:-1]] == list(values)  # inputs, omp, datafile, <run.in>, then these
+        assert 'variable fy equal "2.0*time*x[3]"' in sent and 'variable dt string "%r"' % values["dt"] in sent
+        assert sent[-1] == "<stage.in>"
+        templates.RECORD.run(lmp, {"T": templates.Formula("2.0*time"), "nsample": 10, "tip": 3})
         assert sent[-1] == "<record.in>"
 
 

@@ -14,7 +14,8 @@ none) the run writes a checkpoint into ``<out>.ckpt/`` beside the record:
   body comes from an ``infile``): centre, inertia tensor, centre velocity
   and angular momentum to 17 digits;
 * ``state.json``: the Python side: samples done, step, time, the unwrapped
-  angle alpha and the last raw angle, wall time, tip atom, names of the two
+  angle alpha and the last raw angle, wall time, tip atom and its squared
+  lever arm (the drive's, to 17 digits, for a resume bit for bit), names of the two
   files, byte length of the trajectory dump.
 
 Atomicity
@@ -203,7 +204,11 @@ class Start:
     wall_time : float
         Wall-clock seconds spent so far.
     tip : int
-        Atom ID of the blade-tip sphere that tracks the angle (0 at t = 0 until located).
+        Atom ID of the blade-tip sphere that tracks the angle and carries the
+        drive (0 at t = 0 until located).
+    lever2 : float
+        Squared distance of that sphere from the axis, m^2 (0 until located;
+        constant while the vane turns about its fixed axis).
     dump_bytes : int or None
         Length of the trajectory dump at the checkpoint.
     restart, rigid : Path or None
@@ -217,6 +222,7 @@ class Start:
     prev_raw: float = math.nan
     wall_time: float = 0.0
     tip: int = 0
+    lever2: float = 0.0
     dump_bytes: int | None = None
     restart: Path | None = None
     rigid: Path | None = None
@@ -233,6 +239,7 @@ class Start:
         return cls(samples=int(state["n_samples"]), step=int(state["step"]), time=float(state["time"]),
                    alpha=float(state["alpha"]), prev_raw=float(state["prev_raw"]),
                    wall_time=float(state["wall_time"]), tip=int(state["tip"]),
+                   lever2=float(state.get("lever2", 0.0)),
                    dump_bytes=int(state.get("dump_bytes") or 0), restart=ck / state["restart"],
                    rigid=ck / state["rigid"])
 
@@ -256,7 +263,7 @@ def write_checkpoint(lmp: Lammps, ckdir: Path, dump_path: Path | None, state: di
         The trajectory dump, whose length is saved; None without a dump.
     state : dict
         ``n_samples``, ``step``, ``time``, ``alpha``, ``prev_raw``,
-        ``wall_time``, ``tip``.
+        ``wall_time``, ``tip``, ``lever2``.
     """
     name = f"ckpt-{state['n_samples']:09d}.restart"
     if lmp.root:

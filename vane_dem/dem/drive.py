@@ -1,9 +1,10 @@
 """The Atwood drive: applied torque and immersion of the hanging mass versus time.
 
-One formula, two spellings: :func:`torque_formula` writes it as a LAMMPS
+One law, two spellings: :func:`torque_formula` writes it as a LAMMPS
 equal-style expression of ``time`` (evaluated by LAMMPS at every step, so the
-drive is exact between samples), :func:`applied_torque` evaluates the same
-thing in numpy for checks and analysis.
+drive is exact between samples; :func:`torque_piece` the same, shortened to
+one phase of the protocol), :func:`applied_torque` evaluates the same thing
+in numpy for checks, analysis and the contact torque of a record.
 
 ``T(t) = T0 min(t / t_ramp, 1) + [t >= t_m] dT w(t - t_m)``, with
 ``t_m = t_ramp + t_w``, ``dT = r_p rho_w g A z_amp`` and ``w`` a waveform of
@@ -45,24 +46,74 @@ def _has_modulation(sc: Scene) -> bool:
     return sc.protocol.modulation_time > 0 and sc.delta_torque > 0
 
 
+def _pieces(sc: Scene) -> tuple[str, str, str]:
+    """The three spellings of the law, one per phase: (ramp, hold, modulation) (N m).
+
+    Each gives, bit for bit, what the whole formula of :func:`torque_formula`
+    gives in its phase: the whole formula's switches are products by 0.0 or
+    1.0 and sums with 0.0, which are exact, and the parts that remain are
+    spelled alike, so that LAMMPS evaluates the same operations in the same
+    order.
+    """
+    T0, tr, tm = sc.torque0, sc.ramp_time, modulation_start(sc)
+    ramp = f"{T0!r}*(time/{tr!r})" if tr > 0 else f"{T0!r}"
+    hold = f"{T0!r}"
+    if not _has_modulation(sc):
+        return ramp, hold, hold
+    return ramp, hold, f"{T0!r}+{sc.delta_torque!r}*{_waveform_text(sc)}"
+
+
+def _waveform_text(sc: Scene) -> str:
+    """w(time - t_m) as LAMMPS formula text; its products are left unbracketed, as in the whole formula."""
+    tau = f"(time-{modulation_start(sc)!r})"
+    f = sc.atwood.frequency
+    kind = sc.atwood.waveform
+    if kind == "triangle":
+        return f"(2.0/PI)*asin(sin(2.0*PI*{f!r}*{tau}))"
+    if kind == "sine":
+        return f"sin(2.0*PI*{f!r}*{tau})"
+    w = "+".join(f"{a!r}*sin(2.0*PI*{fk!r}*{tau}+{ph!r})" for a, fk, ph in _narrowband_modes(sc))
+    return f"({w})"
+
+
 def torque_formula(sc: Scene) -> str:
-    """The applied torque as a LAMMPS equal-style formula of ``time`` (N m)."""
+    """The applied torque as a LAMMPS equal-style formula of ``time`` (N m), valid at every time."""
     T0, tr, tm = sc.torque0, sc.ramp_time, modulation_start(sc)
     # min() is a "special function" in LAMMPS formulas: spell the ramp with logic
     ramp = f"{T0!r}*((time<{tr!r})*time/{tr!r}+(time>={tr!r}))" if tr > 0 else f"{T0!r}"
     if not _has_modulation(sc):
         return ramp
-    tau = f"(time-{tm!r})"
-    f = sc.atwood.frequency
-    kind = sc.atwood.waveform
-    if kind == "triangle":
-        w = f"(2.0/PI)*asin(sin(2.0*PI*{f!r}*{tau}))"
-    elif kind == "sine":
-        w = f"sin(2.0*PI*{f!r}*{tau})"
-    else:
-        w = "+".join(f"{a!r}*sin(2.0*PI*{fk!r}*{tau}+{ph!r})" for a, fk, ph in _narrowband_modes(sc))
-        w = f"({w})"
-    return f"{ramp}+(time>={tm!r})*{sc.delta_torque!r}*{w}"
+    return f"{ramp}+(time>={tm!r})*{sc.delta_torque!r}*{_waveform_text(sc)}"
+
+
+def torque_piece(sc: Scene, t_lo: float, t_hi: float, margin: float = 0.0) -> str:
+    """The shortest formula equal, bit for bit, to :func:`torque_formula` at every time in [t_lo, t_hi] (N m).
+
+    LAMMPS parses an equal-style formula from its text at every evaluation,
+    so the drive costs what its text costs, every step; the ramp's and the
+    modulation's switches of the whole formula are wasted outside their
+    phase (the hold is a constant).  A span that reaches within ``margin``
+    (s) of a phase boundary gets the whole formula.
+
+    Parameters
+    ----------
+    sc : Scene
+    t_lo, t_hi : float
+        The times the formula will be evaluated at, s.
+    margin : float
+        Safety distance from a phase boundary, s (a timestep covers the
+        rounding of LAMMPS's ``time``).
+    """
+    tr, tm = sc.ramp_time, modulation_start(sc)
+    ramp, hold, modulation = _pieces(sc)
+    lo, hi = t_lo - margin, t_hi + margin
+    if hi < min(tr, tm):
+        return ramp
+    if lo >= tr and hi < tm:
+        return hold
+    if lo >= tr and lo >= tm:
+        return modulation
+    return torque_formula(sc)
 
 
 def waveform(sc: Scene, tau: np.ndarray) -> np.ndarray:

@@ -1,15 +1,20 @@
 """The Atwood-driven run (:func:`run`): a :class:`VaneRun` and its observers.
 
 ``lammps_inputs/run.in`` reads the packing (``resume.in`` a checkpoint, see
-:mod:`vane_dem.dem.checkpoint`); the vane becomes one rigid body (``fix rigid
-single``, rotation about z only) whose I_zz in the body file is the vane's
-plus ``m r_p^2``, so ``I_eff alpha'' = T_applied(t) + T_contact``.  ``fix
-addtorque`` applies the drive, an equal-style formula of ``time`` from
-:mod:`vane_dem.dem.drive`.  LAMMPS runs in chunks of one sampling interval
+:mod:`vane_dem.dem.checkpoint`), ``stage.in`` defines the contact model and
+the vane: one rigid body (``fix rigid single``, rotation about z only) whose
+I_zz in the body file is the vane's plus ``m r_p^2``, so ``I_eff alpha'' =
+T_applied(t) + T_contact``.  The drive is a force on the blade-tip sphere,
+perpendicular to its lever arm, of moment T_applied: an equal-style formula
+of ``time`` from :mod:`vane_dem.dem.drive`, in the shortest spelling valid
+over the next chunk (:func:`~vane_dem.dem.drive.torque_piece`; LAMMPS parses
+the text at every step).  LAMMPS runs in chunks of one sampling interval
 (``run N pre no post no``); after each chunk the observers of
 :mod:`vane_dem.dem.observers` act: one row goes to the HDF5 record (flushed
 at least every second and at every checkpoint), the guards look at it, a
-checkpoint is written now and then.
+checkpoint is written now and then.  The contact torque of a row is fix
+rigid's torque averaged over the chunk's steps less the applied torque
+averaged over the same steps (:func:`~vane_dem.dem.drive.applied_torque`).
 
 The angle is tracked on one blade-tip sphere of blade 0 (along +x): its raw
 angle ``atan2(y, x)`` is unwrapped sample by sample, so a sampling interval
@@ -36,7 +41,7 @@ from .checkpoint import Start, checkpoint_dir, resume_plan
 from .contact import contact_variables
 from .packing import Packing, cache_dir, cached_packing, prepare
 from .profile import Lammps, check_log_path, mpi_rank
-from .templates import RECORD, RESUME, RUN, Formula
+from .templates import RECORD, RESUME, RUN, STAGE, Formula
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,10 @@ class VaneRun:
         Unwrapped vane angle and raw tip angle of the last sample, rad.
     setup_next : bool
         The next chunk must set the fixes up (the first, and the first after a checkpoint).
+    step : int
+        LAMMPS step of the last sample.
+    piece : str
+        The drive's formula text now defined in LAMMPS (``fx``, ``fy``).
     n_grains, n_atoms : int
         Grains, and all atoms (grains and vane spheres), at the start.
     dump_path : Path or None
@@ -115,9 +124,9 @@ class VaneRun:
         self.n_samples = sample_count(sc)
         self.formula = drive.torque_formula(sc)
         self.start = self._load(start)
-        RECORD.run(lmp, {"nsample": self.nsample, "tip": self.start.tip})
+        RECORD.run(lmp, {"T": Formula(self.formula), "nsample": self.nsample, "tip": self.start.tip})
         self.dump_path = self._open_dump()
-        self.done = self.start.samples
+        self.done, self.step = self.start.samples, self.start.step
         self.alpha, self.prev_raw = self.start.alpha, self.start.prev_raw
         self.setup_next = True
         self.summaries = False
@@ -126,14 +135,16 @@ class VaneRun:
         self.wall0 = time.perf_counter() - self.start.wall_time  # restarted by execute()
 
     def _load(self, start: Start) -> Start:
-        """Read the packing or the checkpoint into LAMMPS; the start completed with the tip sphere."""
+        """Read the packing or the checkpoint into LAMMPS, find the blade tip, define the vane; the start completed."""
         sc, lmp = self.sc, self.lmp
-        values: dict[str, Any] = {**contact_variables(sc, sc.cell.H, run=True), "T": Formula(self.formula)}
+        contact = contact_variables(sc, sc.cell.H, run=True)
+        omp = {"omp": contact.pop("omp")}
         if start.resumed:
-            RESUME.run(lmp, {**values, "restartfile": str(start.restart), "bodyfile": str(start.rigid)})
+            RESUME.run(lmp, {**omp, "restartfile": str(start.restart)})
+            body = start.rigid
         else:
+            RUN.run(lmp, {**omp, "datafile": str(self.packing.data_file)})
             body = body_file(sc, self.packing, lmp.root)
-            RUN.run(lmp, {**values, "datafile": str(self.packing.data_file), "bodyfile": str(body)})
         x, _, t = lmp.gather()
         vane = np.flatnonzero(t == 2)
         self.n_grains = int(np.sum(t == 1))
@@ -142,11 +153,28 @@ class VaneRun:
             if lmp.step() != start.step:
                 raise RunError(f"checkpoint {checkpoint_dir(self.out)} is inconsistent (step {lmp.step()} in the "
                                f"restart, {start.step} in state.json); run again with --overwrite")
-            return start
-        # the outermost sphere of blade 0 (along +x), nearest the vane's mid-height
-        score = x[vane, 0] - 1e-3 * np.abs(x[vane, 2] - self.packing.stats["vane_center_z"])
-        tip = int(vane[np.argmax(score)]) + 1  # gather orders by atom ID 1..N
-        return replace(start, tip=tip, prev_raw=math.atan2(x[tip - 1, 1], x[tip - 1, 0]))
+            if not start.lever2 > 0:  # a checkpoint of an older version: the tip's lever arm now
+                start = replace(start, lever2=float(x[start.tip - 1, 0] ** 2 + x[start.tip - 1, 1] ** 2))
+        else:
+            # the outermost sphere of blade 0 (along +x), nearest the vane's mid-height
+            score = x[vane, 0] - 1e-3 * np.abs(x[vane, 2] - self.packing.stats["vane_center_z"])
+            tip = int(vane[np.argmax(score)]) + 1  # gather orders by atom ID 1..N
+            xt, yt = (float(v) for v in x[tip - 1, :2])
+            start = replace(start, tip=tip, prev_raw=math.atan2(yt, xt), lever2=xt * xt + yt * yt)
+        self.piece = self._piece(start.step)
+        STAGE.run(lmp, {**contact, **self._drive_force(self.piece, start), "tip": start.tip, "bodyfile": str(body)})
+        return start
+
+    def _piece(self, step: int) -> str:
+        """The drive's formula text for the chunk after ``step`` (:func:`vane_dem.dem.drive.torque_piece`)."""
+        # evaluated at the chunk's setup (its first step) and at each of its steps
+        return drive.torque_piece(self.sc, step * self.dt, (step + self.nsample) * self.dt, margin=self.dt)
+
+    @staticmethod
+    def _drive_force(piece: str, start: Start) -> dict[str, Formula]:
+        """The drive force on the tip sphere, N: T perpendicular to its lever arm, over the arm (x^2 + y^2 = lever2)."""
+        tip, r2 = start.tip, repr(start.lever2)
+        return {"fx": Formula(f"-({piece})*y[{tip}]/{r2}"), "fy": Formula(f"({piece})*x[{tip}]/{r2}")}
 
     def _open_dump(self) -> Path | None:
         """Define the grain trajectory dump (``sampling.dump_interval`` > 0); at a resume, cut it back to the checkpoint."""
@@ -173,6 +201,12 @@ class VaneRun:
         """Run one sampling interval and read the sample."""
         sc, lmp = self.sc, self.lmp
         t0 = time.perf_counter()
+        step0 = self.step
+        piece = self._piece(step0)
+        if piece != self.piece:  # a new phase of the drive: redefined in place (fix addforce keeps its variables)
+            for name, formula in self._drive_force(piece, self.start).items():
+                lmp.command(f'variable {name} equal "{formula.text}"')
+            self.piece = piece
         lmp.run(self.nsample, pre=self.setup_next, post=self.summaries)
         t1 = time.perf_counter()
         self.setup_next = False
@@ -185,11 +219,15 @@ class VaneRun:
         omega = (ax * vy - ay * vx) / (ax * ax + ay * ay)
         tnow = float(th["Time"])
         T = float(th["v_T"])
+        self.step = int(th["Step"])
+        # fix ave/time averaged the body's whole torque over the chunk's steps; the drive's share is known
+        applied = drive.applied_torque(sc, self.dt * np.arange(step0 + 1, self.step + 1, dtype=float))
+        contact = float(th["f_avt"]) - float(np.mean(applied))
         # a reduce over no grains gives NaN: the bare vane has no contacts
         zm = float(th["c_zm"]) if self.n_grains and math.isfinite(th["c_zm"]) else 0.0
         spt, gpa = sc.stress_per_torque, sc.strain_per_angle
         row = {
-            "time": tnow, "step": float(th["Step"]), "torque_applied": T, "torque_contact": float(th["f_avt"]),
+            "time": tnow, "step": float(th["Step"]), "torque_applied": T, "torque_contact": contact,
             "alpha": self.alpha, "omega": omega, "sigma": T * spt, "gamma": self.alpha * gpa,
             "gamma_dot": omega * gpa, "immersion": float(drive.immersion(sc, np.array([tnow]))[0]),
             "kinetic_energy": float(th["c_kg"] + th["c_rg"]) if self.n_grains else 0.0, "coordination": zm,
@@ -201,7 +239,7 @@ class VaneRun:
         self.seconds["lammps"] += t1 - t0
         self.seconds["thermo"] += t2 - t1
         self.seconds["row"] += t3 - t2
-        return Sample(self.done, int(th["Step"]), tnow, int(th["Atoms"]), row)
+        return Sample(self.done, self.step, tnow, int(th["Atoms"]), row)
 
     def execute(self) -> str:
         """Run the samples left, letting the observers act; the final status (``complete ...``)."""

@@ -262,7 +262,8 @@ class Checkpointer(Observer):
     def act(self, run: VaneRun, sample: Sample) -> None:
         write_checkpoint(run.lmp, self.ckdir, run.dump_path, {
             "n_samples": sample.done, "step": sample.step, "time": sample.time, "alpha": run.alpha,
-            "prev_raw": run.prev_raw, "wall_time": sample.row["wall_time"], "tip": run.start.tip})
+            "prev_raw": run.prev_raw, "wall_time": sample.row["wall_time"], "tip": run.start.tip,
+            "lever2": run.start.lever2})
         run.setup_next = True  # as after a resume: the redefined fix rigid must be set up
 
     def finish(self, status: str) -> None:

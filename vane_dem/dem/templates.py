@@ -201,20 +201,22 @@ def _file_stage(name: str, reads: str, defines: str = "", yields: str = "") -> S
 
 
 # what common.in and contact.in read: the contact model, walls, gravity, integration
-CONTACT_READS = "omp pairstyle paircoeff wallmodel R Hbox g dt skin neigh_one neigh_page"
-_STAGE_READS = f"inputs {CONTACT_READS} T bodyfile"
+COMMON_READS = "omp"
+CONTACT_READS = "pairstyle paircoeff wallmodel R Hbox g dt skin neigh_one neigh_page"
 
 #: packing, stage 1: box, random insertion, contact model (includes common.in and contact.in)
-PACK = _file_stage("pack.in", f"inputs {CONTACT_READS} rins zins_lo zins_hi n_grains seed seed2 overlap d poly rho",
+PACK = _file_stage("pack.in", f"inputs {COMMON_READS} {CONTACT_READS} rins zins_lo zins_hi n_grains seed seed2 overlap d poly rho",
                    defines="dd", yields="Step Time c_kg c_rg Atoms")
 #: packing, stage 2: the vane spheres go in, the grains they overlap go out
 VANE = _file_stage("vane.in", "vt vrho vcut n_grains")
-#: the driven run from a packing (includes common.in and stage.in)
-RUN = _file_stage("run.in", f"{_STAGE_READS} datafile")
-#: the driven run from a checkpoint (includes stage.in)
-RESUME = _file_stage("resume.in", f"{_STAGE_READS} restartfile")
+#: the driven run from a packing (includes common.in); STAGE follows
+RUN = _file_stage("run.in", f"inputs {COMMON_READS} datafile")
+#: the driven run from a checkpoint; STAGE follows
+RESUME = _file_stage("resume.in", f"{COMMON_READS} restartfile")
+#: groups, contact model, walls, drive and rigid vane of a driven run (a fresh start and a resume alike)
+STAGE = _file_stage("stage.in", f"inputs {CONTACT_READS} tip fx fy bodyfile")
 #: what the driven run records every sample
-RECORD = _file_stage("record.in", "T tip nsample", defines="tc ax ay avx avy",
+RECORD = _file_stage("record.in", "T tip nsample", defines="tz ax ay avx avy",
                      yields="Step Time v_T f_avt v_ax v_ay v_avx v_avy c_kg c_rg c_zm Atoms")
 #: the rigid vane (re)defined from a body file: at each checkpoint
 RIGID = _file_stage("rigid.in", "bodyfile")
@@ -244,4 +246,4 @@ BARE = Stage("bare LAMMPS", (
     File("contact.in"),
     "thermo_style custom step atoms",
     "thermo 0",
-), reads=frozenset(f"{CONTACT_READS} datafile".split()), yields=("Step", "Atoms"))
+), reads=frozenset(f"{COMMON_READS} {CONTACT_READS} datafile".split()), yields=("Step", "Atoms"))
