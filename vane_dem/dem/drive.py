@@ -55,7 +55,7 @@ def _pieces(sc: Scene) -> tuple[str, str, str]:
     spelled alike, so that LAMMPS evaluates the same operations in the same
     order.
     """
-    T0, tr, tm = sc.torque0, sc.ramp_time, modulation_start(sc)
+    T0, tr = sc.torque0, sc.ramp_time
     ramp = f"{T0!r}*(time/{tr!r})" if tr > 0 else f"{T0!r}"
     hold = f"{T0!r}"
     if not _has_modulation(sc):
