@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from vane_dem import study
+from vane_dem.analysis import replicas as rp
 from vane_dem.scene import parse_override
 
 HERE = Path(__file__).resolve().parent
@@ -96,11 +97,11 @@ def run_variant(v: Variant, out: Path, *, extra: dict[str, Any], runner=None, wo
 
 
 def _interval(ci) -> str:
-    return "-" if not ci or ci[0] is None else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
+    return "-" if not ci or ci[0] is None or ci[0] != ci[0] else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
 
 
 def _num(x) -> str:
-    return "-" if x is None else f"{x:.3g}"
+    return "-" if x is None or x != x else f"{x:.3g}"
 
 
 def row(v: Variant, summary: dict) -> dict:
@@ -144,6 +145,85 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
+def replica_runs(study_dir: Path) -> dict[tuple[int, float, float], dict]:
+    """Each modulated run of one variant's study, by (replica, delta/sigma0, f in Hz), from its ``summary.json``.
+
+    Per run: the replica's sigma_Y (Pa), the run's state against its own
+    replica's hold (as the study classified it) and its strain per cycle
+    (the run's linear-creep rate over f; None without one), whatever the
+    state: the paired comparison below subtracts it run by run.
+    """
+    summary = json.loads((study_dir / "summary.json").read_text())
+    sigma_Y = {r["index"]: r["sigma_Y"] for r in summary.get("replica_list", [])}
+    out = {}
+    for p in summary.get("points", []):
+        for r in p.get("runs", []):
+            g = r["gamma_dot_inf"]
+            out[(r["replica"], p["delta_level"], p["freq"])] = {
+                "sigma_Y": sigma_Y.get(r["replica"]), "state": r["state"],
+                "strain_per_cycle": None if g is None else g / p["freq"]}
+    return out
+
+
+def paired(out: Path, variants: list[Variant], reference: str = "mindlin") -> list[dict]:
+    """Each variant against the reference on the same packings: per point, the paired change of the strain per cycle.
+
+    The packings of the ``models`` group are the reference's, replica by
+    replica, so the difference of one run's strain per cycle and its twin's
+    cancels the packing's own strength; its mean over replicas has Student's
+    t interval (95 %, >= 3 replicas).  Also the paired ratio of sigma_Y (the
+    threshold ramp runs with the variant's contact law) and both runs' states.
+    """
+    ref_v = next((v for v in variants if v.name == reference), None)
+    if ref_v is None or not (folder(out, ref_v) / "summary.json").is_file():
+        return []
+    ref = replica_runs(folder(out, ref_v))
+    rows = []
+    for v in variants:
+        if v.name == reference or v.group != ref_v.group or not (folder(out, v) / "summary.json").is_file():
+            continue
+        runs = replica_runs(folder(out, v))
+        both = sorted(set(runs) & set(ref))
+        sy = {k[0]: runs[k]["sigma_Y"] / ref[k]["sigma_Y"] for k in both if runs[k]["sigma_Y"] and ref[k]["sigma_Y"]}
+        row_ = {"variant": v.name, "reference": reference,
+                "sigma_Y_ratio": rp.replica_mean(sy.values(), what="sigma_Y ratio").as_dict(), "points": []}
+        for point in sorted({k[1:] for k in both}, key=lambda x: (x[1], x[0])):
+            keys = [k for k in both if k[1:] == point]
+            diffs = [runs[k]["strain_per_cycle"] - ref[k]["strain_per_cycle"] for k in keys
+                     if runs[k]["strain_per_cycle"] is not None and ref[k]["strain_per_cycle"] is not None]
+            row_["points"].append({
+                "delta_level": point[0], "freq": point[1], "n_pairs": len(diffs),
+                "states": [runs[k]["state"] for k in keys], "reference_states": [ref[k]["state"] for k in keys],
+                "strain_per_cycle_change": rp.replica_mean(diffs, what="paired change").as_dict(),
+                "reference_strain_per_cycle": rp.replica_mean(
+                    [ref[k]["strain_per_cycle"] for k in keys if ref[k]["strain_per_cycle"] is not None],
+                    what="strain per cycle").as_dict()})
+        rows.append(row_)
+    return rows
+
+
+def paired_table(rows: list[dict]) -> str:
+    """The Markdown table of :func:`paired`."""
+    if not rows:
+        return ""
+    out = ["", f"Paired against `{rows[0]['reference']}` on the same packings: the change of the strain per cycle",
+           "(variant minus reference, run by run; mean over replicas and its t interval) and both runs' states",
+           "(a = arrested, d = drifting, u = undecided, f = flowing); sigma_Y ratio = the variant's threshold over",
+           "the reference's, per replica.", "",
+           "| variant | sigma_Y ratio | point | reference strain/cycle | change | states (variant / reference) |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        sy = r["sigma_Y_ratio"]
+        for i, p in enumerate(r["points"]):
+            ch, rf = p["strain_per_cycle_change"], p["reference_strain_per_cycle"]
+            st = "".join(s[0] for s in p["states"]) + " / " + "".join(s[0] for s in p["reference_states"])
+            out.append(f"| {r['variant'] if i == 0 else ''} | "
+                       f"{(_num(sy['estimate']) + ' ' + _interval((sy['lo'], sy['hi']))) if i == 0 else ''} | "
+                       f"{p['delta_level']:g} @ {p['freq']:g} Hz | {_num(rf['estimate'])} {_interval((rf['lo'], rf['hi']))} | "
+                       f"{_num(ch['estimate'])} {_interval((ch['lo'], ch['hi']))} | {st} |")
+    return "\n".join(out) + "\n"
+
+
 def collect(out: Path, variants: list[Variant]) -> list[dict]:
     """The rows of every variant whose summary exists."""
     rows = []
@@ -156,9 +236,10 @@ def collect(out: Path, variants: list[Variant]) -> list[dict]:
 
 def write_table(out: Path, variants: list[Variant]) -> list[dict]:
     rows = collect(out, variants)
+    pairs = paired(out, [v for v in VARIANTS if v.group == "models"])
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table.json").write_text(json.dumps(rows, indent=1))
-    (out / "table.md").write_text(table(rows))
+    (out / "table.json").write_text(json.dumps({"variants": rows, "paired": pairs}, indent=1))
+    (out / "table.md").write_text(table(rows) + paired_table(pairs))
     return rows
 
 

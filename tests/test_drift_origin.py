@@ -34,6 +34,17 @@ def test_models_sweep_table_and_resume(tmp_path):
     assert a["verdict"]["delta_exponent"]["status"] in ("agrees", "unresolved")
     md = (tmp_path / "table.md").read_text()
     assert "| models | linear_history | 3 |" in md and "0.04 @ 80 Hz" in md
-    assert json.loads((tmp_path / "table.json").read_text()) == rows
+    saved = json.loads((tmp_path / "table.json").read_text())
+    assert saved["variants"] == rows
+    # paired on the same packings: the synthetic DEM gives the twin runs the same record, so nothing changes
+    (pair,) = saved["paired"]
+    assert pair["variant"] == "linear_history" and pair["sigma_Y_ratio"]["estimate"] == 1.0
+    assert [(p["delta_level"], p["freq"], p["n_pairs"]) for p in pair["points"]] == [(0.02, 40.0, 3), (0.04, 40.0, 3),
+                                                                                     (0.04, 80.0, 3)]
+    for p in pair["points"]:
+        assert p["strain_per_cycle_change"]["estimate"] == 0.0 and p["reference_strain_per_cycle"]["estimate"] > 0
+        assert p["states"] == p["reference_states"] and "drifting" in p["states"]  # the study's own states
+        assert set(p["states"]) <= {"drifting", "undecided"}  # nothing arrests in the letter's model
+    assert "Paired against `mindlin`" in md and " / " in md
     # the table is rebuilt from the summaries alone (what --table-only does after an interrupted sweep)
     assert drift_origin.write_table(tmp_path, variants) == rows

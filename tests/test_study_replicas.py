@@ -107,6 +107,10 @@ def test_arrested_replicas_are_counted_not_averaged(tmp_path):
     for p in s["points"]:
         assert p["states"]["arrested"] == 1 and p["states"]["drifting"] == 2
         assert p["fraction_drifting"] == pytest.approx(2 / 3)
+        # each run's own state is kept, by replica: the arrested one is the replica with the arrested seed
+        states = {r["replica"]: r["state"] for r in p["runs"]}
+        assert states == {0: "drifting", 1: "arrested", 2: "drifting"}
+        assert all(r["excess"][1] <= r["excess"][0] <= r["excess"][2] for r in p["runs"])
         lo, hi = p["fraction_drifting_ci"]
         assert lo < 2 / 3 < hi
 

@@ -51,6 +51,10 @@ def _median(vals: list[float]) -> float | None:
     return float(np.median(vals)) if vals else None
 
 
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
 def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
     """One point over replicas: the single-packing keys at replica level, and the replica statistics."""
     runs = [r for r in agg.runs if (r.level, r.delta_key, r.freq) == (ps.level, ps.delta_key, ps.freq)]
@@ -75,9 +79,14 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
         "eta_dem_gmean": ps.eta_dem_gmean.estimate, "eta_pred": eta_pred, "ratio": ratio if drifting else None,
         "periods": _median(periods), "periods_range": [min(periods), max(periods)] if periods else [None, None],
         "T_obs_periods": _median([observation_periods(r.sigma_D, r.delta) for r in runs]),
+        # every run's own state, so that a reader can pair runs across studies on the same packings
+        "runs": [{"replica": r.replica, "state": r.state.state, "why": r.state.why,
+                  "gamma_dot_inf": _finite_or_none(r.gamma_dot_inf),
+                  "excess": [_finite_or_none(v) for v in (r.state.excess.estimate, r.state.excess.lo,
+                                                          r.state.excess.hi)]} for r in runs],
         "units": {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
                   "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
-                  "periods": "1", "T_obs_periods": "1"},
+                  "periods": "1", "T_obs_periods": "1", "runs.gamma_dot_inf": "1/s", "runs.excess": "1/s"},
     }
     if not drifting:
         out["reason"] = ps.reason
@@ -93,7 +102,7 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
                      "G_inphase": o.G_inphase, "reason": o.reason})
     points = [point_json(agg, ps) for ps in agg.points]
     summary = {
-        "layout": "vane_dem_study_summary", "layout_version": "1.1", "vane_dem": __version__, "scene": sc.name,
+        "layout": "vane_dem_study_summary", "layout_version": "1.2", "vane_dem": __version__, "scene": sc.name,
         "units_system": "SI", "replicas": len(agg.replicas), "replica_list": reps,
         **{k: interval_json(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
         "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
