@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,11 +98,11 @@ def run_variant(v: Variant, out: Path, *, extra: dict[str, Any], runner=None, wo
 
 
 def _interval(ci) -> str:
-    return "-" if not ci or ci[0] is None or ci[0] != ci[0] else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
+    return "-" if not ci or ci[0] is None or math.isnan(ci[0]) else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
 
 
 def _num(x) -> str:
-    return "-" if x is None or x != x else f"{x:.3g}"
+    return "-" if x is None or math.isnan(x) else f"{x:.3g}"
 
 
 def row(v: Variant, summary: dict) -> dict:

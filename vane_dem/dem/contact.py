@@ -18,6 +18,8 @@ set (``run=True``); the preparation always uses ``[grains]``'.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..scene import Scene, hertz_history_coeffs, hertz_linearisation, timestep
 
 
@@ -45,7 +47,7 @@ def contact_variables(sc: Scene, box_height: float, *, run: bool = False) -> dic
     tangential, friction = g.tangential, float(g.friction)
     if run:
         tangential = rc.tangential or tangential
-        friction = friction if rc.friction is None else float(rc.friction)
+        friction = run_friction(sc)
     if g.pair_style == "granular":
         if tangential == "linear_history":
             tang = f"linear_history {hertz_linearisation(sc).k_tangential!r}"
@@ -72,3 +74,42 @@ def contact_variables(sc: Scene, box_height: float, *, run: bool = False) -> dic
         # a neighbour page must hold at least ten grains' worth of the most neighbours
         "neigh_page": max(100_000, 10 * int(sc.numerics.neigh_one)),
     }
+
+
+def run_friction(sc: Scene) -> float:
+    """The friction coefficient of a run's contacts: ``[run_contact] friction`` where set, else ``grains.friction``."""
+    rc = sc.run_contact
+    return float(sc.grains.friction if rc.friction is None else rc.friction)
+
+
+#: the pair contacts' normal and tangential force magnitudes (N), one row per contact (the ``sliding`` compute)
+SLIDING_COMPUTE = "compute slide all pair/local force p4 cutoff radius"
+
+
+def sliding_fraction(forces: np.ndarray, friction: float, rtol: float = 1e-6) -> float:
+    """Fraction of loaded pair contacts at the Coulomb limit, |F_t| >= mu |F_n|.
+
+    Parameters
+    ----------
+    forces : ndarray, shape (n, 2)
+        Per contact, the normal force magnitude and the tangential force
+        magnitude, N (:data:`SLIDING_COMPUTE`: ``force`` and the pair
+        style's 4th extra quantity, |F_t|, for ``granular`` and
+        ``gran/hertz/history`` alike).  Both styles cap |F_t| at mu times the
+        normal force LAMMPS reports, damping included, so a sliding contact
+        sits on the limit to rounding.
+    friction : float
+        mu.
+    rtol : float
+        Relative tolerance of "on the limit".
+
+    Returns
+    -------
+    float
+        Sliding contacts over contacts with a positive normal force; 0 without one (nothing slides).
+    """
+    f = np.asarray(forces, dtype=float).reshape(-1, 2)
+    loaded = f[:, 0] > 0
+    if not loaded.any():
+        return 0.0
+    return float(np.mean(f[loaded, 1] >= (1 - rtol) * friction * f[loaded, 0]))

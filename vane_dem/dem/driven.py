@@ -37,9 +37,9 @@ from ..errors import InputError, RunError
 from ..scene import Scene, sample_count, sample_steps, timestep, vane_mass_inertia
 from . import drive, observers
 from .checkpoint import Start, checkpoint_dir, resume_plan
-from .contact import contact_variables
+from .contact import SLIDING_COMPUTE, contact_variables, run_friction, sliding_fraction
 from .packing import Packing, cache_dir, cached_packing, prepare
-from .profile import Lammps, check_log_path, mpi_rank
+from .profile import Lammps, check_log_path, mpi_rank, mpi_size
 from .templates import RECORD, RESUME, RUN, STAGE, Formula
 
 
@@ -124,6 +124,9 @@ class VaneRun:
         self.formula = drive.torque_formula(sc)
         self.start = self._load(start)
         RECORD.run(lmp, {"T": Formula(self.formula), "nsample": self.nsample, "tip": self.start.tip})
+        self.friction = run_friction(sc)
+        if sc.sampling.sliding:  # only where asked: LAMMPS then visits every pair once more per sample
+            lmp.command(SLIDING_COMPUTE)
         self.dump_path = self._open_dump()
         self.done, self.step = self.start.samples, self.start.step
         self.alpha, self.prev_raw = self.start.alpha, self.start.prev_raw
@@ -232,6 +235,8 @@ class VaneRun:
             "kinetic_energy": float(th["c_kg"] + th["c_rg"]) if self.n_grains else 0.0, "coordination": zm,
             "wall_time": time.perf_counter() - self.wall0,
         }
+        if sc.sampling.sliding:
+            row["sliding_fraction"] = sliding_fraction(lmp.local_array("slide", 2), self.friction)
         self.done += 1
         # a few hundred nanoseconds per sample: cheap enough to keep in production
         t3 = time.perf_counter()
@@ -326,6 +331,9 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         and its status says ``failed: ...``.
     """
     out = Path(out_path)
+    if sc.sampling.sliding and mpi_size() > 1:
+        raise InputError("sampling.sliding", "true", f"needs one MPI rank (each rank holds its own contacts; "
+                                                     f"{mpi_size()} here): run it without mpiexec, or set it false")
     try:
         storage.check_writable(out)
     except OSError as exc:

@@ -68,7 +68,14 @@ COLUMN_DOC = {
     "kinetic_energy": "translational + rotational kinetic energy of the grains",
     "coordination": "mean number of contacts per grain (pair contacts, walls excluded)",
     "wall_time": "wall-clock time since the first chunk started (cost measurements)",
+    "sliding_fraction": "fraction of loaded pair contacts at the Coulomb limit at the sample instant "
+                        "(sampling.sliding only)",
 }
+
+
+def columns(sc) -> dict[str, str]:
+    """The record's columns and units for this scene: :data:`COLUMNS`, and ``sliding_fraction`` where asked."""
+    return {**COLUMNS, "sliding_fraction": "1"} if sc.sampling.sliding else dict(COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -148,7 +155,7 @@ class Recorder(Observer):
                 "resumes": resumes, "scene": meta["scene"], "derived": meta["derived"], "run": meta["run"]})
             self.writer.truncate(start.samples)
         else:
-            self.writer = storage.RecordWriter(run.out, kind="dem_run", columns=COLUMNS, meta=self.meta(run),
+            self.writer = storage.RecordWriter(run.out, kind="dem_run", columns=columns(run.sc), meta=self.meta(run),
                                                overwrite=overwrite)
 
     @staticmethod
@@ -161,7 +168,7 @@ class Recorder(Observer):
             "provenance": provenance.collect(scene=run.sc, lammps_version=run.lmp.version(), mpi_ranks=run.lmp.nprocs),
             "seed": sc.seed,
             "packing": run.packing.stats,
-            "columns": COLUMN_DOC,
+            "columns": {k: v for k, v in COLUMN_DOC.items() if k in columns(sc)},
             "torque_formula": run.formula,
             "run": {"dt": run.dt, "steps_per_sample": run.nsample, "n_samples": run.n_samples,
                     "tip_atom": run.start.tip, "checkpoint_every_samples": sc.checkpoint_samples},

@@ -88,6 +88,14 @@ def mpi_rank() -> int:
     return 0
 
 
+def mpi_size() -> int:
+    """The number of MPI ranks, known before LAMMPS starts (1 when serial)."""
+    for var in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
+        if var in os.environ:
+            return int(os.environ[var])
+    return 1
+
+
 def explain(msg: str, sc: Scene) -> str:
     """A LAMMPS error message turned into one line that says which scene field to change."""
     msg = " ".join(msg.split())
@@ -194,6 +202,16 @@ class Lammps:
         r = np.ctypeslib.as_array(self.lmp.gather_atoms("radius", 1, 1)).copy()
         t = np.ctypeslib.as_array(self.lmp.gather_atoms("type", 0, 1)).copy()
         return x, r, t
+
+    def local_array(self, compute_id: str, columns: int) -> np.ndarray:
+        """A local compute's array on this rank, (rows, columns), evaluated now (a copy)."""
+        from lammps import LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
+
+        try:
+            a = self.lmp.numpy.extract_compute(compute_id, LMP_STYLE_LOCAL, LMP_TYPE_ARRAY)
+        except Exception as exc:
+            raise RunError(explain(str(exc), self.sc)) from None
+        return np.zeros((0, columns)) if a is None else np.array(a, dtype=float).reshape(-1, columns)
 
     def natoms(self) -> int:
         """Number of atoms in the box."""

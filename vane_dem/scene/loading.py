@@ -16,7 +16,7 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -371,6 +371,20 @@ def _defaults(section: str) -> dict[str, Any] | None:
         return None
 
 
+def _field_defaults(section: str) -> dict[str, Any]:
+    """The defaults of a section's fields that have one, as JSON data."""
+    cls = SECTIONS.get(section)
+    if cls is None:
+        return {}
+    out = {}
+    for f in fields(cls):
+        if f.default is not MISSING:
+            out[f.name] = _jsonable(f.default)
+        elif f.default_factory is not MISSING:
+            out[f.name] = _jsonable(f.default_factory())
+    return json.loads(json.dumps(out))
+
+
 def differences(a: Scene | Mapping[str, Any], b: Scene | Mapping[str, Any]) -> list[str]:
     """Dotted names of the fields in which two scenes differ (``[]``: the same scene).
 
@@ -381,11 +395,12 @@ def differences(a: Scene | Mapping[str, Any], b: Scene | Mapping[str, Any]) -> l
     da, db = (json.loads(json.dumps(x.to_dict() if isinstance(x, Scene) else x, sort_keys=True)) for x in (a, b))
     out = []
     for sec in sorted(set(da) | set(db)):
-        # a record written before a section existed holds that section's defaults
+        # a record written before a section, or a field, existed holds its defaults
         default = _defaults(sec)
         va, vb = da.get(sec, default), db.get(sec, default)
         if isinstance(va, dict) and isinstance(vb, dict):
-            out += [f"{sec}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k) != vb.get(k)]
+            fd = _field_defaults(sec)
+            out += [f"{sec}.{k}" for k in sorted(set(va) | set(vb)) if va.get(k, fd.get(k)) != vb.get(k, fd.get(k))]
         elif va != vb:
             out.append(sec)
     return out

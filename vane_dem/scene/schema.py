@@ -105,6 +105,8 @@ class Protocol:
 class Sampling:
     interval: float = _f("float", unit="s", doc="time between recorded samples")
     dump_interval: float = _f("float", 0.0, unit="s", doc="trajectory dump interval (0: no dumps)")
+    sliding: bool = _f("bool", False, doc="record the fraction of pair contacts at the Coulomb limit at each sample "
+                                          "(one MPI rank)")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,61 @@
+"""The fraction of contacts at the Coulomb limit (sampling.sliding): known answers and the friction's ordering."""
+
+import numpy as np
+import pytest
+
+from vane_dem import dem, scene, storage
+from vane_dem.dem.contact import sliding_fraction
+from vane_dem.errors import InputError
+
+
+def test_sliding_fraction_counts_loaded_contacts_on_the_limit():
+    mu = 0.5
+    forces = np.array([[2.0, 1.0],             # on the limit: slides
+                       [2.0, 1.0 - 1e-9],      # on it to rounding: slides
+                       [2.0, 0.9],             # stuck
+                       [0.0, 0.0],             # touching, unloaded: not counted
+                       [1.0, 0.1]])            # stuck
+    assert sliding_fraction(forces, mu) == pytest.approx(2 / 4)
+    assert sliding_fraction(np.zeros((0, 2)), mu) == 0.0
+
+
+def _run(tmp_path, name, **over):
+    sc = scene.load_scene("tiny", {"sampling.sliding": True, "protocol.t_w": 0.005, **over})
+    rec = storage.read_record(dem.run(sc, tmp_path / f"{name}.h5"))
+    assert rec.status == "complete"
+    return rec
+
+
+@pytest.mark.lammps
+def test_sliding_fraction_is_zero_without_sliding_and_grows_as_friction_falls(tmp_path):
+    base = _run(tmp_path, "base")
+    stuck = _run(tmp_path, "stuck", **{"run_contact.friction": 1000.0})
+    slippery = _run(tmp_path, "slippery", **{"run_contact.friction": 0.05})
+    assert base.units["sliding_fraction"] == "1" and "sliding_fraction" in base.meta["columns"]
+    assert np.all(stuck["sliding_fraction"] == 0.0)  # the no-sliding control: no contact reaches mu |F_n|
+    f0, f1 = base["sliding_fraction"], slippery["sliding_fraction"]
+    assert np.all((0 <= f0) & (f0 <= 1)) and f0.max() > 0
+    assert np.median(f1) > 3 * np.median(f0)  # a tenth of the friction: many more contacts on the limit
+
+
+@pytest.mark.lammps
+def test_a_run_without_sliding_records_no_such_column(tmp_path):
+    sc = scene.load_scene("tiny", {"protocol.t_w": 0.002})
+    rec = storage.read_record(dem.run(sc, tmp_path / "plain.h5"))
+    assert "sliding_fraction" not in rec.timeseries and "sliding_fraction" not in rec.meta["columns"]
+
+
+def test_sliding_under_mpi_is_refused_before_any_work(tmp_path, monkeypatch):
+    monkeypatch.setenv("PMI_SIZE", "2")
+    sc = scene.load_scene("tiny", {"sampling.sliding": True})
+    with pytest.raises(InputError, match="sampling.sliding.*one MPI rank"):
+        dem.run(sc, tmp_path / "x.h5")
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_a_record_from_before_a_field_existed_is_the_same_scene():
+    sc = scene.load_scene("tiny")
+    old = sc.to_dict()
+    del old["sampling"]["sliding"]
+    assert scene.differences(sc, old) == []
+    assert scene.differences(scene.load_scene("tiny", {"sampling.sliding": True}), old) == ["sampling.sliding"]
