@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vane_dem import study
+from vane_dem import storage, study
 from vane_dem.analysis import replicas as rp
 from vane_dem.scene import parse_override
 
@@ -123,13 +123,14 @@ def table(rows: list[dict]) -> str:
            "Written by `analysis/drift_origin.py` from each variant's `summary.json`; q and p are the",
            "within-replica exponents of the strain per cycle in delta and of gamma_dot_inf in omega (the",
            "letter: 1 and 1).", "",
-           "| group | variant | replicas | q | p | no_threshold | fraction drifting per point |",
-           "|---|---|---|---|---|---|---|"]
+           "| group | variant | replicas | run core-h | q | p | no_threshold | fraction drifting per point |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         vd = r["verdict"]
         frac = "; ".join(f"{p['delta_level']:g}@{p['freq']:g} Hz: {_num(p['fraction_drifting'])} "
                          f"{_interval(p['fraction_drifting_ci'])}" for p in r["points"])
-        out.append(f"| {r['group']} | {r['variant']} | {r['replicas']} | "
+        core = r.get("core_seconds", {}).get("total")
+        out.append(f"| {r['group']} | {r['variant']} | {r['replicas']} | {_num(core / 3600 if core else None)} | "
                    f"{_num(vd['delta_exponent']['estimate'])} {_interval(vd['delta_exponent']['ci'])} "
                    f"({vd['delta_exponent']['status']}) | "
                    f"{_num(vd['omega_exponent']['estimate'])} {_interval(vd['omega_exponent']['ci'])} "
@@ -225,13 +226,24 @@ def paired_table(rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
+def core_seconds(study_dir: Path) -> dict[str, float]:
+    """Core-seconds a variant's runs took: each DEM record's last wall time (one core per run), by kind of run."""
+    out = {"ramp": 0.0, "creep": 0.0, "mod": 0.0}
+    for f in sorted((study_dir / "replicas").glob("r*/runs/*.h5")):
+        kind = f.stem.split("_", 1)[0]
+        wall = storage.read_record(f).timeseries.get("wall_time")  # records from a runner hook may lack it
+        if kind in out and wall is not None and len(wall):
+            out[kind] += float(wall[-1])
+    return out | {"total": sum(out.values())}
+
+
 def collect(out: Path, variants: list[Variant]) -> list[dict]:
     """The rows of every variant whose summary exists."""
     rows = []
     for v in variants:
         f = folder(out, v) / "summary.json"
         if f.is_file():
-            rows.append(row(v, json.loads(f.read_text())))
+            rows.append(row(v, json.loads(f.read_text())) | {"core_seconds": core_seconds(folder(out, v))})
     return rows
 
 

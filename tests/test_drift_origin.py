@@ -36,6 +36,8 @@ def test_models_sweep_table_and_resume(tmp_path):
     assert "| models | linear_history | 3 |" in md and "0.04 @ 80 Hz" in md
     saved = json.loads((tmp_path / "table.json").read_text())
     assert saved["variants"] == rows
+    cs = rows[1]["core_seconds"]  # every DEM record's wall time by kind of run: the synthetic ones keep none
+    assert set(cs) == {"ramp", "creep", "mod", "total"} and cs["total"] == 0.0
     # paired on the same packings: the synthetic DEM gives the twin runs the same record, so nothing changes
     (pair,) = saved["paired"]
     assert pair["variant"] == "linear_history" and pair["sigma_Y_ratio"]["estimate"] == 1.0
