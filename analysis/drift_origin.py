@@ -163,8 +163,57 @@ def replica_runs(study_dir: Path) -> dict[tuple[int, float, float], dict]:
             g = r["gamma_dot_inf"]
             out[(r["replica"], p["delta_level"], p["freq"])] = {
                 "sigma_Y": sigma_Y.get(r["replica"]), "state": r["state"],
-                "strain_per_cycle": None if g is None else g / p["freq"]}
+                "strain_per_cycle": None if g is None else g / p["freq"], "excess": r.get("excess")}
     return out
+
+
+def amplitude_steps(study_dir: Path, freq: float = 40.0) -> list[dict]:
+    """Within each replica, how fast the drift grows from one amplitude to the next (at ``freq``).
+
+    Between amplitudes d1 < d2 the local exponent is log(g2 / g1) / log(d2 / d1),
+    g the runs' own drifts (as the study's q), where both are positive.  Its
+    lower bound comes from the excess drifts (a run's drift less its
+    replica's hold's, 1/s, with the run's interval): log(lo2 / hi1) /
+    log(d2 / d1) where the interval of e2 is above zero -- the part of the
+    drift that the modulation adds grows at least that fast, unless one of
+    the two intervals misses its run's drift.  The letter's secular drift
+    has exponent 1 at every step.
+    """
+    runs = replica_runs(study_dir)
+    out = []
+    for rep in sorted({k[0] for k in runs}):
+        levels = sorted(k[1] for k in runs if k[0] == rep and k[2] == freq)
+        for d1, d2 in zip(levels, levels[1:]):
+            r1, r2 = runs[(rep, d1, freq)], runs[(rep, d2, freq)]
+            e1, e2, g1, g2 = r1["excess"], r2["excess"], r1["strain_per_cycle"], r2["strain_per_cycle"]
+            if not e1 or not e2 or None in e1 or None in e2 or g1 is None or g2 is None:
+                continue
+            span = math.log(d2 / d1)
+            est = math.log(g2 / g1) / span if g1 > 0 and g2 > 0 else None
+            low = math.log(e2[1] / e1[2]) / span if e2[1] > 0 and e1[2] > 0 else None
+            out.append({"replica": rep, "delta_levels": [d1, d2], "freq": freq, "excess": [e1, e2],
+                        "exponent": est, "exponent_lower_bound": low})
+    return out
+
+
+def steps_table(name: str, steps: list[dict]) -> str:
+    """The Markdown table of :func:`amplitude_steps` for one variant."""
+    if not steps:
+        return ""
+    pairs = sorted({tuple(s["delta_levels"]) for s in steps})
+    reps = sorted({s["replica"] for s in steps})
+    by = {(s["replica"], tuple(s["delta_levels"])): s for s in steps}
+    out = ["", f"`{name}`: local exponent of the drift in delta between neighbouring amplitudes at "
+           f"{steps[0]['freq']:g} Hz, per replica: estimate from the runs' drifts (lower bound from the intervals of "
+           "their excess over the hold; - where the larger amplitude's excess is not above zero). The letter: 1.", "",
+           "| replica | " + " | ".join(f"{a:g} -> {b:g}" for a, b in pairs) + " |", "|---|" + "---|" * len(pairs)]
+    for rep in reps:
+        cells = []
+        for pr in pairs:
+            s_ = by.get((rep, pr))
+            cells.append("-" if s_ is None else f"{_num(s_['exponent'])} (>= {_num(s_['exponent_lower_bound'])})")
+        out.append(f"| r{rep:02d} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
 
 
 def paired(out: Path, variants: list[Variant], reference: str = "mindlin") -> list[dict]:
@@ -251,8 +300,10 @@ def write_table(out: Path, variants: list[Variant]) -> list[dict]:
     rows = collect(out, variants)
     pairs = paired(out, [v for v in VARIANTS if v.group == "models"])
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table.json").write_text(json.dumps({"variants": rows, "paired": pairs}, indent=1))
-    (out / "table.md").write_text(table(rows) + paired_table(pairs))
+    steps = {r["variant"]: amplitude_steps(folder(out, v)) for r, v in zip(rows, [v for v in variants
+                                                                                if (folder(out, v) / "summary.json").is_file()])}
+    (out / "table.json").write_text(json.dumps({"variants": rows, "paired": pairs, "amplitude_steps": steps}, indent=1))
+    (out / "table.md").write_text(table(rows) + paired_table(pairs) + "".join(steps_table(n, st) for n, st in steps.items()))
     return rows
 
 

@@ -48,5 +48,13 @@ def test_models_sweep_table_and_resume(tmp_path):
         assert p["states"] == p["reference_states"] and "drifting" in p["states"]  # the study's own states
         assert set(p["states"]) <= {"drifting", "undecided"}  # nothing arrests in the letter's model
     assert "Paired against `mindlin`" in md and " / " in md
+    # within each replica the letter's model drifts in proportion to delta: local exponent ~1 from 0.02 to 0.04
+    steps = saved["amplitude_steps"]["mindlin"]
+    assert [s_["delta_levels"] for s_ in steps] == [[0.02, 0.04]] * 3
+    for s_ in steps:
+        assert 0.8 < s_["exponent"] < 1.3
+        # the bound (from the excess over the hold) does not call the letter's model steep
+        assert s_["exponent_lower_bound"] is None or s_["exponent_lower_bound"] < 2
+    assert "`mindlin`: local exponent" in md and "0.02 -> 0.04" in md
     # the table is rebuilt from the summaries alone (what --table-only does after an interrupted sweep)
     assert drift_origin.write_table(tmp_path, variants) == rows
