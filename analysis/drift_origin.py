@@ -242,8 +242,12 @@ def paired(out: Path, variants: list[Variant], reference: str = "mindlin") -> li
             keys = [k for k in both if k[1:] == point]
             diffs = [runs[k]["strain_per_cycle"] - ref[k]["strain_per_cycle"] for k in keys
                      if runs[k]["strain_per_cycle"] is not None and ref[k]["strain_per_cycle"] is not None]
+            # where the reference's excess over its hold is resolved, the variant's is at most this share of it
+            bounds = [max(runs[k]["excess"][2], 0.0) / ref[k]["excess"][1] for k in keys
+                      if ref[k]["excess"] and runs[k]["excess"] and None not in ref[k]["excess"] + runs[k]["excess"]
+                      and ref[k]["excess"][1] > 0]
             row_["points"].append({
-                "delta_level": point[0], "freq": point[1], "n_pairs": len(diffs),
+                "delta_level": point[0], "freq": point[1], "n_pairs": len(diffs), "excess_ratio_bounds": bounds,
                 "states": [runs[k]["state"] for k in keys], "reference_states": [ref[k]["state"] for k in keys],
                 "strain_per_cycle_change": rp.replica_mean(diffs, what="paired change").as_dict(),
                 "reference_strain_per_cycle": rp.replica_mean(
@@ -260,9 +264,12 @@ def paired_table(rows: list[dict]) -> str:
     out = ["", f"Paired against `{rows[0]['reference']}` on the same packings: the change of the strain per cycle",
            "(variant minus reference, run by run; mean over replicas and its t interval) and both runs' states",
            "(a = arrested, d = drifting, u = undecided, f = flowing); sigma_Y ratio = the variant's threshold over",
-           "the reference's, per replica.", "",
-           "| variant | sigma_Y ratio | point | reference strain/cycle | change | states (variant / reference) |",
-           "|---|---|---|---|---|---|"]
+           "the reference's, per replica; excess ratio <= : where the reference's excess drift over its hold is",
+           "resolved, the variant's excess is at most this share of it (upper end of its interval over the lower end",
+           "of the reference's), per replica.", "",
+           "| variant | sigma_Y ratio | point | reference strain/cycle | change | states (variant / reference) "
+           "| excess ratio <= |",
+           "|---|---|---|---|---|---|---|"]
     for r in rows:
         sy = r["sigma_Y_ratio"]
         for i, p in enumerate(r["points"]):
@@ -271,7 +278,8 @@ def paired_table(rows: list[dict]) -> str:
             out.append(f"| {r['variant'] if i == 0 else ''} | "
                        f"{(_num(sy['estimate']) + ' ' + _interval((sy['lo'], sy['hi']))) if i == 0 else ''} | "
                        f"{p['delta_level']:g} @ {p['freq']:g} Hz | {_num(rf['estimate'])} {_interval((rf['lo'], rf['hi']))} | "
-                       f"{_num(ch['estimate'])} {_interval((ch['lo'], ch['hi']))} | {st} |")
+                       f"{_num(ch['estimate'])} {_interval((ch['lo'], ch['hi']))} | {st} | "
+                       f"{', '.join(_num(b) for b in p['excess_ratio_bounds']) or '-'} |")
     return "\n".join(out) + "\n"
 
 

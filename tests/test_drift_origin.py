@@ -47,6 +47,8 @@ def test_models_sweep_table_and_resume(tmp_path):
         assert p["strain_per_cycle_change"]["estimate"] == 0.0 and p["reference_strain_per_cycle"]["estimate"] > 0
         assert p["states"] == p["reference_states"] and "drifting" in p["states"]  # the study's own states
         assert set(p["states"]) <= {"drifting", "undecided"}  # nothing arrests in the letter's model
+        # a twin's excess cannot be shown smaller than itself: each bound is hi / lo of one interval, >= 1
+        assert p["excess_ratio_bounds"] and all(b >= 1.0 for b in p["excess_ratio_bounds"])
     assert "Paired against `mindlin`" in md and " / " in md
     # within each replica the letter's model drifts in proportion to delta: local exponent ~1 from 0.02 to 0.04
     steps = saved["amplitude_steps"]["mindlin"]
