@@ -4,7 +4,7 @@ Usage::
 
     python analysis/drift_origin.py [--groups models,size,stiffness,timestep] [--only NAME,...]
                                     [--replicas N] [--workers N | --scheduler ADDRESS]
-                                    [--out analysis/drift_origin] [--set KEY=VALUE ...] [--table-only]
+                                    [--out DIR] [--set KEY=VALUE ...] [--table-only] [--keep DEST]
 
 Every *variant* is one replicated study of the ``letter`` scene (its cell, its
 replica seeds, its threshold ramp per replica) at one stress level,
@@ -351,6 +351,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(HERE / "drift_origin"))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene or study.* override")
     ap.add_argument("--table-only", action="store_true", help="only rewrite the table from the summaries")
+    ap.add_argument("--keep", metavar="DEST", help="copy the table and each variant's summaries and reports (not its "
+                                                   "records) to DEST, e.g. analysis/drift_origin")
     a = ap.parse_args(argv)
     variants = select(a.groups.split(","), a.only.split(",") if a.only else None)
     extra = dict(parse_override(item) for item in a.set)  # the CLI's own --set syntax and refusal
@@ -361,8 +363,25 @@ def main(argv: list[str] | None = None) -> int:
         write_table(out, variants)
     else:
         sweep(variants, out, extra=extra, workers=a.workers, scheduler=a.scheduler)
+    if a.keep:
+        keep_products(out, Path(a.keep), variants)
     sys.stdout.write((out / "table.md").read_text())
     return 0
+
+
+def keep_products(out: Path, dest: Path, variants: list[Variant]) -> None:
+    """Copy what the repository keeps of a sweep (as ``analysis/letter.py`` does for the letter study)."""
+    import shutil
+
+    from letter import keep
+
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("table.md", "table.json"):
+        shutil.copy2(out / name, dest / name)
+    for v in variants:
+        if (folder(out, v) / "summary.json").is_file():
+            (folder(dest, v) / "replicas").mkdir(parents=True, exist_ok=True)
+            keep(folder(out, v), folder(dest, v))
 
 
 if __name__ == "__main__":

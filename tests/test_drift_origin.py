@@ -58,5 +58,11 @@ def test_models_sweep_table_and_resume(tmp_path):
         # the bound (from the excess over the hold) does not call the letter's model steep
         assert s_["exponent_lower_bound"] is None or s_["exponent_lower_bound"] < 2
     assert "`mindlin`: local exponent" in md and "0.02 -> 0.04" in md
+    # what the repository keeps: the table, each variant's summaries and reports, no records
+    drift_origin.keep_products(tmp_path, tmp_path / "kept", variants)
+    kept = tmp_path / "kept"
+    assert (kept / "table.md").read_text() == md
+    assert (kept / "models" / "linear_history" / "replicas" / "r02" / "summary.json").is_file()
+    assert not list(kept.rglob("*.h5"))
     # the table is rebuilt from the summaries alone (what --table-only does after an interrupted sweep)
     assert drift_origin.write_table(tmp_path, variants) == rows
