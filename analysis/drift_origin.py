@@ -101,6 +101,10 @@ def _interval(ci) -> str:
     return "-" if not ci or ci[0] is None or math.isnan(ci[0]) else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
 
 
+def _ratio(iv) -> str:
+    return "-" if not iv else f"{_num(iv['estimate'])} {_interval((iv['lo'], iv['hi']))} (n = {iv['n']})"
+
+
 def _num(x) -> str:
     return "-" if x is None or math.isnan(x) else f"{x:.3g}"
 
@@ -246,8 +250,12 @@ def paired(out: Path, variants: list[Variant], reference: str = "mindlin") -> li
             bounds = [max(runs[k]["excess"][2], 0.0) / ref[k]["excess"][1] for k in keys
                       if ref[k]["excess"] and runs[k]["excess"] and None not in ref[k]["excess"] + runs[k]["excess"]
                       and ref[k]["excess"][1] > 0]
+            # the drifts' ratio run by run, where both drift forward: a geometric mean over replicas
+            ratios = [runs[k]["strain_per_cycle"] / ref[k]["strain_per_cycle"] for k in keys
+                      if (runs[k]["strain_per_cycle"] or 0) > 0 and (ref[k]["strain_per_cycle"] or 0) > 0]
             row_["points"].append({
                 "delta_level": point[0], "freq": point[1], "n_pairs": len(diffs), "excess_ratio_bounds": bounds,
+                "drift_ratio": rp.geometric_mean(ratios).as_dict() if ratios else None,
                 "states": [runs[k]["state"] for k in keys], "reference_states": [ref[k]["state"] for k in keys],
                 "strain_per_cycle_change": rp.replica_mean(diffs, what="paired change").as_dict(),
                 "reference_strain_per_cycle": rp.replica_mean(
@@ -266,10 +274,11 @@ def paired_table(rows: list[dict]) -> str:
            "(a = arrested, d = drifting, u = undecided, f = flowing); sigma_Y ratio = the variant's threshold over",
            "the reference's, per replica; excess ratio <= : where the reference's excess drift over its hold is",
            "resolved, the variant's excess is at most this share of it (upper end of its interval over the lower end",
-           "of the reference's), per replica.", "",
+           "of the reference's), per replica; drift ratio: the variant's drift over its twin's, geometric mean over",
+           "the replicas where both drift forward, t interval of the logs.", "",
            "| variant | sigma_Y ratio | point | reference strain/cycle | change | states (variant / reference) "
-           "| excess ratio <= |",
-           "|---|---|---|---|---|---|---|"]
+           "| excess ratio <= | drift ratio |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         sy = r["sigma_Y_ratio"]
         for i, p in enumerate(r["points"]):
@@ -279,7 +288,8 @@ def paired_table(rows: list[dict]) -> str:
                        f"{(_num(sy['estimate']) + ' ' + _interval((sy['lo'], sy['hi']))) if i == 0 else ''} | "
                        f"{p['delta_level']:g} @ {p['freq']:g} Hz | {_num(rf['estimate'])} {_interval((rf['lo'], rf['hi']))} | "
                        f"{_num(ch['estimate'])} {_interval((ch['lo'], ch['hi']))} | {st} | "
-                       f"{', '.join(_num(b) for b in p['excess_ratio_bounds']) or '-'} |")
+                       f"{', '.join(_num(b) for b in p['excess_ratio_bounds']) or '-'} | "
+                       f"{_ratio(p['drift_ratio'])} |")
     return "\n".join(out) + "\n"
 
 

@@ -49,6 +49,7 @@ def test_models_sweep_table_and_resume(tmp_path):
         assert set(p["states"]) <= {"drifting", "undecided"}  # nothing arrests in the letter's model
         # a twin's excess cannot be shown smaller than itself: each bound is hi / lo of one interval, >= 1
         assert p["excess_ratio_bounds"] and all(b >= 1.0 for b in p["excess_ratio_bounds"])
+        assert p["drift_ratio"]["estimate"] == 1.0 and p["drift_ratio"]["n"] == 3  # twins drift alike
     assert "Paired against `mindlin`" in md and " / " in md
     # within each replica the letter's model drifts in proportion to delta: local exponent ~1 from 0.02 to 0.04
     steps = saved["amplitude_steps"]["mindlin"]
