@@ -34,7 +34,12 @@ token budget (``study.fit_evaluations = 20``).  After every study the script
 rewrites ``OUT/table.md`` and ``OUT/table.json`` from the summaries written so
 far: per variant the verdict's q, p and no_threshold entries, per point the
 fraction drifting (Wilson interval) and the strain per cycle over the drifting
-replicas (median, interval from their scatter), and the core-seconds spent.
+replicas (median, interval from their scatter), and the run core-hours; per
+replica the local exponent of the drift between neighbouring amplitudes
+(:func:`amplitude_steps`); and each model of the ``models`` group paired
+against ``mindlin`` run by run on the same packings (:func:`paired`).
+``--keep DEST`` copies the table and each variant's summaries and reports
+(not its records) into the repository.
 """
 
 from __future__ import annotations
