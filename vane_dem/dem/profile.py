@@ -80,20 +80,22 @@ def check_log_path(path: str | os.PathLike) -> Path:
     return path
 
 
-def mpi_rank() -> int:
-    """This process's MPI rank, known before LAMMPS starts (0 when serial)."""
-    for var in ("PMI_RANK", "OMPI_COMM_WORLD_RANK"):
+def _launcher(name: str, serial: int) -> int:
+    """What the MPI launcher (MPICH's PMI, or Open MPI) tells this process, before LAMMPS starts."""
+    for var in (f"PMI_{name}", f"OMPI_COMM_WORLD_{name}"):
         if var in os.environ:
             return int(os.environ[var])
-    return 0
+    return serial
+
+
+def mpi_rank() -> int:
+    """This process's MPI rank, known before LAMMPS starts (0 when serial)."""
+    return _launcher("RANK", 0)
 
 
 def mpi_size() -> int:
     """The number of MPI ranks, known before LAMMPS starts (1 when serial)."""
-    for var in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
-        if var in os.environ:
-            return int(os.environ[var])
-    return 1
+    return _launcher("SIZE", 1)
 
 
 def explain(msg: str, sc: Scene) -> str:

@@ -365,10 +365,8 @@ def _defaults(section: str) -> dict[str, Any] | None:
     cls = SECTIONS.get(section)
     if cls is None:
         return None
-    try:
-        return json.loads(json.dumps({f.name: _jsonable(getattr(cls(), f.name)) for f in fields(cls)}))
-    except TypeError:  # a required field
-        return None
+    fd = _field_defaults(section)
+    return fd if len(fd) == len(fields(cls)) else None  # else a required field
 
 
 def _field_defaults(section: str) -> dict[str, Any]:

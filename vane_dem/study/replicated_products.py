@@ -51,10 +51,6 @@ def _median(vals: list[float]) -> float | None:
     return float(np.median(vals)) if vals else None
 
 
-def _finite_or_none(x: float) -> float | None:
-    return float(x) if x is not None and math.isfinite(x) else None
-
-
 def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
     """One point over replicas: the single-packing keys at replica level, and the replica statistics."""
     runs = [r for r in agg.runs if (r.level, r.delta_key, r.freq) == (ps.level, ps.delta_key, ps.freq)]
@@ -81,9 +77,9 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
         "T_obs_periods": _median([observation_periods(r.sigma_D, r.delta) for r in runs]),
         # every run's own state, so that a reader can pair runs across studies on the same packings
         "runs": [{"replica": r.replica, "state": r.state.state, "why": r.state.why,
-                  "gamma_dot_inf": _finite_or_none(r.gamma_dot_inf),
-                  "excess": [_finite_or_none(v) for v in (r.state.excess.estimate, r.state.excess.lo,
-                                                          r.state.excess.hi)]} for r in runs],
+                  "gamma_dot_inf": finite_or_none(float(r.gamma_dot_inf)),
+                  "excess": finite_or_none([float(r.state.excess.estimate), float(r.state.excess.lo),
+                                            float(r.state.excess.hi)])} for r in runs],
         "units": {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
                   "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
                   "periods": "1", "T_obs_periods": "1", "runs.gamma_dot_inf": "1/s", "runs.excess": "1/s"},
