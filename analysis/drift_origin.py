@@ -23,7 +23,14 @@ most per core-hour:
   and fill height scaled alike (460, ~1,550 and ~3,700 grains);
 * ``stiffness``: Young's modulus 1e6, 1e7 (the default) and 1e8 Pa (stiffness
   number ~2e3, 1e4, 5e4 at the vane; the time step follows);
-* ``timestep``: ``numerics.dt_fraction`` 0.10, 0.15 and 0.25 (the default).
+* ``timestep``: ``numerics.dt_fraction`` 0.10, 0.15 and 0.25 (the default);
+* ``mechanism``: what goes with the drift (``analysis/drift_mechanism.py``
+  reads them): ``mindlin_dumps``, the default law's amplitudes at 40 Hz with
+  the grains dumped once a period (a dump does not change the run: the same
+  records as ``models/mindlin``), and ``hertz_history``, the same with
+  ``pair_style gran/hertz/history`` (its own packings) and the share of
+  sliding contacts recorded, which this LAMMPS can observe only with that
+  pair style (``sampling.sliding``).
 
 Each study goes to ``OUT/<group>/<variant>/`` through
 :func:`vane_dem.study.run_study`: locally on ``--workers`` processes or on a Dask
@@ -78,6 +85,10 @@ def _scaled(s: float) -> dict[str, Any]:
             "vane.H0": f"{2 * s:g} d", "vane.depth": f"{3 * s:g} d", "grains.fill_height": f"{7 * s:g} d"}
 
 
+#: the ``mechanism`` group's additions: the amplitudes at 40 Hz, the grains dumped once a period (stroboscopic D2min)
+EVENTS = {"study.points": [p for p in POINTS if p[1] == 40.0], "sampling.dump_interval": 1 / 40.0,
+          "study.events_lag": 1}
+
 VARIANTS = (
     [Variant("models", m.replace("/", "_"), {"run_contact.tangential": m})
      for m in ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force", "linear_history")]
@@ -85,8 +96,11 @@ VARIANTS = (
     + [Variant("size", f"R0_{r}d", _scaled(r / 2)) for r in (2, 3, 4)]
     + [Variant("stiffness", f"E_{e:.0e}", {"grains.youngs_modulus": e}) for e in (1e6, 1e7, 1e8)]
     + [Variant("timestep", f"dt_{f:g}", {"numerics.dt_fraction": f}) for f in (0.10, 0.15, 0.25)]
+    + [Variant("mechanism", "mindlin_dumps", {**EVENTS}),
+       Variant("mechanism", "hertz_history", {**EVENTS, "grains.pair_style": "gran/hertz/history",
+                                              "sampling.sliding": True})]
 )
-GROUPS = ("models", "size", "stiffness", "timestep")
+GROUPS = ("models", "size", "stiffness", "timestep", "mechanism")
 
 
 def folder(out: Path, v: Variant) -> Path:
@@ -131,19 +145,22 @@ def table(rows: list[dict]) -> str:
     out = ["# Drift origin: the sweep so far", "",
            "Written by `analysis/drift_origin.py` from each variant's `summary.json`; q and p are the",
            "within-replica exponents of the strain per cycle in delta and of gamma_dot_inf in omega (the",
-           "letter: 1 and 1).", "",
-           "| group | variant | replicas | run core-h | q | p | no_threshold | fraction drifting per point |",
-           "|---|---|---|---|---|---|---|---|"]
+           "letter: 1 and 1); amplitude bracket: [largest delta/sigma0 at 40 Hz where every replica is arrested,",
+           "smallest where one creeps beyond its hold] (- : no such amplitude).", "",
+           "| group | variant | replicas | run core-h | q | p | no_threshold | amplitude bracket | fraction drifting per point |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         vd = r["verdict"]
         frac = "; ".join(f"{p['delta_level']:g}@{p['freq']:g} Hz: {_num(p['fraction_drifting'])} "
                          f"{_interval(p['fraction_drifting_ci'])}" for p in r["points"])
         core = r.get("core_seconds", {}).get("total")
+        br = r.get("amplitude_threshold", {}).get("bracket", [None, None])
         out.append(f"| {r['group']} | {r['variant']} | {r['replicas']} | {_num(core / 3600 if core else None)} | "
                    f"{_num(vd['delta_exponent']['estimate'])} {_interval(vd['delta_exponent']['ci'])} "
                    f"({vd['delta_exponent']['status']}) | "
                    f"{_num(vd['omega_exponent']['estimate'])} {_interval(vd['omega_exponent']['ci'])} "
-                   f"({vd['omega_exponent']['status']}) | {vd['no_threshold']['status']} | {frac} |")
+                   f"({vd['omega_exponent']['status']}) | {vd['no_threshold']['status']} | "
+                   f"[{_num(br[0])}, {_num(br[1])}] | {frac} |")
     points = sorted({(p["delta_level"], p["freq"]) for r in rows for p in r["points"]}, key=lambda x: (x[1], x[0]))
     out += ["", "Strain per cycle over the drifting replicas (median and interval), per point:", "",
             "| group | variant | " + " | ".join(f"{d:g} @ {f:g} Hz" for d, f in points) + " |",
@@ -203,6 +220,32 @@ def amplitude_steps(study_dir: Path, freq: float = 40.0) -> list[dict]:
             out.append({"replica": rep, "delta_levels": [d1, d2], "freq": freq, "excess": [e1, e2],
                         "exponent": est, "exponent_lower_bound": low})
     return out
+
+
+def _beyond_hold(r: dict) -> bool:
+    """A run's excess over its hold is resolved above zero (its interval's lower end > 0)."""
+    return bool(r["excess"]) and None not in r["excess"] and r["excess"][1] > 0
+
+
+def amplitude_threshold(study_dir: Path, freq: float = 40.0) -> dict:
+    """Where in delta (at ``freq``) the drift begins, if it has a threshold: a bracket from the replicas' states.
+
+    Per amplitude, how many replicas creep beyond their hold and how many
+    are arrested (the study's states).  The bracket is [the largest
+    amplitude at which every replica is arrested, the smallest at which one
+    creeps beyond its hold]: a threshold amplitude, if there is one, lies in
+    it.  With no amplitude arresting every replica the lower end is None: no
+    threshold is shown (undecided runs neither show nor exclude one).
+    """
+    runs = replica_runs(study_dir)
+    per = []
+    for lv in sorted({k[1] for k in runs if k[2] == freq}):
+        at = [r for k, r in runs.items() if k[1] == lv and k[2] == freq]
+        per.append({"delta_level": lv, "n": len(at), "beyond_hold": sum(map(_beyond_hold, at)),
+                    "arrested": sum(r["state"] == "arrested" for r in at)})
+    lo = max((p["delta_level"] for p in per if p["n"] and p["arrested"] == p["n"]), default=None)
+    hi = min((p["delta_level"] for p in per if p["beyond_hold"]), default=None)
+    return {"freq": freq, "levels": per, "bracket": [lo, hi]}
 
 
 def steps_table(name: str, steps: list[dict]) -> str:
@@ -298,6 +341,110 @@ def paired_table(rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
+#: the variants that are the base scene itself: their study is the ``models`` group's ``mindlin``
+BASE_SCENE = {"E_1e+07", "R0_2d", "dt_0.25"}
+
+
+def study_of(out: Path, v: Variant) -> Path | None:
+    """The folder holding variant ``v``'s study (the base scene's variants read ``models/mindlin``), None if not run."""
+    d = folder(out, v)
+    if not (d / "summary.json").is_file() and v.name in BASE_SCENE:
+        d = out / "models" / "mindlin"
+    return d if (d / "summary.json").is_file() else None
+
+
+def _scene(study_dir: Path) -> dict:
+    """The scene of a study's runs, SI, as every record stores it."""
+    return storage.read_record(next((study_dir / "replicas").glob("r*/runs/ramp.h5"))).meta["scene"]
+
+
+def stiffness_number(study_dir: Path) -> float:
+    """kappa = (E/P)^(2/3), P = rho phi g h at the vane depth, of a study's runs (``vane_dem.study.accuracy``'s)."""
+    sc = _scene(study_dir)
+    g = sc["grains"]
+    return (g["youngs_modulus"] / (g["density"] * g["phi_nominal"] * sc["gravity"]["g"] * sc["vane"]["depth"])) ** (2 / 3)
+
+
+def vane_size(study_dir: Path) -> float:
+    """R0 / d of a study's runs."""
+    sc = _scene(study_dir)
+    return sc["vane"]["R0"] / sc["grains"]["diameter"]
+
+
+#: per trend group: the setting's name and how it is read, and where the letter sits on it
+TRENDS = {"stiffness": ("kappa", stiffness_number, 2e5), "size": ("R0/d", vane_size, 60.0)}
+
+
+def trend(out: Path, group: str, point: tuple[float, float] = (0.24, 40.0)) -> dict | None:
+    """The drift at one point across a group's settings: a power law over replicas, and its value at the letter's.
+
+    Per setting (the base scene's is the ``models`` group's ``mindlin``
+    study), the replicas whose run at ``point`` is drifting or undecided
+    (neither arrested nor flowing: those are other populations) with a
+    positive drift give a strain per cycle (gamma_dot_inf / f) and an
+    eta = sigma0 / gamma_dot_inf (Pa s).  Undecided runs are kept because at
+    the few replicas afforded the largest drifts are often the least steady
+    ones; how many creep beyond their hold (the interval of the excess above
+    zero) is counted alongside.
+    :func:`vane_dem.analysis.replicas.power_law` fits y = A x^b across the
+    settings, with intervals from each one's replica scatter (another E or
+    size is another packing: unpaired), and gives its value at the letter's
+    setting (:data:`TRENDS`: glass beads at the letter's depth, kappa ~ 2e5;
+    a vane of R0 ~ 60 d).  Also sigma_Y, the states and each setting's q.
+    """
+    label, x_of, at = TRENDS[group]
+    studies = {v.name: d for v in VARIANTS if v.group == group and (d := study_of(out, v)) is not None}
+    if len(studies) < 2:
+        return None
+    fraction = BASE["study.sigma0_fraction"][0]
+    strain, eta, sigma_Y, rows = {}, {}, {}, []
+    for name, d in studies.items():
+        x = x_of(d)
+        runs = {k[0]: r for k, r in replica_runs(d).items() if k[1:] == point}
+        moving = {rep: r for rep, r in runs.items()
+                  if r["state"] in ("drifting", "undecided") and (r["strain_per_cycle"] or 0) > 0}
+        beyond = [r for r in runs.values() if _beyond_hold(r)]
+        strain[x] = [r["strain_per_cycle"] for r in moving.values()]
+        eta[x] = [fraction * r["sigma_Y"] / (r["strain_per_cycle"] * point[1]) for r in moving.values()]
+        sigma_Y[x] = [r["sigma_Y"] for r in runs.values() if r["sigma_Y"]]
+        q = json.loads((d / "summary.json").read_text()).get("verdict", {}).get("delta_exponent", {})
+        rows.append({"variant": name, "study": str(d.relative_to(out)), "x": x, "n_replicas": len(runs),
+                     "n_used": len(moving), "n_beyond_hold": len(beyond), "states": [runs[k]["state"] for k in sorted(runs)],
+                     "strain_per_cycle": rp.replica_median(strain[x]).as_dict(),
+                     "sigma_Y": rp.replica_median(sigma_Y[x]).as_dict(),
+                     "q": {k: q.get(k) for k in ("estimate", "ci", "status")}})
+    return {"group": group, "x": label, "point": list(point), "at": at, "settings": sorted(rows, key=lambda r: r["x"]),
+            "strain_per_cycle": rp.power_law(strain, at=at).as_dict(), "eta": rp.power_law(eta, at=at).as_dict(),
+            "sigma_Y": rp.power_law(sigma_Y, at=at).as_dict()}
+
+
+def trend_table(st: dict | None) -> str:
+    """The Markdown of :func:`trend`."""
+    if not st:
+        return ""
+    d, f = st["point"]
+    x = st["x"]
+    out = ["", f"{st['group'].capitalize()} at delta/sigma0 = {d:g}, {f:g} Hz: per {x} the replicas used (drifting or "
+           "undecided, positive drift; how many creep beyond their hold), their strain per cycle (median, "
+           "order-statistic interval), sigma_Y and the study's q; the power "
+           f"law y = A ({x})^b across settings (t intervals from the replicas' scatter) and its value at {x} = "
+           f"{st['at']:g}.", "",
+           f"| variant | {x} | used (beyond hold) | states | strain/cycle | sigma_Y (Pa) | q |", "|---|---|---|---|---|---|---|"]
+    for r in st["settings"]:
+        sp, sy, q = r["strain_per_cycle"], r["sigma_Y"], r["q"]
+        out.append(f"| {r['variant']} | {r['x']:.3g} | {r['n_used']} ({r['n_beyond_hold']}) of {r['n_replicas']} | "
+                   f"{''.join(s[0] for s in r['states'])} | {_num(sp['estimate'])} {_interval((sp['lo'], sp['hi']))} | "
+                   f"{_num(sy['estimate'])} {_interval((sy['lo'], sy['hi']))} | "
+                   f"{_num(q['estimate'])} {_interval(q['ci'])} ({q['status']}) |")
+    out.append("")
+    for name, unit in (("strain_per_cycle", "1"), ("eta", "Pa s"), ("sigma_Y", "Pa")):
+        law = st[name]
+        b, a = law["exponent"], law["at"]
+        out.append(f"* {name}: b = {_num(b['estimate'])} {_interval((b['lo'], b['hi']))}; at {x} = {st['at']:g}: "
+                   f"{_num(a['estimate'])} {_interval((a['lo'], a['hi']))} {unit}")
+    return "\n".join(out) + "\n"
+
+
 def core_seconds(study_dir: Path) -> dict[str, float]:
     """Core-seconds a variant's runs took: each DEM record's last wall time (one core per run), by kind of run."""
     out = {"ramp": 0.0, "creep": 0.0, "mod": 0.0}
@@ -315,7 +462,8 @@ def collect(out: Path, variants: list[Variant]) -> list[dict]:
     for v in variants:
         f = folder(out, v) / "summary.json"
         if f.is_file():
-            rows.append(row(v, json.loads(f.read_text())) | {"core_seconds": core_seconds(folder(out, v))})
+            rows.append(row(v, json.loads(f.read_text())) | {"core_seconds": core_seconds(folder(out, v)),
+                                                             "amplitude_threshold": amplitude_threshold(folder(out, v))})
     return rows
 
 
@@ -325,8 +473,11 @@ def write_table(out: Path, variants: list[Variant]) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     steps = {r["variant"]: amplitude_steps(folder(out, v)) for r, v in zip(rows, [v for v in variants
                                                                                 if (folder(out, v) / "summary.json").is_file()])}
-    (out / "table.json").write_text(json.dumps({"variants": rows, "paired": pairs, "amplitude_steps": steps}, indent=1))
-    (out / "table.md").write_text(table(rows) + paired_table(pairs) + "".join(steps_table(n, st) for n, st in steps.items()))
+    trends = {g: trend(out, g) for g in TRENDS}
+    (out / "table.json").write_text(json.dumps({"variants": rows, "paired": pairs, "amplitude_steps": steps,
+                                                "trends": trends}, indent=1))
+    (out / "table.md").write_text(table(rows) + paired_table(pairs) + "".join(steps_table(n, s_) for n, s_ in steps.items())
+                                  + "".join(trend_table(t) for t in trends.values()))
     return rows
 
 

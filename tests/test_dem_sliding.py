@@ -19,8 +19,12 @@ def test_sliding_fraction_counts_loaded_contacts_on_the_limit():
     assert sliding_fraction(np.zeros((0, 2)), mu) == 0.0
 
 
+#: the pair style whose per-contact forces LAMMPS reads without writing (see the refusal below)
+HERTZ = {"grains.pair_style": "gran/hertz/history"}
+
+
 def _run(tmp_path, name, **over):
-    sc = scene.load_scene("tiny", {"sampling.sliding": True, "protocol.t_w": 0.005, **over})
+    sc = scene.load_scene("tiny", {"sampling.sliding": True, "protocol.t_w": 0.005, **HERTZ, **over})
     rec = storage.read_record(dem.run(sc, tmp_path / f"{name}.h5"))
     assert rec.status == "complete"
     return rec
@@ -47,7 +51,7 @@ def test_a_run_without_sliding_records_no_such_column(tmp_path):
 
 def test_sliding_under_mpi_is_refused_before_any_work(tmp_path, monkeypatch):
     monkeypatch.setenv("PMI_SIZE", "2")
-    sc = scene.load_scene("tiny", {"sampling.sliding": True})
+    sc = scene.load_scene("tiny", {"sampling.sliding": True, **HERTZ})
     with pytest.raises(InputError, match="sampling.sliding.*one MPI rank"):
         dem.run(sc, tmp_path / "x.h5")
     assert not (tmp_path / "x.h5").exists()
@@ -58,4 +62,25 @@ def test_a_record_from_before_a_field_existed_is_the_same_scene():
     old = sc.to_dict()
     del old["sampling"]["sliding"]
     assert scene.differences(sc, old) == []
-    assert scene.differences(scene.load_scene("tiny", {"sampling.sliding": True}), old) == ["sampling.sliding"]
+    assert scene.differences(scene.load_scene("tiny", {"sampling.sliding": True, **HERTZ}), old) == ["grains.pair_style",
+                                                                                               "sampling.sliding"]
+
+
+def test_sliding_with_pair_granular_is_refused_at_load():
+    # pair granular's single() changes the contacts' springs in this LAMMPS: an observation that alters the run
+    with pytest.raises(InputError, match="sampling.sliding.*pair_style = granular.*gran/hertz/history"):
+        scene.load_scene("tiny", {"sampling.sliding": True})
+
+
+@pytest.mark.lammps
+def test_observing_the_run_leaves_it_bit_for_bit_the_same(tmp_path):
+    # neither the sliding compute (gran/hertz/history) nor a trajectory dump may change what the grains do
+    base = {"protocol.t_w": 0.005, **HERTZ}
+    plain = storage.read_record(dem.run(scene.load_scene("tiny", base), tmp_path / "plain.h5"))
+    slid = _run(tmp_path, "slid")
+    dumped = storage.read_record(dem.run(scene.load_scene("tiny", base | {"sampling.dump_interval": 0.001}),
+                                         tmp_path / "dumped.h5"))
+    assert (tmp_path / "dumped.dump").stat().st_size > 0 and slid["sliding_fraction"].max() > 0
+    for rec in (slid, dumped):
+        for col in ("gamma", "omega", "torque_contact", "kinetic_energy"):
+            np.testing.assert_array_equal(rec[col], plain[col])

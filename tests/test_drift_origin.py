@@ -9,6 +9,8 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
+
 from vane_dem import storage
 from synthetic_runner import SyntheticRunner
 
@@ -67,3 +69,23 @@ def test_models_sweep_table_and_resume(tmp_path):
     assert not list(kept.rglob("*.h5"))
     # the table is rebuilt from the summaries alone (what --table-only does after an interrupted sweep)
     assert drift_origin.write_table(tmp_path, variants) == rows
+
+
+def test_stiffness_trend_reads_the_models_reference_and_fits_across_kappa(tmp_path):
+    # the synthetic DEM ignores E: the same packings drift alike at every stiffness, so b = 0 exactly
+    extra = EXTRA | {"study.points": [[0.24, 40.0]]}
+    drift_origin.sweep(drift_origin.select(["models"], ["mindlin"]) + drift_origin.select(["stiffness"], ["E_1e+08"]),
+                       tmp_path, extra=extra, runner=SyntheticRunner(), workers=2, progress=False)
+    st = json.loads((tmp_path / "table.json").read_text())["trends"]["stiffness"]
+    assert [r["variant"] for r in st["settings"]] == ["E_1e+07", "E_1e+08"]
+    assert st["settings"][0]["study"] == "models/mindlin"  # E = 1e7 Pa is the default scene: not run twice
+    k7, k8 = (r["x"] for r in st["settings"])
+    assert k8 / k7 == pytest.approx(10 ** (2 / 3), rel=1e-12)  # kappa = (E/P)^(2/3)
+    assert all(r["n_used"] == r["n_beyond_hold"] == 3 for r in st["settings"])  # the letter's model creeps beyond every hold
+    assert st["strain_per_cycle"]["exponent"]["estimate"] == pytest.approx(0.0, abs=1e-9)
+    assert st["eta"]["exponent"]["estimate"] == pytest.approx(0.0, abs=1e-9)
+    at = st["strain_per_cycle"]["at"]
+    assert at["lo"] <= at["estimate"] <= at["hi"]
+    assert st["settings"][0]["q"]["status"] in ("agrees", "unresolved")  # one amplitude: no exponent
+    assert "Stiffness at delta/sigma0 = 0.24" in (tmp_path / "table.md").read_text()
+    assert json.loads((tmp_path / "table.json").read_text())["trends"]["size"] is None  # one size: no trend

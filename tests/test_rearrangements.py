@@ -440,3 +440,43 @@ def test_real_lammps_dump_end_to_end(tmp_path):
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     from vane_dem.storage import to_json
     assert '"window_s"' in to_json(ana.summary())
+
+
+def test_tail_threshold_sits_above_a_lognormal_bulk_and_ignores_its_tail():
+    from vane_dem.analysis.d2min import tail_threshold
+
+    rng = np.random.default_rng(3)
+    bulk = np.exp(rng.normal(np.log(1e-6), 0.7, size=20000))
+    tail = np.exp(rng.uniform(np.log(1e-4), np.log(1e-2), size=1000))  # 5 % rearranging grains
+    out = tail_threshold(np.concatenate([bulk, tail, [np.nan, 0.0, -1.0]]))
+    # the bulk's own parameters, recovered to a few % in spite of the tail
+    assert out["log_median"] == pytest.approx(np.log(1e-6), abs=0.1)
+    assert out["log_scale"] == pytest.approx(0.7, rel=0.1)
+    assert out["n"] == 21000
+    # 1e-3 of the bulk lies above it, and all of the tail
+    assert np.mean(bulk > out["threshold"]) == pytest.approx(1e-3, abs=1e-3)
+    assert np.all(tail > out["threshold"])
+    assert out["tail_fraction"] == pytest.approx(1000 / 21000, abs=3e-3)
+
+
+def test_tail_threshold_refuses_too_few_or_flat_values():
+    from vane_dem.analysis.d2min import tail_threshold
+    from vane_dem.errors import InputError
+
+    with pytest.raises(InputError, match="at least 10"):
+        tail_threshold([1e-6] * 5)
+    with pytest.raises(InputError, match="no spread"):
+        tail_threshold([1e-6] * 50)
+
+
+def test_kept_d2min_windows_recount_the_events_at_any_threshold():
+    frames, kicks, shell = kicked_trajectory()
+    u = memory_universe(frames, 0.02)
+    res = Rearrangements(u.atoms, diameter=D, shell=shell, lag=1, threshold=0.03, per_neighbour=True,
+                         keep_d2min=True).run().results
+    assert len(res.d2min_windows) == len(frames) and res.d2min_windows[0].size == 0
+    # counting the kept values above the same threshold gives the analysis's own events, window by window
+    recount = [np.count_nonzero(w > 0.03 * D**2) for w in res.d2min_windows[1:]]
+    np.testing.assert_array_equal(recount, res.n_events[1:])
+    np.testing.assert_array_equal([w.size for w in res.d2min_windows[1:]], res.n_grains[1:])
+    assert not hasattr(Rearrangements(u.atoms, diameter=D, shell=shell, lag=1).run().results, "d2min_windows")

@@ -111,3 +111,32 @@ def test_lock_in_recovers_the_moduli_through_a_drift():
     assert li.n_periods == 15 and len(li.G_storage_periods) == 15
     assert np.allclose(li.G_storage_periods, G1, rtol=1e-6)
     assert math.isnan(rp.lock_in(t, sigma, gamma, f, t_from=0.395).G_storage)
+
+
+def test_power_law_is_exact_without_scatter_and_extrapolates():
+    # each setting's replicas scatter in prefactor only by a factor that averages out in ln: exact slope
+    k = [1e3, 1e4, 5e4]
+    spread = np.array([0.5, 1.0, 2.0, 1.0])
+    law = rp.power_law({x: 3e-6 * (x / 1e4) ** -1.8 * spread for x in k}, at=2e5)
+    assert law.exponent.estimate == pytest.approx(-1.8, rel=1e-12)
+    assert law.at.estimate == pytest.approx(3e-6 * 20**-1.8, rel=1e-12)
+    assert law.exponent.lo < -1.8 < law.exponent.hi  # the replicas' scatter still gives a width
+    assert law.means[1e3]["n"] == 4
+
+
+def test_power_law_intervals_cover_the_truth_at_few_replicas():
+    rng = np.random.default_rng(11)
+    k, b, trials, hit_b, hit_at = [2e3, 1e4, 5e4], 1.3, 400, 0, 0
+    for _ in range(trials):
+        groups = {x: 1e-6 * (x / 1e4) ** b * np.exp(rng.normal(0, 0.8, size=4)) for x in k}
+        law = rp.power_law(groups, at=2e5)
+        hit_b += law.exponent.contains(b)
+        hit_at += law.at.contains(1e-6 * 20**b)
+    assert 0.92 <= hit_b / trials <= 0.99
+    assert 0.92 <= hit_at / trials <= 0.99
+
+
+def test_power_law_needs_two_settings_with_replicas():
+    law = rp.power_law({1e3: [1.0, 2.0, 3.0], 1e4: [1.0, 2.0]}, at=1e5)
+    assert not law.exponent.finite and not law.at.finite
+    assert "1 setting" in law.exponent.method

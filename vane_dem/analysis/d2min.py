@@ -113,3 +113,58 @@ def d2min(reference: np.ndarray, current: np.ndarray, cutoff: float | None = Non
     if per_neighbour:
         d2[ok] /= count[ok]
     return d2, count
+
+
+# --------------------------------------------------------------------------
+# where the rearrangements begin: the tail of a measured distribution
+
+#: robust scale of a normal law from its median absolute deviation
+_MAD_TO_SIGMA = 1.4826
+
+
+def tail_threshold(values, *, z: float = 3.09) -> dict[str, float]:
+    """An event threshold on D2min taken from the measured distribution: the top of its bulk.
+
+    A fixed threshold (the 0.05 d^2 of Amon et al.'s larger cells) finds no
+    events in a cell a few grains wide, whose elastic (affine-noise) bulk
+    sits decades lower; the bulk's own width sets where "large" begins.
+    The bulk is taken as log-normal and located robustly: mu = median of
+    ln D2min, s = 1.4826 x the median absolute deviation of ln D2min (both
+    insensitive to a tail holding up to a quarter of the values).  The
+    threshold is exp(mu + z s): with z = 3.09 a bulk value exceeds it with
+    probability 1e-3, so what lies above it is the tail.
+
+    Parameters
+    ----------
+    values : array_like
+        D2min values, m^2 (any consistent unit; NaN and values <= 0 ignored),
+        pooled over the grains and windows of the reference run.
+    z : float
+        Threshold in robust standard deviations of ln D2min above its median.
+
+    Returns
+    -------
+    dict
+        ``threshold`` (the values' unit), ``log_median`` and ``log_scale``
+        (mu and s, natural log of the unit), ``z``, ``n`` (values used) and
+        ``tail_fraction`` (share of them above the threshold; 1e-3 for a
+        purely log-normal bulk).
+
+    Raises
+    ------
+    InputError
+        Fewer than 10 positive values, a zero spread, or a non-positive z.
+    """
+    require_positive("z", z)
+    x = np.asarray(values, dtype=float).ravel()
+    x = x[np.isfinite(x) & (x > 0)]
+    if len(x) < 10:
+        raise InputError("values", f"{len(x)} positive D2min values", "at least 10 to locate the bulk")
+    lx = np.log(x)
+    mu = float(np.median(lx))
+    s = _MAD_TO_SIGMA * float(np.median(np.abs(lx - mu)))
+    if not s > 0:
+        raise InputError("values", "D2min values with no spread", "a distribution with a bulk of finite width")
+    thr = float(np.exp(mu + z * s))
+    return {"threshold": thr, "log_median": mu, "log_scale": s, "z": float(z), "n": len(x),
+            "tail_fraction": float(np.mean(x > thr))}

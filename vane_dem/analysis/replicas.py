@@ -388,3 +388,100 @@ def lock_in(t: np.ndarray, sigma: np.ndarray, gamma: np.ndarray, freq: float, t_
             if e != 0:
                 per.append(float((_amplitude(t[s], sigma[s], w) / e).real))
     return LockIn(float(Gs.real), float(Gs.imag), abs(S), abs(E), tuple(per), n)
+
+
+# --------------------------------------------------------------------------
+# a power law across settings, each measured on its own replicas
+
+
+@dataclass(frozen=True)
+class PowerLaw:
+    """y = A x^b fitted across settings x, with intervals from each setting's replica scatter.
+
+    Attributes
+    ----------
+    exponent : Interval
+        b.
+    at : Interval or None
+        A x0^b at the extrapolation point x0 (y's unit), if one was asked.
+    x0 : float or None
+        That point (x's unit).
+    means : dict
+        Per setting x: the geometric mean of its replicas' y and the number of replicas.
+    """
+
+    exponent: Interval
+    at: Interval | None
+    x0: float | None
+    means: dict
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"exponent": self.exponent.as_dict(), "at": None if self.at is None else self.at.as_dict(),
+                "x0": self.x0, "means": {str(k): v for k, v in self.means.items()}}
+
+
+def _combination(c: np.ndarray, var: np.ndarray, n: np.ndarray, value: float, level: float, what: str) -> Interval:
+    """A linear combination of independent group means, its t interval with Welch-Satterthwaite's degrees of freedom."""
+    terms = c**2 * var / n
+    se2 = float(terms.sum())
+    df = se2**2 / float(np.sum(terms**2 / (n - 1))) if se2 > 0 else math.inf
+    half = float(stats.t.ppf(0.5 + level / 2, df)) * math.sqrt(se2) if se2 > 0 else 0.0
+    return Interval(value, value - half, value + half, level, int(n.sum()),
+                    f"{what}; t interval from the replicas' scatter per setting (Welch-Satterthwaite df {df:.3g})")
+
+
+def power_law(groups: Mapping[float, Iterable[float]], *, at: float | None = None,
+              level: float = LEVEL) -> PowerLaw:
+    """A power law across settings (stiffness, size), each setting measured on its own independent replicas.
+
+    Per setting x_i the replicas' ln y give a mean m_i and variance s_i^2
+    over n_i replicas; b is the least-squares slope of m_i on ln x_i (each
+    setting weighted alike) and ln A x0^b the line's value at ln x0.  Both are
+    linear combinations sum c_i m_i of independent means, so their
+    variance is sum c_i^2 s_i^2 / n_i, from the scatter *between replicas*
+    -- not from the residuals about the line, which with three settings
+    have one degree of freedom and would hide the packing scatter -- with
+    Student's t at Welch-Satterthwaite's degrees of freedom.  The fit
+    assumes the law; with three settings its curvature is not tested.
+
+    Parameters
+    ----------
+    groups : mapping
+        ``{x: replicas' y values}``, x > 0 (e.g. the stiffness number), y > 0
+        (non-positive and non-finite values are dropped).
+    at : float, optional
+        Where to extrapolate (x's unit).
+    level : float
+        Confidence level.
+
+    Returns
+    -------
+    PowerLaw
+        NaN intervals when fewer than two settings have >= 3 replicas each.
+    """
+    xs, ms, vs, ns, means = [], [], [], [], {}
+    for x, ys in sorted(groups.items()):
+        y = _finite(ys)
+        y = y[y > 0]
+        means[x] = {"geometric_mean": float(np.exp(np.log(y).mean())) if len(y) else math.nan, "n": len(y)}
+        if len(y) >= MIN_REPLICAS and x > 0:
+            ly = np.log(y)
+            xs.append(math.log(x))
+            ms.append(float(ly.mean()))
+            vs.append(float(np.var(ly, ddof=1)))
+            ns.append(len(y))
+    if len(xs) < 2:
+        return PowerLaw(_nan(sum(ns), f"{len(xs)} setting(s) with >= {MIN_REPLICAS} replicas: no power law"),
+                        None if at is None else _nan(sum(ns), "no power law"), at, means)
+    lx, m, v, n = (np.asarray(a, dtype=float) for a in (xs, ms, vs, ns))
+    dx = lx - lx.mean()
+    c_slope = dx / float(np.sum(dx**2))
+    b = float(c_slope @ m)
+    slope = _combination(c_slope, v, n, b, level, "least-squares slope of the replicas' mean ln y on ln x")
+    pred = None
+    if at is not None:
+        c_at = 1.0 / len(lx) + (math.log(at) - lx.mean()) * c_slope
+        ln_at = _combination(c_at, v, n, float(c_at @ m), level, f"the line's ln y at x = {at:g}")
+        pred = Interval(math.exp(ln_at.estimate), math.exp(ln_at.lo), math.exp(ln_at.hi), level, ln_at.n,
+                        ln_at.method.replace("ln y", "y (exp of ln y)"))
+    return PowerLaw(slope, pred, at, means)

@@ -338,6 +338,16 @@ def _validate_scene(sc: Scene) -> None:
                                                           f"measured threshold (protocol.below_threshold = true)")
     if sc.sampling.interval > sc.duration:
         raise InputError("sampling.interval", sc.sampling.interval, f"must be <= the run duration {sc.duration:.6g} s")
+    if sc.sampling.sliding and sc.grains.pair_style == "granular":
+        # measured: pair granular's single(), which compute pair/local calls, writes into the contacts' tangential
+        # history in this LAMMPS (22 Jul 2025): it clears the history-update flag of models[i][j], i and j being
+        # atom indices, not types, and hands the model its history pointer before it has looked the contact's up.
+        # Observed, the run is no longer the run: a tiny cell's vane rate differs by 3e-3 rad/s from the same run
+        # unobserved.  gran/hertz/history's single() only reads, and its observed run is bit for bit the same.
+        raise InputError("sampling.sliding", "true", "is refused with grains.pair_style = granular: its per-contact "
+                                                     "forces come through a LAMMPS routine that changes the contacts' "
+                                                     "tangential springs (the observed run is not the run); allowed "
+                                                     "with pair_style gran/hertz/history, or set it false")
 
 
 def with_overrides(sc: Scene, overrides: Mapping[str, Any]) -> Scene:

@@ -106,7 +106,8 @@ class Sampling:
     interval: float = _f("float", unit="s", doc="time between recorded samples")
     dump_interval: float = _f("float", 0.0, unit="s", doc="trajectory dump interval (0: no dumps)")
     sliding: bool = _f("bool", False, doc="record the fraction of pair contacts at the Coulomb limit at each sample "
-                                          "(one MPI rank)")
+                                          "(one MPI rank; grains.pair_style gran/hertz/history only: pair "
+                                          "granular's per-contact forces disturb the run in this LAMMPS)")
 
 
 @dataclass(frozen=True)

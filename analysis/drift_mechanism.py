@@ -1,0 +1,292 @@
+"""Rearrangements against sliding: what goes with the vane's drift, run by run (issue 13, part 5).
+
+Usage::
+
+    python analysis/drift_mechanism.py STUDY_DIR [STUDY_DIR ...] [--out DIR] [--lag FRAMES] [--z Z]
+
+Reads one or more replicated studies (``analysis/drift_origin.py`` variants)
+whose runs recorded the share of sliding contacts (``sampling.sliding``)
+and/or dumped the grains (``sampling.dump_interval``).  Per run, against the
+same replica's unmodulated hold over the same span (the hold is the
+replica's noise floor, as in the study's own classification):
+
+* **sliding**: the mean share of loaded pair contacts at the Coulomb limit
+  over the modulation (after its first period, the load's transient), less
+  the hold's mean over the same times;
+* **rearrangements**: Falk and Langer's D2min of each grain of the sheared
+  annulus (R0 < r < R, below the fill height) over windows of ``--lag`` dump
+  frames.  With dumps one modulation period apart and ``--lag 1`` the
+  windows are stroboscopic: the reversible, elastic part of the cycle
+  cancels and what is left is what the cycle did not undo.  The event
+  threshold is the top of the replica's *hold* distribution
+  (:func:`vane_dem.analysis.d2min.tail_threshold`: log-normal bulk, median +
+  3.09 robust sigma), not a fixed 0.05 d^2, which a cell a few grains wide
+  never reaches; events per grain per window, less the hold's rate;
+* **drift**: the run's excess creep rate over its hold (1/s, with the
+  run's interval) and state, from the study's ``summary.json``.
+
+Then, per amplitude at the first frequency, the medians over replicas (with
+their order-statistic intervals), within each replica the log-slope of each
+excess against delta at the frequency with the most amplitudes (a mean over
+replicas with its t interval, over the amplitudes where that excess is
+positive), and over all runs Spearman's rank correlation of the
+drift with each of the two.  Writes ``OUT/mechanism.json`` and
+``OUT/mechanism.md`` (and a figure, ``OUT/mechanism.png``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from vane_dem import storage
+from vane_dem.analysis import rearrangements as rea
+from vane_dem.analysis import replicas as rp
+from vane_dem.analysis.d2min import tail_threshold
+from vane_dem.study.summary import finite_or_none
+
+_NAME = re.compile(r"^(creep|mod)_s([-+.\deE]+)(?:_d([-+.\deE]+)_f([-+.\deE]+))?$")
+
+
+def _level(delta: float, sigma0: float, levels: list[float]) -> float:
+    """The study's delta/sigma0 level nearest to this run's (names carry 6 significant digits)."""
+    return min(levels, key=lambda x: abs(x - delta / sigma0))
+
+
+def runs_of(study_dir: Path) -> dict[int, dict[str, Any]]:
+    """Each replica's hold record and modulated records, by (delta/sigma0, f in Hz), with the study's verdict per run."""
+    summary = json.loads((study_dir / "summary.json").read_text())
+    levels = sorted({p["delta_level"] for p in summary["points"]})
+    state = {(r["replica"], p["delta_level"], p["freq"]): r for p in summary["points"] for r in p["runs"]}
+    out: dict[int, dict[str, Any]] = {}
+    for rep in summary["replica_list"]:
+        i, runs = rep["index"], {}
+        hold = None
+        for f in sorted((study_dir / rep["folder"] / "runs").glob("*.h5")):
+            m = _NAME.match(f.stem)
+            if not m:
+                continue
+            if m[1] == "creep":
+                hold = f
+                continue
+            key = (_level(float(m[3]), float(m[2]), levels), float(m[4]))
+            runs[key] = {"path": f, **{k: state.get((i,) + key, {}).get(k) for k in ("state", "excess")}}
+        out[i] = {"hold": hold, "runs": runs, "sigma_Y": rep["sigma_Y"]}
+    return out
+
+
+def _t_mod(rec: storage.Record) -> float:
+    """When the modulation starts in a run, s (the load's ramp, then the hold t_w)."""
+    p = rec.meta["scene"]["protocol"]
+    rate = float(p["ramp_rate"])  # "inf": a step load
+    return (p["sigma0"] / rate if math.isfinite(rate) else 0.0) + float(p["t_w"])
+
+
+def sliding_share(rec: storage.Record, t_from: float, t_to: float) -> float | None:
+    """Mean share of sliding contacts over the samples in [t_from, t_to) s (None if not recorded)."""
+    ts = rec.timeseries
+    if "sliding_fraction" not in ts:
+        return None
+    t, s = np.asarray(ts["time"]), np.asarray(ts["sliding_fraction"])
+    sel = (t >= t_from) & (t < t_to)
+    return float(np.mean(s[sel])) if sel.any() else None
+
+
+def d2min_windows(rec: storage.Record, path: Path, lag: int) -> tuple[np.ndarray, list[np.ndarray]] | None:
+    """D2min (m^2, per neighbour) of the annulus's grains per window of ``lag`` dump frames; None without a dump.
+
+    Returns the windows' end times (s) and, per window, the values.
+    """
+    dump = path.with_suffix(".dump")
+    if not dump.is_file() or dump.stat().st_size == 0:
+        return None
+    sc = rec.meta["scene"]
+    shell = rea.Shell(r_in=sc["vane"]["R0"], r_out=sc["cell"]["R"], z_lo=0.0, z_hi=sc["grains"]["fill_height"])
+    ana = rea.Rearrangements.from_dump(dump, timestep=float(rec.meta["run"]["dt"]), selection="type 1",
+                                       diameter=sc["grains"]["diameter"], shell=shell, lag=lag, per_neighbour=True,
+                                       keep_d2min=True)
+    ana.run()
+    res = ana.results
+    return np.asarray(res.times), res.d2min_windows
+
+
+def _event_share(win, threshold: float, t_from: float, t_to: float, window: float) -> float | None:
+    """Mean share of the annulus's grains above ``threshold`` per window lying wholly in [t_from, t_to]."""
+    t, values = win
+    shares = [np.mean(v > threshold) for tt, v in zip(t, values) if v.size and tt - window >= t_from - 1e-12
+              and tt <= t_to + 1e-12]
+    return float(np.mean(shares)) if shares else None
+
+
+def measure(study_dir: Path, *, lag: int = 1, z: float = 3.09) -> dict[str, Any]:
+    """Per run of one study: drift, sliding and rearrangement excesses over the replica's hold."""
+    rows, thresholds = [], {}
+    for rep, d in runs_of(study_dir).items():
+        if d["hold"] is None:
+            continue
+        hold = storage.read_record(d["hold"])
+        hold_win = d2min_windows(hold, d["hold"], lag)
+        thr = None
+        if hold_win is not None:
+            window = float(np.nanmedian(np.diff(hold_win[0]))) * lag
+            t0 = _t_mod(hold)  # the hold's own load transient is left out of its bulk
+            bulk = [v for tt, v in zip(*hold_win) if tt - window >= t0]
+            thr = tail_threshold(np.concatenate(bulk) if bulk else np.empty(0), z=z)
+            thresholds[rep] = thr | {"diameter": hold.meta["scene"]["grains"]["diameter"], "window_s": window}
+        for (level, freq), r in sorted(d["runs"].items()):
+            rec = storage.read_record(r["path"])
+            t_end = float(np.asarray(rec.timeseries["time"])[-1])
+            t_from = _t_mod(rec) + 1.0 / freq
+            slide = sliding_share(rec, t_from, t_end)
+            slide0 = sliding_share(hold, t_from, t_end)
+            row = {"replica": rep, "delta_level": level, "freq": freq, "state": r["state"], "excess": r["excess"],
+                   "t_end": t_end, "sliding": slide, "sliding_hold": slide0,
+                   "sliding_excess": None if slide is None or slide0 is None else slide - slide0}
+            win = d2min_windows(rec, r["path"], lag) if thr is not None else None
+            if win is not None:
+                window = thresholds[rep]["window_s"]
+                ev = _event_share(win, thr["threshold"], t_from, t_end, window)
+                ev0 = _event_share(hold_win, thr["threshold"], t_from, t_end, window)
+                row |= {"events": ev, "events_hold": ev0,
+                        "events_excess": None if ev is None or ev0 is None else ev - ev0}
+            rows.append(row)
+    return {"study": str(study_dir), "lag_frames": lag, "z": z, "thresholds": thresholds, "runs": rows}
+
+
+def _positive(x) -> bool:
+    return x is not None and math.isfinite(x) and x > 0
+
+
+def _amplitude_frequency(rows: list[dict]) -> float | None:
+    """The frequency (Hz) with the most amplitudes: where the slopes in delta are taken."""
+    freqs = [r["freq"] for r in rows]
+    return max(sorted(set(freqs)), key=lambda f: len({r["delta_level"] for r in rows if r["freq"] == f}), default=None)
+
+
+def digest(m: dict[str, Any]) -> dict[str, Any]:
+    """Per point over replicas, the within-replica slopes in delta, and the rank correlations over runs."""
+    rows = m["runs"]
+    if not rows:
+        return {"points": [], "slopes": {}, "spearman": {}}
+    f0 = _amplitude_frequency(rows)
+    quantities = ("drift", "sliding_excess", "events_excess")
+
+    def value(r, q):
+        return (r["excess"] or [None])[0] if q == "drift" else r.get(q)
+
+    points = []
+    for level, freq in sorted({(r["delta_level"], r["freq"]) for r in rows}, key=lambda k: (k[1], k[0])):
+        at = [r for r in rows if (r["delta_level"], r["freq"]) == (level, freq)]
+        points.append({"delta_level": level, "freq": freq, "states": [r["state"] for r in at],
+                       **{q: rp.replica_median([value(r, q) for r in at]).as_dict() for q in quantities}})
+    slopes = {}
+    for q in quantities:
+        by = {}
+        for rep in sorted({r["replica"] for r in rows}):
+            at = [r for r in rows if r["replica"] == rep and r["freq"] == f0 and _positive(value(r, q))]
+            by[rep] = ([r["delta_level"] for r in at], [value(r, q) for r in at])
+        slopes[q] = rp.paired_exponent(by).as_dict()
+    spearman = {}
+    for q in quantities[1:]:
+        pairs = [(value(r, "drift"), value(r, q)) for r in rows
+                 if value(r, "drift") is not None and value(r, q) is not None]
+        if len(pairs) >= 4:
+            res = stats.spearmanr(*zip(*pairs))
+            spearman[q] = {"rho": float(res.statistic), "p": float(res.pvalue), "n": len(pairs)}
+    return {"freq": f0, "points": points, "slopes": slopes, "spearman": spearman}
+
+
+def _iv(d: dict) -> str:
+    def n(x):
+        return "-" if x is None or not math.isfinite(x) else f"{x:.3g}"
+    return f"{n(d['estimate'])} [{n(d['lo'])}, {n(d['hi'])}]"
+
+
+def markdown(name: str, m: dict[str, Any], g: dict[str, Any]) -> str:
+    """One study's tables."""
+    out = [f"## `{name}`", ""]
+    if m["thresholds"]:
+        out += ["D2min event threshold per replica (top of its hold's log-normal bulk, "
+                f"median + {m['z']:g} robust sigma; window {next(iter(m['thresholds'].values()))['window_s']:.4g} s):",
+                ""]
+        out += [f"* r{k:02d}: {t['threshold'] / t['diameter']**2:.3g} d^2 (bulk median "
+                f"{math.exp(t['log_median']) / t['diameter']**2:.3g} d^2, log sigma {t['log_scale']:.2f}, "
+                f"{100 * t['tail_fraction']:.2g} % of the hold's values above)" for k, t in m["thresholds"].items()]
+        out.append("")
+    out += ["Per point, medians over replicas [order-statistic interval]: excess drift over the hold (1/s), excess "
+            "share of sliding contacts, excess share of annulus grains rearranging per window.", "",
+            "| delta/sigma0 @ f | states | drift excess | sliding excess | events excess |", "|---|---|---|---|---|"]
+    for p in g["points"]:
+        out.append(f"| {p['delta_level']:g} @ {p['freq']:g} Hz | {''.join((s or '?')[0] for s in p['states'])} | "
+                   f"{_iv(p['drift'])} | {_iv(p['sliding_excess'])} | {_iv(p['events_excess'])} |")
+    out += ["", f"Within-replica log-slope in delta at {g.get('freq', 0):g} Hz (mean over replicas, t interval; "
+            "only where the excess is positive): " + "; ".join(f"{q}: {_iv(s)} (n = {s['n']})"
+                                                              for q, s in g["slopes"].items()) + ".", ""]
+    if g["spearman"]:
+        out += ["Spearman rank correlation of the drift excess with, over all runs: " + "; ".join(
+            f"{q}: rho = {s['rho']:.2f} (p = {s['p']:.2g}, n = {s['n']})" for q, s in g["spearman"].items()) + ".", ""]
+    return "\n".join(out)
+
+
+def figure(results: list[tuple[str, dict]], path: Path) -> None:
+    """Drift, sliding and rearrangement excesses against delta, one line per replica, a panel each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    qs = (("drift", "excess drift (1/s)"), ("sliding_excess", "excess sliding share"),
+          ("events_excess", "excess rearranging share / window"))
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
+    for (name, m), colour in zip(results, plt.rcParams["axes.prop_cycle"].by_key()["color"]):
+        rows = m["runs"]
+        f0 = _amplitude_frequency(rows)
+        for rep in sorted({r["replica"] for r in rows}):
+            at = sorted((r for r in rows if r["replica"] == rep and r["freq"] == f0), key=lambda r: r["delta_level"])
+            for ax, (q, _) in zip(axes, qs):
+                pts = [(r["delta_level"], (r["excess"] or [None])[0] if q == "drift" else r.get(q)) for r in at]
+                pts = [(x, y) for x, y in pts if _positive(y)]
+                if pts:
+                    ax.plot(*zip(*pts), "o-", color=colour, alpha=0.7, label=name if rep == 0 else None)
+    for ax, (_, label) in zip(axes, qs):
+        ax.set(xscale="log", yscale="log", xlabel="delta / sigma0", ylabel=label)
+    axes[0].legend(fontsize=8)
+    storage.save_figure(fig, path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("studies", nargs="+", help="replicated study folders (with summary.json)")
+    ap.add_argument("--out", required=True, help="folder for mechanism.json, mechanism.md and mechanism.png")
+    ap.add_argument("--lag", type=int, default=1, help="D2min window, dump frames")
+    ap.add_argument("--z", type=float, default=3.09, help="event threshold, robust sigmas above the bulk's median")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    results, text = [], ["# Rearrangements against sliding", "",
+                         "Written by `analysis/drift_mechanism.py` (its docstring says what each number is).", ""]
+    for s in a.studies:
+        d = Path(s)
+        m = measure(d, lag=a.lag, z=a.z)
+        g = digest(m)
+        name = f"{d.parent.name}/{d.name}"
+        results.append((name, m))
+        text.append(markdown(name, m, g))
+        m["digest"] = g
+    storage.write_json(out / "mechanism.json", finite_or_none({name: m for name, m in results}))
+    storage.write_text(out / "mechanism.md", "\n".join(text))
+    figure(results, out / "mechanism.png")
+    sys.stdout.write("\n".join(text))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
