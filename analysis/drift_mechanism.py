@@ -2,7 +2,7 @@
 
 Usage::
 
-    python analysis/drift_mechanism.py STUDY_DIR [STUDY_DIR ...] [--out DIR] [--lag FRAMES] [--z Z]
+    python analysis/drift_mechanism.py STUDY_DIR [STUDY_DIR ...] [--out DIR] [--lag FRAMES] [--p P]
 
 Reads one or more replicated studies (``analysis/drift_origin.py`` variants)
 whose runs recorded the share of sliding contacts (``sampling.sliding``)
@@ -17,26 +17,32 @@ replica's noise floor, as in the study's own classification):
   annulus (R0 < r < R, below the fill height) over windows of ``--lag`` dump
   frames.  With dumps one modulation period apart and ``--lag 1`` the
   windows are stroboscopic: the reversible, elastic part of the cycle
-  cancels and what is left is what the cycle did not undo.  The event
-  threshold is the top of the replica's *hold* distribution
-  (:func:`vane_dem.analysis.d2min.tail_threshold`: log-normal bulk, median +
-  3.09 robust sigma), not a fixed 0.05 d^2, which a cell a few grains wide
-  never reaches; events per grain per window, less the hold's rate;
+  cancels and what is left is what the cycle did not undo.  Positions are
+  read in float64 from the dump's 10 digits (MDAnalysis's float32 reader
+  cannot see a nearly arrested packing move); the values at or below the
+  rounding's own D2min (the resolution floor) are not motion.  The event
+  threshold is what the replica's *hold* (the same packing at rest under the
+  same load) exceeds in one grain-window in 1000
+  (:func:`vane_dem.analysis.d2min.tail_threshold`), not a fixed 0.05 d^2,
+  which a cell a few grains wide never reaches; events per grain per window,
+  less the hold's share (1e-3 by construction); and the annulus's median
+  D2min per window (d^2), less the hold's: how much the typical grain, not
+  only the tail, moves out of its neighbours' affine motion in a cycle;
 * **drift**: the run's excess creep rate over its hold (1/s, with the
   run's interval) and state, from the study's ``summary.json``.
 
-Then, per amplitude at the first frequency, the medians over replicas (with
-their order-statistic intervals), within each replica the log-slope of each
-excess against delta at the frequency with the most amplitudes (a mean over
-replicas with its t interval, over the amplitudes where that excess is
-positive), and over all runs Spearman's rank correlation of the
-drift with each of the two.  Writes ``OUT/mechanism.json`` and
+Then, per point, the medians over replicas (with their order-statistic
+intervals), within each replica the log-slope of each excess against delta
+at the frequency with the most amplitudes (a mean over replicas with its t
+interval, over the amplitudes where that excess is positive), and over all
+runs Spearman's rank correlation of the drift with each of the others.  Writes ``OUT/mechanism.json`` and
 ``OUT/mechanism.md`` (and a figure, ``OUT/mechanism.png``).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import re
@@ -50,7 +56,8 @@ from scipy import stats
 from vane_dem import storage
 from vane_dem.analysis import rearrangements as rea
 from vane_dem.analysis import replicas as rp
-from vane_dem.analysis.d2min import tail_threshold
+from vane_dem.analysis import trajectory
+from vane_dem.analysis.d2min import d2min, tail_threshold
 from vane_dem.study.summary import finite_or_none
 
 _NAME = re.compile(r"^(creep|mod)_s([-+.\deE]+)(?:_d([-+.\deE]+)_f([-+.\deE]+))?$")
@@ -100,33 +107,51 @@ def sliding_share(rec: storage.Record, t_from: float, t_to: float) -> float | No
     return float(np.mean(s[sel])) if sel.any() else None
 
 
-def d2min_windows(rec: storage.Record, path: Path, lag: int) -> tuple[np.ndarray, list[np.ndarray]] | None:
+def d2min_windows(rec: storage.Record, path: Path, lag: int) -> tuple[np.ndarray, list[np.ndarray], float] | None:
     """D2min (m^2, per neighbour) of the annulus's grains per window of ``lag`` dump frames; None without a dump.
 
-    Returns the windows' end times (s) and, per window, the values.
+    Positions are read in float64 from the dump's text
+    (:func:`vane_dem.analysis.trajectory.read_positions64`): a nearly
+    arrested packing moves less in a period than MDAnalysis's float32 reader
+    resolves.  Returns the windows' end times (s), per window the values of
+    the grains inside the annulus at the window's start, and the resolution
+    floor: the largest per-neighbour D2min that the text's rounding alone
+    can give (m^2).
     """
     dump = path.with_suffix(".dump")
     if not dump.is_file() or dump.stat().st_size == 0:
         return None
     sc = rec.meta["scene"]
     shell = rea.Shell(r_in=sc["vane"]["R0"], r_out=sc["cell"]["R"], z_lo=0.0, z_hi=sc["grains"]["fill_height"])
-    ana = rea.Rearrangements.from_dump(dump, timestep=float(rec.meta["run"]["dt"]), selection="type 1",
-                                       diameter=sc["grains"]["diameter"], shell=shell, lag=lag, per_neighbour=True,
-                                       keep_d2min=True)
-    ana.run()
-    res = ana.results
-    return np.asarray(res.times), res.d2min_windows
+    index = trajectory.index_dump(dump)
+    _, pos = trajectory.read_positions64(index)
+    times = index.steps * float(rec.meta["run"]["dt"])
+    cutoff = 1.5 * sc["grains"]["diameter"]  # the first neighbour shell, as the study's own D2min
+    values = [np.empty(0)] * min(lag, len(pos))
+    for k in range(lag, len(pos)):
+        d2, _ = d2min(pos[k - lag], pos[k], cutoff, per_neighbour=True)
+        inside = shell.contains(pos[k - lag]) & np.isfinite(d2)
+        values.append(d2[inside])
+    floor = float(trajectory.d2min_noise_bound(trajectory.text_resolution(index.box_lo, index.box_hi), 1))
+    return times, values, floor
 
 
-def _event_share(win, threshold: float, t_from: float, t_to: float, window: float) -> float | None:
-    """Mean share of the annulus's grains above ``threshold`` per window lying wholly in [t_from, t_to]."""
-    t, values = win
-    shares = [np.mean(v > threshold) for tt, v in zip(t, values) if v.size and tt - window >= t_from - 1e-12
-              and tt <= t_to + 1e-12]
-    return float(np.mean(shares)) if shares else None
+def _share_above(v: np.ndarray, threshold: float) -> float:
+    return float(np.mean(v > threshold))
 
 
-def measure(study_dir: Path, *, lag: int = 1, z: float = 3.09) -> dict[str, Any]:
+def _median_in(v: np.ndarray, unit: float) -> float:
+    return float(np.median(v)) / unit
+
+
+def _per_window(win, stat, t_from: float, t_to: float, window: float) -> float | None:
+    """Mean over the windows lying wholly in [t_from, t_to] s of ``stat`` of each window's D2min values."""
+    t, values, _ = win
+    per = [stat(v) for tt, v in zip(t, values) if v.size and tt - window >= t_from - 1e-12 and tt <= t_to + 1e-12]
+    return float(np.mean(per)) if per else None
+
+
+def measure(study_dir: Path, *, lag: int = 1, p: float = 1e-3) -> dict[str, Any]:
     """Per run of one study: drift, sliding and rearrangement excesses over the replica's hold."""
     rows, thresholds = [], {}
     for rep, d in runs_of(study_dir).items():
@@ -137,9 +162,10 @@ def measure(study_dir: Path, *, lag: int = 1, z: float = 3.09) -> dict[str, Any]
         thr = None
         if hold_win is not None:
             window = float(np.nanmedian(np.diff(hold_win[0]))) * lag
-            t0 = _t_mod(hold)  # the hold's own load transient is left out of its bulk
-            bulk = [v for tt, v in zip(*hold_win) if tt - window >= t0]
-            thr = tail_threshold(np.concatenate(bulk) if bulk else np.empty(0), z=z)
+            # the hold's load transient is left out of its bulk: from the modulated runs' start, as their windows
+            t0 = min((_t_mod(storage.read_record(r["path"])) for r in d["runs"].values()), default=0.0)
+            bulk = [v for tt, v in zip(hold_win[0], hold_win[1]) if tt - window >= t0]
+            thr = tail_threshold(np.concatenate(bulk) if bulk else np.empty(0), p=p, floor=hold_win[2])
             thresholds[rep] = thr | {"diameter": hold.meta["scene"]["grains"]["diameter"], "window_s": window}
         for (level, freq), r in sorted(d["runs"].items()):
             rec = storage.read_record(r["path"])
@@ -153,12 +179,16 @@ def measure(study_dir: Path, *, lag: int = 1, z: float = 3.09) -> dict[str, Any]
             win = d2min_windows(rec, r["path"], lag) if thr is not None else None
             if win is not None:
                 window = thresholds[rep]["window_s"]
-                ev = _event_share(win, thr["threshold"], t_from, t_end, window)
-                ev0 = _event_share(hold_win, thr["threshold"], t_from, t_end, window)
+                share = functools.partial(_share_above, threshold=thr["threshold"])
+                median = functools.partial(_median_in, unit=thresholds[rep]["diameter"] ** 2)
+                ev, ev0 = (_per_window(w, share, t_from, t_end, window) for w in (win, hold_win))
+                md, md0 = (_per_window(w, median, t_from, t_end, window) for w in (win, hold_win))
                 row |= {"events": ev, "events_hold": ev0,
-                        "events_excess": None if ev is None or ev0 is None else ev - ev0}
+                        "events_excess": None if ev is None or ev0 is None else ev - ev0,
+                        "d2min_median": md, "d2min_median_hold": md0,
+                        "d2min_excess": None if md is None or md0 is None else md - md0}
             rows.append(row)
-    return {"study": str(study_dir), "lag_frames": lag, "z": z, "thresholds": thresholds, "runs": rows}
+    return {"study": str(study_dir), "lag_frames": lag, "p": p, "thresholds": thresholds, "runs": rows}
 
 
 def _positive(x) -> bool:
@@ -177,7 +207,7 @@ def digest(m: dict[str, Any]) -> dict[str, Any]:
     if not rows:
         return {"points": [], "slopes": {}, "spearman": {}}
     f0 = _amplitude_frequency(rows)
-    quantities = ("drift", "sliding_excess", "events_excess")
+    quantities = ("drift", "sliding_excess", "events_excess", "d2min_excess")
 
     def value(r, q):
         return (r["excess"] or [None])[0] if q == "drift" else r.get(q)
@@ -214,19 +244,22 @@ def markdown(name: str, m: dict[str, Any], g: dict[str, Any]) -> str:
     """One study's tables."""
     out = [f"## `{name}`", ""]
     if m["thresholds"]:
-        out += ["D2min event threshold per replica (top of its hold's log-normal bulk, "
-                f"median + {m['z']:g} robust sigma; window {next(iter(m['thresholds'].values()))['window_s']:.4g} s):",
+        out += ["D2min event threshold per replica: what its hold exceeds in a share "
+                f"{m['p']:g} of its grain-windows (window {next(iter(m['thresholds'].values()))['window_s']:.4g} s):",
                 ""]
-        out += [f"* r{k:02d}: {t['threshold'] / t['diameter']**2:.3g} d^2 (bulk median "
-                f"{math.exp(t['log_median']) / t['diameter']**2:.3g} d^2, log sigma {t['log_scale']:.2f}, "
-                f"{100 * t['tail_fraction']:.2g} % of the hold's values above)" for k, t in m["thresholds"].items()]
+        out += [f"* r{k:02d}: {t['threshold'] / t['diameter']**2:.3g} d^2 ({t['basis']}; the hold's median "
+                f"{t['median'] / t['diameter']**2:.3g} d^2, {100 * t['below_floor']:.0f} % of its {t['n']} values at or "
+                "below the rounding floor)" for k, t in m["thresholds"].items()]
         out.append("")
     out += ["Per point, medians over replicas [order-statistic interval]: excess drift over the hold (1/s), excess "
-            "share of sliding contacts, excess share of annulus grains rearranging per window.", "",
-            "| delta/sigma0 @ f | states | drift excess | sliding excess | events excess |", "|---|---|---|---|---|"]
+            "share of sliding contacts, excess share of annulus grains rearranging per window, excess of the "
+            "annulus's median D2min per window (d^2).", "",
+            "| delta/sigma0 @ f | states | drift excess | sliding excess | events excess | median D2min excess |",
+            "|---|---|---|---|---|---|"]
     for p in g["points"]:
         out.append(f"| {p['delta_level']:g} @ {p['freq']:g} Hz | {''.join((s or '?')[0] for s in p['states'])} | "
-                   f"{_iv(p['drift'])} | {_iv(p['sliding_excess'])} | {_iv(p['events_excess'])} |")
+                   f"{_iv(p['drift'])} | {_iv(p['sliding_excess'])} | {_iv(p['events_excess'])} | "
+                   f"{_iv(p['d2min_excess'])} |")
     out += ["", f"Within-replica log-slope in delta at {g.get('freq', 0):g} Hz (mean over replicas, t interval; "
             "only where the excess is positive): " + "; ".join(f"{q}: {_iv(s)} (n = {s['n']})"
                                                               for q, s in g["slopes"].items()) + ".", ""]
@@ -244,8 +277,8 @@ def figure(results: list[tuple[str, dict]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     qs = (("drift", "excess drift (1/s)"), ("sliding_excess", "excess sliding share"),
-          ("events_excess", "excess rearranging share / window"))
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
+          ("events_excess", "excess rearranging share / window"), ("d2min_excess", "excess median D2min / window (d^2)"))
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6), constrained_layout=True)
     for (name, m), colour in zip(results, plt.rcParams["axes.prop_cycle"].by_key()["color"]):
         rows = m["runs"]
         f0 = _amplitude_frequency(rows)
@@ -268,14 +301,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("studies", nargs="+", help="replicated study folders (with summary.json)")
     ap.add_argument("--out", required=True, help="folder for mechanism.json, mechanism.md and mechanism.png")
     ap.add_argument("--lag", type=int, default=1, help="D2min window, dump frames")
-    ap.add_argument("--z", type=float, default=3.09, help="event threshold, robust sigmas above the bulk's median")
+    ap.add_argument("--p", type=float, default=1e-3, help="event threshold: the share of the hold's values above it")
     a = ap.parse_args(argv)
     out = Path(a.out)
     results, text = [], ["# Rearrangements against sliding", "",
                          "Written by `analysis/drift_mechanism.py` (its docstring says what each number is).", ""]
     for s in a.studies:
         d = Path(s)
-        m = measure(d, lag=a.lag, z=a.z)
+        m = measure(d, lag=a.lag, p=a.p)
         g = digest(m)
         name = f"{d.parent.name}/{d.name}"
         results.append((name, m))

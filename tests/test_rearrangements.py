@@ -442,41 +442,56 @@ def test_real_lammps_dump_end_to_end(tmp_path):
     assert '"window_s"' in to_json(ana.summary())
 
 
-def test_tail_threshold_sits_above_a_lognormal_bulk_and_ignores_its_tail():
+def test_tail_threshold_is_the_reference_quantile_and_never_below_the_floor():
     from vane_dem.analysis.d2min import tail_threshold
 
     rng = np.random.default_rng(3)
-    bulk = np.exp(rng.normal(np.log(1e-6), 0.7, size=20000))
-    tail = np.exp(rng.uniform(np.log(1e-4), np.log(1e-2), size=1000))  # 5 % rearranging grains
-    out = tail_threshold(np.concatenate([bulk, tail, [np.nan, 0.0, -1.0]]))
-    # the bulk's own parameters, recovered to a few % in spite of the tail
-    assert out["log_median"] == pytest.approx(np.log(1e-6), abs=0.1)
-    assert out["log_scale"] == pytest.approx(0.7, rel=0.1)
-    assert out["n"] == 21000
-    # 1e-3 of the bulk lies above it, and all of the tail
-    assert np.mean(bulk > out["threshold"]) == pytest.approx(1e-3, abs=1e-3)
-    assert np.all(tail > out["threshold"])
-    assert out["tail_fraction"] == pytest.approx(1000 / 21000, abs=3e-3)
+    # a hold: most grains still to the rounding, rattlers spread over decades
+    ref = np.concatenate([np.full(17000, 1e-30), np.exp(rng.uniform(np.log(1e-15), np.log(1e-5), size=3000))])
+    out = tail_threshold(np.concatenate([ref, [np.nan]]), p=1e-3, floor=1e-12)
+    assert out["basis"] == "quantile" and out["n"] == 20000
+    assert np.mean(ref > out["threshold"]) == pytest.approx(1e-3, abs=2e-4)  # the reference exceeds it 1 in 1000
+    assert out["below_floor"] == pytest.approx(np.mean(ref <= 1e-12))
+    # a run whose every grain moves far more than the hold's typical one but within the hold's tail: no event
+    assert out["median"] < 1e-12 and np.count_nonzero(np.full(20000, 1e-8) > out["threshold"]) == 0
+    # a reference at rest to the resolution: the floor is the threshold
+    still = tail_threshold(np.full(10000, 1e-30), floor=1e-12)
+    assert still["basis"] == "floor" and still["threshold"] == 1e-12
 
 
-def test_tail_threshold_refuses_too_few_or_flat_values():
+def test_tail_threshold_refuses_a_quantile_it_cannot_estimate():
     from vane_dem.analysis.d2min import tail_threshold
     from vane_dem.errors import InputError
 
-    with pytest.raises(InputError, match="at least 10"):
-        tail_threshold([1e-6] * 5)
-    with pytest.raises(InputError, match="no spread"):
-        tail_threshold([1e-6] * 50)
+    with pytest.raises(InputError, match="at least 5000"):
+        tail_threshold(np.ones(4999), p=1e-3)
+    with pytest.raises(InputError, match="strictly between 0 and 1"):
+        tail_threshold(np.ones(100), p=0.0)
 
 
-def test_kept_d2min_windows_recount_the_events_at_any_threshold():
-    frames, kicks, shell = kicked_trajectory()
-    u = memory_universe(frames, 0.02)
-    res = Rearrangements(u.atoms, diameter=D, shell=shell, lag=1, threshold=0.03, per_neighbour=True,
-                         keep_d2min=True).run().results
-    assert len(res.d2min_windows) == len(frames) and res.d2min_windows[0].size == 0
-    # counting the kept values above the same threshold gives the analysis's own events, window by window
-    recount = [np.count_nonzero(w > 0.03 * D**2) for w in res.d2min_windows[1:]]
-    np.testing.assert_array_equal(recount, res.n_events[1:])
-    np.testing.assert_array_equal([w.size for w in res.d2min_windows[1:]], res.n_grains[1:])
-    assert not hasattr(Rearrangements(u.atoms, diameter=D, shell=shell, lag=1).run().results, "d2min_windows")
+def test_float64_reader_keeps_the_dump_digits_that_float32_loses(tmp_path):
+    from vane_dem.analysis.trajectory import read_positions64, text_resolution
+
+    rng = np.random.default_rng(5)
+    n = 30
+    x0 = rng.uniform(-9e-4, 9e-4, size=(n, 3))
+    shift = 3e-12  # m: far below float32's 1e-10 m on a 1 mm cell, far above the text's 5e-13 m
+    frames = [x0, x0 + shift]
+    path = tmp_path / "small.dump"
+    with path.open("w") as f:
+        for k, x in enumerate(frames):
+            f.write(f"ITEM: TIMESTEP\n{k * 10}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS ff ff ff\n"
+                    "-9.0e-04 9.0e-04\n-9.0e-04 9.0e-04\n0.0 2.0e-03\nITEM: ATOMS id type x y z\n")
+            for i in rng.permutation(n):  # any order: the reader sorts by id
+                f.write(f"{i + 1} 1 {x[i, 0]:.10g} {x[i, 1]:.10g} {x[i, 2]:.10g}\n")
+    index = index_dump(path)
+    ids, pos = read_positions64(index)
+    np.testing.assert_array_equal(ids, np.arange(1, n + 1))
+    res = text_resolution(index.box_lo, index.box_hi)
+    assert res == pytest.approx(1e-12)
+    np.testing.assert_allclose(pos[0], x0, rtol=0, atol=res)
+    np.testing.assert_allclose(pos[1] - pos[0], shift, rtol=0, atol=2 * res)  # the 3e-12 m step is seen
+    # through MDAnalysis (float32) the same step is lost in the rounding
+    u = open_dump(path, timestep=1.0)
+    a, b = (positions_si(ts.positions, index.box_lo[ts.frame]).copy() for ts in u.trajectory)
+    assert np.max(np.abs((b - a) - shift)) > 10 * shift

@@ -118,53 +118,54 @@ def d2min(reference: np.ndarray, current: np.ndarray, cutoff: float | None = Non
 # --------------------------------------------------------------------------
 # where the rearrangements begin: the tail of a measured distribution
 
-#: robust scale of a normal law from its median absolute deviation
-_MAD_TO_SIGMA = 1.4826
 
-
-def tail_threshold(values, *, z: float = 3.09) -> dict[str, float]:
-    """An event threshold on D2min taken from the measured distribution: the top of its bulk.
+def tail_threshold(values, *, p: float = 1e-3, floor: float = 0.0) -> dict[str, float]:
+    """An event threshold on D2min taken from a reference distribution: what it exceeds in a share ``p`` of its values.
 
     A fixed threshold (the 0.05 d^2 of Amon et al.'s larger cells) finds no
-    events in a cell a few grains wide, whose elastic (affine-noise) bulk
-    sits decades lower; the bulk's own width sets where "large" begins.
-    The bulk is taken as log-normal and located robustly: mu = median of
-    ln D2min, s = 1.4826 x the median absolute deviation of ln D2min (both
-    insensitive to a tail holding up to a quarter of the values).  The
-    threshold is exp(mu + z s): with z = 3.09 a bulk value exceeds it with
-    probability 1e-3, so what lies above it is the tail.
+    events in a cell a few grains wide, whose quiet grains sit decades
+    lower.  The reference is the same packing at rest under the same load
+    (the unmodulated hold): whatever its grains do there is the background
+    -- elastic noise, rattlers, the hold's own creep -- and an event is a
+    D2min beyond its (1 - p) quantile.  Empirical rather than the top of a
+    fitted log-normal bulk: measured on the letter cell's holds, 82-89 % of
+    the grain-windows lie at or below the dump's rounding floor and the rest
+    spread over 15 decades, and a log-normal fit to them put the threshold
+    anywhere between 4e-9 and 0.4 d^2 from one packing to the next.
 
     Parameters
     ----------
     values : array_like
-        D2min values, m^2 (any consistent unit; NaN and values <= 0 ignored),
+        Reference D2min values, m^2 (any consistent unit; NaN ignored),
         pooled over the grains and windows of the reference run.
-    z : float
-        Threshold in robust standard deviations of ln D2min above its median.
+    p : float
+        Share of the reference's values above the threshold, 0 < p < 1.
+    floor : float
+        The resolution: the largest D2min that position errors alone can give
+        (:func:`vane_dem.analysis.trajectory.d2min_noise_bound`); the
+        threshold is never below it.
 
     Returns
     -------
     dict
-        ``threshold`` (the values' unit), ``log_median`` and ``log_scale``
-        (mu and s, natural log of the unit), ``z``, ``n`` (values used) and
-        ``tail_fraction`` (share of them above the threshold; 1e-3 for a
-        purely log-normal bulk).
+        ``threshold`` (the values' unit), ``p``, ``n`` (values used),
+        ``below_floor`` (share of them at or below the floor), ``basis``
+        (``"quantile"``, or ``"floor"`` where the quantile is below it) and
+        ``median`` of the values.
 
     Raises
     ------
     InputError
-        Fewer than 10 positive values, a zero spread, or a non-positive z.
+        p outside (0, 1), or fewer than 5 / p values (the quantile then rests
+        on fewer than five of them).
     """
-    require_positive("z", z)
+    if not 0.0 < p < 1.0:
+        raise InputError("p", p, "a share strictly between 0 and 1")
     x = np.asarray(values, dtype=float).ravel()
-    x = x[np.isfinite(x) & (x > 0)]
-    if len(x) < 10:
-        raise InputError("values", f"{len(x)} positive D2min values", "at least 10 to locate the bulk")
-    lx = np.log(x)
-    mu = float(np.median(lx))
-    s = _MAD_TO_SIGMA * float(np.median(np.abs(lx - mu)))
-    if not s > 0:
-        raise InputError("values", "D2min values with no spread", "a distribution with a bulk of finite width")
-    thr = float(np.exp(mu + z * s))
-    return {"threshold": thr, "log_median": mu, "log_scale": s, "z": float(z), "n": len(x),
-            "tail_fraction": float(np.mean(x > thr))}
+    x = x[np.isfinite(x)]
+    if len(x) * p < 5:
+        raise InputError("values", f"{len(x)} D2min values", f"at least {int(np.ceil(5 / p))} for the {1 - p:g} quantile")
+    q = float(np.quantile(x, 1.0 - p))
+    return {"threshold": max(q, float(floor)), "p": float(p), "n": len(x),
+            "below_floor": float(np.mean(x <= floor)), "basis": "quantile" if q >= floor else "floor",
+            "median": float(np.median(x))}

@@ -141,11 +141,6 @@ class Rearrangements(AnalysisBase):
         Bins of the event maps across the shell.
     min_neighbours, per_neighbour
         As in :func:`d2min`.
-    keep_d2min : bool
-        Keep every window's D2min values of the shell's grains
-        (``results.d2min_windows``), so that a threshold can be taken from
-        their distribution afterwards (:func:`~vane_dem.analysis.d2min.tail_threshold`).
-        Off by default: it grows with grains x frames.
     verbose : bool
         Progress bar.
 
@@ -163,16 +158,14 @@ class Rearrangements(AnalysisBase):
     ``z_edges`` (m); ``d2min_hist`` counts of D2min / d^2 over the shell on
     ``d2min_hist_edges`` (log bins, all windows); ``last_d2min`` (m^2, per
     grain, last window); ``shell_volume`` (m^3); ``threshold_m2`` (m^2);
-    ``max_buffered`` (frames held at once); with ``keep_d2min``,
-    ``d2min_windows``: per analysed frame the shell's D2min values (m^2),
-    an empty array for the frames without a reference yet.
+    ``max_buffered`` (frames held at once).
     """
 
     def __init__(self, atomgroup, *, diameter: float, shell: Shell, lag: int | None = None,
                  lag_time: float | None = None, cutoff: float = 1.5, threshold: float = 0.05,
                  dump_index: DumpIndex | None = None, timestep: float | None = None,
                  r_bins: int = 12, z_bins: int = 12, min_neighbours: int = 6,
-                 per_neighbour: bool = False, keep_d2min: bool = False, verbose: bool = False):
+                 per_neighbour: bool = False, verbose: bool = False):
         super().__init__(atomgroup.universe.trajectory, verbose=verbose)
         self.atomgroup = atomgroup
         self.diameter = require_positive("diameter", diameter)
@@ -201,7 +194,6 @@ class Rearrangements(AnalysisBase):
         self.z_edges = np.linspace(shell.z_lo, shell.z_hi, require_int("z_bins", z_bins, lo=1) + 1)
         self.min_neighbours = require_int("min_neighbours", min_neighbours, lo=1)
         self.per_neighbour = bool(per_neighbour)
-        self.keep_d2min = bool(keep_d2min)
 
     @classmethod
     def from_dump(cls, path, *, timestep: float, selection: str = "all", **kwargs) -> "Rearrangements":
@@ -271,7 +263,6 @@ class Rearrangements(AnalysisBase):
         self._hist_edges = np.logspace(-8, 2, 101)
         self._hist = np.zeros(len(self._hist_edges) - 1)
         self._last_d2 = np.full(self.atomgroup.n_atoms, np.nan)
-        self._windows = [np.empty(0) for _ in range(nf)] if self.keep_d2min else None
 
     def _single_frame(self):
         k = self._frame_index
@@ -300,8 +291,6 @@ class Rearrangements(AnalysisBase):
         self._counts_rt[k] = h.sum(axis=1)
         self._counts_zt[k] = h.sum(axis=0)
         self._hist += np.histogram(d2[inside] / self.diameter**2, bins=self._hist_edges)[0]
-        if self._windows is not None:
-            self._windows[k] = d2[inside]
 
     def _conclude(self):
         s, tau = self.shell, self.window
@@ -330,8 +319,6 @@ class Rearrangements(AnalysisBase):
         res.shell_volume = s.volume
         res.threshold_m2 = self._threshold_m2
         res.max_buffered = self._max_buffered
-        if self._windows is not None:
-            res.d2min_windows = self._windows
         del self._buffer  # the frames are not results
 
     def summary(self) -> dict[str, Any]:

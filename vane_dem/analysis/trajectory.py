@@ -282,3 +282,52 @@ def d2min_noise_bound(resolution: float | np.ndarray, n_neighbours: int | np.nda
         Neighbours in the fit.
     """
     return 12.0 * np.asarray(n_neighbours, dtype=float) * np.max(resolution) ** 2
+
+
+# --------------------------------------------------------------------------
+# the dump's own digits, for displacements below float32's resolution
+
+#: Largest relative error of a coordinate printed with ``%.10g`` (half a unit in the 10th digit of 1.0...).
+TEXT_RELATIVE_RESOLUTION = 5e-10
+
+
+def text_resolution(box_lo: np.ndarray, box_hi: np.ndarray) -> float:
+    """Largest error of a coordinate read from the dump's text in float64, m (the 10-digit format alone)."""
+    return TEXT_RELATIVE_RESOLUTION * float(np.max(np.abs(np.concatenate([np.ravel(box_lo), np.ravel(box_hi)]))))
+
+
+def read_positions64(index: DumpIndex):
+    """Every frame's positions in float64, m, straight from the dump's text, sorted by atom id.
+
+    Written by hand because MDAnalysis's dump reader parses coordinates into
+    float32 (module notes): 1.2e-10 m on a 1 mm cell, more than a nearly
+    arrested packing moves in a modulation period; the 10-digit text keeps
+    5e-13 m (:func:`text_resolution`).  Holds all frames at once (24 bytes
+    per grain and frame): meant for the small cells whose displacements need it.
+
+    Parameters
+    ----------
+    index : DumpIndex
+        :func:`index_dump` of the file (it has checked the layout).
+
+    Returns
+    -------
+    ids : ndarray of int64, shape (n_atoms,)
+    positions : ndarray of float64, shape (n_frames, n_atoms, 3)
+    """
+    cols = index.columns
+    use = [cols.index(c) for c in ("id", "x", "y", "z")]
+    n, block = index.n_atoms, _HEADER_LINES + index.n_atoms
+    pos = np.empty((index.n_frames, n, 3))
+    ids = None
+    with Path(index.path).open("r", encoding="ascii") as f:
+        for k in range(index.n_frames):
+            lines = list(itertools.islice(f, block))[_HEADER_LINES:]
+            a = np.loadtxt(lines, usecols=use, ndmin=2)
+            order = np.argsort(a[:, 0], kind="stable")
+            if ids is None:
+                ids = a[order, 0].astype(np.int64)
+            elif not np.array_equal(ids, a[order, 0]):
+                raise InputError("dump", f"{index.path} frame {k}", "the same atom ids in every frame")
+            pos[k] = a[order, 1:]
+    return ids, pos
