@@ -289,8 +289,11 @@ def figure(results: list[tuple[str, dict]], path: Path) -> None:
                 pts = [(x, y) for x, y in pts if _positive(y)]
                 if pts:
                     ax.plot(*zip(*pts), "o-", color=colour, alpha=0.7, label=name if rep == 0 else None)
+    levels = sorted({r["delta_level"] for _, m in results for r in m["runs"]})
     for ax, (_, label) in zip(axes, qs):
         ax.set(xscale="log", yscale="log", xlabel="delta / sigma0", ylabel=label)
+        ax.set_xticks(levels, [f"{x:g}" for x in levels])
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())
     axes[0].legend(fontsize=8)
     storage.save_figure(fig, path, dpi=120)
     plt.close(fig)
