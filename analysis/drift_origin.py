@@ -27,7 +27,9 @@ most per core-hour:
 * ``mechanism``: what goes with the drift (``analysis/drift_mechanism.py``
   reads them): ``mindlin_dumps``, the default law's amplitudes at 40 Hz with
   the grains dumped once a period (a dump does not change the run: the same
-  records as ``models/mindlin``), and ``hertz_history``, the same with
+  records as ``models/mindlin``), ``rescale_dumps``, the same for
+  ``mindlin_rescale`` (the law whose drift looks like the letter's), and
+  ``hertz_history``, the same with
   ``pair_style gran/hertz/history`` (its own packings) and the share of
   sliding contacts recorded, which this LAMMPS can observe only with that
   pair style (``sampling.sliding``).
@@ -97,6 +99,7 @@ VARIANTS = (
     + [Variant("stiffness", f"E_{e:.0e}", {"grains.youngs_modulus": e}) for e in (1e6, 1e7, 1e8)]
     + [Variant("timestep", f"dt_{f:g}", {"numerics.dt_fraction": f}) for f in (0.10, 0.15, 0.25)]
     + [Variant("mechanism", "mindlin_dumps", {**EVENTS}),
+       Variant("mechanism", "rescale_dumps", {**EVENTS, "run_contact.tangential": "mindlin_rescale"}),
        Variant("mechanism", "hertz_history", {**EVENTS, "grains.pair_style": "gran/hertz/history",
                                               "sampling.sliding": True})]
 )

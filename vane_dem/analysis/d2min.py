@@ -128,7 +128,7 @@ def tail_threshold(values, *, p: float = 1e-3, floor: float = 0.0) -> dict[str, 
     (the unmodulated hold): whatever its grains do there is the background
     -- elastic noise, rattlers, the hold's own creep -- and an event is a
     D2min beyond its (1 - p) quantile.  Empirical rather than the top of a
-    fitted log-normal bulk: measured on the letter cell's holds, 82-89 % of
+    fitted log-normal bulk: measured on the letter cell's holds, 84-89 % of
     the grain-windows lie at or below the dump's rounding floor and the rest
     spread over 15 decades, and a log-normal fit to them put the threshold
     anywhere between 4e-9 and 0.4 d^2 from one packing to the next.
