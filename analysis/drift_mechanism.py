@@ -158,17 +158,18 @@ def measure(study_dir: Path, *, lag: int = 1, p: float = 1e-3) -> dict[str, Any]
         if d["hold"] is None:
             continue
         hold = storage.read_record(d["hold"])
+        recs = {key: storage.read_record(r["path"]) for key, r in d["runs"].items()}
         hold_win = d2min_windows(hold, d["hold"], lag)
         thr = None
         if hold_win is not None:
             window = float(np.nanmedian(np.diff(hold_win[0]))) * lag
             # the hold's load transient is left out of its bulk: from the modulated runs' start, as their windows
-            t0 = min((_t_mod(storage.read_record(r["path"])) for r in d["runs"].values()), default=0.0)
+            t0 = min((_t_mod(rec) for rec in recs.values()), default=0.0)
             bulk = [v for tt, v in zip(hold_win[0], hold_win[1]) if tt - window >= t0]
             thr = tail_threshold(np.concatenate(bulk) if bulk else np.empty(0), p=p, floor=hold_win[2])
             thresholds[rep] = thr | {"diameter": hold.meta["scene"]["grains"]["diameter"], "window_s": window}
         for (level, freq), r in sorted(d["runs"].items()):
-            rec = storage.read_record(r["path"])
+            rec = recs[(level, freq)]
             t_end = float(np.asarray(rec.timeseries["time"])[-1])
             t_from = _t_mod(rec) + 1.0 / freq
             slide = sliding_share(rec, t_from, t_end)

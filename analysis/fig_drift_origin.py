@@ -94,13 +94,9 @@ def drift_trend(table: dict, group: str, path: Path) -> Path | None:
             ax.errorbar([r["x"]], [sp["estimate"]], yerr=yerr, fmt="o", color="C0", capsize=3)
     law = st["strain_per_cycle"]
     b, at = law["exponent"], law["at"]
-    means = {float(k): v["geometric_mean"] for k, v in law["means"].items() if v["n"] >= 3}
-    if np.isfinite(b["estimate"]) and means:
-        k = np.array(sorted(means))
-        lk = np.log(k)
-        a = np.mean([np.log(means[x]) for x in k]) - b["estimate"] * lk.mean()
-        kk = np.geomspace(k.min(), st["at"], 50)
-        ax.plot(kk, np.exp(a) * kk ** b["estimate"], "C1-",
+    if np.isfinite(b["estimate"]):
+        kk = np.geomspace(min(r["x"] for r in st["settings"]), st["at"], 50)
+        ax.plot(kk, law["prefactor"] * kk ** b["estimate"], "C1-",
                 label=f"b = {b['estimate']:.2g} [{b['lo']:.2g}, {b['hi']:.2g}]")
         ax.errorbar([st["at"]], [at["estimate"]], yerr=[[at["estimate"] - at["lo"]], [at["hi"] - at["estimate"]]],
                     fmt="s", color="C1", capsize=3, label=f"extrapolated to {st['x']} = {st['at']:g}")

@@ -120,6 +120,7 @@ def test_power_law_is_exact_without_scatter_and_extrapolates():
     law = rp.power_law({x: 3e-6 * (x / 1e4) ** -1.8 * spread for x in k}, at=2e5)
     assert law.exponent.estimate == pytest.approx(-1.8, rel=1e-12)
     assert law.at.estimate == pytest.approx(3e-6 * 20**-1.8, rel=1e-12)
+    assert law.prefactor == pytest.approx(3e-6 * 1e4**1.8, rel=1e-9)  # the line the figure draws
     assert law.exponent.lo < -1.8 < law.exponent.hi  # the replicas' scatter still gives a width
     assert law.means[1e3]["n"] == 4
 

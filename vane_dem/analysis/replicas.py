@@ -406,6 +406,8 @@ class PowerLaw:
         A x0^b at the extrapolation point x0 (y's unit), if one was asked.
     x0 : float or None
         That point (x's unit).
+    prefactor : float
+        A of the fitted line (y's unit at x = 1; NaN without a law).
     means : dict
         Per setting x: the geometric mean of its replicas' y and the number of replicas.
     """
@@ -413,11 +415,12 @@ class PowerLaw:
     exponent: Interval
     at: Interval | None
     x0: float | None
+    prefactor: float
     means: dict
 
     def as_dict(self) -> dict[str, Any]:
         return {"exponent": self.exponent.as_dict(), "at": None if self.at is None else self.at.as_dict(),
-                "x0": self.x0, "means": {str(k): v for k, v in self.means.items()}}
+                "x0": self.x0, "prefactor": self.prefactor, "means": {str(k): v for k, v in self.means.items()}}
 
 
 def _combination(c: np.ndarray, var: np.ndarray, n: np.ndarray, value: float, level: float, what: str) -> Interval:
@@ -472,7 +475,7 @@ def power_law(groups: Mapping[float, Iterable[float]], *, at: float | None = Non
             ns.append(len(y))
     if len(xs) < 2:
         return PowerLaw(_nan(sum(ns), f"{len(xs)} setting(s) with >= {MIN_REPLICAS} replicas: no power law"),
-                        None if at is None else _nan(sum(ns), "no power law"), at, means)
+                        None if at is None else _nan(sum(ns), "no power law"), at, math.nan, means)
     lx, m, v, n = (np.asarray(a, dtype=float) for a in (xs, ms, vs, ns))
     dx = lx - lx.mean()
     c_slope = dx / float(np.sum(dx**2))
@@ -484,4 +487,4 @@ def power_law(groups: Mapping[float, Iterable[float]], *, at: float | None = Non
         ln_at = _combination(c_at, v, n, float(c_at @ m), level, f"the line's ln y at x = {at:g}")
         pred = Interval(math.exp(ln_at.estimate), math.exp(ln_at.lo), math.exp(ln_at.hi), level, ln_at.n,
                         ln_at.method.replace("ln y", "y (exp of ln y)"))
-    return PowerLaw(slope, pred, at, means)
+    return PowerLaw(slope, pred, at, math.exp(float(m.mean()) - b * float(lx.mean())), means)
