@@ -56,8 +56,7 @@ from scipy import stats
 from vane_dem import storage
 from vane_dem.analysis import rearrangements as rea
 from vane_dem.analysis import replicas as rp
-from vane_dem.analysis import trajectory
-from vane_dem.analysis.d2min import d2min, tail_threshold
+from vane_dem.analysis.d2min import tail_threshold
 from vane_dem.study.summary import finite_or_none
 
 _NAME = re.compile(r"^(creep|mod)_s([-+.\deE]+)(?:_d([-+.\deE]+)_f([-+.\deE]+))?$")
@@ -110,30 +109,23 @@ def sliding_share(rec: storage.Record, t_from: float, t_to: float) -> float | No
 def d2min_windows(rec: storage.Record, path: Path, lag: int) -> tuple[np.ndarray, list[np.ndarray], float] | None:
     """D2min (m^2, per neighbour) of the annulus's grains per window of ``lag`` dump frames; None without a dump.
 
-    Positions are read in float64 from the dump's text
-    (:func:`vane_dem.analysis.trajectory.read_positions64`): a nearly
-    arrested packing moves less in a period than MDAnalysis's float32 reader
-    resolves.  Returns the windows' end times (s), per window the values of
-    the grains inside the annulus at the window's start, and the resolution
-    floor: the largest per-neighbour D2min that the text's rounding alone
-    can give (m^2).
+    The study's own analysis (:class:`vane_dem.analysis.rearrangements.Rearrangements`,
+    positions in float64 from the dump's text: a nearly arrested packing
+    moves less in a period than MDAnalysis's float32 reader resolves) with
+    every window's values kept.  Returns the windows' end times (s), per
+    window the values of the grains inside the annulus at the window's
+    start, and the resolution floor: the largest per-neighbour D2min that the
+    text's rounding alone can give (m^2).
     """
     dump = path.with_suffix(".dump")
     if not dump.is_file() or dump.stat().st_size == 0:
         return None
     sc = rec.meta["scene"]
     shell = rea.Shell(r_in=sc["vane"]["R0"], r_out=sc["cell"]["R"], z_lo=0.0, z_hi=sc["grains"]["fill_height"])
-    index = trajectory.index_dump(dump)
-    _, pos = trajectory.read_positions64(index)
-    times = index.steps * float(rec.meta["run"]["dt"])
-    cutoff = 1.5 * sc["grains"]["diameter"]  # the first neighbour shell, as the study's own D2min
-    values = [np.empty(0)] * min(lag, len(pos))
-    for k in range(lag, len(pos)):
-        d2, _ = d2min(pos[k - lag], pos[k], cutoff, per_neighbour=True)
-        inside = shell.contains(pos[k - lag]) & np.isfinite(d2)
-        values.append(d2[inside])
-    floor = float(trajectory.d2min_noise_bound(trajectory.text_resolution(index.box_lo, index.box_hi), 1))
-    return times, values, floor
+    # cutoff: the first neighbour shell, as the study's own D2min (the analysis's default 1.5 d)
+    res = rea.Rearrangements.from_dump(dump, timestep=float(rec.meta["run"]["dt"]), diameter=sc["grains"]["diameter"],
+                                       shell=shell, lag=lag, per_neighbour=True, keep_values=True).run().results
+    return np.asarray(res.times), res.d2min_values, res.noise_floor_m2
 
 
 def _share_above(v: np.ndarray, threshold: float) -> float:

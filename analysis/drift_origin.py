@@ -82,9 +82,14 @@ class Variant:
 
 
 def _scaled(s: float) -> dict[str, Any]:
-    """The letter cell with the vane radius 2 d x s and everything else scaled alike."""
+    """The letter cell with the vane radius 2 d x s and everything else scaled alike.
+
+    The tank's area grows as the torque per unit stress, 2 pi R0^2 H0 ~ s^3,
+    so that a stress modulation needs the same immersion amplitude.
+    """
     return {"cell.R": f"{4.5 * s:g} d", "cell.H": f"{14 * s:g} d", "vane.R0": f"{2 * s:g} d",
-            "vane.H0": f"{2 * s:g} d", "vane.depth": f"{3 * s:g} d", "grains.fill_height": f"{7 * s:g} d"}
+            "vane.H0": f"{2 * s:g} d", "vane.depth": f"{3 * s:g} d", "grains.fill_height": f"{7 * s:g} d",
+            "atwood.area": 1.0e-7 * s**3}
 
 
 #: the ``mechanism`` group's additions: the amplitudes at 40 Hz, the grains dumped once a period (stroboscopic D2min)
@@ -374,8 +379,15 @@ def vane_size(study_dir: Path) -> float:
     return sc["vane"]["R0"] / sc["grains"]["diameter"]
 
 
-#: per trend group: the setting's name and how it is read, and where the letter sits on it
-TRENDS = {"stiffness": ("kappa", stiffness_number, 2e5), "size": ("R0/d", vane_size, 60.0)}
+def dt_fraction(study_dir: Path) -> float:
+    """The time step of a study's runs, in Rayleigh times."""
+    return float(_scene(study_dir)["numerics"]["dt_fraction"])
+
+
+#: per trend group: the setting's name and how it is read, and where the letter sits on it (for the time step:
+#: the finest step, the converged end; an exponent consistent with 0 is a converged drift)
+TRENDS = {"stiffness": ("kappa", stiffness_number, 2e5), "size": ("R0/d", vane_size, 60.0),
+          "timestep": ("dt/t_R", dt_fraction, 0.10)}
 
 
 def trend(out: Path, group: str, point: tuple[float, float] = (0.24, 40.0)) -> dict | None:

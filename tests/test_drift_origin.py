@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from vane_dem import storage
+from vane_dem.errors import InputError
 from synthetic_runner import SyntheticRunner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
@@ -74,7 +75,8 @@ def test_models_sweep_table_and_resume(tmp_path):
 def test_stiffness_trend_reads_the_models_reference_and_fits_across_kappa(tmp_path):
     # the synthetic DEM ignores E: the same packings drift alike at every stiffness, so b = 0 exactly
     extra = EXTRA | {"study.points": [[0.24, 40.0]]}
-    drift_origin.sweep(drift_origin.select(["models"], ["mindlin"]) + drift_origin.select(["stiffness"], ["E_1e+08"]),
+    drift_origin.sweep(drift_origin.select(["models"], ["mindlin"]) + drift_origin.select(["stiffness"], ["E_1e+08"])
+                       + drift_origin.select(["timestep"], ["dt_0.1"]),
                        tmp_path, extra=extra, runner=SyntheticRunner(), workers=2, progress=False)
     st = json.loads((tmp_path / "table.json").read_text())["trends"]["stiffness"]
     assert [r["variant"] for r in st["settings"]] == ["E_1e+07", "E_1e+08"]
@@ -89,3 +91,30 @@ def test_stiffness_trend_reads_the_models_reference_and_fits_across_kappa(tmp_pa
     assert st["settings"][0]["q"]["status"] in ("agrees", "unresolved")  # one amplitude: no exponent
     assert "Stiffness at delta/sigma0 = 0.24" in (tmp_path / "table.md").read_text()
     assert json.loads((tmp_path / "table.json").read_text())["trends"]["size"] is None  # one size: no trend
+    # the time step: the same reading, dt = 0.25 t_R being the default scene, the value quoted at the finest step
+    ts = json.loads((tmp_path / "table.json").read_text())["trends"]["timestep"]
+    assert [(r["variant"], r["study"], r["x"]) for r in ts["settings"]] == [("dt_0.1", "timestep/dt_0.1", 0.1),
+                                                                          ("dt_0.25", "models/mindlin", 0.25)]
+    assert ts["at"] == 0.1 and ts["strain_per_cycle"]["exponent"]["estimate"] == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["R0_3d", "R0_4d"])
+def test_a_scaled_cell_can_drive_the_letters_amplitudes(name):
+    """The tank's area grows with the torque per stress: the scaled cells' 0.24 sigma0 needs the base's immersion."""
+    from vane_dem import study
+    from vane_dem.study.plan import plan
+    from vane_dem.study.spec import resolve
+
+    (v,) = drift_origin.select(["size"], [name])
+    s = v.overrides["atwood.area"] / 1e-7
+    base = drift_origin.BASE | {"study.points": [[0.24, 40.0]], "study.replicas": 1}
+    sc, spec = study.load_study("letter", base | v.overrides)
+    assert sc.vane.R0 == pytest.approx(2 * s ** (1 / 3) * sc.grains.diameter)  # area ~ R0^3
+    sigma_Y = 12.0  # Pa: above the medians measured at R0 = 2 d and 3 d (9.7 and 10.9 Pa)
+    runs = plan(sc, resolve(spec, sigma_Y))
+    amp = max(r.scene.atwood.amplitude for r in runs)
+    assert 0 < amp < sc.atwood.immersion
+    # without the scaled tank the same point cannot be driven (what the first R0 = 3 d study met)
+    sc0, spec0 = study.load_study("letter", base | {k: x for k, x in v.overrides.items() if k != "atwood.area"})
+    with pytest.raises(InputError, match="atwood.immersion"):
+        plan(sc0, resolve(spec0, sigma_Y))

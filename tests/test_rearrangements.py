@@ -495,3 +495,65 @@ def test_float64_reader_keeps_the_dump_digits_that_float32_loses(tmp_path):
     u = open_dump(path, timestep=1.0)
     a, b = (positions_si(ts.positions, index.box_lo[ts.frame]).copy() for ts in u.trajectory)
     assert np.max(np.abs((b - a) - shift)) > 10 * shift
+
+
+def _letter_cell_dump(tmp_path, frames, name="letter.dump"):
+    """A dump of grains on the letter cell's scale (1 mm across, 200 um grains): float32's 1e-10 m is too coarse."""
+    lo, hi = np.array([-1e-3, -1e-3, 0.0]), np.array([1e-3, 1e-3, 2.8e-3])
+    path = tmp_path / name
+    write_dump(path, frames, [1000 * k for k in range(len(frames))], [lo] * len(frames), [hi] * len(frames))
+    return path, Shell(r_in=0.0, r_out=1e-3, z_lo=0.0, z_hi=2.8e-3)
+
+
+def test_the_analysis_of_a_dump_reads_its_text_in_float64(tmp_path):
+    from vane_dem.analysis.trajectory import text_resolution
+
+    d = 2e-4
+    x0 = lattice(n=(6, 6, 6), a=d, seed=11, z0=4e-4)
+    moved = int(np.argmin(np.linalg.norm(x0 - x0.mean(0), axis=1)))
+    u = np.array([5e-11, 0.0, 0.0])  # m: below float32's rounding at 1 mm, 40x the text's
+    x1 = x0.copy()
+    x1[moved] += u
+    path, shell = _letter_cell_dump(tmp_path, [x0, x1])
+    ana = Rearrangements.from_dump(path, timestep=1e-6, diameter=d, shell=shell, lag=1, threshold=1e-12,
+                                   keep_values=True).run()
+    got = ana.results.last_d2min  # per grain, the one window
+    ok = np.isfinite(got)  # corner grains lack the neighbours for a fit
+    np.testing.assert_array_equal(ana.results.d2min_values[1], got[ok])
+    assert ana.results.d2min_values[0].size == 0 and ok.sum() > 200
+    exact = expected_single_displacement(x0, 1.5 * d, moved, u)
+    assert got[moved] == pytest.approx(exact[moved], rel=1e-3)
+    floor = ana.results.noise_floor_m2
+    assert floor == pytest.approx(d2min_noise_bound(text_resolution(ana.dump_index.box_lo, ana.dump_index.box_hi), 18))
+    quiet = ok & (exact == 0)
+    assert np.all(got[quiet] <= floor) and exact[moved] > 50 * floor
+    # MDAnalysis's float32 positions of the same file (shifted by the box corner, 1 mm: ulp 1.2e-10 m) round the
+    # 5e-11 m kick to 0 or one ulp: its D2min is then 0 or ~5x the true one
+    index = index_dump(path)
+    read = [positions_si(ts.positions, index.box_lo[ts.frame]) for ts in open_dump(path, timestep=1e-6).trajectory]
+    d2_32, _ = d2min(read[0], read[1], 1.5 * d)
+    assert abs(d2_32[moved] - exact[moved]) > 0.5 * exact[moved]
+
+
+def test_reference_threshold_is_the_tail_of_the_reference_after_its_transient(tmp_path):
+    from vane_dem.analysis.rearrangements import reference_threshold
+
+    d = 2e-4
+    x0 = lattice(n=(6, 6, 6), a=d, seed=12, z0=4e-4)
+    rng = np.random.default_rng(4)
+    # a "load" that rearranges (frames 0-3), then a quiet hold of non-affine noise 3e-11 m
+    frames = [x0 + rng.normal(scale=1e-6 if k < 3 else 3e-11, size=x0.shape) for k in range(10)]
+    path, shell = _letter_cell_dump(tmp_path, frames)
+    ana = Rearrangements.from_dump(path, timestep=1e-6, diameter=d, shell=shell, lag=1, keep_values=True).run()
+    t_from = 3 * 1000 * 1e-6  # the windows starting at frame 3 or later
+    thr = reference_threshold(ana.results, diameter=d, t_from=t_from, p=0.05)
+    pooled = np.concatenate(ana.results.d2min_values[4:])
+    assert thr["n_windows"] == 6 and thr["n"] == pooled.size > 6 * 200
+    assert thr["threshold_m2"] == pytest.approx(thr["threshold"] * d**2)
+    assert np.mean(pooled > thr["threshold_m2"]) == pytest.approx(0.05, abs=1 / pooled.size)
+    assert thr["basis"] == "quantile" and 0 < thr["floor_d2"] < thr["median"] < thr["threshold"]
+    # the load's windows, left out, sit far above: with them pooled the tail would be theirs
+    assert np.min(ana.results.d2min_values[1]) > thr["threshold_m2"]
+    with pytest.raises(InputError, match="keep_values"):
+        reference_threshold(Rearrangements.from_dump(path, timestep=1e-6, diameter=d, shell=shell, lag=1).run().results,
+                            diameter=d)

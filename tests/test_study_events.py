@@ -2,6 +2,7 @@
 
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -60,10 +61,16 @@ def test_engine_writes_no_dump_by_default(tmp_path):
     assert not out.with_suffix(".dump").exists()
 
 
-def test_tiny_study_with_dumps_reports_rearrangements(tmp_path, capsys):
-    out = tmp_path / "study"
-    rc = cli.main(["study", "tiny", "--out", str(out), "--workers", "1", "--quiet", *TINY])
-    assert rc == 0, capsys.readouterr().err
+@pytest.fixture(scope="module")
+def tiny_events(tmp_path_factory):
+    """The tiny study with dumps and a fixed threshold: its folder."""
+    out = tmp_path_factory.mktemp("events") / "study"
+    assert cli.main(["study", "tiny", "--out", str(out), "--workers", "1", "--quiet", *TINY]) == 0
+    return out
+
+
+def test_tiny_study_with_dumps_reports_rearrangements(tiny_events):
+    out = tiny_events
     s = json.loads((out / "summary.json").read_text())
     rea = {e["name"]: e for e in s["rearrangements"]}
     assert set(rea) == {"creep_s2", "mod_s2_d0.2_f400"}
@@ -87,3 +94,38 @@ def test_tiny_study_with_dumps_reports_rearrangements(tmp_path, capsys):
         assert c["pearson_r"] == pytest.approx(r_ind, rel=1e-9, abs=1e-12), (name, c["pearson_r"], r_ind)
         assert c["k"] == pytest.approx(k_ind, rel=1e-9), (name, c["k"], k_ind)
         assert f"fig_events_{name}.png" in text
+
+
+def test_the_default_threshold_is_each_levels_hold_tail(tiny_events, tmp_path, capsys):
+    """``events_threshold = "hold"``: the D2min the hold exceeds in a share events_tail of its windows after the load."""
+    from vane_dem.analysis.d2min import tail_threshold
+
+    out = tmp_path / "study"
+    shutil.copytree(tiny_events, out)
+    k = TINY.index("study.events_threshold=1e-5")
+    fixed = TINY[:k - 1] + TINY[k + 1:]
+    # the same runs, analysed again (nothing reruns: the threshold is not part of a run)
+    assert cli.main(["study", "tiny", "--out", str(out), "--workers", "1", *fixed, "--set", "study.events_tail=0.01"]) == 0
+    assert "0 to run" in capsys.readouterr().err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["study"]["events_threshold"] == "hold" and s["study"]["events_tail"] == 0.01
+    rea = {e["name"]: e for e in s["rearrangements"]}
+    hold, mod = rea["creep_s2"], rea["mod_s2_d0.2_f400"]
+    thr = hold["threshold"]
+    assert thr["basis"] == "hold" and thr["reference"] == "creep_s2" and mod["threshold"] == thr
+    assert hold["analysis"]["threshold_d2"] == mod["analysis"]["threshold_d2"] == thr["threshold"]
+    # recomputed here from the hold's dump, in float64, from the modulation's start (ramp 0: a step load; t_w)
+    rec = storage.read_record(out / "runs" / "creep_s2.h5")
+    ana = Rearrangements.from_dump(out / "runs" / "creep_s2.dump", timestep=rec.meta["run"]["dt"], selection="type 1",
+                                   diameter=2e-4, shell=Shell(r_in=4e-4, r_out=9e-4, z_lo=0.0, z_hi=1.4e-3),
+                                   lag=2, keep_values=True).run()
+    t0 = ana.results.times - ana.results.window
+    pooled = np.concatenate([v for t, v in zip(t0, ana.results.d2min_values) if v.size and t >= 0.005 - 1e-12])
+    want = tail_threshold(pooled, p=0.01, floor=ana.results.noise_floor_m2)
+    assert thr["n"] == want["n"] and thr["threshold"] == pytest.approx(want["threshold"] / 4e-8, rel=1e-12)
+    # by construction the hold's own windows after the load exceed it in about 1 % of the grain-windows
+    ev = np.asarray([np.nan if v is None else v for v in hold["rate"]]) * hold["analysis"]["shell_volume_m3"] \
+        * hold["analysis"]["window_s"]
+    late = np.asarray([t is not None and t - hold["analysis"]["window_s"] >= 0.005 - 1e-12 for t in hold["times"]])
+    assert np.nansum(ev[late]) == pytest.approx(0.01 * thr["n"], abs=1.5)
+    assert "per sigma0 the D2min that its unmodulated hold" in (out / "report.md").read_text()

@@ -145,3 +145,16 @@ def test_a_one_packing_study_says_unresolved_and_carries_its_provenance(tmp_path
     p = s["provenance"]
     assert p["scene"]["name"] == "demo" and "[study]" in p["scene"]["text"] and p["packages"]["numpy"]
     assert (out / "report.md").read_text().splitlines()[2] == "## Verdict"
+
+
+def test_a_replica_whose_points_cannot_be_driven_is_said_at_once_and_reported(tmp_path, capsys):
+    # the tank's amplitude a point needs is known only from the replica's own sigma_Y: the ramp runs, then
+    # planning refuses -- and says so on stderr before the study goes on, not only in the report
+    over = {"study.replicas": 2, "study.points": [[0.9, 100.0]], "atwood.immersion": 2e-5, "atwood.amplitude": 1e-5}
+    sc, spec = study.load_study("demo", {**OVERRIDES, **over})
+    s = study.run_study(sc, spec, tmp_path / "study", runner=ScatteredRunner(), workers=1, progress=True,
+                        figure_formats=())
+    err = capsys.readouterr().err
+    for k, r in enumerate(s["replica_list"]):
+        assert r["sigma_Y"] is None and "atwood.immersion" in r["reason"]
+        assert f"replica r{k:02d} has no plan: {r['reason']}" in err

@@ -29,12 +29,27 @@ more than one frame, so successive rates are correlated (see
 :func:`correlate_with_fluidity`).  Events are counted grain by grain, not as
 clusters.
 
+Where the threshold comes from
+------------------------------
+A fixed threshold (Amon et al.'s 0.05 d^2, in cells hundreds of grains
+across) finds nothing in a cell a few grains wide, whose quiet grains sit
+decades lower.  :func:`reference_threshold` takes it from a reference run
+instead -- the same packing held at the same load without modulation --
+as the D2min its grains exceed in a share p of their windows
+(:func:`~vane_dem.analysis.d2min.tail_threshold`); the analysis of that
+reference with ``keep_values=True`` provides the values.
+
 Memory
 ------
-Frames are streamed by MDAnalysis; :class:`Rearrangements` keeps a ring
-buffer of the last ``lag / step + 1`` analysed frames (float64 positions,
-24 bytes per grain each) and per-frame scalars and map rows; nothing grows
-with grains x frames.
+Frames are streamed: with a ``dump_index`` the positions are read in float64
+from the dump's own text, frame by frame, alongside MDAnalysis's reader
+(whose float32 parse is coarser than a nearly arrested packing's motion in
+a modulation period; :mod:`~vane_dem.analysis.trajectory`).
+:class:`Rearrangements` keeps a ring buffer of the last ``lag / step + 1``
+analysed frames (float64 positions, 24 bytes per grain each) and per-frame
+scalars and map rows; nothing grows with grains x frames unless
+``keep_values`` asks for every window's D2min values (8 bytes per grain in
+the shell and window).
 """
 
 from __future__ import annotations
@@ -48,12 +63,13 @@ import numpy as np
 from MDAnalysis.analysis.base import AnalysisBase
 
 from ..errors import InputError, require_finite, require_int, require_positive
-from .d2min import d2min
+from .d2min import d2min, tail_threshold
 from .event_maps import plot_event_maps
 from .fluidity_correlation import FluidityCorrelation, correlate_with_fluidity
-from .trajectory import DumpIndex, index_dump, open_dump, positions_si
+from .trajectory import DumpIndex, d2min_noise_bound, index_dump, iter_positions64, open_dump, text_resolution
 
-__all__ = ["FluidityCorrelation", "Rearrangements", "Shell", "correlate_with_fluidity", "plot_event_maps"]
+__all__ = ["FluidityCorrelation", "Rearrangements", "Shell", "correlate_with_fluidity", "plot_event_maps",
+           "reference_threshold"]
 
 
 # --------------------------------------------------------------------------
@@ -132,15 +148,19 @@ class Rearrangements(AnalysisBase):
         Event threshold on D2min, in units of d^2.
     dump_index : DumpIndex, optional
         Headers of the dump the universe reads (:func:`~vane_dem.analysis.trajectory.index_dump`):
-        positions are then shifted back by each frame's box lower corner and
-        times are step x ``timestep``.  Without it positions are taken as
-        they are and times from ``ts.time`` (in-memory test trajectories).
+        positions are then read in float64 from the dump's text, in the
+        LAMMPS frame (m), and times are step x ``timestep``.  Without it
+        positions are taken as they are and times from ``ts.time``
+        (in-memory test trajectories).
     timestep : float, optional
         LAMMPS timestep, s; required with ``dump_index``.
     r_bins, z_bins : int
         Bins of the event maps across the shell.
     min_neighbours, per_neighbour
         As in :func:`d2min`.
+    keep_values : bool
+        Keep every window's D2min values of the shell's grains (for
+        :func:`reference_threshold`).
     verbose : bool
         Progress bar.
 
@@ -158,14 +178,17 @@ class Rearrangements(AnalysisBase):
     ``z_edges`` (m); ``d2min_hist`` counts of D2min / d^2 over the shell on
     ``d2min_hist_edges`` (log bins, all windows); ``last_d2min`` (m^2, per
     grain, last window); ``shell_volume`` (m^3); ``threshold_m2`` (m^2);
-    ``max_buffered`` (frames held at once).
+    ``max_buffered`` (frames held at once); ``noise_floor_m2``, the largest
+    D2min that the positions' rounding alone can give (0 without a
+    ``dump_index``); with ``keep_values``, ``d2min_values``: per frame the
+    shell's D2min values, m^2 (empty before the first window).
     """
 
     def __init__(self, atomgroup, *, diameter: float, shell: Shell, lag: int | None = None,
                  lag_time: float | None = None, cutoff: float = 1.5, threshold: float = 0.05,
                  dump_index: DumpIndex | None = None, timestep: float | None = None,
                  r_bins: int = 12, z_bins: int = 12, min_neighbours: int = 6,
-                 per_neighbour: bool = False, verbose: bool = False):
+                 per_neighbour: bool = False, keep_values: bool = False, verbose: bool = False):
         super().__init__(atomgroup.universe.trajectory, verbose=verbose)
         self.atomgroup = atomgroup
         self.diameter = require_positive("diameter", diameter)
@@ -194,6 +217,7 @@ class Rearrangements(AnalysisBase):
         self.z_edges = np.linspace(shell.z_lo, shell.z_hi, require_int("z_bins", z_bins, lo=1) + 1)
         self.min_neighbours = require_int("min_neighbours", min_neighbours, lo=1)
         self.per_neighbour = bool(per_neighbour)
+        self.keep_values = bool(keep_values)
 
     @classmethod
     def from_dump(cls, path, *, timestep: float, selection: str = "all", **kwargs) -> "Rearrangements":
@@ -221,10 +245,19 @@ class Rearrangements(AnalysisBase):
         return float(self._ts.time)
 
     def _positions(self) -> np.ndarray:
-        pos = self.atomgroup.positions
         if self.dump_index is None:
-            return np.asarray(pos, dtype=np.float64)
-        return positions_si(pos, self.dump_index.box_lo[self._ts.frame])
+            return np.asarray(self.atomgroup.positions, dtype=np.float64)
+        # frames come in increasing order: advance the text reader to the trajectory's frame
+        frame = self._ts.frame
+        while self._text_frame < frame:
+            self._text_ids, self._text_pos = next(self._text)
+            self._text_frame += 1
+        ids = self._text_ids
+        if self._rows is None:
+            self._rows = np.searchsorted(ids, self.atomgroup.ids)
+            if not np.array_equal(ids[np.minimum(self._rows, len(ids) - 1)], self.atomgroup.ids):
+                raise InputError("dump_index", str(self.dump_index.path), "the dump whose atoms the universe holds")
+        return self._text_pos[self._rows]
 
     def _frame_interval(self) -> float:
         """Time between successive trajectory frames, s."""
@@ -263,6 +296,10 @@ class Rearrangements(AnalysisBase):
         self._hist_edges = np.logspace(-8, 2, 101)
         self._hist = np.zeros(len(self._hist_edges) - 1)
         self._last_d2 = np.full(self.atomgroup.n_atoms, np.nan)
+        self._values: list[np.ndarray] = []
+        self._max_count = 0
+        if self.dump_index is not None:
+            self._text, self._text_frame, self._rows = iter_positions64(self.dump_index), -1, None
 
     def _single_frame(self):
         k = self._frame_index
@@ -273,14 +310,20 @@ class Rearrangements(AnalysisBase):
         self._buffer.append((frame, self._positions()))
         self._max_buffered = max(self._max_buffered, len(self._buffer))
         if len(self._buffer) < self._buffer.maxlen:
+            if self.keep_values:
+                self._values.append(np.empty(0))
             return
         ref_frame, ref = self._buffer[0]
         if ref_frame != frame - self.lag:  # only possible if the reader skipped frames
             raise RuntimeError(f"reference frame {ref_frame} is not frame {frame} - lag {self.lag}")
         cur = self._buffer[-1][1]
-        d2, _ = d2min(ref, cur, self.cutoff, min_neighbours=self.min_neighbours, per_neighbour=self.per_neighbour)
+        d2, count = d2min(ref, cur, self.cutoff, min_neighbours=self.min_neighbours, per_neighbour=self.per_neighbour)
         self._last_d2 = d2
         inside = self.shell.contains(ref) & np.isfinite(d2)
+        if inside.any():
+            self._max_count = max(self._max_count, int(count[inside].max()))
+        if self.keep_values:
+            self._values.append(d2[inside])
         event = inside & (d2 > self._threshold_m2)
         self._n_grains[k] = np.count_nonzero(inside)
         self._n_events[k] = np.count_nonzero(event)
@@ -319,6 +362,15 @@ class Rearrangements(AnalysisBase):
         res.shell_volume = s.volume
         res.threshold_m2 = self._threshold_m2
         res.max_buffered = self._max_buffered
+        res.noise_floor_m2 = 0.0
+        if self.dump_index is not None:
+            lo, hi = self.dump_index.box_lo, self.dump_index.box_hi
+            n = 1 if self.per_neighbour else self._max_count
+            res.noise_floor_m2 = float(d2min_noise_bound(text_resolution(lo, hi), n))
+            self._text.close()
+            del self._text
+        if self.keep_values:
+            res.d2min_values = self._values
         del self._buffer  # the frames are not results
 
     def summary(self) -> dict[str, Any]:
@@ -333,3 +385,42 @@ class Rearrangements(AnalysisBase):
             "shell_volume_m3": res.shell_volume, "n_windows": int(ok.sum()),
             "events_total": float(np.nansum(res.n_events)), "mean_rate_per_m3_s": mean_rate,
         }
+
+
+def reference_threshold(results, *, diameter: float, t_from: float = -math.inf, p: float = 1e-3) -> dict[str, Any]:
+    """An event threshold from a reference run: the D2min its shell's grains exceed in a share ``p`` of their windows.
+
+    Parameters
+    ----------
+    results
+        :attr:`Rearrangements.results` of the reference run (the same packing
+        held at the same load, unmodulated), analysed with ``keep_values=True``.
+    diameter : float
+        Mean grain diameter d, m.
+    t_from : float
+        Only windows that start at or after this time are pooled, s: the
+        load's transient before it is not the background.
+    p : float
+        Share of the reference's values above the threshold, 0 < p < 1.
+
+    Returns
+    -------
+    dict
+        :func:`~vane_dem.analysis.d2min.tail_threshold`'s entries, with
+        ``threshold`` and ``median`` in d^2 (``threshold_m2`` in m^2),
+        ``floor_d2`` (the rounding floor), ``t_from`` (s) and ``n_windows``.
+
+    Raises
+    ------
+    InputError
+        Without kept values, or with fewer than 5 / p of them after ``t_from``.
+    """
+    values = getattr(results, "d2min_values", None)
+    if values is None:
+        raise InputError("results", "no d2min_values", "the analysis of a reference run with keep_values=True")
+    d2 = require_positive("diameter", diameter) ** 2
+    starts = np.asarray(results.times) - results.window
+    pooled = [v for t0, v in zip(starts, values) if v.size and t0 >= t_from - 1e-12 * abs(results.window)]
+    thr = tail_threshold(np.concatenate(pooled) if pooled else np.empty(0), p=p, floor=results.noise_floor_m2)
+    return thr | {"threshold": thr["threshold"] / d2, "threshold_m2": thr["threshold"], "median": thr["median"] / d2,
+                  "floor_d2": results.noise_floor_m2 / d2, "t_from": float(t_from), "n_windows": len(pooled)}

@@ -36,7 +36,10 @@ MDAnalysis's dump reader (checked on 2.11 against a real LAMMPS dump):
 * parses every coordinate into **float32 before** that shift.
 
 :func:`index_dump` reads every frame's header (step, box bounds) itself, and
-:func:`positions_si` adds the lower corner back in float64.
+:func:`positions_si` adds the lower corner back in float64.  Where float32
+is too coarse (below), :func:`iter_positions64` reads the coordinates from
+the dump's text in float64, frame by frame; the rearrangement analysis does
+so whenever it reads a dump.
 
 Resolution limit
 ----------------
@@ -296,29 +299,33 @@ def text_resolution(box_lo: np.ndarray, box_hi: np.ndarray) -> float:
     return TEXT_RELATIVE_RESOLUTION * float(np.max(np.abs(np.concatenate([np.ravel(box_lo), np.ravel(box_hi)]))))
 
 
-def read_positions64(index: DumpIndex):
-    """Every frame's positions in float64, m, straight from the dump's text, sorted by atom id.
+def iter_positions64(index: DumpIndex):
+    """Each frame's positions in float64, m, straight from the dump's text, sorted by atom id, one frame at a time.
 
     Written by hand because MDAnalysis's dump reader parses coordinates into
     float32 (module notes): 1.2e-10 m on a 1 mm cell, more than a nearly
     arrested packing moves in a modulation period; the 10-digit text keeps
-    5e-13 m (:func:`text_resolution`).  Holds all frames at once (24 bytes
-    per grain and frame): meant for the small cells whose displacements need it.
+    5e-13 m (:func:`text_resolution`).  Streams the file: one frame in memory.
 
     Parameters
     ----------
     index : DumpIndex
         :func:`index_dump` of the file (it has checked the layout).
 
-    Returns
-    -------
+    Yields
+    ------
     ids : ndarray of int64, shape (n_atoms,)
-    positions : ndarray of float64, shape (n_frames, n_atoms, 3)
+        The same array for every frame.
+    positions : ndarray of float64, shape (n_atoms, 3)
+
+    Raises
+    ------
+    InputError
+        If a frame's atom ids differ from the first frame's.
     """
     cols = index.columns
     use = [cols.index(c) for c in ("id", "x", "y", "z")]
-    n, block = index.n_atoms, _HEADER_LINES + index.n_atoms
-    pos = np.empty((index.n_frames, n, 3))
+    block = _HEADER_LINES + index.n_atoms
     ids = None
     with Path(index.path).open("r", encoding="ascii") as f:
         for k in range(index.n_frames):
@@ -329,5 +336,20 @@ def read_positions64(index: DumpIndex):
                 ids = a[order, 0].astype(np.int64)
             elif not np.array_equal(ids, a[order, 0]):
                 raise InputError("dump", f"{index.path} frame {k}", "the same atom ids in every frame")
-            pos[k] = a[order, 1:]
+            yield ids, a[order, 1:]
+
+
+def read_positions64(index: DumpIndex):
+    """Every frame's positions at once, float64, m (:func:`iter_positions64`): for the small cells that need it.
+
+    Returns
+    -------
+    ids : ndarray of int64, shape (n_atoms,)
+    positions : ndarray of float64, shape (n_frames, n_atoms, 3)
+        24 bytes per grain and frame.
+    """
+    pos = np.empty((index.n_frames, index.n_atoms, 3))
+    ids = np.empty(0, dtype=np.int64)
+    for k, (ids, x) in enumerate(iter_positions64(index)):
+        pos[k] = x
     return ids, pos

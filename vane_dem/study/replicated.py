@@ -94,6 +94,9 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     jobs = [Job(f"r{k:02d}/{r.name}", r, record_path(folders[k] / "runs", r), packings[k]) for k, r in enumerate(ramps)]
     info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
     plans = [_plan_replica(s, spec, r, f / "runs") for s, r, f in zip(scenes, ramps, folders)]
+    for k, (mine, _, why) in enumerate(plans):
+        if mine is None and progress:  # said now, not only in the report: the replica's other runs will not start
+            _say(f"replica r{k:02d} has no plan: {why}")
     if spec.segmented:  # a rerun continues every record from the length it reached
         plans = [(m, lengths.adopt_lengths(runs, m, f / "runs") if m is not None else runs, why)
                  for (m, runs, why), f in zip(plans, folders)]

@@ -14,6 +14,7 @@ import numpy as np
 from ..analysis import fit
 from .results import FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
 from .run_figures import LISSAJOUS_PERIODS
+from .spec import HOLD
 
 
 def fmt_value(v: Value, digits: int = 3) -> str:
@@ -272,24 +273,39 @@ FILES = [
 ]
 
 
+def _threshold_cell(thr: dict | None) -> str:
+    """A run's event threshold, d^2, and (from a hold) whether the hold's tail or the dump's rounding set it."""
+    if not thr:
+        return "—"
+    if thr.get("basis") != HOLD:
+        return fmt(thr["threshold"])
+    floor = " (rounding floor)" if thr.get("set_by") == "floor" else ""
+    return f"{fmt(thr['threshold'])}{floor}"
+
+
 def _events_section(res: StudyResults) -> list[str]:
     if not res.rearrangements:
         return []
+    if res.spec.events_threshold == HOLD:
+        basis = (f"per sigma0 the D2min that its unmodulated hold's grains exceed in a share {res.spec.events_tail:g} "
+                 "of their windows after the load (the column 'threshold')")
+    else:
+        basis = f"{res.spec.events_threshold:g} d²"
     L = ["## Rearrangements", "",
-         "D2min events (threshold "
-         f"{res.spec.events_threshold:g} d², window {res.spec.events_lag} dump frames) in the "
+         f"D2min events (threshold: {basis}; window {res.spec.events_lag} dump frames; positions in float64 "
+         "from the dump's text) in the "
          "annulus R0 < r < R over the whole bed, from each run's grain dump; f(t) is the fitted model integrated "
          "under the run's recorded stress from the fit window's start with its fitted initial fluidity; "
          "k is the constant of f = k × rate (least squares through the origin, standard error for AR(1) "
          "residuals).", "",
-         "| run | windows | events | mean rate (m⁻³ s⁻¹) | Pearson r (rate, f) | n_eff | k (m³) |",
-         "|---|---|---|---|---|---|---|"]
+         "| run | threshold (d²) | windows | events | mean rate (m⁻³ s⁻¹) | Pearson r (rate, f) | n_eff | k (m³) |",
+         "|---|---|---|---|---|---|---|---|"]
     for e in res.rearrangements:
         if e.status != "complete":
-            L.append(f"| {e.name} | {e.reason or 'failed'} | | | | | |")
+            L.append(f"| {e.name} | {e.reason or 'failed'} | | | | | | |")
             continue
         a, c = e.analysis or {}, e.correlation
-        head = f"| {e.name} | {a.get('n_windows')} | {fmt(a.get('events_total'))} | {fmt(a.get('mean_rate_per_m3_s'))} | "
+        head = f"| {e.name} | {_threshold_cell(e.threshold)} | {a.get('n_windows')} | {fmt(a.get('events_total'))} | {fmt(a.get('mean_rate_per_m3_s'))} | "
         if c is not None:
             k = (f"{c.k:.3g} ± {c.k_stderr:.2g}" if _finite(c.k) is not None and _finite(c.k_stderr) is not None
                  else "—")

@@ -352,6 +352,10 @@ class Rearrangement:
         Of the rate with f(t) (k in m^3).
     correlation_reason : str or None
         Why there is no correlation, or no Pearson r.
+    threshold : dict or None
+        The event threshold and where it came from: ``basis`` (``"hold"``
+        or ``"fixed"``), ``threshold`` in d^2, and with ``"hold"`` the
+        reference run and :func:`~vane_dem.analysis.rearrangements.reference_threshold`'s entries.
     """
 
     name: str
@@ -368,6 +372,7 @@ class Rearrangement:
     f0: float | None = None
     correlation: Any = None
     correlation_reason: str | None = None
+    threshold: dict | None = None
 
     @property
     def maps_figure(self) -> str:

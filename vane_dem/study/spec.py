@@ -13,7 +13,8 @@
     fit_skip = 0.01                      # s after the load left out of the fluidity fit (default t_w / 4)
     fit_samples = 0                      # thin each fitted record to at most this many samples (0: all)
     fit_evaluations = 400                # evaluation budget of each start of the fit
-    events_threshold = 0.05              # D2min event threshold, d^2 (only with sampling.dump_interval > 0)
+    events_threshold = "hold"            # D2min event threshold: "hold", or d^2 (only with sampling.dump_interval > 0)
+    events_tail = 1e-3                   # with "hold": the share of the hold's D2min values above the threshold
     events_lag = 2                       # D2min window, dump frames
 
 Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
@@ -49,9 +50,12 @@ from ..errors import InputError, require_int, require_positive
 
 #: the fields a ``[study]`` table may hold
 STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
-              "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "events_threshold", "events_lag", "replicas", "sigma0_fraction",
+              "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "events_threshold", "events_tail", "events_lag", "replicas",
+              "sigma0_fraction",
               "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods")
 MAX_REPLICAS = 256
+#: ``events_threshold`` taken from each level's unmodulated hold
+HOLD = "hold"
 
 
 @dataclass(frozen=True)
@@ -82,8 +86,14 @@ class StudySpec:
     fit_evaluations : int
         Evaluation budget of each start of the fit (a start that runs out
         is reported as not converged).
-    events_threshold : float
-        D2min event threshold, in squared grain diameters.
+    events_threshold : float or str
+        D2min event threshold: in squared grain diameters, or ``"hold"``
+        (the default): per sigma0, the value that the level's unmodulated
+        hold exceeds in a share :attr:`events_tail` of its grains' windows
+        after the load (:func:`vane_dem.analysis.rearrangements.reference_threshold`).
+        A fixed 0.05 d^2 (Amon et al.'s) finds nothing in cells a few grains wide.
+    events_tail : float
+        That share, 0 < p < 1 (default 1e-3).
     events_lag : int
         D2min window, dump frames.
     replicas : int
@@ -111,7 +121,7 @@ class StudySpec:
     threshold_sigma_max: float
     threshold_strain: float
     fit_skip: float = 0.0
-    events_threshold: float = 0.05
+    events_threshold: float | str = HOLD
     events_lag: int = 2
     replicas: int = 1
     sigma0_fraction: tuple[float, ...] | None = None
@@ -122,6 +132,7 @@ class StudySpec:
     max_periods: float = 0.0
     fit_samples: int = 0
     fit_evaluations: int = 400
+    events_tail: float = 1e-3
 
     @property
     def segmented(self) -> bool:
@@ -284,8 +295,15 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
     if 0 < opts["fit_samples"] < 16:
         raise InputError("study.fit_samples", opts["fit_samples"], "must be 0 (every sample) or >= 16")
     opts["fit_evaluations"] = require_int("study.fit_evaluations", raw.get("fit_evaluations", 400), lo=10)
-    ev_thr = require_positive("study.events_threshold", raw.get("events_threshold", 0.05))
+    ev_thr = raw.get("events_threshold", HOLD)
+    if ev_thr != HOLD:
+        if isinstance(ev_thr, str):
+            raise InputError("study.events_threshold", ev_thr, f"{HOLD!r} (the hold's tail) or a threshold in d^2")
+        ev_thr = require_positive("study.events_threshold", ev_thr)
     ev_lag = require_int("study.events_lag", raw.get("events_lag", 2), lo=1)
+    opts["events_tail"] = require_positive("study.events_tail", raw.get("events_tail", 1e-3))
+    if opts["events_tail"] >= 1.0:
+        raise InputError("study.events_tail", opts["events_tail"], "a share strictly between 0 and 1")
     return StudySpec(sigma0, points, t_w, tm, rr, smax, strain, skip, ev_thr, ev_lag, sigma0_fraction=fractions, **opts)
 
 

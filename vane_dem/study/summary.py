@@ -183,7 +183,8 @@ def fixed_fit_json(res: StudyResults) -> dict:
 def rearrangement_json(e: Rearrangement) -> dict:
     """One run's rearrangements: the analysis, the rate, the fitted f(t) and their correlation."""
     out: dict[str, Any] = {"name": e.name, "role": e.role, "sigma0": e.sigma0, "delta": e.delta, "freq": e.freq,
-                           "dump": e.dump, "units": dict(REARRANGEMENT_UNITS), "status": e.status}
+                           "dump": e.dump, "units": dict(REARRANGEMENT_UNITS), "status": e.status,
+                           "threshold": e.threshold}
     if e.status != "complete":
         out["reason"] = e.reason
         return out
