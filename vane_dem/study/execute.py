@@ -21,6 +21,7 @@ import asyncio
 import os
 import socket
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -194,11 +195,36 @@ def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> No
             done(futs[fut], fut.result())
 
 
+def exit_with_parent(parent: int, every: float = 0.5) -> None:
+    """Worker initializer: end this process (within ``every`` s) once the process that started it is gone.
+
+    A study killed by a signal it cannot handle (SIGKILL; SIGTERM, whose
+    default ends the process without cleanup) would leave its pool's
+    processes running LAMMPS to the end of their runs, on cores the user
+    believes free.  A run cut short is resumable, like one killed with its
+    study, so the workers stop.  A thread, because a LAMMPS run holds the
+    main thread (and releases the GIL while in C++).
+    """
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(every)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="vane-dem-parent-watch", daemon=True).start()
+
+
+def local_pool(n: int, *, fresh: bool) -> ProcessPoolExecutor:
+    """``n`` worker processes that end with this one; spawned: a forked child would inherit our MPI/LAMMPS state.
+
+    ``fresh``: one task per process (LAMMPS is initialised once per process).
+    """
+    return ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), max_tasks_per_child=1 if fresh else None,
+                               initializer=exit_with_parent, initargs=(os.getpid(),))
+
+
 def _local(todo: list[Job], runner: Runner, workers: int | None, done: Callable) -> None:
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    # spawn: a forked child would inherit the parent's initialised MPI/LAMMPS state
-    with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"),
-                             max_tasks_per_child=1 if fresh_process(runner) else None) as ex:
+    with local_pool(n, fresh=fresh_process(runner)) as ex:
         futs = {ex.submit(run_one, runner, j.run.scene, str(j.path), j.packing): j.key for j in todo}
         for fut in as_completed(futs):
             done(futs[fut], fut.result())
@@ -285,5 +311,5 @@ def prepare_all(runner: Runner, scenes: list[scene_mod.Scene], *, workers: int |
         with Client(scheduler) as client:
             return client.gather([client.submit(prepare_one, runner, sc, pure=False) for sc in scenes])
     n = max(1, min(workers or os.cpu_count() or 1, len(scenes)))
-    with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), max_tasks_per_child=1) as ex:
+    with local_pool(n, fresh=True) as ex:
         return list(ex.map(prepare_one, [runner] * len(scenes), scenes))

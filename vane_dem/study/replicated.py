@@ -25,8 +25,6 @@ import hashlib
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 from .. import scene as scene_mod
@@ -35,7 +33,7 @@ from ..errors import InputError
 from . import lengths
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from .analyse import analyse, measure_threshold, read_records
-from .execute import Job, execute_jobs, prepare_all, record_path
+from .execute import Job, execute_jobs, local_pool, prepare_all, record_path
 from .plan import RunSpec, plan, ramp_run
 from .products import write_all
 from .replicated_products import write_replicated
@@ -145,7 +143,7 @@ def _analyse_all(tasks: dict, *, workers: int | None, progress: bool) -> dict:
         _say(f"analysing {len(tasks)} replicas ({n} at a time)")
     if n == 1:
         return {k: analyse_replica(*t) for k, t in tasks.items()}
-    with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn")) as ex:
+    with local_pool(n, fresh=False) as ex:
         futs = {k: ex.submit(analyse_replica, *t) for k, t in tasks.items()}
         return {k: f.result() for k, f in futs.items()}
 
