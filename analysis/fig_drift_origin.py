@@ -9,9 +9,10 @@ Reads what ``analysis/drift_origin.py`` wrote (each variant's
 ``analysis/drift_origin/`` is enough) and draws ``drift_delta.png`` (excess
 creep rate over the hold, per replica, against delta/sigma0 at 40 Hz, one
 panel per variant, the letter's slope 1 for reference), and, where the
-stiffness or size group ran, ``drift_stiffness.png`` and ``drift_size.png``
-(strain per cycle against the stiffness number or R0/d, with the fitted
-power law and its value at the letter's setting).
+stiffness, size or time-step group ran, ``drift_stiffness.png``,
+``drift_size.png`` and ``drift_timestep.png`` (strain per cycle against the
+stiffness number, R0/d or dt/t_R, with the fitted power law and its value
+at the letter's setting, or at the finest step).
 """
 
 from __future__ import annotations
