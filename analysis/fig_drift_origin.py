@@ -96,14 +96,18 @@ def drift_trend(table: dict, group: str, path: Path) -> Path | None:
     law = st["strain_per_cycle"]
     b, at = law["exponent"], law["at"]
     if np.isfinite(b["estimate"]):
-        kk = np.geomspace(min(r["x"] for r in st["settings"]), st["at"], 50)
+        xs = [r["x"] for r in st["settings"]] + [st["at"]]
+        kk = np.geomspace(min(xs), max(xs), 50)  # the settings and the value quoted, on either side
         ax.plot(kk, law["prefactor"] * kk ** b["estimate"], "C1-",
                 label=f"b = {b['estimate']:.2g} [{b['lo']:.2g}, {b['hi']:.2g}]")
         ax.errorbar([st["at"]], [at["estimate"]], yerr=[[at["estimate"] - at["lo"]], [at["hi"] - at["estimate"]]],
-                    fmt="s", color="C1", capsize=3, label=f"extrapolated to {st['x']} = {st['at']:g}")
+                    fmt="s", color="C1", capsize=3, label=f"the law at {st['x']} = {st['at']:g}")
     d, f = st["point"]
     ax.set(xscale="log", yscale="log", xlabel=st["x"], ylabel="strain per cycle",
            title=f"delta/sigma0 = {d:g} at {f:g} Hz: median over replicas")
+    ticks = sorted({r["x"] for r in st["settings"]} | {st["at"]})
+    ax.set_xticks(ticks, [f"{t:.3g}" for t in ticks])  # R0/d 2-4 and dt 0.1-0.25 sit within one decade
+    ax.xaxis.set_minor_formatter(plt.NullFormatter())
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3, which="both")
     storage.save_figure(fig, path, dpi=110)
