@@ -73,8 +73,9 @@ def test_hertz_history_coefficients(demo):
     m_star = 0.5 * 2500 * math.pi * (2e-4) ** 3 / 6
     d0 = (3 * 8.829 * 4e-8 / (4 * e_star * math.sqrt(r_star))) ** (2 / 3)
     k = 2 * e_star * math.sqrt(r_star * d0)
-    beta = m_star * c["gamma_n"] * math.sqrt(r_star * d0) / (2 * math.sqrt(m_star * k))
-    assert math.exp(-math.pi * beta / math.sqrt(1 - beta**2)) == pytest.approx(0.5, rel=1e-9)
+    for e, gamma_n in ((0.5, c["gamma_n"]), (0.9, scene.hertz_history_coeffs(demo, restitution=0.9)["gamma_n"])):
+        beta = m_star * gamma_n * math.sqrt(r_star * d0) / (2 * math.sqrt(m_star * k))
+        assert math.exp(-math.pi * beta / math.sqrt(1 - beta**2)) == pytest.approx(e, rel=1e-9)
 
 
 def test_vane_spacing_option(demo):

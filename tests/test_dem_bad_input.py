@@ -55,6 +55,7 @@ SET_CASES = [
     ('atwood.waveform="square"', "atwood.waveform"),
     ("grains.poisson_ratio=0.6", "grains.poisson_ratio"),
     ("grains.restitution=0", "grains.restitution"),
+    ("run_contact.restitution=1.5", "run_contact.restitution"),
     ("grains.polydispersity=0.7", "grains.polydispersity"),
     ("sampling.interval=10.0", "sampling.interval"),
     ('cell.R="abc d"', "cell.R"),

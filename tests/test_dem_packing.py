@@ -87,17 +87,19 @@ def test_consecutive_seeds_prepare(name, seed):
 
 def test_run_contact_changes_the_runs_law_not_the_packing():
     base = scene.load_scene("tiny")
-    other = scene.load_scene("tiny", {"run_contact.tangential": "linear_history", "run_contact.friction": 100.0})
+    other = scene.load_scene("tiny", {"run_contact.tangential": "linear_history", "run_contact.friction": 100.0,
+                                      "run_contact.restitution": 0.9})
     assert scene.packing_key(other) == scene.packing_key(base)  # one packing for both
     prep, run = (dem.contact_variables(other, 1e-2, run=r)["paircoeff"] for r in (False, True))
     assert prep == dem.contact_variables(base, 1e-2, run=True)["paircoeff"]  # the preparation keeps [grains]
-    assert "tangential mindlin NULL 1.0 0.5 " in prep
+    assert "tangential mindlin NULL 1.0 0.5 " in prep and f"{base.grains.youngs_modulus!r} 0.5 0.3 " in prep
     assert "tangential linear_history " in run and " 1.0 100.0 damping" in run
+    assert f"{base.grains.youngs_modulus!r} 0.9 0.3 " in run  # hertz/material E e nu: the run's restitution
     # a record written before [run_contact] existed is of the scene with its defaults
     old = base.to_dict()
     old.pop("run_contact")
     assert scene.differences(base, old) == [] and scene.differences(other, old) == [
-        "run_contact.friction", "run_contact.tangential"]
+        "run_contact.friction", "run_contact.restitution", "run_contact.tangential"]
 
 
 @pytest.mark.parametrize("model", ["mindlin/force", "mindlin_rescale", "mindlin_rescale/force", "linear_history"])
@@ -111,6 +113,18 @@ def test_every_tangential_model_runs_on_the_shared_packing(tmp_path, model):
     assert b.meta["scene"]["run_contact"]["tangential"] == model
     assert a.status.startswith("complete") and b.status.startswith("complete")
     # the same grains at the same positions, another law: the response differs from the first contacts on
+    assert not np.array_equal(a["torque_contact"], b["torque_contact"])
+
+
+def test_a_runs_restitution_changes_its_damping_on_the_shared_packing(tmp_path):
+    over = {"protocol.sigma0": 10.0, "protocol.t_w": 0.005}
+    base = scene.load_scene("tiny", over)
+    other = scene.load_scene("tiny", {**over, "run_contact.restitution": 0.9})
+    a = storage.read_record(dem.run(base, tmp_path / "a.h5"))
+    b = storage.read_record(dem.run(other, tmp_path / "b.h5"))
+    assert b.meta["packing"]["key"] == a.meta["packing"]["key"] and b.meta["scene"]["run_contact"]["restitution"] == 0.9
+    assert a.status.startswith("complete") and b.status.startswith("complete")
+    # weaker damping, the same grains: the vane's load transient rings differently
     assert not np.array_equal(a["torque_contact"], b["torque_contact"])
 
 

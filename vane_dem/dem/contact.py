@@ -12,8 +12,8 @@ Two formulations (``grains.pair_style``):
   :func:`vane_dem.scene.hertz_history_coeffs` (``grains.tangential`` ignored).
 
 The wall (``fix wall/gran/region``) uses the same model as grain pairs.  A
-run uses ``[run_contact]``'s tangential model and friction where they are
-set (``run=True``); the preparation always uses ``[grains]``'.
+run uses ``[run_contact]``'s tangential model, friction and restitution where
+they are set (``run=True``); the preparation always uses ``[grains]``'.
 """
 
 from __future__ import annotations
@@ -44,20 +44,21 @@ def contact_variables(sc: Scene, box_height: float, *, run: bool = False) -> dic
         the order they are set.
     """
     g, rc = sc.grains, sc.run_contact
-    tangential, friction = g.tangential, float(g.friction)
+    tangential, friction, restitution = g.tangential, float(g.friction), float(g.restitution)
     if run:
         tangential = rc.tangential or tangential
         friction = run_friction(sc)
+        restitution = float(g.restitution if rc.restitution is None else rc.restitution)
     if g.pair_style == "granular":
         if tangential == "linear_history":
             tang = f"linear_history {hertz_linearisation(sc).k_tangential!r}"
         else:  # the mindlin family takes k_t from the normal model
             tang = f"{tangential} NULL"
-        model = (f"hertz/material {float(g.youngs_modulus)!r} {float(g.restitution)!r} {float(g.poisson_ratio)!r} "
+        model = (f"hertz/material {float(g.youngs_modulus)!r} {restitution!r} {float(g.poisson_ratio)!r} "
                  f"tangential {tang} 1.0 {friction!r} damping coeff_restitution")
         pair, coeff, wall = "granular", f"* * {model}", f"granular {model}"
     else:
-        c = hertz_history_coeffs(sc)
+        c = hertz_history_coeffs(sc, restitution)
         args = f"{c['kn']!r} {c['kt']!r} {c['gamma_n']!r} {c['gamma_t']!r} {friction!r} 1"
         pair, coeff, wall = f"gran/hertz/history {args}", "* *", f"hertz/history {args}"
     return {

@@ -143,8 +143,11 @@ def hertz_linearisation(sc: Scene) -> HertzLinearisation:
     return HertzLinearisation(e_star, r_star, m_star, overlap, kn, kn * 2 * (1 - g.poisson_ratio) / (2 - g.poisson_ratio))
 
 
-def hertz_history_coeffs(sc: Scene) -> dict[str, float]:
+def hertz_history_coeffs(sc: Scene, restitution: float | None = None) -> dict[str, float]:
     """Coefficients of ``pair_style gran/hertz/history`` matching the scene's grains (SI).
+
+    ``restitution`` replaces ``grains.restitution`` where given (a run's
+    ``[run_contact]``).
 
     LAMMPS's force is ``sqrt(delta R*) [kn delta - m* gamma_n v_n]`` normally
     and ``sqrt(delta R*) [-kt xi - m* gamma_t v_t]`` tangentially (Coulomb
@@ -161,7 +164,7 @@ def hertz_history_coeffs(sc: Scene) -> dict[str, float]:
     g = sc.grains
     lin = hertz_linearisation(sc)
     shear = g.youngs_modulus / (2 * (1 + g.poisson_ratio))
-    lne = math.log(g.restitution)
+    lne = math.log(g.restitution if restitution is None else restitution)
     beta = -lne / math.sqrt(math.pi**2 + lne**2)
     gamma_n = 2 * beta * math.sqrt(lin.k_normal / lin.m_star) / math.sqrt(lin.r_star * lin.overlap)
     return {"kn": 4 / 3 * lin.e_star, "kt": 4 * shear / (2 - g.poisson_ratio), "gamma_n": gamma_n,

@@ -261,8 +261,9 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
         raise InputError("grains.polydispersity", g["polydispersity"], "must be in [0, 0.5)")
     if not -1 < g["poisson_ratio"] < 0.5:
         raise InputError("grains.poisson_ratio", g["poisson_ratio"], "must be in (-1, 0.5)")
-    if not 0 < g["restitution"] <= 1:
-        raise InputError("grains.restitution", g["restitution"], "must be in (0, 1]")
+    for name, e in (("grains.restitution", g["restitution"]), ("run_contact.restitution", s["run_contact"]["restitution"])):
+        if e is not None and not 0 < e <= 1:
+            raise InputError(name, e, "must be in (0, 1]")
     if not 0 < g["phi_nominal"] < 0.74:
         raise InputError("grains.phi_nominal", g["phi_nominal"], "must be in (0, 0.74)")
     if not 0.25 <= s["vane"]["spacing"] <= 1.0:
@@ -352,21 +353,34 @@ def _validate_scene(sc: Scene) -> None:
 
 def with_overrides(sc: Scene, overrides: Mapping[str, Any]) -> Scene:
     """Re-validate ``sc`` with more overrides applied."""
-    raw = sc.to_dict()
+    return from_dict(sc.to_dict(), overrides, name=sc.name, origin=sc.origin, source=sc.source)
+
+
+def from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = None, *, name: str = "scene",
+              origin: str = "", source: str = "") -> Scene:
+    """A :class:`Scene` again from :meth:`Scene.to_dict` data, e.g. a record's ``meta["scene"]`` (SI).
+
+    ``"inf"`` strings become floats again; the hanging mass is derived again
+    from sigma0 and the fill height from the grain count (both are resolved
+    in the data), unless ``overrides`` set them.  A field the data lacks (a
+    record written before it existed) takes its default.
+    """
+    overrides = dict(overrides or {})
+    raw = json.loads(json.dumps(dict(data)))  # a deep copy of plain data: the caller's stays as it was
     for sec in raw.values():
         if isinstance(sec, dict):
             for k, val in list(sec.items()):
                 if val in ("inf", "-inf"):
                     sec[k] = float(val)
-    if "atwood.mass" not in overrides:
+    if "atwood.mass" not in overrides and isinstance(raw.get("atwood"), dict):
         raw["atwood"]["mass"] = None  # derived again from the (new) sigma0
     for k, val in overrides.items():
         apply_override(raw, k, val)
     # count and fill_height are both resolved in to_dict(); keep the count unless overridden
-    g = raw["grains"]
-    if "grains.fill_height" not in overrides:
+    g = raw.get("grains")
+    if isinstance(g, dict) and "grains.fill_height" not in overrides and g.get("count") is not None:
         g["fill_height"] = None
-    return build_scene(raw, name=sc.name, origin=sc.origin, source=sc.source)
+    return build_scene(raw, name=name, origin=origin, source=source)
 
 
 
