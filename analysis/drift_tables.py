@@ -18,7 +18,8 @@ import json
 import math
 from pathlib import Path
 
-from vane_dem import storage
+from vane_dem import scene, storage
+from vane_dem.study import accuracy
 
 #: the verdict's entries the sweep reads: q, p and whether every amplitude drifts
 CLAIMS = ("delta_exponent", "omega_exponent", "no_threshold")
@@ -177,9 +178,12 @@ def steps_table(name: str, steps: list[dict]) -> str:
 
 
 def paired_table(rows: list[dict]) -> str:
-    """The Markdown table of :func:`paired`."""
-    if not rows:
-        return ""
+    """The Markdown tables of ``drift_origin.paired``, one per reference."""
+    refs = dict.fromkeys(r["reference"] for r in rows)
+    return "".join(_paired_table([r for r in rows if r["reference"] == ref]) for ref in refs)
+
+
+def _paired_table(rows: list[dict]) -> str:
     out = ["", f"Paired against `{rows[0]['reference']}` on the same packings: the change of the strain per cycle",
            "(variant minus reference, run by run; mean over replicas and its t interval) and both runs' states",
            "(a = arrested, d = drifting, u = undecided, f = flowing); sigma_Y ratio = the variant's threshold over",
@@ -210,10 +214,11 @@ def _scene(study_dir: Path) -> dict:
 
 
 def stiffness_number(study_dir: Path) -> float:
-    """kappa = (E/P)^(2/3), P = rho phi g h at the vane depth, of a study's runs (``vane_dem.study.accuracy``'s)."""
-    sc = _scene(study_dir)
-    g = sc["grains"]
-    return (g["youngs_modulus"] / (g["density"] * g["phi_nominal"] * sc["gravity"]["g"] * sc["vane"]["depth"])) ** (2 / 3)
+    """kappa = (E/P)^(2/3), P = rho phi g h at the vane depth, of a study's runs.
+
+    :func:`vane_dem.study.accuracy.stiffness_number` of the scene the runs' records store.
+    """
+    return accuracy.stiffness_number(scene.from_dict(_scene(study_dir)))
 
 
 def vane_size(study_dir: Path) -> float:

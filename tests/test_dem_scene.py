@@ -77,3 +77,30 @@ def test_packing_key_stable_under_with_overrides():
     b = scene.with_overrides(a, {"protocol.t_w": 1.0})
     assert b.n_grains == a.n_grains and b.protocol.t_w == 1.0
     assert scene.packing_key(a) == scene.packing_key(b)
+
+
+@pytest.mark.parametrize("name", ["tiny", "demo", "letter", "default"])
+def test_a_scene_is_rebuilt_from_its_stored_data(name):
+    sc = scene.load_scene(name)
+    data = json.loads(json.dumps(sc.to_dict()))  # what a record's metadata holds ("inf" as a string)
+    back = scene.from_dict(data)
+    # the count (what LAMMPS pours, part of the packing's key) is kept; the fill height is derived from it again
+    assert scene.packing_key(back) == scene.packing_key(sc) and back.grains.count == sc.grains.count
+    assert set(scene.differences(back, sc)) <= {"grains.fill_height"}
+    vol = scene.mean_grain_volume(sc.grains.diameter, sc.grains.polydispersity)
+    half_grain = 0.5 * vol / (sc.grains.phi_nominal * math.pi * sc.cell.R**2)
+    assert abs(back.grains.fill_height - sc.grains.fill_height) <= half_grain
+    assert data == json.loads(json.dumps(sc.to_dict()))  # the caller's data is left as it was
+    # overrides apply as they do to the scene itself
+    assert scene.differences(scene.from_dict(data, {"grains.youngs_modulus": 2e7}),
+                             scene.with_overrides(sc, {"grains.youngs_modulus": 2e7})) == []
+
+
+def test_stored_data_of_an_older_layout_takes_the_defaults():
+    data = scene.load_scene("tiny").to_dict()
+    data.pop("run_contact")
+    del data["grains"]["tangential"]
+    back = scene.from_dict(data)
+    assert back.run_contact.restitution is None and back.grains.tangential == "mindlin"
+    with pytest.raises(Exception, match="run_contact.restitution"):
+        scene.from_dict(data, {"run_contact.restitution": 0.0})
