@@ -62,6 +62,14 @@ def test_the_letters_drift_agrees_with_every_claim():
     assert all(s.strain_per_cycle.finite and s.n_replicas == 6 for s in stats)
 
 
+def test_one_sigma0_level_leaves_the_collapse_unresolved_and_says_why():
+    runs = [r for r in _population(_letter) if r.level == LEVELS[0]]
+    out = {c.name: c for c in vd.claims(runs)}
+    c = out["eta_star_collapse"]
+    assert c.status == "unresolved" and c.n_runs == 0 and "two sigma0 levels" in c.why
+    assert out["delta_exponent"].status == "agrees"  # the claims within one level are still judged
+
+
 def test_a_threshold_ratchet_disagrees_on_delta_and_threshold():
     def ratchet(strength, s0, d, f):
         dc = 0.05 * s0

@@ -173,6 +173,8 @@ def _eta_star_ratio(runs: list[ReplicaPoint]) -> tuple[rp.Interval, int]:
             lo, hi = min(levels), max(levels)
             ratios.append(math.exp(np.mean(levels[hi]) - np.mean(levels[lo])))
             used += len(levels[hi]) + len(levels[lo])
+    if not ratios:  # say why: a study of one sigma0 level (the demo) is the common case
+        return rp.Interval(math.nan, math.nan, math.nan, method="no replica drifts at two sigma0 levels"), 0
     return rp.geometric_mean(ratios), used
 
 
