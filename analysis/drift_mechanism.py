@@ -23,7 +23,7 @@ replica's noise floor, as in the study's own classification):
   rounding's own D2min (the resolution floor) are not motion.  The event
   threshold is what the replica's *hold* (the same packing at rest under the
   same load) exceeds in one grain-window in 1000
-  (:func:`vane_dem.analysis.d2min.tail_threshold`), not a fixed 0.05 d^2,
+  (:func:`vane_dem.analysis.rearrangements.reference_threshold`), not a fixed 0.05 d^2,
   which a cell a few grains wide never reaches; events per grain per window,
   less the hold's share (1e-3 by construction); and the annulus's median
   D2min per window (d^2), less the hold's: how much the typical grain, not
@@ -56,7 +56,6 @@ from scipy import stats
 from vane_dem import storage
 from vane_dem.analysis import rearrangements as rea
 from vane_dem.analysis import replicas as rp
-from vane_dem.analysis.d2min import tail_threshold
 from vane_dem.study.summary import finite_or_none
 
 _NAME = re.compile(r"^(creep|mod)_s([-+.\deE]+)(?:_d([-+.\deE]+)_f([-+.\deE]+))?$")
@@ -106,16 +105,16 @@ def sliding_share(rec: storage.Record, t_from: float, t_to: float) -> float | No
     return float(np.mean(s[sel])) if sel.any() else None
 
 
-def d2min_windows(rec: storage.Record, path: Path, lag: int) -> tuple[np.ndarray, list[np.ndarray], float] | None:
-    """D2min (m^2, per neighbour) of the annulus's grains per window of ``lag`` dump frames; None without a dump.
+def d2min_windows(rec: storage.Record, path: Path, lag: int):
+    """The D2min analysis (per neighbour, m^2) of the annulus's grains, windows of ``lag`` frames; None without a dump.
 
     The study's own analysis (:class:`vane_dem.analysis.rearrangements.Rearrangements`,
     positions in float64 from the dump's text: a nearly arrested packing
     moves less in a period than MDAnalysis's float32 reader resolves) with
-    every window's values kept.  Returns the windows' end times (s), per
-    window the values of the grains inside the annulus at the window's
-    start, and the resolution floor: the largest per-neighbour D2min that the
-    text's rounding alone can give (m^2).
+    every window's values kept: its ``results`` (``times``, the windows' end
+    times, s; ``window``, s; ``d2min_values``, per window those of the grains
+    inside the annulus at its start; ``noise_floor_m2``, the largest
+    per-neighbour D2min that the text's rounding alone can give).
     """
     dump = path.with_suffix(".dump")
     if not dump.is_file() or dump.stat().st_size == 0:
@@ -123,9 +122,8 @@ def d2min_windows(rec: storage.Record, path: Path, lag: int) -> tuple[np.ndarray
     sc = rec.meta["scene"]
     shell = rea.Shell(r_in=sc["vane"]["R0"], r_out=sc["cell"]["R"], z_lo=0.0, z_hi=sc["grains"]["fill_height"])
     # cutoff: the first neighbour shell, as the study's own D2min (the analysis's default 1.5 d)
-    res = rea.Rearrangements.from_dump(dump, timestep=float(rec.meta["run"]["dt"]), diameter=sc["grains"]["diameter"],
-                                       shell=shell, lag=lag, per_neighbour=True, keep_values=True).run().results
-    return np.asarray(res.times), res.d2min_values, res.noise_floor_m2
+    return rea.Rearrangements.from_dump(dump, timestep=float(rec.meta["run"]["dt"]), diameter=sc["grains"]["diameter"],
+                                        shell=shell, lag=lag, per_neighbour=True, keep_values=True).run().results
 
 
 def _share_above(v: np.ndarray, threshold: float) -> float:
@@ -136,10 +134,10 @@ def _median_in(v: np.ndarray, unit: float) -> float:
     return float(np.median(v)) / unit
 
 
-def _per_window(win, stat, t_from: float, t_to: float, window: float) -> float | None:
+def _per_window(res, stat, t_from: float, t_to: float) -> float | None:
     """Mean over the windows lying wholly in [t_from, t_to] s of ``stat`` of each window's D2min values."""
-    t, values, _ = win
-    per = [stat(v) for tt, v in zip(t, values) if v.size and tt - window >= t_from - 1e-12 and tt <= t_to + 1e-12]
+    per = [stat(v) for tt, v in zip(res.times, res.d2min_values)
+           if v.size and tt - res.window >= t_from - 1e-12 and tt <= t_to + 1e-12]
     return float(np.mean(per)) if per else None
 
 
@@ -154,12 +152,11 @@ def measure(study_dir: Path, *, lag: int = 1, p: float = 1e-3) -> dict[str, Any]
         hold_win = d2min_windows(hold, d["hold"], lag)
         thr = None
         if hold_win is not None:
-            window = float(np.nanmedian(np.diff(hold_win[0]))) * lag
             # the hold's load transient is left out of its bulk: from the modulated runs' start, as their windows
             t0 = min((_t_mod(rec) for rec in recs.values()), default=0.0)
-            bulk = [v for tt, v in zip(hold_win[0], hold_win[1]) if tt - window >= t0]
-            thr = tail_threshold(np.concatenate(bulk) if bulk else np.empty(0), p=p, floor=hold_win[2])
-            thresholds[rep] = thr | {"diameter": hold.meta["scene"]["grains"]["diameter"], "window_s": window}
+            diameter = hold.meta["scene"]["grains"]["diameter"]
+            thr = rea.reference_threshold(hold_win, diameter=diameter, t_from=t0, p=p)
+            thresholds[rep] = thr | {"diameter": diameter, "window_s": hold_win.window}
         for (level, freq), r in sorted(d["runs"].items()):
             rec = recs[(level, freq)]
             t_end = float(np.asarray(rec.timeseries["time"])[-1])
@@ -171,11 +168,10 @@ def measure(study_dir: Path, *, lag: int = 1, p: float = 1e-3) -> dict[str, Any]
                    "sliding_excess": None if slide is None or slide0 is None else slide - slide0}
             win = d2min_windows(rec, r["path"], lag) if thr is not None else None
             if win is not None:
-                window = thresholds[rep]["window_s"]
-                share = functools.partial(_share_above, threshold=thr["threshold"])
+                share = functools.partial(_share_above, threshold=thr["threshold_m2"])
                 median = functools.partial(_median_in, unit=thresholds[rep]["diameter"] ** 2)
-                ev, ev0 = (_per_window(w, share, t_from, t_end, window) for w in (win, hold_win))
-                md, md0 = (_per_window(w, median, t_from, t_end, window) for w in (win, hold_win))
+                ev, ev0 = (_per_window(w, share, t_from, t_end) for w in (win, hold_win))
+                md, md0 = (_per_window(w, median, t_from, t_end) for w in (win, hold_win))
                 row |= {"events": ev, "events_hold": ev0,
                         "events_excess": None if ev is None or ev0 is None else ev - ev0,
                         "d2min_median": md, "d2min_median_hold": md0,
@@ -240,8 +236,8 @@ def markdown(name: str, m: dict[str, Any], g: dict[str, Any]) -> str:
         out += ["D2min event threshold per replica: what its hold exceeds in a share "
                 f"{m['p']:g} of its grain-windows (window {next(iter(m['thresholds'].values()))['window_s']:.4g} s):",
                 ""]
-        out += [f"* r{k:02d}: {t['threshold'] / t['diameter']**2:.3g} d^2 ({t['basis']}; the hold's median "
-                f"{t['median'] / t['diameter']**2:.3g} d^2, {100 * t['below_floor']:.0f} % of its {t['n']} values at or "
+        out += [f"* r{k:02d}: {t['threshold']:.3g} d^2 ({t['basis']}; the hold's median "
+                f"{t['median']:.3g} d^2, {100 * t['below_floor']:.0f} % of its {t['n']} values at or "
                 "below the rounding floor)" for k, t in m["thresholds"].items()]
         out.append("")
     out += ["Per point, medians over replicas [order-statistic interval]: excess drift over the hold (1/s), excess "
