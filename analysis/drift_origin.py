@@ -2,7 +2,7 @@
 
 Usage::
 
-    python analysis/drift_origin.py [--groups models,size,stiffness,timestep] [--only NAME,...]
+    python analysis/drift_origin.py [--groups models,size,...] [--only NAME,...]
                                     [--replicas N] [--workers N | --scheduler ADDRESS]
                                     [--out DIR] [--set KEY=VALUE ...] [--table-only] [--keep DEST]
 
@@ -16,7 +16,9 @@ most per core-hour:
 
 * ``models``: the tangential models ``mindlin`` (the default),
   ``mindlin/force``, ``mindlin_rescale``, ``mindlin_rescale/force``,
-  ``linear_history``, and ``no_sliding`` (``run_contact.friction = 1000``).  They
+  ``linear_history``, ``no_sliding`` (``run_contact.friction = 1000``) and
+  ``restitution_0.9`` (the damping's part: ``run_contact.restitution`` 0.9
+  against the grains' 0.5, 6.4x less damping under the same law).  They
   change ``[run_contact]`` only, so all run on the *same* prepared packings,
   replica by replica (paired): each replica's packing strength cancels;
 * ``size``: vane radius R0 = 2, 3 and 4 d, with the cell, blade height, depth
@@ -24,6 +26,9 @@ most per core-hour:
 * ``stiffness``: Young's modulus 1e6, 1e7 (the default) and 1e8 Pa (stiffness
   number ~2e3, 1e4, 5e4 at the vane; the time step follows);
 * ``timestep``: ``numerics.dt_fraction`` 0.10, 0.15 and 0.25 (the default);
+* ``rescale_size``: ``mindlin_rescale`` (the law whose drift looks like the
+  letter's) at R0 = 2 d (the ``models`` group's study) and 3 d, on the ``size``
+  group's packings: its size trend, and paired against ``mindlin`` at 3 d;
 * ``mechanism``: what goes with the drift (``analysis/drift_mechanism.py``
   reads them): ``mindlin_dumps``, the default law's amplitudes at 40 Hz with
   the grains dumped once a period (a dump does not change the run: the same
@@ -100,8 +105,11 @@ EVENTS = {"study.points": [p for p in POINTS if p[1] == 40.0], "sampling.dump_in
 VARIANTS = (
     [Variant("models", m.replace("/", "_"), {"run_contact.tangential": m})
      for m in ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force", "linear_history")]
-    + [Variant("models", "no_sliding", {"run_contact.friction": 1000.0})]
+    + [Variant("models", "no_sliding", {"run_contact.friction": 1000.0}),
+       Variant("models", "restitution_0.9", {"run_contact.restitution": 0.9})]
     + [Variant("size", f"R0_{r}d", _scaled(r / 2)) for r in (2, 3, 4)]
+    + [Variant("rescale_size", f"R0_{r}d", {**_scaled(r / 2), "run_contact.tangential": "mindlin_rescale"})
+       for r in (2, 3)]
     + [Variant("stiffness", f"E_{e:.0e}", {"grains.youngs_modulus": e}) for e in (1e6, 1e7, 1e8)]
     + [Variant("timestep", f"dt_{f:g}", {"numerics.dt_fraction": f}) for f in (0.10, 0.15, 0.25)]
     + [Variant("mechanism", "mindlin_dumps", {**EVENTS}),
@@ -109,7 +117,7 @@ VARIANTS = (
        Variant("mechanism", "hertz_history", {**EVENTS, "grains.pair_style": "gran/hertz/history",
                                               "sampling.sliding": True})]
 )
-GROUPS = ("models", "size", "stiffness", "timestep", "mechanism")
+GROUPS = ("models", "size", "stiffness", "timestep", "rescale_size", "mechanism")
 
 
 def folder(out: Path, v: Variant) -> Path:
@@ -125,27 +133,26 @@ def run_variant(v: Variant, out: Path, *, extra: dict[str, Any], runner=None, wo
                            progress=progress, figure_formats=())
 
 
-def paired(out: Path, variants: list[Variant], reference: str = "mindlin") -> list[dict]:
-    """Each variant against the reference on the same packings: per point, the paired change of the strain per cycle.
+def paired(out: Path, ref_v: Variant, variants: list[Variant]) -> list[dict]:
+    """Each variant against a reference on the same packings: per point, the paired change of the strain per cycle.
 
-    The packings of the ``models`` group are the reference's, replica by
-    replica, so the difference of one run's strain per cycle and its twin's
-    cancels the packing's own strength; its mean over replicas has Student's
-    t interval (95 %, >= 3 replicas).  Also the paired ratio of sigma_Y (the
-    threshold ramp runs with the variant's contact law) and both runs' states.
+    The variants change ``[run_contact]`` only, so their packings are the
+    reference's, replica by replica, and the difference of one run's strain
+    per cycle and its twin's cancels the packing's own strength; its mean
+    over replicas has Student's t interval (95 %, >= 3 replicas).  Also the
+    paired ratio of sigma_Y and both runs' states.
     """
-    ref_v = next((v for v in variants if v.name == reference), None)
-    if ref_v is None or not (folder(out, ref_v) / "summary.json").is_file():
+    if not (folder(out, ref_v) / "summary.json").is_file():
         return []
     ref = replica_runs(folder(out, ref_v))
     rows = []
     for v in variants:
-        if v.name == reference or v.group != ref_v.group or not (folder(out, v) / "summary.json").is_file():
+        if v == ref_v or not (folder(out, v) / "summary.json").is_file():
             continue
         runs = replica_runs(folder(out, v))
         both = sorted(set(runs) & set(ref))
         sy = {k[0]: runs[k]["sigma_Y"] / ref[k]["sigma_Y"] for k in both if runs[k]["sigma_Y"] and ref[k]["sigma_Y"]}
-        row_ = {"variant": v.name, "reference": reference,
+        row_ = {"variant": v.name, "reference": ref_v.name if ref_v.group == v.group else f"{ref_v.group}/{ref_v.name}",
                 "sigma_Y_ratio": rp.replica_mean(sy.values(), what="sigma_Y ratio").as_dict(), "points": []}
         for point in sorted({k[1:] for k in both}, key=lambda x: (x[1], x[0])):
             keys = [k for k in both if k[1:] == point]
@@ -170,22 +177,31 @@ def paired(out: Path, variants: list[Variant], reference: str = "mindlin") -> li
     return rows
 
 
-#: the variants that are the base scene itself: their study is the ``models`` group's ``mindlin``
-BASE_SCENE = {"E_1e+07", "R0_2d", "dt_0.25"}
+#: per trend group, its variant that is a ``models`` study already: the base scene's cell under that study's law
+BASE_STUDY = {"stiffness": ("E_1e+07", "mindlin"), "size": ("R0_2d", "mindlin"), "timestep": ("dt_0.25", "mindlin"),
+              "rescale_size": ("R0_2d", "mindlin_rescale")}
 
 
 def study_of(out: Path, v: Variant) -> Path | None:
-    """The folder holding variant ``v``'s study (the base scene's variants read ``models/mindlin``), None if not run."""
+    """The folder holding variant ``v``'s study (a base-scene variant reads its ``models`` study), None if not run."""
     d = folder(out, v)
-    if not (d / "summary.json").is_file() and v.name in BASE_SCENE:
-        d = out / "models" / "mindlin"
+    base = BASE_STUDY.get(v.group)
+    if not (d / "summary.json").is_file() and base and v.name == base[0]:
+        d = out / "models" / base[1]
     return d if (d / "summary.json").is_file() else None
+
+
+def pairs(out: Path) -> list[dict]:
+    """The paired comparisons: each model against ``mindlin`` (base cell); ``mindlin_rescale`` against it at 3 d."""
+    by = {(v.group, v.name): v for v in VARIANTS}
+    return (paired(out, by["models", "mindlin"], [v for v in VARIANTS if v.group == "models"])
+            + paired(out, by["size", "R0_3d"], [by["rescale_size", "R0_3d"]]))
 
 
 #: per trend group: the setting's name and how it is read, and where the letter sits on it (for the time step:
 #: the finest step, the converged end; an exponent consistent with 0 is a converged drift)
 TRENDS = {"stiffness": ("kappa", stiffness_number, 2e5), "size": ("R0/d", vane_size, 60.0),
-          "timestep": ("dt/t_R", dt_fraction, 0.10)}
+          "timestep": ("dt/t_R", dt_fraction, 0.10), "rescale_size": ("R0/d", vane_size, 60.0)}
 
 
 def trend(out: Path, group: str, point: tuple[float, float] = (0.24, 40.0)) -> dict | None:
@@ -244,14 +260,15 @@ def collect(out: Path, variants: list[Variant]) -> list[dict]:
 
 def write_table(out: Path, variants: list[Variant]) -> list[dict]:
     rows = collect(out, variants)
-    pairs = paired(out, [v for v in VARIANTS if v.group == "models"])
+    paired_rows = pairs(out)
     out.mkdir(parents=True, exist_ok=True)
     steps = {r["variant"]: amplitude_steps(folder(out, v)) for r, v in zip(rows, [v for v in variants
                                                                                 if (folder(out, v) / "summary.json").is_file()])}
     trends = {g: trend(out, g) for g in TRENDS}
-    (out / "table.json").write_text(json.dumps({"variants": rows, "paired": pairs, "amplitude_steps": steps,
+    (out / "table.json").write_text(json.dumps({"variants": rows, "paired": paired_rows, "amplitude_steps": steps,
                                                 "trends": trends}, indent=1))
-    (out / "table.md").write_text(table(rows) + paired_table(pairs) + "".join(steps_table(n, s_) for n, s_ in steps.items())
+    (out / "table.md").write_text(table(rows) + paired_table(paired_rows)
+                                  + "".join(steps_table(n, s_) for n, s_ in steps.items())
                                   + "".join(trend_table(t) for t in trends.values()))
     return rows
 
