@@ -152,7 +152,9 @@ def paired(out: Path, ref_v: Variant, variants: list[Variant]) -> list[dict]:
         runs = replica_runs(folder(out, v))
         both = sorted(set(runs) & set(ref))
         sy = {k[0]: runs[k]["sigma_Y"] / ref[k]["sigma_Y"] for k in both if runs[k]["sigma_Y"] and ref[k]["sigma_Y"]}
-        row_ = {"variant": v.name, "reference": ref_v.name if ref_v.group == v.group else f"{ref_v.group}/{ref_v.name}",
+        same = ref_v.group == v.group  # names are unique within a group only
+        row_ = {"variant": v.name if same else f"{v.group}/{v.name}",
+                "reference": ref_v.name if same else f"{ref_v.group}/{ref_v.name}",
                 "sigma_Y_ratio": rp.replica_mean(sy.values(), what="sigma_Y ratio").as_dict(), "points": []}
         for point in sorted({k[1:] for k in both}, key=lambda x: (x[1], x[0])):
             keys = [k for k in both if k[1:] == point]
@@ -262,8 +264,8 @@ def write_table(out: Path, variants: list[Variant]) -> list[dict]:
     rows = collect(out, variants)
     paired_rows = pairs(out)
     out.mkdir(parents=True, exist_ok=True)
-    steps = {r["variant"]: amplitude_steps(folder(out, v)) for r, v in zip(rows, [v for v in variants
-                                                                                if (folder(out, v) / "summary.json").is_file()])}
+    steps = {f"{v.group}/{v.name}": amplitude_steps(folder(out, v)) for v in variants
+             if (folder(out, v) / "summary.json").is_file()}
     trends = {g: trend(out, g) for g in TRENDS}
     (out / "table.json").write_text(json.dumps({"variants": rows, "paired": paired_rows, "amplitude_steps": steps,
                                                 "trends": trends}, indent=1))

@@ -55,13 +55,13 @@ def test_models_sweep_table_and_resume(tmp_path):
         assert p["drift_ratio"]["estimate"] == 1.0 and p["drift_ratio"]["n"] == 3  # twins drift alike
     assert "Paired against `mindlin`" in md and " / " in md
     # within each replica the letter's model drifts in proportion to delta: local exponent ~1 from 0.02 to 0.04
-    steps = saved["amplitude_steps"]["mindlin"]
+    steps = saved["amplitude_steps"]["models/mindlin"]
     assert [s_["delta_levels"] for s_ in steps] == [[0.02, 0.04]] * 3
     for s_ in steps:
         assert 0.8 < s_["exponent"] < 1.3
         # the bound (from the excess over the hold) does not call the letter's model steep
         assert s_["exponent_lower_bound"] is None or s_["exponent_lower_bound"] < 2
-    assert "`mindlin`: local exponent" in md and "0.02 -> 0.04" in md
+    assert "`models/mindlin`: local exponent" in md and "0.02 -> 0.04" in md
     # what the repository keeps: the table, each variant's summaries and reports, no records
     drift_origin.keep_products(tmp_path, tmp_path / "kept", variants)
     kept = tmp_path / "kept"
