@@ -96,6 +96,12 @@ def test_stiffness_trend_reads_the_models_reference_and_fits_across_kappa(tmp_pa
     assert [(r["variant"], r["study"], r["x"]) for r in ts["settings"]] == [("dt_0.1", "timestep/dt_0.1", 0.1),
                                                                           ("dt_0.25", "models/mindlin", 0.25)]
     assert ts["at"] == 0.1 and ts["strain_per_cycle"]["exponent"]["estimate"] == pytest.approx(0.0, abs=1e-9)
+    # mindlin_rescale's size trend starts from its own models study, not mindlin's: not run here, so no trend
+    r2, r3 = drift_origin.select(["rescale_size"], None)
+    assert r3.overrides == drift_origin._scaled(1.5) | {"run_contact.tangential": "mindlin_rescale"}
+    assert drift_origin.study_of(tmp_path, r2) is None and drift_origin.study_of(tmp_path, r3) is None
+    assert json.loads((tmp_path / "table.json").read_text())["trends"]["rescale_size"] is None
+    assert drift_origin.pairs(tmp_path) == []  # mindlin alone in models, no size/R0_3d
 
 
 @pytest.mark.parametrize("name", ["R0_3d", "R0_4d"])
