@@ -261,7 +261,8 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
         raise InputError("grains.polydispersity", g["polydispersity"], "must be in [0, 0.5)")
     if not -1 < g["poisson_ratio"] < 0.5:
         raise InputError("grains.poisson_ratio", g["poisson_ratio"], "must be in (-1, 0.5)")
-    for name, e in (("grains.restitution", g["restitution"]), ("run_contact.restitution", s["run_contact"]["restitution"])):
+    for name, e in (("grains.restitution", g["restitution"]),
+                    ("run_contact.restitution", s["run_contact"]["restitution"])):
         if e is not None and not 0 < e <= 1:
             raise InputError(name, e, "must be in (0, 1]")
     if not 0 < g["phi_nominal"] < 0.74:

@@ -132,8 +132,9 @@ class RunContact:
     only what the runs use, and the packing's key ignores them, so scenes that
     differ only here run on the same prepared packings: contact laws compared
     pairwise, packing by packing (a no-sliding control: ``friction`` raised
-    far above the grains'; the damping's part: ``restitution`` raised).  ``write_data`` keeps no contact history, so a run
-    starts from fresh tangential springs under either law.
+    far above the grains'; less damping: ``restitution`` raised).
+    ``write_data`` keeps no contact history, so a run starts from fresh
+    tangential springs under either law.
     """
 
     tangential: str | None = _f("optstr", None, choices=TANGENTIAL, doc="tangential model of the runs")
