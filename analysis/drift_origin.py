@@ -200,17 +200,21 @@ def pairs(out: Path) -> list[dict]:
             + paired(out, by["size", "R0_3d"], [by["rescale_size", "R0_3d"]]))
 
 
-#: per trend group: the setting's name and how it is read, and where the letter sits on it (for the time step:
-#: the finest step, the converged end; an exponent consistent with 0 is a converged drift)
-TRENDS = {"stiffness": ("kappa", stiffness_number, 2e5), "size": ("R0/d", vane_size, 60.0),
-          "timestep": ("dt/t_R", dt_fraction, 0.10), "rescale_size": ("R0/d", vane_size, 60.0)}
+#: per trend group: the setting's name and how it is read, where the letter sits on it (for the time step:
+#: the finest step, the converged end; an exponent consistent with 0 is a converged drift), and the point
+#: (delta/sigma0, Hz) compared: the largest amplitude, where every law drifts; for mindlin_rescale the
+#: smallest, where its drift is the letter's and the default law's is not resolved
+TRENDS = {"stiffness": ("kappa", stiffness_number, 2e5, (0.24, 40.0)),
+          "size": ("R0/d", vane_size, 60.0, (0.24, 40.0)),
+          "timestep": ("dt/t_R", dt_fraction, 0.10, (0.24, 40.0)),
+          "rescale_size": ("R0/d", vane_size, 60.0, (0.03, 40.0))}
 
 
-def trend(out: Path, group: str, point: tuple[float, float] = (0.24, 40.0)) -> dict | None:
-    """The drift at one point across a group's settings: a power law over replicas, and its value at the letter's.
+def trend(out: Path, group: str) -> dict | None:
+    """The drift at the group's point across its settings: a power law over replicas, and its value at the letter's.
 
-    Per setting (the base scene's is the ``models`` group's ``mindlin``
-    study), the replicas whose run at ``point`` is drifting or undecided
+    Per setting (the base scene's is its ``models`` study, :data:`BASE_STUDY`),
+    the replicas whose run at the group's point (:data:`TRENDS`) is drifting or undecided
     (neither arrested nor flowing: those are other populations) with a
     positive drift give a strain per cycle (gamma_dot_inf / f) and an
     eta = sigma0 / gamma_dot_inf (Pa s).  Undecided runs are kept because at
@@ -223,7 +227,7 @@ def trend(out: Path, group: str, point: tuple[float, float] = (0.24, 40.0)) -> d
     setting (:data:`TRENDS`: glass beads at the letter's depth, kappa ~ 2e5;
     a vane of R0 ~ 60 d).  Also sigma_Y, the states and each setting's q.
     """
-    label, x_of, at = TRENDS[group]
+    label, x_of, at, point = TRENDS[group]
     studies = {v.name: d for v in VARIANTS if v.group == group and (d := study_of(out, v)) is not None}
     if len(studies) < 2:
         return None

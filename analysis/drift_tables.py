@@ -232,13 +232,19 @@ def dt_fraction(study_dir: Path) -> float:
     return float(_scene(study_dir)["numerics"]["dt_fraction"])
 
 
+#: how each trend group's table is headed
+TREND_NAMES = {"stiffness": "Stiffness", "size": "Size", "timestep": "Time step",
+               "rescale_size": "Size under `mindlin_rescale`"}
+
+
 def trend_table(st: dict | None) -> str:
     """The Markdown of :func:`trend`."""
     if not st:
         return ""
     d, f = st["point"]
     x = st["x"]
-    out = ["", f"{st['group'].capitalize()} at delta/sigma0 = {d:g}, {f:g} Hz: per {x} the replicas used (drifting or "
+    what = TREND_NAMES.get(st["group"], st["group"])
+    out = ["", f"{what} at delta/sigma0 = {d:g}, {f:g} Hz: per {x} the replicas used (drifting or "
            "undecided, positive drift; how many creep beyond their hold), their strain per cycle (median, "
            "order-statistic interval), sigma_Y and the study's q; the power "
            f"law y = A ({x})^b across settings (t intervals from the replicas' scatter) and its value at {x} = "
