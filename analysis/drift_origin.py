@@ -16,16 +16,19 @@ most per core-hour:
 
 * ``models``: the tangential models ``mindlin`` (the default),
   ``mindlin/force``, ``mindlin_rescale``, ``mindlin_rescale/force``,
-  ``linear_history``, ``no_sliding`` (``run_contact.friction = 1000``) and
+  ``linear_history``, ``no_sliding`` (``run_contact.friction = 1000``),
   ``restitution_0.9`` (the damping's part: ``run_contact.restitution`` 0.9
-  against the grains' 0.5, 6.4x less damping under the same law).  They
-  change ``[run_contact]`` only, so all run on the *same* prepared packings,
-  replica by replica (paired): each replica's packing strength cancels;
+  against the grains' 0.5, 6.4x less damping under the same law) and
+  ``run_dt_0.1`` (the runs at 0.10 t_R, ``numerics.run_dt_fraction``, on the
+  packings prepared at 0.25).  They change the runs only (``[run_contact]``,
+  the runs' time step), so all run on the *same* prepared packings, replica
+  by replica (paired): each replica's packing strength cancels;
 * ``size``: vane radius R0 = 2, 3 and 4 d, with the cell, blade height, depth
   and fill height scaled alike (460, ~1,550 and ~3,700 grains);
 * ``stiffness``: Young's modulus 1e6, 1e7 (the default) and 1e8 Pa (stiffness
   number ~2e3, 1e4, 5e4 at the vane; the time step follows);
-* ``timestep``: ``numerics.dt_fraction`` 0.10, 0.15 and 0.25 (the default);
+* ``timestep``: ``numerics.dt_fraction`` 0.10, 0.15 and 0.25 (the default),
+  packings and runs alike (each step its own packings: unpaired);
 * ``rescale_size``: ``mindlin_rescale`` (the law whose drift looks like the
   letter's) at R0 = 2 d (the ``models`` group's study) and 3 d, on the ``size``
   group's packings: its size trend, and paired against ``mindlin`` at 3 d;
@@ -106,7 +109,8 @@ VARIANTS = (
     [Variant("models", m.replace("/", "_"), {"run_contact.tangential": m})
      for m in ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force", "linear_history")]
     + [Variant("models", "no_sliding", {"run_contact.friction": 1000.0}),
-       Variant("models", "restitution_0.9", {"run_contact.restitution": 0.9})]
+       Variant("models", "restitution_0.9", {"run_contact.restitution": 0.9}),
+       Variant("models", "run_dt_0.1", {"numerics.run_dt_fraction": 0.10})]
     + [Variant("size", f"R0_{r}d", _scaled(r / 2)) for r in (2, 3, 4)]
     + [Variant("rescale_size", f"R0_{r}d", {**_scaled(r / 2), "run_contact.tangential": "mindlin_rescale"})
        for r in (2, 3)]

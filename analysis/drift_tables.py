@@ -228,8 +228,9 @@ def vane_size(study_dir: Path) -> float:
 
 
 def dt_fraction(study_dir: Path) -> float:
-    """The time step of a study's runs, in Rayleigh times."""
-    return float(_scene(study_dir)["numerics"]["dt_fraction"])
+    """The time step of a study's runs, in Rayleigh times (``numerics.run_dt_fraction`` where set)."""
+    n = _scene(study_dir)["numerics"]
+    return float(n.get("run_dt_fraction") or n["dt_fraction"])
 
 
 #: how each trend group's table is headed

@@ -31,6 +31,18 @@ def test_constant_torque_parabola(tmp_path):
     assert np.max(np.abs(rec["torque_contact"])) < 1e-6 * T  # no grains, no contact torque
 
 
+def test_the_runs_own_time_step_integrates_the_same_parabola(tmp_path):
+    sc, rec = _run(tmp_path, "fine", **{"numerics.run_dt_fraction": 0.1})
+    assert rec.meta["run"]["dt"] == pytest.approx(0.1 * scene.rayleigh_time(sc), rel=1e-12)
+    assert scene.timestep(sc) == pytest.approx(sc.numerics.dt_fraction * scene.rayleigh_time(sc))  # the packing's
+    assert rec.meta["run"]["steps_per_sample"] == round(sc.sampling.interval / rec.meta["run"]["dt"])
+    t = rec["time"]
+    np.testing.assert_allclose(np.diff(t), sc.sampling.interval, rtol=0.05)  # the same sampling
+    I, T = scene.inertia_eff(sc), sc.torque0
+    assert rec["alpha"][-1] > 0.2
+    np.testing.assert_allclose(rec["alpha"], T * t**2 / (2 * I), rtol=1e-2)
+
+
 def test_hanging_mass_inertia_lowers_acceleration(tmp_path):
     # a larger pulley at the same sigma0: m r_p^2 = T0 r_p / g + ... grows, acceleration drops
     sc1, r1 = _run(tmp_path, "a", **{"atwood.pulley_radius": 1e-3})

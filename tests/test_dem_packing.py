@@ -128,6 +128,23 @@ def test_a_runs_restitution_changes_its_damping_on_the_shared_packing(tmp_path):
     assert not np.array_equal(a["torque_contact"], b["torque_contact"])
 
 
+def test_a_runs_time_step_is_its_own_on_the_shared_packing(tmp_path):
+    over = {"protocol.sigma0": 10.0, "protocol.t_w": 0.005}
+    base = scene.load_scene("tiny", over)
+    fine = scene.load_scene("tiny", {**over, "numerics.run_dt_fraction": 0.5 * base.numerics.dt_fraction})
+    assert scene.packing_key(fine) == scene.packing_key(base)  # one packing, prepared at the scene's step
+    assert dem.contact_variables(fine, 1e-2)["dt"] == dem.contact_variables(base, 1e-2)["dt"]
+    assert dem.contact_variables(fine, 1e-2, run=True)["dt"] == pytest.approx(0.5 * scene.timestep(base))
+    a = storage.read_record(dem.run(base, tmp_path / "a.h5"))
+    b = storage.read_record(dem.run(fine, tmp_path / "b.h5"))
+    assert b.meta["packing"]["key"] == a.meta["packing"]["key"]
+    assert b.meta["run"]["dt"] == pytest.approx(0.5 * a.meta["run"]["dt"], rel=1e-12)
+    assert b.status.startswith("complete") and len(b) == len(a)
+    np.testing.assert_allclose(b["time"], a["time"], rtol=0, atol=a.meta["run"]["dt"])  # the same samples
+    # the same packing under the same load: the response agrees to the step's error, not bit for bit
+    assert not np.array_equal(a["torque_contact"], b["torque_contact"])
+
+
 def test_records_of_another_packing_are_neither_resumed_nor_reused(tmp_path, monkeypatch):
     from vane_dem.errors import InputError
     from vane_dem.scene import derived

@@ -32,8 +32,9 @@ def contact_variables(sc: Scene, box_height: float, *, run: bool = False) -> dic
     box_height : float
         Height of the cylinder region of the wall, m (the box height).
     run : bool
-        The contact law of a run (``[run_contact]`` where it is set) rather
-        than the preparation's (``[grains]``).
+        The contact law and time step of a run (``[run_contact]`` and
+        ``numerics.run_dt_fraction`` where set) rather than the
+        preparation's (``[grains]``, ``numerics.dt_fraction``).
 
     Returns
     -------
@@ -69,7 +70,7 @@ def contact_variables(sc: Scene, box_height: float, *, run: bool = False) -> dic
         "R": float(sc.cell.R),
         "Hbox": float(box_height),
         "g": float(sc.gravity.g),
-        "dt": float(timestep(sc)),
+        "dt": float(timestep(sc, run=run)),
         "skin": float(sc.numerics.skin),
         "neigh_one": int(sc.numerics.neigh_one),
         # a neighbour page must hold at least ten grains' worth of the most neighbours

@@ -118,7 +118,7 @@ class VaneRun:
 
     def __init__(self, lmp: Lammps, sc: Scene, out: Path, packing: Packing, start: Start):
         self.lmp, self.sc, self.out, self.packing = lmp, sc, out, packing
-        self.dt = timestep(sc)
+        self.dt = timestep(sc, run=True)
         self.nsample = sample_steps(sc)
         self.n_samples = sample_count(sc)
         self.formula = drive.torque_formula(sc)

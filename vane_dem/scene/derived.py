@@ -36,20 +36,22 @@ def rayleigh_time(sc: Scene) -> float:
     return math.pi * r * math.sqrt(g.density / shear) / (0.1631 * g.poisson_ratio + 0.8766)
 
 
-def timestep(sc: Scene) -> float:
-    """The DEM timestep (s)."""
-    return sc.numerics.dt_fraction * rayleigh_time(sc)
+def timestep(sc: Scene, *, run: bool = False) -> float:
+    """The DEM timestep (s): the preparation's, or with ``run`` the runs' (``numerics.run_dt_fraction`` where set)."""
+    n = sc.numerics
+    fraction = n.run_dt_fraction if run and n.run_dt_fraction is not None else n.dt_fraction
+    return fraction * rayleigh_time(sc)
 
 
 def sample_steps(sc: Scene) -> int:
-    """DEM steps per sample: ``sampling.interval`` in whole timesteps (>= 1)."""
-    return max(1, int(round(sc.sampling.interval / timestep(sc))))
+    """DEM steps per sample of a run: ``sampling.interval`` in whole run timesteps (>= 1)."""
+    return max(1, int(round(sc.sampling.interval / timestep(sc, run=True))))
 
 
 def sample_count(sc: Scene, duration: float | None = None) -> int:
     """Samples a driven run of ``duration`` (s; default the scene's) records: whole samples covering it (>= 1)."""
     d = sc.duration if duration is None else duration
-    return max(1, int(math.ceil(d / (sample_steps(sc) * timestep(sc)) - 1e-9)))
+    return max(1, int(math.ceil(d / (sample_steps(sc) * timestep(sc, run=True)) - 1e-9)))
 
 
 def vane_spheres(sc: Scene) -> list[tuple[float, float, float]]:
@@ -190,7 +192,8 @@ class Derived:
     ``fill_height`` converted); placing the vane deletes the grains it
     overlaps, so the count the runs simulate, ``n_grains`` of the packing
     statistics (:class:`vane_dem.dem.Packing`), is smaller and known only
-    once the packing is prepared.
+    once the packing is prepared.  ``dt`` is the runs' time step (the
+    preparation's unless ``numerics.run_dt_fraction`` is set).
     """
 
     rayleigh_time: float
@@ -226,7 +229,7 @@ def derive(sc: Scene) -> Derived:
     """The derived quantities of a scene, computed once (a :class:`Scene` is frozen and hashable)."""
     P = lithostatic_pressure(sc)
     g = sc.grains
-    dt = timestep(sc)
+    dt = timestep(sc, run=True)
     mass_v, _, _, izz = vane_mass_inertia(sc)
     return Derived(
         rayleigh_time=rayleigh_time(sc), dt=dt, stiffness_number=(g.youngs_modulus / P) ** (2 / 3),

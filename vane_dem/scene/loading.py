@@ -241,7 +241,8 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
     for name in ("cell.R", "cell.H", "vane.R0", "vane.H0", "vane.depth", "vane.thickness", "vane.density",
                  "grains.density", "grains.youngs_modulus", "gravity.g", "atwood.pulley_radius", "atwood.area",
                  "atwood.immersion", "atwood.water_density", "protocol.sigma0", "sampling.interval",
-                 "numerics.dt_fraction", "numerics.skin", "numerics.settle_ke", "numerics.settle_max_time",
+                 "numerics.dt_fraction", "numerics.run_dt_fraction", "numerics.skin", "numerics.settle_ke",
+                 "numerics.settle_max_time",
                  "grains.fill_height", "atwood.mass", "grains.phi_nominal"):
         sec, f = name.split(".")
         _finite_pos(name, s[sec][f])
@@ -278,9 +279,10 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
                          "(parallelise it with MPI ranks instead)")
     if s["vane"]["blades"] < 2 or s["vane"]["blades"] > 12:
         raise InputError("vane.blades", s["vane"]["blades"], "must be an integer in [2, 12] (the letter's vane has 4)")
-    if s["numerics"]["dt_fraction"] > 0.3:
-        raise InputError("numerics.dt_fraction", s["numerics"]["dt_fraction"],
-                         "must be <= 0.3 of the Rayleigh time (0.1-0.2 is safe)")
+    for name in ("dt_fraction", "run_dt_fraction"):
+        if (s["numerics"][name] or 0.0) > 0.3:
+            raise InputError(f"numerics.{name}", s["numerics"][name],
+                             "must be <= 0.3 of the Rayleigh time (0.1-0.2 is safe)")
 
 
 def _resolve_fill(s: dict[str, dict[str, Any]]) -> None:

@@ -113,6 +113,9 @@ class Sampling:
 @dataclass(frozen=True)
 class Numerics:
     dt_fraction: float = _f("float", 0.2, doc="timestep / Rayleigh time (<= 0.3)")
+    run_dt_fraction: float | None = _f("optfloat", None,
+                                       doc="the runs' timestep / Rayleigh time (<= 0.3; None: dt_fraction); the "
+                                           "packing's key ignores it, so runs at two steps share one packing")
     skin: float = _f("length", "0.2 d", unit="m", doc="neighbour skin")
     max_omega: float = _f("float", 0.0, unit="rad/s", doc="vane runaway limit (0: derived from the sampling)")
     settle_ke: float = _f("float", 1.0e-6, doc="settled when the translational KE per grain < settle_ke * m_grain g d")

@@ -221,7 +221,7 @@ def measure(sc: Scene, packing: dem.Packing, workdir: str | Path, probe: Probe =
     workdir = Path(workdir)
     run = runner or (lambda s, o, p: dem.run(s, o, packing=p, overwrite=True))
     scenes = probe_scenes(sc, probe)
-    res: dict[str, Any] = {"dt": timestep(sc), "n_atoms": packing.stats["n_grains"] + packing.stats["vane_spheres"],
+    res: dict[str, Any] = {"dt": timestep(sc, run=True), "n_atoms": packing.stats["n_grains"] + packing.stats["vane_spheres"],
                            "n_grains": packing.stats["n_grains"], "errors": []}
     recs: dict[str, storage.Record | None] = {}
     sim = 0.0
