@@ -8,11 +8,12 @@ Reads what ``analysis/drift_origin.py`` wrote (each variant's
 ``summary.json`` and ``table.json``; the kept copy in
 ``analysis/drift_origin/`` is enough) and draws ``drift_delta.png`` (excess
 creep rate over the hold, per replica, against delta/sigma0 at 40 Hz, one
-panel per variant, the letter's slope 1 for reference), and, where the
-stiffness, size or time-step group ran, ``drift_stiffness.png``,
-``drift_size.png`` and ``drift_timestep.png`` (strain per cycle against the
-stiffness number, R0/d or dt/t_R, with the fitted power law and its value
-at the letter's setting, or at the finest step).
+panel per variant, the letter's slope 1 for reference), and, where a trend
+group ran (:data:`drift_origin.TRENDS`), ``drift_<group>.png``:
+``drift_stiffness.png``, ``drift_size.png``, ``drift_timestep.png`` and
+``drift_rescale_size.png`` (strain per cycle at the group's point against
+the stiffness number, R0/d or dt/t_R, with the fitted power law and its
+value at the letter's setting, or at the finest step).
 """
 
 from __future__ import annotations
