@@ -105,7 +105,7 @@ def drift_trend(table: dict, group: str, path: Path) -> Path | None:
                     fmt="s", color="C1", capsize=3, label=f"the law at {st['x']} = {st['at']:g}")
     d, f = st["point"]
     ax.set(xscale="log", yscale="log", xlabel=st["x"], ylabel="strain per cycle",
-           title=f"{group}: delta/sigma0 = {d:g} at {f:g} Hz, median over replicas")
+           title=f"{group}: delta/sigma0 = {d:g} at {f:g} Hz\nmedian over replicas")
     ticks = sorted({r["x"] for r in st["settings"]} | {st["at"]})
     ax.set_xticks(ticks, [f"{t:.3g}" for t in ticks])  # R0/d 2-4 and dt 0.1-0.25 sit within one decade
     ax.xaxis.set_minor_formatter(plt.NullFormatter())
