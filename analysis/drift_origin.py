@@ -140,8 +140,8 @@ def run_variant(v: Variant, out: Path, *, extra: dict[str, Any], runner=None, wo
 def paired(out: Path, ref_v: Variant, variants: list[Variant]) -> list[dict]:
     """Each variant against a reference on the same packings: per point, the paired change of the strain per cycle.
 
-    The variants change ``[run_contact]`` only, so their packings are the
-    reference's, replica by replica, and the difference of one run's strain
+    The variants change the runs only (``[run_contact]``, the runs' time
+    step), so their packings are the reference's, replica by replica, and the difference of one run's strain
     per cycle and its twin's cancels the packing's own strength; its mean
     over replicas has Student's t interval (95 %, >= 3 replicas).  Also the
     paired ratio of sigma_Y and both runs' states.

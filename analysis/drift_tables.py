@@ -228,9 +228,8 @@ def vane_size(study_dir: Path) -> float:
 
 
 def dt_fraction(study_dir: Path) -> float:
-    """The time step of a study's runs, in Rayleigh times (``numerics.run_dt_fraction`` where set)."""
-    n = _scene(study_dir)["numerics"]
-    return float(n.get("run_dt_fraction") or n["dt_fraction"])
+    """The time step of a study's runs, in Rayleigh times (:func:`vane_dem.scene.dt_fraction` of their scene)."""
+    return float(scene.dt_fraction(scene.from_dict(_scene(study_dir)), run=True))
 
 
 #: how each trend group's table is headed

@@ -104,3 +104,12 @@ def test_stored_data_of_an_older_layout_takes_the_defaults():
     assert back.run_contact.restitution is None and back.grains.tangential == "mindlin"
     with pytest.raises(Exception, match="run_contact.restitution"):
         scene.from_dict(data, {"run_contact.restitution": 0.0})
+
+
+def test_the_runs_time_step_is_their_own_only_where_set():
+    base = scene.load_scene("tiny")
+    fine = scene.load_scene("tiny", {"numerics.run_dt_fraction": 0.1})
+    assert scene.dt_fraction(base, run=True) == scene.dt_fraction(base) == base.numerics.dt_fraction
+    assert scene.dt_fraction(fine, run=True) == 0.1 and scene.dt_fraction(fine) == base.numerics.dt_fraction
+    assert scene.timestep(fine, run=True) == pytest.approx(0.1 * scene.rayleigh_time(fine), rel=1e-15)
+    assert scene.derive(fine).dt == scene.timestep(fine, run=True)  # what `scene show` prints: the runs' step

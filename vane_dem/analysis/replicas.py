@@ -130,7 +130,9 @@ def replica_median(values: Iterable[float], *, level: float = LEVEL) -> Interval
 def geometric_mean(values: Iterable[float], *, level: float = LEVEL) -> Interval:
     """Geometric mean of positive values over replicas, Student's t interval of their logarithms (NaN below three)."""
     x = _finite(values)
-    if len(x) == 0 or np.any(x <= 0):
+    if len(x) == 0:
+        return _nan(0, "geometric mean of no values")
+    if np.any(x <= 0):
         return _nan(len(x), "geometric mean needs positive values")
     lx = np.log(x)
     gm = float(np.exp(lx.mean()))

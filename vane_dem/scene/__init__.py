@@ -64,6 +64,7 @@ from .derived import (
     Derived,
     HertzLinearisation,
     derive,
+    dt_fraction,
     hertz_history_coeffs,
     hertz_linearisation,
     inertia_eff,
@@ -110,8 +111,8 @@ from .schema import (
 __all__ = [
     "Atwood", "BUNDLED", "Cell", "Derived", "Grains", "Gravity", "HertzLinearisation", "Numerics", "Protocol",
     "RunContact", "SECTIONS", "Sampling", "Scene", "SceneSource", "TANGENTIAL", "Vane", "apply_override",
-    "build_scene", "derive", "differences", "from_dict", "hertz_history_coeffs", "hertz_linearisation",
-    "inertia_eff", "lithostatic_pressure", "load_scene", "mean_grain_volume", "packing_key", "parse_override",
-    "rayleigh_time", "read_raw", "read_toml", "same_packing", "sample_count", "sample_steps", "scene_path",
-    "timestep", "vane_mass_inertia", "vane_spheres", "with_overrides",
+    "build_scene", "derive", "differences", "dt_fraction", "from_dict", "hertz_history_coeffs",
+    "hertz_linearisation", "inertia_eff", "lithostatic_pressure", "load_scene", "mean_grain_volume", "packing_key",
+    "parse_override", "rayleigh_time", "read_raw", "read_toml", "same_packing", "sample_count", "sample_steps",
+    "scene_path", "timestep", "vane_mass_inertia", "vane_spheres", "with_overrides",
 ]

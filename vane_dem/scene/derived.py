@@ -36,11 +36,18 @@ def rayleigh_time(sc: Scene) -> float:
     return math.pi * r * math.sqrt(g.density / shear) / (0.1631 * g.poisson_ratio + 0.8766)
 
 
-def timestep(sc: Scene, *, run: bool = False) -> float:
-    """The DEM timestep (s): the preparation's, or with ``run`` the runs' (``numerics.run_dt_fraction`` where set)."""
+def dt_fraction(sc: Scene, *, run: bool = False) -> float:
+    """The DEM timestep in Rayleigh times: the preparation's, or with ``run`` the runs'.
+
+    The runs' is ``numerics.run_dt_fraction`` where set, else ``numerics.dt_fraction``.
+    """
     n = sc.numerics
-    fraction = n.run_dt_fraction if run and n.run_dt_fraction is not None else n.dt_fraction
-    return fraction * rayleigh_time(sc)
+    return n.run_dt_fraction if run and n.run_dt_fraction is not None else n.dt_fraction
+
+
+def timestep(sc: Scene, *, run: bool = False) -> float:
+    """The DEM timestep (s): :func:`dt_fraction` Rayleigh times."""
+    return dt_fraction(sc, run=run) * rayleigh_time(sc)
 
 
 def sample_steps(sc: Scene) -> int:
