@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from vane_dem.analysis import replicas as rp
 
@@ -40,6 +41,30 @@ def test_replica_median_and_geometric_mean_intervals_cover_the_truth():
     assert rp.geometric_mean([2.0, 8.0, 4.0]).estimate == pytest.approx(4.0)
     same = rp.replica_median([3.0, 3.0, 3.0])
     assert (same.estimate, same.lo, same.hi) == (3.0, 3.0, 3.0)
+
+
+def test_replicas_for_width_is_the_smallest_count_whose_interval_reaches_the_target():
+    rng = np.random.default_rng(5)
+    x = rng.lognormal(0.0, 0.6, size=8)
+    s, h = np.std(np.log(x), ddof=1), math.asinh(0.3)
+    n = rp.replicas_for_width(x, 0.3)
+
+    def half(k):  # the geometric mean's log half-width at k replicas and this scatter
+        return 2.0 if k < 2 else float(stats.t.ppf(0.975, k - 1) * s / math.sqrt(k))
+
+    assert half(n) <= h < half(n - 1)
+    assert n > len(x)  # +-30 % is beyond 8 replicas at a log-scatter of 0.6
+    # drawn anew at that count from the same law, the interval's relative half-width is about the target
+    widths = []
+    for _ in range(400):
+        iv = rp.geometric_mean(rng.lognormal(0.0, s, size=n))
+        widths.append((iv.hi - iv.lo) / (2 * iv.estimate))
+    assert 0.25 < np.median(widths) < 0.33
+    # what the present sample already meets needs no more; no scatter, nothing to plan from
+    assert rp.replicas_for_width(x, 10.0) == 3
+    assert rp.replicas_for_width([1.0, 1.0, 1.0], 0.3) == 3
+    assert rp.replicas_for_width([1.0, 2.0], 0.3) is None and rp.replicas_for_width([1.0, -1.0, 2.0], 0.3) is None
+    assert rp.replicas_for_width(x, 1e-6, most=1000) is None
 
 
 def test_too_few_replicas_give_no_interval():

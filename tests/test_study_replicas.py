@@ -13,6 +13,7 @@ import pytest
 
 import vane_dem
 from vane_dem import study
+from vane_dem.analysis import replicas as rp
 from vane_dem.study import replicated
 from synthetic_runner import ScatteredRunner
 
@@ -55,7 +56,7 @@ def test_replicas_have_their_own_seed_sigma_y_and_stress(letter):
 
 
 def test_the_letters_model_agrees_with_every_claim(letter):
-    _, _, _, s, _ = letter
+    _, spec, out, s, _ = letter
     v = s["verdict"]
     assert list(v) == ["linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse", "eta_ratio",
                        "no_threshold"]
@@ -69,6 +70,11 @@ def test_the_letters_model_agrees_with_every_claim(letter):
         assert p["n_replicas"] == 3 and p["fraction_drifting"] == 1.0 and p["states"]["drifting"] == 3
         assert p["strain_per_cycle_ci"][0] <= p["strain_per_cycle"] <= p["strain_per_cycle_ci"][1]
         assert p["eta_dem_ci"][0] <= p["eta_dem"] <= p["eta_dem_ci"][1]
+        spc = [r["gamma_dot_inf"] / p["freq"] for r in p["runs"] if r["state"] == "drifting"]
+        assert p["drifting_replicas_needed"] == rp.replicas_for_width(spc, spec.target_ci)
+    need = s["replicas_for_target"]
+    assert need["target"] == spec.target_ci and need["replicas"] == max(need["per_point"].values())
+    assert f"about {need['replicas']} (point `{need['point']}`" in (out / "report.md").read_text()
     read = vane_dem.read_study(letter[2]).verdict  # the typed reader sees the same verdict
     assert [(c.name, c.status) for c in read] == [(k, c["status"]) for k, c in v.items()]
     g = s["G_inphase"]

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from vane_dem.analysis import replicas as rp
+from vane_dem.study import replicated_products as rp_products
 from vane_dem.study import verdict as vd
 
 G, SIGMA_D = 2.0e4, 10.0
@@ -91,6 +92,25 @@ def test_half_the_replicas_arrested():
         assert s.states == {"arrested": 6, "drifting": 6, "flowing": 0, "undecided": 0}
     # the drift statistics come from the drifting ones only: still the letter's exponent
     assert {c.name: c for c in vd.claims(runs)}["delta_exponent"].status == "agrees"
+
+
+def test_the_replicas_a_target_needs_count_the_arrested_ones_too():
+    half = _population(_letter, n_rep=12, seed=3, noise=0.4)
+    runs = [r if r.replica % 2 == 0 else vd.ReplicaPoint(r.replica, r.level, r.sigma0, r.delta_key, r.delta, r.freq,
+                                                         _state("arrested"), 0.0, r.R_sigma, r.eta_pred, r.sigma_D)
+            for r in half]
+    stats = vd.point_stats(runs, target=0.3)
+    for s in stats:  # each point's need is its six drifting replicas' own scatter's
+        here = (s.level, s.delta_key, s.freq)
+        spc = [r.strain_per_cycle for r in runs if r.drifting and (r.level, r.delta_key, r.freq) == here]
+        assert len(spc) == 6 and s.drifting_replicas_needed == rp.replicas_for_width(spc, 0.3)
+    points = [{"name": f"p{i}", "drifting_replicas_needed": s.drifting_replicas_needed,
+               "fraction_drifting": s.fraction_drifting.estimate} for i, s in enumerate(stats)]
+    need = rp_products.replicas_for_target(points, 0.3)
+    worst = max(s.drifting_replicas_needed for s in stats)
+    assert need["replicas"] == 2 * worst and need["per_point"][need["point"]] == 2 * worst  # half arrest
+    assert rp_products.replicas_for_target([{"name": "p", "drifting_replicas_needed": None,
+                                             "fraction_drifting": None}], 0.3)["replicas"] is None
 
 
 def test_too_few_replicas_are_unresolved_not_agreeing():

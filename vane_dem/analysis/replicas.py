@@ -142,6 +142,50 @@ def geometric_mean(values: Iterable[float], *, level: float = LEVEL) -> Interval
     return Interval(gm, math.exp(lo), math.exp(hi), level, len(x), "geometric mean; t interval of the logs over replicas")
 
 
+def replicas_for_width(values: Iterable[float], target: float, *, level: float = LEVEL,
+                       most: int = 100_000) -> int | None:
+    """Replicas the geometric mean's interval needs to reach a relative half-width, at the scatter seen so far.
+
+    The interval of :func:`geometric_mean` is ``gm * exp(+-h)`` with
+    ``h = t(n-1) s / sqrt(n)`` (``s``: the standard deviation of the logs);
+    its relative half-width ``(hi - lo) / (2 gm)`` is ``sinh(h)``.  Returns
+    the smallest ``n >= 3`` with ``sinh(h) <= target`` when ``s`` is taken
+    as the present sample's (a plug-in estimate: with few replicas ``s``
+    itself is uncertain by tens of per cent, and ``n`` by twice that).
+
+    Parameters
+    ----------
+    values : iterable of float
+        One positive value per replica (e.g. strain per cycle, dimensionless).
+    target : float
+        Relative half-width wanted (0.3: +-30 %), > 0.
+    most : int
+        Search limit; above it None.
+
+    Returns
+    -------
+    int or None
+        None with fewer than :data:`MIN_REPLICAS` positive values (no scatter
+        to plan from) or when even ``most`` replicas would not do.
+    """
+    x = _finite(values)
+    if len(x) < MIN_REPLICAS or np.any(x <= 0) or not target > 0:
+        return None
+    s = float(np.std(np.log(x), ddof=1))
+    h = math.asinh(target)
+    if s == 0.0:
+        return MIN_REPLICAS
+    # t(n-1)/sqrt(n) falls monotonically: start from the normal approximation and step to the first n that does
+    n = max(MIN_REPLICAS, int((stats.norm.ppf(0.5 + level / 2) * s / h) ** 2))
+    while n > MIN_REPLICAS and stats.t.ppf(0.5 + level / 2, df=n - 2) * s / math.sqrt(n - 1) <= h:
+        n -= 1
+    while stats.t.ppf(0.5 + level / 2, df=n - 1) * s / math.sqrt(n) > h:
+        n += 1
+        if n > most:
+            return None
+    return n
+
+
 def log_slope(x: Sequence[float], y: Sequence[float]) -> float:
     """Least-squares slope of ln y on ln x over the pairs with x, y > 0 (NaN with fewer than two distinct x)."""
     pairs = [(a, b) for a, b in zip(x, y) if a is not None and b is not None and a > 0 and b > 0

@@ -132,7 +132,7 @@ def aggregate(spec: StudySpec, replicas: list[ReplicaOutcome]) -> Aggregate:
         return rp.replica_median([get(o.results) for o in done if get(o.results) is not None])
 
     return Aggregate(
-        spec=spec, replicas=tuple(replicas), runs=tuple(runs), points=tuple(point_stats(runs)),
+        spec=spec, replicas=tuple(replicas), runs=tuple(runs), points=tuple(point_stats(runs, target=spec.target_ci)),
         claims=tuple(claims(runs, exponent_tolerance=spec.exponent_tolerance, ratio_tolerance=spec.ratio_tolerance)),
         G_inphase=rp.replica_median([o.G_inphase for o in done]),
         sigma_Y=med(lambda r: r.threshold.sigma_Y.value), G=med(lambda r: r.fit.G.value),

@@ -71,6 +71,7 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
         "strain_per_cycle_ci": [ps.strain_per_cycle.lo, ps.strain_per_cycle.hi],
         "strain_per_cycle_gmean": ps.strain_per_cycle_gmean.estimate,
         "strain_per_cycle_gmean_ci": [ps.strain_per_cycle_gmean.lo, ps.strain_per_cycle_gmean.hi],
+        "drifting_replicas_needed": ps.drifting_replicas_needed,
         "eta_dem": ps.eta_dem.estimate if drifting else None, "eta_dem_ci": [ps.eta_dem.lo, ps.eta_dem.hi],
         "eta_dem_gmean": ps.eta_dem_gmean.estimate, "eta_pred": eta_pred, "ratio": ratio if drifting else None,
         "periods": _median(periods), "periods_range": [min(periods), max(periods)] if periods else [None, None],
@@ -89,6 +90,26 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
     return out
 
 
+def replicas_for_target(points: list[dict], target: float) -> dict[str, Any]:
+    """The replicas a study would need for every drifting point's strain per cycle to reach +-``target``.
+
+    Per point, the drifting replicas its geometric mean's interval needs at
+    the scatter seen (``drifting_replicas_needed``), divided by the point's
+    fraction drifting (replicas that arrest add nothing to it); the study's
+    need is the largest over its points.  A plan from a pilot's scatter, not
+    a measurement: points with fewer than three drifting replicas give none.
+    """
+    need = {}
+    for p in points:
+        n, frac = p.get("drifting_replicas_needed"), p.get("fraction_drifting")
+        if n is not None and frac:
+            need[p["name"]] = math.ceil(n / frac)
+    worst = max(need, key=need.get) if need else None
+    return {"target": target, "replicas": need.get(worst), "point": worst, "per_point": need,
+            "method": "geometric mean's t interval of the drifting replicas' strain per cycle, at their present "
+                      "log-scatter, over the point's fraction drifting; largest over the points"}
+
+
 def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: float) -> dict:
     """The top-level summary.json of a study over replicas."""
     reps = []
@@ -98,7 +119,7 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
                      "G_inphase": o.G_inphase, "reason": o.reason})
     points = [point_json(agg, ps) for ps in agg.points]
     summary = {
-        "layout": "vane_dem_study_summary", "layout_version": "1.2", "vane_dem": __version__, "scene": sc.name,
+        "layout": "vane_dem_study_summary", "layout_version": "1.3", "vane_dem": __version__, "scene": sc.name,
         "units_system": "SI", "replicas": len(agg.replicas), "replica_list": reps,
         **{k: interval_json(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
         "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
@@ -111,6 +132,7 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
             "sigma_D_free_over_fixed": interval_json(agg.sigma_D_free_over_fixed, "1"),
             "eta_pred_from": "fit_fixed_G"},
         "verdict": verdict_json(agg), "points": points,
+        "replicas_for_target": replicas_for_target(points, agg.spec.target_ci),
         "creep": [], "fig3_lines": {}, "fit": None,
         "fit_error": "one fit per replica: see replicas/rNN/summary.json (medians above)",
         "study": agg.spec.as_dict(),
@@ -151,6 +173,17 @@ def _fit_comparison_lines(summary: dict) -> list[str]:
             "cost profile in sigma_D)."]
 
 
+def _replicas_line(need: dict, have: int) -> str:
+    """One sentence: how many replicas every drifting point's +-target interval would take."""
+    pct = f"+-{need['target']:.0%}"
+    if need["replicas"] is None:
+        return (f"Replicas for a {pct} strain per cycle: no estimate (no point has three drifting replicas to take "
+                "a scatter from).")
+    return (f"Replicas for a {pct} strain per cycle at every drifting point (geometric mean's interval, at the "
+            f"scatter seen, over each point's fraction drifting): about {need['replicas']} (point "
+            f"`{need['point']}`; this study has {have}).  A plan from this study's scatter, itself uncertain.")
+
+
 def replicated_report(summary: dict, *, figure: bool = False) -> str:
     """report.md of a study over replicas: the verdict first, then the points (and ``fig_replicas``), the replicas."""
     L = [f"# vane_dem study over {summary['replicas']} replicas: scene `{summary['scene']}`", ""]
@@ -167,8 +200,8 @@ def replicated_report(summary: dict, *, figure: bool = False) -> str:
           "T_obs = sigma_D / delta periods is the theory's time for the drift to settle.", "",
           "| sigma0 level | delta level | f (Hz) | replicas | drifting / arrested / flowing / undecided | "
           "fraction drifting (CI) | strain/cycle (CI) | eta_DEM (Pa s, CI) | eta_pred (Pa s) | ratio | "
-          "periods run (T_obs) |",
-          "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "periods run (T_obs) | drifting replicas for +-" f"{summary['replicas_for_target']['target']:.0%} |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in summary["points"]:
         fr, sp, et = p["fraction_drifting_ci"], p["strain_per_cycle_ci"], p["eta_dem_ci"]
         st = p["states"]
@@ -176,7 +209,9 @@ def replicated_report(summary: dict, *, figure: bool = False) -> str:
                  f"{st['drifting']} / {st['arrested']} / {st['flowing']} / {st['undecided']} | {_cell(p['fraction_drifting'], '.2f')} [{_cell(fr[0], '.2f')}, "
                  f"{_cell(fr[1], '.2f')}] | {_cell(p['strain_per_cycle'])} [{_cell(sp[0])}, {_cell(sp[1])}] | "
                  f"{_cell(p['eta_dem'])} [{_cell(et[0])}, {_cell(et[1])}] | {_cell(p['eta_pred'])} | "
-                 f"{_cell(p['ratio'])} | {_cell(p['periods'], '.0f')} ({_cell(p['T_obs_periods'], '.0f')}) |")
+                 f"{_cell(p['ratio'])} | {_cell(p['periods'], '.0f')} ({_cell(p['T_obs_periods'], '.0f')}) | "
+                 f"{_cell(p['drifting_replicas_needed'], 'd')} |")
+    L += ["", _replicas_line(summary["replicas_for_target"], summary["replicas"])]
     if figure:
         L += ["", "![over replicas](fig_replicas.png)", "",
               "Strain per cycle against delta at the lowest frequency with several amplitudes, and gamma_dot_inf "

@@ -22,7 +22,8 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
     replicas = 4                 # independent packings, seeds derived from the scene's seed
     sigma0_fraction = [0.4, 0.6] # sigma0 / sigma_Y of each replica's own packing (instead of sigma0)
     delta_fraction = true        # the points give delta / sigma0 instead of delta in Pa
-    target_ci = 0.3              # a drifting run's excess drift known to +-30 %
+    target_ci = 0.3              # a drifting run's excess drift known to +-30 %; the report also says
+                                 # how many replicas would give each drifting point +-30 %
     exponent_tolerance = 0.3     # an exponent agrees within +-0.3 of the letter's value
     ratio_tolerance = 2.0        # a ratio agrees within a factor 2 of 1
     max_periods = 32             # lengthen undecided runs, modulation_time at a time, up to 32 periods
@@ -104,7 +105,9 @@ class StudySpec:
     delta_fraction : bool
         The points' first number is delta / sigma0, not delta in Pa.
     target_ci : float
-        Relative half-width a drifting run's excess drift must reach.
+        Relative half-width a drifting run's excess drift must reach; also
+        the half-width for which the report estimates the replicas each
+        drifting point's strain per cycle needs (a plan, not a stop rule).
     exponent_tolerance, ratio_tolerance : float
         How close an exponent (absolute) or a ratio (factor) must be to the
         letter's value for the verdict ``agrees``.

@@ -120,13 +120,21 @@ class PointStats:
     eta_dem: rp.Interval
     eta_dem_gmean: rp.Interval
     reason: str | None
+    #: drifting replicas the strain per cycle's geometric-mean interval needs for +-``target`` (None: < 3 drift)
+    drifting_replicas_needed: int | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
-def point_stats(runs: Iterable[ReplicaPoint]) -> list[PointStats]:
-    """Per-point statistics over replicas, one entry per (level, delta, frequency)."""
+def point_stats(runs: Iterable[ReplicaPoint], *, target: float = 0.3) -> list[PointStats]:
+    """Per-point statistics over replicas, one entry per (level, delta, frequency).
+
+    ``target`` is the relative half-width wanted of each drifting point's
+    strain per cycle (geometric mean); :attr:`PointStats.drifting_replicas_needed`
+    says how many drifting replicas would give it at the scatter seen
+    (:func:`vane_dem.analysis.replicas.replicas_for_width`).
+    """
     groups: dict[tuple, list[ReplicaPoint]] = defaultdict(list)
     for r in runs:
         groups[(r.level, r.delta_key, r.freq)].append(r)
@@ -140,7 +148,8 @@ def point_stats(runs: Iterable[ReplicaPoint]) -> list[PointStats]:
         reason = None if drifting else "no replica drifts at this point: no drift statistics"
         out.append(PointStats(level, dk, f, len(rs), states, rp.fraction_ci(states["drifting"], decided),
                               rp.replica_median(spc), rp.geometric_mean(spc),
-                              rp.replica_median(eta), rp.geometric_mean(eta), reason))
+                              rp.replica_median(eta), rp.geometric_mean(eta), reason,
+                              rp.replicas_for_width(spc, target)))
     return out
 
 
