@@ -140,5 +140,9 @@ def test_replica_figure_draws_each_replica_and_the_median():
     thin = [ln for ln in ax.lines if ln.get_label().startswith("_")]
     assert len(thin) == 4 * len(LEVELS)  # one line per replica and level
     assert len(med.get_xdata()) == len(DELTAS)
+    # the omega panel: one median line per level at the one amplitude run at several frequencies, none for the rest
+    labels = [ln.get_label() for ln in fig.axes[1].lines if not ln.get_label().startswith("_")]
+    assert sorted(labels) == sorted([f"σ0/σ_Y level {lv:g} (δ level {DELTAS[1]:g})" for lv in LEVELS]
+                                    + ["slope 1 (the letter)"])
     for a in fig.axes:
         assert a.get_xlabel().endswith("]") and a.get_ylabel().endswith("]")

@@ -75,8 +75,12 @@ def replica_figure(agg: Aggregate, fig: Figure | None = None) -> Figure | None:
     _scaling(axes[0], _only(agg, lambda r: r.freq == f_delta), lambda r: r.freq, lambda r: r.delta_key,
              lambda r: r.strain_per_cycle, "δ level: δ/σ0, or δ in Pa [dimensionless or Pa]",
              "strain per cycle [dimensionless]", "f Hz")
-    _scaling(axes[1], agg, lambda r: r.delta_key, lambda r: 2 * np.pi * r.freq, lambda r: r.gamma_dot_inf,
-             "ω [rad/s]", "γ̇∞ [1/s]", "δ level")
+    deltas = defaultdict(set)
+    for r in agg.runs:
+        deltas[r.delta_key].add(r.freq)
+    # only the amplitudes run at several frequencies have a slope in omega (the rest would be lone dots)
+    _scaling(axes[1], _only(agg, lambda r: len(deltas[r.delta_key]) >= 2), lambda r: r.delta_key,
+             lambda r: 2 * np.pi * r.freq, lambda r: r.gamma_dot_inf, "ω [rad/s]", "γ̇∞ [1/s]", "δ level")
     ax = axes[2]
     for i, lv in enumerate(sorted({p.level for p in agg.points})):
         ps = sorted((p for p in agg.points if p.level == lv), key=lambda p: (p.freq, p.delta_key))
