@@ -94,20 +94,21 @@ def replicas_for_target(points: list[dict], target: float) -> dict[str, Any]:
     """The replicas a study would need for every drifting point's strain per cycle to reach +-``target``.
 
     Per point, the drifting replicas its geometric mean's interval needs at
-    the scatter seen (``drifting_replicas_needed``), divided by the point's
-    fraction drifting (replicas that arrest add nothing to it); the study's
-    need is the largest over its points.  A plan from a pilot's scatter, not
-    a measurement: points with fewer than three drifting replicas give none.
+    the scatter seen (``drifting_replicas_needed``), divided by the share of
+    its replicas that drift (one that arrests, or is still undecided at the
+    period cap, adds nothing to it); the study's need is the largest over its
+    points.  A plan from a pilot's scatter, not a measurement: points with
+    fewer than three drifting replicas give none.
     """
     need = {}
     for p in points:
-        n, frac = p.get("drifting_replicas_needed"), p.get("fraction_drifting")
-        if n is not None and frac:
-            need[p["name"]] = math.ceil(n / frac)
+        n, drifting, of = p.get("drifting_replicas_needed"), p["states"]["drifting"], p["n_replicas"]
+        if n is not None and drifting:
+            need[p["name"]] = math.ceil(n * of / drifting)
     worst = max(need, key=need.get) if need else None
     return {"target": target, "replicas": need.get(worst), "point": worst, "per_point": need,
             "method": "geometric mean's t interval of the drifting replicas' strain per cycle, at their present "
-                      "log-scatter, over the point's fraction drifting; largest over the points"}
+                      "log-scatter, over the share of the point's replicas that drift; largest over the points"}
 
 
 def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: float) -> dict:
@@ -180,7 +181,7 @@ def _replicas_line(need: dict, have: int) -> str:
         return (f"Replicas for a {pct} strain per cycle: no estimate (no point has three drifting replicas to take "
                 "a scatter from).")
     return (f"Replicas for a {pct} strain per cycle at every drifting point (geometric mean's interval, at the "
-            f"scatter seen, over each point's fraction drifting): about {need['replicas']} (point "
+            f"scatter seen, over the share of each point's replicas that drift): about {need['replicas']} (point "
             f"`{need['point']}`; this study has {have}).  A plan from this study's scatter, itself uncertain.")
 
 
