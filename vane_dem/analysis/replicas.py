@@ -173,13 +173,10 @@ def replicas_for_width(values: Iterable[float], target: float, *, level: float =
         return None
     s = float(np.std(np.log(x), ddof=1))
     h = math.asinh(target)
-    if s == 0.0:
-        return MIN_REPLICAS
-    # t(n-1)/sqrt(n) falls monotonically: start from the normal approximation and step to the first n that does
-    n = max(MIN_REPLICAS, int((stats.norm.ppf(0.5 + level / 2) * s / h) ** 2))
-    while n > MIN_REPLICAS and stats.t.ppf(0.5 + level / 2, df=n - 2) * s / math.sqrt(n - 1) <= h:
-        n -= 1
-    while stats.t.ppf(0.5 + level / 2, df=n - 1) * s / math.sqrt(n) > h:
+    q = 0.5 + level / 2
+    # the normal quantile is below Student's, so z^2 s^2 / h^2 (floored) is never above the answer: step up from it
+    n = max(MIN_REPLICAS, int((stats.norm.ppf(q) * s / h) ** 2))
+    while stats.t.ppf(q, df=n - 1) * s / math.sqrt(n) > h:
         n += 1
         if n > most:
             return None

@@ -67,17 +67,15 @@ def replica_figure(agg: Aggregate, fig: Figure | None = None) -> Figure | None:
     if not agg.runs:
         return None
     fig, axes = panels(4, fig=fig, cols=2, size=(4.6, 3.6))
-    freqs = defaultdict(set)
+    freqs, deltas = defaultdict(set), defaultdict(set)  # the amplitudes run at each frequency, and back
     for r in agg.runs:
         freqs[r.freq].add(r.delta_key)
+        deltas[r.delta_key].add(r.freq)
     f_delta = min((f for f, ds in freqs.items() if len(ds) >= 2), default=None)
     # x is delta as the study names it (delta / sigma0 in a relative study): the same for every replica
     _scaling(axes[0], _only(agg, lambda r: r.freq == f_delta), lambda r: r.freq, lambda r: r.delta_key,
              lambda r: r.strain_per_cycle, "δ level: δ/σ0, or δ in Pa [dimensionless or Pa]",
              "strain per cycle [dimensionless]", "f Hz")
-    deltas = defaultdict(set)
-    for r in agg.runs:
-        deltas[r.delta_key].add(r.freq)
     # only the amplitudes run at several frequencies have a slope in omega (the rest would be lone dots)
     _scaling(axes[1], _only(agg, lambda r: len(deltas[r.delta_key]) >= 2), lambda r: r.delta_key,
              lambda r: 2 * np.pi * r.freq, lambda r: r.gamma_dot_inf, "ω [rad/s]", "γ̇∞ [1/s]", "δ level")
