@@ -32,7 +32,6 @@ benchmark run on the code before and after a change of the procedure.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import statistics
@@ -45,12 +44,12 @@ import numpy as np
 
 import vane_dem
 from vane_dem import dem, scene
-from vane_dem.analysis.threshold import threshold_stress
+from vane_dem.measure.threshold import threshold_stress
 from vane_dem.study.replicated import replica_seed
 from vane_dem.study.spec import load_study, resolve
 
 # the module, not the function vane_dem.study.plan that shadows it as an attribute
-plan_mod = importlib.import_module("vane_dem.study.plan")
+from vane_dem.study import plan as plan_mod
 
 #: packing statistics kept per replica (present in every version of the cache's json)
 STATS = ("phi", "coordination", "n_grains", "settle_time", "resettle_time")
@@ -63,7 +62,7 @@ def _middle(seq):
 def _modulated_run(sc: scene.Scene, spec, sigma_Y: float):
     """The run a study starts with: middle sigma0 level, middle point, first segment."""
     mine = resolve(spec, sigma_Y)
-    runs = [r for r in plan_mod.plan(sc, mine) if r.role == plan_mod.MODULATED]
+    runs = [r for r in plan_mod.plan_runs(sc, mine) if r.role == plan_mod.MODULATED]
     level = _middle(sorted({r.level for r in runs}))
     at_level = [r for r in runs if r.level == level]
     return _middle(at_level)

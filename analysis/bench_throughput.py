@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import json
 import os
 import statistics
@@ -46,7 +45,7 @@ from vane_dem.study.runner import LammpsRunner
 from vane_dem.study.spec import load_study, resolve
 
 # the module, not the function vane_dem.study.plan that shadows it as an attribute
-plan_mod = importlib.import_module("vane_dem.study.plan")
+from vane_dem.study import plan as plan_mod
 
 MODES = (("pool", 1), ("pool", 2), ("dask", 1), ("dask", 2))
 
@@ -60,7 +59,7 @@ def replica_jobs(name: str, replicas: int, runs_each: int, sigma_Y: float, modul
     scenes, runs = [], []
     for k in range(replicas):
         sck = scene.with_overrides(sc, {"seed": replica_seed(sc.seed, k)})
-        mod = [r for r in plan_mod.plan(sck, mine) if r.role == plan_mod.MODULATED]
+        mod = [r for r in plan_mod.plan_runs(sck, mine) if r.role == plan_mod.MODULATED]
         level = sorted({r.level for r in mod})[(len({r.level for r in mod}) - 1) // 2]
         scenes.append(sck)
         runs.append([r for r in mod if r.level == level][:runs_each])

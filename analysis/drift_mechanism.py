@@ -23,7 +23,7 @@ replica's noise floor, as in the study's own classification):
   rounding's own D2min (the resolution floor) are not motion.  The event
   threshold is what the replica's *hold* (the same packing at rest under the
   same load) exceeds in one grain-window in 1000
-  (:func:`vane_dem.analysis.rearrangements.reference_threshold`), not a fixed 0.05 d^2,
+  (:func:`vane_dem.measure.rearrangements.reference_threshold`), not a fixed 0.05 d^2,
   which a cell a few grains wide never reaches; events per grain per window,
   less the hold's share (1e-3 by construction); and the annulus's median
   D2min per window (d^2), less the hold's: how much the typical grain, not
@@ -54,8 +54,8 @@ import numpy as np
 from scipy import stats
 
 from vane_dem import storage
-from vane_dem.analysis import rearrangements as rea
-from vane_dem.analysis import replicas as rp
+from vane_dem.measure import rearrangements as rea
+from vane_dem.measure import replicas as rp
 from vane_dem.study.summary import finite_or_none
 
 _NAME = re.compile(r"^(creep|mod)_s([-+.\deE]+)(?:_d([-+.\deE]+)_f([-+.\deE]+))?$")
@@ -108,7 +108,7 @@ def sliding_share(rec: storage.Record, t_from: float, t_to: float) -> float | No
 def d2min_windows(rec: storage.Record, path: Path, lag: int):
     """The D2min analysis (per neighbour, m^2) of the annulus's grains, windows of ``lag`` frames; None without a dump.
 
-    The study's own analysis (:class:`vane_dem.analysis.rearrangements.Rearrangements`,
+    The study's own analysis (:class:`vane_dem.measure.rearrangements.Rearrangements`,
     positions in float64 from the dump's text: a nearly arrested packing
     moves less in a period than MDAnalysis's float32 reader resolves) with
     every window's values kept: its ``results`` (``times``, the windows' end

@@ -72,7 +72,7 @@ from typing import Any
 from drift_tables import (amplitude_steps, amplitude_threshold, beyond_hold, core_seconds, dt_fraction, paired_table,
                           replica_runs, row, steps_table, stiffness_number, table, trend_table, vane_size)
 from vane_dem import study
-from vane_dem.analysis import replicas as rp
+from vane_dem.measure import replicas as rp
 from vane_dem.scene import parse_override
 
 HERE = Path(__file__).resolve().parent
@@ -225,7 +225,7 @@ def trend(out: Path, group: str) -> dict | None:
     the few replicas afforded the largest drifts are often the least steady
     ones; how many creep beyond their hold (the interval of the excess above
     zero) is counted alongside.
-    :func:`vane_dem.analysis.replicas.power_law` fits y = A x^b across the
+    :func:`vane_dem.measure.replicas.power_law` fits y = A x^b across the
     settings, with intervals from each one's replica scatter (another E or
     size is another packing: unpaired), and gives its value at the letter's
     setting (:data:`TRENDS`: glass beads at the letter's depth, kappa ~ 2e5;

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from vane_dem import storage
-from vane_dem.analysis.event_maps import plot_event_maps
-from vane_dem.analysis.fluidity_correlation import correlate_with_fluidity
-from vane_dem.analysis.rearrangements import Rearrangements, Shell
+from vane_dem.measure.event_maps import plot_event_maps
+from vane_dem.measure.fluidity_correlation import correlate_with_fluidity
+from vane_dem.measure.rearrangements import Rearrangements, Shell
 
 
 def main(argv: list[str] | None = None) -> int:

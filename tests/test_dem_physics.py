@@ -111,7 +111,7 @@ def test_killed_run_leaves_readable_record(tmp_path):
 
 
 def test_stress_ramp_finds_threshold(tmp_path):
-    from vane_dem.analysis import threshold as dem_analysis
+    from vane_dem.measure import threshold as dem_analysis
 
     sc, rec = _record(tmp_path, "ramp", **{"protocol.sigma0": 40.0, "protocol.ramp_rate": 2000.0,
                                            "protocol.t_w": 0.0, "protocol.stop_strain": 0.01})

@@ -108,7 +108,7 @@ def test_stiffness_trend_reads_the_models_reference_and_fits_across_kappa(tmp_pa
 def test_a_scaled_cell_can_drive_the_letters_amplitudes(name):
     """The tank's area grows with the torque per stress: the scaled cells' 0.24 sigma0 needs the base's immersion."""
     from vane_dem import study
-    from vane_dem.study.plan import plan
+    from vane_dem.study.plan import plan_runs
     from vane_dem.study.spec import resolve
 
     (v,) = drift_origin.select(["size"], [name])
@@ -117,10 +117,10 @@ def test_a_scaled_cell_can_drive_the_letters_amplitudes(name):
     sc, spec = study.load_study("letter", base | v.overrides)
     assert sc.vane.R0 == pytest.approx(2 * s ** (1 / 3) * sc.grains.diameter)  # area ~ R0^3
     sigma_Y = 12.0  # Pa: above the medians measured at R0 = 2 d and 3 d (9.7 and 10.9 Pa)
-    runs = plan(sc, resolve(spec, sigma_Y))
+    runs = plan_runs(sc, resolve(spec, sigma_Y))
     amp = max(r.scene.atwood.amplitude for r in runs)
     assert 0 < amp < sc.atwood.immersion
     # without the scaled tank the same point cannot be driven (what the first R0 = 3 d study met)
     sc0, spec0 = study.load_study("letter", base | {k: x for k, x in v.overrides.items() if k != "atwood.area"})
     with pytest.raises(InputError, match="atwood.immersion"):
-        plan(sc0, resolve(spec0, sigma_Y))
+        plan_runs(sc0, resolve(spec0, sigma_Y))

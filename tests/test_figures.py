@@ -18,7 +18,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from vane_dem import cli, dem, study
-from vane_dem.analysis import creep, event_maps, replicas
+from vane_dem.measure import creep, event_maps, replicas
 from vane_dem.errors import InputError
 from vane_dem.study import figures, products, report, run_figures
 from vane_dem.study.analyse import analyse
@@ -51,7 +51,7 @@ def synthetic(tmp_path_factory):
         mp.setattr(study, "run_study", partial(study.run_study, runner=SyntheticRunner()))
         assert cli.main(["demo", "--out", str(out), "--quiet", "--workers", "2", "--format", "svg", *SET]) == 0
     sc, spec = study.load_study("demo", OVERRIDES)
-    runs = study.plan(sc, spec)
+    runs = study.plan_runs(sc, spec)
     res = analyse(sc, spec, runs, out / "runs", {r.name: RunInfo(True, True, 0.0, None) for r in runs})
     return res, out
 

@@ -1,4 +1,4 @@
-"""Tests of vane_dem.analysis.trajectory, .d2min, .rearrangements, .event_maps and .fluidity_correlation."""
+"""Tests of vane_dem.measure.trajectory, .d2min, .rearrangements, .event_maps and .fluidity_correlation."""
 
 from __future__ import annotations
 
@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from MDAnalysis.coordinates.memory import MemoryReader
 
-from vane_dem.analysis.d2min import d2min, neighbour_pairs
-from vane_dem.analysis.event_maps import plot_event_maps
-from vane_dem.analysis.fluidity_correlation import correlate_with_fluidity
-from vane_dem.analysis.rearrangements import Rearrangements, Shell
-from vane_dem.analysis.trajectory import (d2min_noise_bound, dump_command, index_dump, open_dump, position_resolution,
+from vane_dem.measure.d2min import d2min, neighbour_pairs
+from vane_dem.measure.event_maps import plot_event_maps
+from vane_dem.measure.fluidity_correlation import correlate_with_fluidity
+from vane_dem.measure.rearrangements import Rearrangements, Shell
+from vane_dem.measure.trajectory import (d2min_noise_bound, dump_command, index_dump, open_dump, position_resolution,
                                           positions_si)
 from vane_dem.errors import InputError
 
@@ -443,7 +443,7 @@ def test_real_lammps_dump_end_to_end(tmp_path):
 
 
 def test_tail_threshold_is_the_reference_quantile_and_never_below_the_floor():
-    from vane_dem.analysis.d2min import tail_threshold
+    from vane_dem.measure.d2min import tail_threshold
 
     rng = np.random.default_rng(3)
     # a hold: most grains still to the rounding, rattlers spread over decades
@@ -460,7 +460,7 @@ def test_tail_threshold_is_the_reference_quantile_and_never_below_the_floor():
 
 
 def test_tail_threshold_refuses_a_quantile_it_cannot_estimate():
-    from vane_dem.analysis.d2min import tail_threshold
+    from vane_dem.measure.d2min import tail_threshold
     from vane_dem.errors import InputError
 
     with pytest.raises(InputError, match="at least 5000"):
@@ -470,7 +470,7 @@ def test_tail_threshold_refuses_a_quantile_it_cannot_estimate():
 
 
 def test_float64_reader_keeps_the_dump_digits_that_float32_loses(tmp_path):
-    from vane_dem.analysis.trajectory import read_positions64, text_resolution
+    from vane_dem.measure.trajectory import read_positions64, text_resolution
 
     rng = np.random.default_rng(5)
     n = 30
@@ -506,7 +506,7 @@ def _letter_cell_dump(tmp_path, frames, name="letter.dump"):
 
 
 def test_the_analysis_of_a_dump_reads_its_text_in_float64(tmp_path):
-    from vane_dem.analysis.trajectory import text_resolution
+    from vane_dem.measure.trajectory import text_resolution
 
     d = 2e-4
     x0 = lattice(n=(6, 6, 6), a=d, seed=11, z0=4e-4)
@@ -536,7 +536,7 @@ def test_the_analysis_of_a_dump_reads_its_text_in_float64(tmp_path):
 
 
 def test_reference_threshold_is_the_tail_of_the_reference_after_its_transient(tmp_path):
-    from vane_dem.analysis.rearrangements import reference_threshold
+    from vane_dem.measure.rearrangements import reference_threshold
 
     d = 2e-4
     x0 = lattice(n=(6, 6, 6), a=d, seed=12, z0=4e-4)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from vane_dem.analysis import replicas as rp
+from vane_dem.measure import replicas as rp
 
 
 def test_wilson_interval_matches_its_formula_and_covers():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vane_dem.analysis import creep
+from vane_dem.measure import creep
 from vane_dem.errors import InputError
 
 P = 0.01  # modulation period, s

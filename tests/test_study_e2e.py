@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from vane_dem import cli, export, storage, study
-from vane_dem.analysis import creep, threshold
+from vane_dem.measure import creep, threshold
 from vane_dem.dem import drive
 from vane_dem.errors import InputError
 from vane_dem.fluidity import theory
@@ -28,7 +28,7 @@ RUNS = ["ramp", "creep_s2", "mod_s2_d0.2_f400"]
 def _tiny():
     overrides = dict(parse_override(TINY[i + 1]) for i in range(0, len(TINY), 2))
     sc, spec = study.load_study("tiny", overrides)
-    return sc, spec, {r.name: r for r in study.plan(sc, spec)}
+    return sc, spec, {r.name: r for r in study.plan_runs(sc, spec)}
 
 
 def _finite_numbers(obj, path="$"):
@@ -174,6 +174,6 @@ def test_study_input_refused_before_running(tmp_path):
     sc, spec = study.load_study("tiny", {"study.sigma0": [2.0], "study.points": [[1.0, 100.0]],
                                          "study.modulation_time": 0.1})
     with pytest.raises(InputError, match="atwood.immersion"):  # delta 1 Pa needs a bigger tank in the tiny scene
-        study.plan(sc, spec)
+        study.plan_runs(sc, spec)
     assert cli.main(["study", "tiny", "--out", str(tmp_path / "x"), "--set", "study.bogus=1",
                      "--set", "study.sigma0=[2.0]", "--set", "study.points=[[0.1,100.0]]"]) == 2

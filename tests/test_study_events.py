@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from vane_dem import cli, storage
-from vane_dem.analysis.rearrangements import Rearrangements, Shell
+from vane_dem.measure.rearrangements import Rearrangements, Shell
 
 pytestmark = pytest.mark.lammps
 
@@ -98,7 +98,7 @@ def test_tiny_study_with_dumps_reports_rearrangements(tiny_events):
 
 def test_the_default_threshold_is_each_levels_hold_tail(tiny_events, tmp_path, capsys):
     """``events_threshold = "hold"``: the D2min the hold exceeds in a share events_tail of its windows after the load."""
-    from vane_dem.analysis.d2min import tail_threshold
+    from vane_dem.measure.d2min import tail_threshold
 
     out = tmp_path / "study"
     shutil.copytree(tiny_events, out)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from vane_dem.analysis import fit
+from vane_dem.measure import fit
 from vane_dem.fluidity import models, riccati, stress
 
 G, SD, A = 2.0e4, 10.0, 0.3  # Pa, Pa, 1 -- of the order of the demo's DEM

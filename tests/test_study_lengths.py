@@ -6,7 +6,6 @@ record afresh, with the same samples where the runs overlap (the model and
 its noise are drawn in time order), as a DEM extension would.
 """
 
-import importlib
 import math
 from dataclasses import replace
 
@@ -14,10 +13,9 @@ import pytest
 
 from vane_dem import storage, study
 from vane_dem.study import lengths
+from vane_dem.study import plan as plan_mod
 from synthetic_runner import ScatteredRunner
 from study_helpers import summary_differences
-
-plan_mod = importlib.import_module("vane_dem.study.plan")  # the package exports a function of that name
 
 SEGMENT, CAP = 0.08, 24.0  # s, periods: at 100 Hz, 8 periods a segment and at most three segments
 OVER = {"study.sigma0_fraction": [0.25], "study.points": [[0.01, 100.0], [0.04, 100.0]], "study.delta_fraction": True,
@@ -84,7 +82,7 @@ def test_to_lengthen_skips_decided_runs_and_respects_the_cap(lengthened):
     k, prefix, run_dir = 0, "r00/", out / "replicas/r00/runs"
     rsc = scene_mod.with_overrides(sc, {"seed": s["replica_list"][k]["seed"]})
     mine = resolve(spec, s["replica_list"][k]["sigma_Y"])
-    runs = lengths.adopt_lengths(plan_mod.plan(rsc, mine), mine, run_dir)
+    runs = lengths.adopt_lengths(plan_mod.plan_runs(rsc, mine), mine, run_dir)
     info = {prefix + r.name: RunInfo(True, True, 0.0, None) for r in runs}
     assert lengths.to_lengthen(lengths.Replica(rsc, mine, runs, run_dir, None, prefix), info) == []  # all done
     # with the cap lifted, exactly the runs still undecided go on, by one segment, and their holds follow

@@ -13,7 +13,7 @@ import pytest
 
 import vane_dem
 from vane_dem import study
-from vane_dem.analysis import replicas as rp
+from vane_dem.measure import replicas as rp
 from vane_dem.study import replicated
 from synthetic_runner import ScatteredRunner
 

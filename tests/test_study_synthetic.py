@@ -33,7 +33,7 @@ def synthetic(tmp_path_factory):
 
 def test_every_run_went_through_the_runner(synthetic):
     sc, spec, runner, out, s = synthetic
-    names = [r.name for r in study.plan(sc, spec)]
+    names = [r.name for r in study.plan_runs(sc, spec)]
     assert list(s["runs"]) == names
     for name in names:
         assert s["runs"][name] == {"reused": False, "ok": True, "wall_s": s["runs"][name]["wall_s"], "error": None}

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from vane_dem.analysis import replicas as rp
+from vane_dem.measure import replicas as rp
 from vane_dem.study import replicated_products as rp_products
 from vane_dem.study import verdict as vd
 

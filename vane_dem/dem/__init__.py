@@ -11,7 +11,7 @@ Python API (SI units throughout)::
 * threshold search: ``protocol.ramp_rate`` finite, ``sigma0`` above the
   expected threshold, ``t_w = 0``, ``modulation_time = 0`` and
   ``protocol.stop_strain`` e.g. 0.05; then
-  :func:`vane_dem.analysis.threshold.threshold_stress` on the record.
+  :func:`vane_dem.measure.threshold.threshold_stress` on the record.
 
 Public entry points:
 

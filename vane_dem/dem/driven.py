@@ -184,8 +184,8 @@ class VaneRun:
         if sc.sampling.dump_interval <= 0:
             return None
         # only the grains (group "grains" = type 1; the vane's spheres are type 2) and only the columns the
-        # rearrangement analysis reads (vane_dem.analysis.trajectory.DUMP_COLUMNS), in its format
-        from ..analysis.trajectory import dump_command
+        # rearrangement analysis reads (vane_dem.measure.trajectory.DUMP_COLUMNS), in its format
+        from ..measure.trajectory import dump_command
 
         path = self.out.with_suffix(".dump")
         every = max(1, int(round(sc.sampling.dump_interval / self.dt)))

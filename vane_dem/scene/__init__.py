@@ -32,7 +32,7 @@ The protocol follows the letter:
 A pure creep hold is ``modulation_time = 0``.  A threshold search is a slow
 ramp with a large sigma0, ``t_w = 0``, ``modulation_time = 0`` and
 ``protocol.stop_strain > 0``: the run stops once gamma exceeds it and
-:func:`vane_dem.analysis.threshold.threshold_stress` reads sigma_Y off the record.
+:func:`vane_dem.measure.threshold.threshold_stress` reads sigma_Y off the record.
 
 Geometry conventions
 --------------------

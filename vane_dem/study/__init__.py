@@ -24,10 +24,10 @@ and its correlation with the fitted fluidity f(t) (``summary.json``
 """
 
 from .pipeline import run_study
-from .plan import RunSpec, plan
+from .plan import RunSpec, plan_runs
 from .results import StudyResults
 from .runner import LammpsRunner, Runner
 from .spec import StudySpec, build_spec, load_study
 
-__all__ = ["LammpsRunner", "RunSpec", "Runner", "StudyResults", "StudySpec", "build_spec", "load_study", "plan",
+__all__ = ["LammpsRunner", "RunSpec", "Runner", "StudyResults", "StudySpec", "build_spec", "load_study", "plan_runs",
            "run_study"]

@@ -8,11 +8,11 @@ roughness, contact formulation, tangential model, seed).  :func:`measure`
 runs the three probes of one variant and returns
 
 * ``sigma_Y``: static threshold of a stress ramp
-  (:func:`vane_dem.analysis.threshold.threshold_stress`);
+  (:func:`vane_dem.measure.threshold.threshold_stress`);
 * ``c1``: the log-creep slope of the hold at ``sigma0`` (strain per e-fold,
-  :func:`vane_dem.analysis.creep.log_creep`);
+  :func:`vane_dem.measure.creep.log_creep`);
 * ``eta``: sigma0 / gamma_dot_inf of the modulated part of the same run
-  (:func:`vane_dem.analysis.creep.drift_rate`), and ``eta_fd = eta f delta``, the
+  (:func:`vane_dem.measure.creep.drift_rate`), and ``eta_fd = eta f delta``, the
   letter's invariant (eq. 4: eta proportional to 1/(omega delta)), which is
   what is compared when the modulation period changes;
 * the wall time of the runs (and of the packing preparation, when it was
@@ -44,8 +44,8 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .. import storage
-from ..analysis import creep
-from ..analysis import threshold as dem_analysis
+from ..measure import creep
+from ..measure import threshold as dem_analysis
 from .. import dem
 from ..dem import drive
 from ..scene import Scene, lithostatic_pressure, timestep, with_overrides

@@ -2,7 +2,7 @@
 
 Each replica is a complete single-packing study (:class:`StudyResults`).
 Here every modulated run is classified against its own replica's hold
-(:func:`vane_dem.analysis.replicas.classify_run`), the in-phase modulus of
+(:func:`vane_dem.measure.replicas.classify_run`), the in-phase modulus of
 each replica is measured by a lock-in at the modulation frequency, and the
 verdict (:mod:`vane_dem.study.verdict`) is taken over replicas.  Pure
 functions of results; SI units.
@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 
-from ..analysis import replicas as rp
+from ..measure import replicas as rp
 from .results import ModulatedPoint, PointPrediction, StudyResults
 from .spec import StudySpec
 from .verdict import PointStats, ReplicaPoint, claims, point_stats

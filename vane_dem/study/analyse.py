@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import dem, storage
-from ..analysis import creep, fit, threshold
-from ..analysis import replicas as rp
+from ..measure import creep, fit, threshold
+from ..measure import replicas as rp
 from ..errors import InputError, RunError
 from ..fluidity import theory
 from ..scene import Scene
@@ -216,7 +216,7 @@ def measure_inphase(runs: list[RunSpec], recs: Records) -> tuple[rp.Interval, rp
     """The lock-in moduli at each modulated run's frequency: G' and the Maxwell modulus |G*|^2 / G' (Pa).
 
     Over whole periods from the modulation's start to the run's end
-    (:func:`vane_dem.analysis.replicas.lock_in`); each is the median over
+    (:func:`vane_dem.measure.replicas.lock_in`); each is the median over
     the runs with its order-statistic interval (the runs of one packing
     scatter less than packings do: the replica-level interval is the
     headline).  Why the second: the fluidity model is a Maxwell element of
@@ -243,7 +243,7 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
     """The fluidity fit (G, a, r and one initial fluidity per sigma0) over creep and modulated records.
 
     With ``G_fixed`` (Pa, the lock-in modulus of :func:`measure_inphase`) G is held there and a,
-    sigma_D and the initial fluidities are fitted (:func:`vane_dem.analysis.fit.fit_records`, ``fix_G``).
+    sigma_D and the initial fluidities are fitted (:func:`vane_dem.measure.fit.fit_records`, ``fix_G``).
     """
     frecs, moduli = fit_inputs(sc, spec, runs, recs)
     G0 = _start_modulus(moduli, spec, creeps) if G_fixed is None else G_fixed

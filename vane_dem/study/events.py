@@ -1,7 +1,7 @@
 """The study's rearrangement stage: D2min events of the runs that dumped grains, against the fitted fluidity.
 
 With ``sampling.dump_interval > 0`` every run also writes ``runs/<name>.dump``
-(grains only, :func:`vane_dem.analysis.trajectory.dump_command`); each creep
+(grains only, :func:`vane_dem.measure.trajectory.dump_command`); each creep
 and modulated run with a dump gets its event rate over the sheared annulus
 and that rate's correlation with f(t) of the fitted model.  The event
 threshold is, by default, each sigma0 level's own background: the tail of
@@ -26,7 +26,7 @@ from .spec import HOLD, StudySpec
 
 def _correlate(base: dict, res, fs: FitSummary, run: RunSpec) -> Rearrangement:
     """The rate of a finished analysis against the fitted model's f(t) over that run's fit window."""
-    from ..analysis import rearrangements as rea
+    from ..measure import rearrangements as rea
 
     fr = next((x for x in fs.records if x.name == run.name), None)
     if fs.result is None or fr is None:
@@ -45,8 +45,8 @@ def _correlate(base: dict, res, fs: FitSummary, run: RunSpec) -> Rearrangement:
 
 def _analyse(spec: StudySpec, run: RunSpec, dump: Path, rec: storage.Record, threshold: float,
              keep_values: bool = False):
-    """:class:`~vane_dem.analysis.rearrangements.Rearrangements` of one run's dump over the sheared annulus, run."""
-    from ..analysis import rearrangements as rea
+    """:class:`~vane_dem.measure.rearrangements.Rearrangements` of one run's dump over the sheared annulus, run."""
+    from ..measure import rearrangements as rea
 
     sc = run.scene
     shell = rea.Shell(r_in=sc.vane.R0, r_out=sc.cell.R, z_lo=0.0, z_hi=sc.fill_height)
@@ -63,9 +63,9 @@ def hold_threshold(spec: StudySpec, hold: RunSpec, dump: Path, rec: storage.Reco
     grains do after the load (from the load's end plus ``t_w``, where the
     modulated runs' modulation starts) is the background of elastic noise,
     rattlers and creep, and an event is a D2min beyond it
-    (:func:`vane_dem.analysis.rearrangements.reference_threshold`, in d^2).
+    (:func:`vane_dem.measure.rearrangements.reference_threshold`, in d^2).
     """
-    from ..analysis import rearrangements as rea
+    from ..measure import rearrangements as rea
 
     ana = _analyse(spec, hold, dump, rec, threshold=1.0, keep_values=True)
     t_from = hold.scene.ramp_time + spec.t_w
@@ -79,11 +79,11 @@ def measure_rearrangement(spec: StudySpec, run: RunSpec, dump: Path, rec: storag
                           fs: FitSummary, threshold: dict[str, Any]) -> Rearrangement:
     """D2min rearrangement rate of one run's dump, and its correlation with the fitted fluidity.
 
-    :class:`vane_dem.analysis.rearrangements.Rearrangements` over the sheared
+    :class:`vane_dem.measure.rearrangements.Rearrangements` over the sheared
     annulus R0 < r < R, 0 < z < fill height, positions in float64 from the
     dump's text (threshold ``threshold["threshold"]`` d^2: :func:`hold_threshold`
     or the fixed ``events_threshold``; window ``events_lag`` frames), and
-    :func:`vane_dem.analysis.rearrangements.correlate_with_fluidity` of its
+    :func:`vane_dem.measure.rearrangements.correlate_with_fluidity` of its
     rate with f(t) of the fitted model integrated under that run's stress
     from the fit window's start with the run's fitted initial fluidity.
     """

@@ -12,7 +12,7 @@ from .. import scene as scene_mod
 from .analyse import analyse
 from . import lengths
 from .execute import check_scheduler, execute, execute_jobs
-from .plan import plan
+from .plan import plan_runs
 from .products import write_all
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from .replicated import check_out, is_replicated, run_replicated
@@ -23,7 +23,7 @@ from .spec import StudySpec
 
 def _one_packing(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner, *, figure_formats: tuple[str, ...], **kw) -> dict:
     """The study of one packing; its summary and report gain the (unresolved, one-replica) verdict."""
-    runs = plan(sc, spec)
+    runs = plan_runs(sc, spec)
     t0 = time.perf_counter()
     packing = runner.prepare(sc, progress=kw["progress"])  # once, in this process: every run starts from it
     if spec.segmented:

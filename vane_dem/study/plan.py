@@ -1,7 +1,7 @@
 """The runs of a study, each a scene of its own, all from the one prepared packing.
 
 * ``ramp``: a stress ramp up to ``threshold_sigma_max`` stopped at
-  ``threshold_strain`` -> sigma_Y (:func:`vane_dem.analysis.threshold.threshold_stress`);
+  ``threshold_strain`` -> sigma_Y (:func:`vane_dem.measure.threshold.threshold_stress`);
 * ``creep_s<sigma0>``: load as the scene's protocol says, then hold for
   ``t_w + modulation_time`` (the same length as the modulated runs);
 * ``mod_s<sigma0>_d<delta>_f<freq>``: load, hold ``t_w``, modulate.  The
@@ -129,7 +129,7 @@ def check_amplitudes(sc: scene_mod.Scene, spec: StudySpec, sigma0_max: float) ->
                                                      f"atwood.area or atwood.immersion")
 
 
-def plan(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
+def plan_runs(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
     """Every run of the study, validated: an impossible point is refused before anything runs.
 
     With relative stresses not yet resolved (:func:`vane_dem.study.spec.resolve`)

@@ -87,7 +87,7 @@ def write_figures(res: StudyResults, out: Path, formats=("png",)) -> list[Path]:
     run's ``fig_events_<name>``; a figure with nothing to draw (no creep
     hold, no complete modulated run, no fit) is not written.
     """
-    from ..analysis import event_maps
+    from ..measure import event_maps
 
     formats = figure_formats(formats)
     paths = []

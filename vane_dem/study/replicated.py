@@ -34,7 +34,7 @@ from . import lengths
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from .analyse import analyse, measure_threshold, read_records
 from .execute import Job, execute_jobs, local_pool, prepare_all, record_path
-from .plan import RunSpec, plan, ramp_run
+from .plan import RunSpec, plan_runs, ramp_run
 from .products import write_all
 from .replicated_products import write_replicated
 from .results import RunInfo
@@ -61,13 +61,13 @@ def _plan_replica(sc: scene_mod.Scene, spec: StudySpec, ramp: RunSpec,
                   runs_dir: Path) -> tuple[StudySpec | None, list[RunSpec], str | None]:
     """This replica's resolved spec and full plan from its own ramp, or why it has none."""
     if not spec.relative:
-        return spec, plan(sc, spec), None
+        return spec, plan_runs(sc, spec), None
     thr = measure_threshold(sc, spec, read_records([ramp], runs_dir))
     if thr.sigma_Y.value is None:
         return None, [ramp], f"no sigma_Y: {thr.sigma_Y.reason}"
     try:
         mine = resolve(spec, thr.sigma_Y.value)
-        return mine, plan(sc, mine), None
+        return mine, plan_runs(sc, mine), None
     except InputError as exc:
         return None, [ramp], str(exc)
 
@@ -84,7 +84,7 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     seeds = [replica_seed(sc.seed, k) for k in range(spec.replicas)]
     scenes = [scene_mod.with_overrides(sc, {"seed": s}) for s in seeds]
     if not spec.relative:
-        plan(sc, spec)  # absolute stresses: an impossible point is refused before any packing
+        plan_runs(sc, spec)  # absolute stresses: an impossible point is refused before any packing
     packings = prepare_all(runner, scenes, workers=workers, scheduler=scheduler, progress=progress)
     folders = [replica_folder(out, k) for k in range(spec.replicas)]
     ramps = [ramp_run(s, spec) for s in scenes]

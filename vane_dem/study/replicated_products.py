@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__, provenance, storage
-from ..analysis import replicas as rp
+from ..measure import replicas as rp
 from ..fluidity import theory
 from .aggregate import Aggregate
 from .lengths import observation_periods

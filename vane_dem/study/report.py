@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from ..analysis import fit
+from ..measure import fit
 from .results import FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
 from .run_figures import LISSAJOUS_PERIODS
 from .spec import HOLD

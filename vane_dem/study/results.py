@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import scene as scene_mod
 from .. import storage
-from ..analysis import creep, fit
+from ..measure import creep, fit
 from ..fluidity import riccati, theory
 from .plan import RunSpec
 from .spec import StudySpec
@@ -340,10 +340,10 @@ class Rearrangement:
     reason : str or None
         Why the analysis failed.
     results : Results or None
-        :attr:`vane_dem.analysis.rearrangements.Rearrangements.results` (times
+        :attr:`vane_dem.measure.rearrangements.Rearrangements.results` (times
         in s, rate in 1/(m^3 s), maps) for the figures.
     analysis : dict or None
-        :meth:`~vane_dem.analysis.rearrangements.Rearrangements.summary`.
+        :meth:`~vane_dem.measure.rearrangements.Rearrangements.summary`.
     fluidity : Trajectory or None
         The fitted model integrated under the run's stress (f in 1/s).
     f0 : float or None
@@ -355,7 +355,7 @@ class Rearrangement:
     threshold : dict or None
         The event threshold and where it came from: ``basis`` (``"hold"``
         or ``"fixed"``), ``threshold`` in d^2, and with ``"hold"`` the
-        reference run and :func:`~vane_dem.analysis.rearrangements.reference_threshold`'s entries.
+        reference run and :func:`~vane_dem.measure.rearrangements.reference_threshold`'s entries.
     """
 
     name: str
@@ -408,7 +408,7 @@ class StudyResults:
     inphase : Interval or None
         The in-phase modulus G' (Pa): lock-in at the modulation frequency,
         median over the modulated runs with its order-statistic interval
-        (:class:`vane_dem.analysis.replicas.Interval`).
+        (:class:`vane_dem.measure.replicas.Interval`).
     lockin_modulus : Interval or None
         |G*|^2 / G' from the same lock-in (Pa): the modulus of the fluidity
         model's Maxwell element, which G' underestimates by (f / omega)^2.

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .. import dem, storage
-from ..analysis import creep, replicas
+from ..measure import creep, replicas
 from .figures import STRAIN, STRESS, TIME, panels
 from .plan import RunSpec, creep_name
 from .results import ModulatedPoint, StudyResults
@@ -118,7 +118,7 @@ def draw_lissajous(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_e
 
     The strain's secular trend is removed (a straight line through the
     per-period means of the window) so the loop closes; the dashed line has
-    the lock-in's in-phase slope G' (:func:`vane_dem.analysis.replicas.lock_in`
+    the lock-in's in-phase slope G' (:func:`vane_dem.measure.replicas.lock_in`
     over the same periods).
 
     Parameters

@@ -91,7 +91,7 @@ class StudySpec:
         D2min event threshold: in squared grain diameters, or ``"hold"``
         (the default): per sigma0, the value that the level's unmodulated
         hold exceeds in a share :attr:`events_tail` of its grains' windows
-        after the load (:func:`vane_dem.analysis.rearrangements.reference_threshold`).
+        after the load (:func:`vane_dem.measure.rearrangements.reference_threshold`).
         A fixed 0.05 d^2 (Amon et al.'s) finds nothing in cells a few grains wide.
     events_tail : float
         That share, 0 < p < 1 (default 1e-3).

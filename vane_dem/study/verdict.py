@@ -2,9 +2,9 @@
 
 Input: one :class:`ReplicaPoint` per modulated run (a replica's packing at
 one sigma0 level, one delta, one frequency), already classified
-(:func:`vane_dem.analysis.replicas.classify_run`).  Output: per-point
+(:func:`vane_dem.measure.replicas.classify_run`).  Output: per-point
 statistics over replicas (:class:`PointStats`) and one
-:class:`~vane_dem.analysis.replicas.Claim` per claim.  Pure functions; SI
+:class:`~vane_dem.measure.replicas.Claim` per claim.  Pure functions; SI
 units (Pa, Hz, 1/s, Pa s).
 
 How each claim is measured (replicas are the independent unit throughout;
@@ -22,7 +22,7 @@ exponents are within-replica slopes, pooled over replicas):
 * ``eta_ratio``: eta_DEM / eta_pred, geometric mean per replica then over
   replicas; the letter: 1.
 * ``no_threshold``: the fraction drifting among decided runs at the smallest
-  delta (:func:`vane_dem.analysis.replicas.judge_no_threshold`).
+  delta (:func:`vane_dem.measure.replicas.judge_no_threshold`).
 
 A run drifts when its drift exceeds that of the same replica's unmodulated
 hold (logarithmic creep alone) over the same window; only drifting runs
@@ -39,7 +39,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from ..analysis import replicas as rp
+from ..measure import replicas as rp
 
 #: claim names, in the order of the report's table
 CLAIMS = ("linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse", "eta_ratio", "no_threshold")
@@ -133,7 +133,7 @@ def point_stats(runs: Iterable[ReplicaPoint], *, target: float = 0.3) -> list[Po
     ``target`` is the relative half-width wanted of each drifting point's
     strain per cycle (geometric mean); :attr:`PointStats.drifting_replicas_needed`
     says how many drifting replicas would give it at the scatter seen
-    (:func:`vane_dem.analysis.replicas.replicas_for_width`).
+    (:func:`vane_dem.measure.replicas.replicas_for_width`).
     """
     groups: dict[tuple, list[ReplicaPoint]] = defaultdict(list)
     for r in runs:
@@ -196,7 +196,7 @@ def _eta_ratio(runs: list[ReplicaPoint]) -> tuple[rp.Interval, int]:
 
 
 def claims(runs: Iterable[ReplicaPoint], *, exponent_tolerance: float = 0.3, ratio_tolerance: float = 2.0) -> list[rp.Claim]:
-    """One :class:`~vane_dem.analysis.replicas.Claim` per entry of :data:`CLAIMS`.
+    """One :class:`~vane_dem.measure.replicas.Claim` per entry of :data:`CLAIMS`.
 
     Parameters
     ----------

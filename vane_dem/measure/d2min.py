@@ -142,7 +142,7 @@ def tail_threshold(values, *, p: float = 1e-3, floor: float = 0.0) -> dict[str, 
         Share of the reference's values above the threshold, 0 < p < 1.
     floor : float
         The resolution: the largest D2min that position errors alone can give
-        (:func:`vane_dem.analysis.trajectory.d2min_noise_bound`); the
+        (:func:`vane_dem.measure.trajectory.d2min_noise_bound`); the
         threshold is never below it.
 
     Returns

@@ -5,11 +5,11 @@ with the rate of local plastic rearrangements ("hot spots", Amon et al.,
 PRL 2012).  This module measures that rate in the emulator's packing and
 compares it with the fluidity fitted to the same run.
 
-The pieces: :mod:`~vane_dem.analysis.d2min` (the non-affine displacement
+The pieces: :mod:`~vane_dem.measure.d2min` (the non-affine displacement
 D2min of each grain, Falk and Langer), this module (the sheared
 :class:`Shell` and the streamed :class:`Rearrangements` analysis),
-:mod:`~vane_dem.analysis.event_maps` (drawing the event maps) and
-:mod:`~vane_dem.analysis.fluidity_correlation` (the rate against the fitted
+:mod:`~vane_dem.measure.event_maps` (drawing the event maps) and
+:mod:`~vane_dem.measure.fluidity_correlation` (the rate against the fitted
 fluidity).  :func:`plot_event_maps` and :func:`correlate_with_fluidity` are
 importable from here too: the study reaches the whole rearrangement
 measurement through this module.
@@ -36,7 +36,7 @@ across) finds nothing in a cell a few grains wide, whose quiet grains sit
 decades lower.  :func:`reference_threshold` takes it from a reference run
 instead -- the same packing held at the same load without modulation --
 as the D2min its grains exceed in a share p of their windows
-(:func:`~vane_dem.analysis.d2min.tail_threshold`); the analysis of that
+(:func:`~vane_dem.measure.d2min.tail_threshold`); the analysis of that
 reference with ``keep_values=True`` provides the values.
 
 Memory
@@ -44,7 +44,7 @@ Memory
 Frames are streamed: with a ``dump_index`` the positions are read in float64
 from the dump's own text, frame by frame, alongside MDAnalysis's reader
 (whose float32 parse is coarser than a nearly arrested packing's motion in
-a modulation period; :mod:`~vane_dem.analysis.trajectory`).
+a modulation period; :mod:`~vane_dem.measure.trajectory`).
 :class:`Rearrangements` keeps a ring buffer of the last ``lag / step + 1``
 analysed frames (float64 positions, 24 bytes per grain each) and per-frame
 scalars and map rows; nothing grows with grains x frames unless
@@ -147,7 +147,7 @@ class Rearrangements(AnalysisBase):
     threshold : float
         Event threshold on D2min, in units of d^2.
     dump_index : DumpIndex, optional
-        Headers of the dump the universe reads (:func:`~vane_dem.analysis.trajectory.index_dump`):
+        Headers of the dump the universe reads (:func:`~vane_dem.measure.trajectory.index_dump`):
         positions are then read in float64 from the dump's text, in the
         LAMMPS frame (m), and times are step x ``timestep``.  Without it
         positions are taken as they are and times from ``ts.time``
@@ -195,7 +195,7 @@ class Rearrangements(AnalysisBase):
         self.cutoff = require_positive("cutoff", cutoff) * self.diameter
         self.threshold = require_positive("threshold", threshold)
         if not isinstance(shell, Shell):
-            raise InputError("shell", shell, "a vane_dem.analysis.rearrangements.Shell")
+            raise InputError("shell", shell, "a vane_dem.measure.rearrangements.Shell")
         self.shell = shell
         if (lag is None) == (lag_time is None):
             raise InputError("lag", (lag, lag_time), "exactly one of lag (frames) and lag_time (s)")
@@ -221,12 +221,12 @@ class Rearrangements(AnalysisBase):
 
     @classmethod
     def from_dump(cls, path, *, timestep: float, selection: str = "all", **kwargs) -> "Rearrangements":
-        """Open a dump (:func:`~vane_dem.analysis.trajectory.open_dump`), index its headers and build the analysis.
+        """Open a dump (:func:`~vane_dem.measure.trajectory.open_dump`), index its headers and build the analysis.
 
         Parameters
         ----------
         path : path-like
-            LAMMPS dump written with :func:`~vane_dem.analysis.trajectory.dump_command`.
+            LAMMPS dump written with :func:`~vane_dem.measure.trajectory.dump_command`.
         timestep : float
             LAMMPS timestep, s.
         selection : str
@@ -406,7 +406,7 @@ def reference_threshold(results, *, diameter: float, t_from: float = -math.inf, 
     Returns
     -------
     dict
-        :func:`~vane_dem.analysis.d2min.tail_threshold`'s entries, with
+        :func:`~vane_dem.measure.d2min.tail_threshold`'s entries, with
         ``threshold`` and ``median`` in d^2 (``threshold_m2`` in m^2),
         ``floor_d2`` (the rounding floor), ``t_from`` (s) and ``n_windows``.
 

@@ -36,9 +36,9 @@ sample-to-sample noise, floored at 1e-3 of the record's strain range).
 Uncertainties
 -------------
 ``cov = s^2 (J^T J)^-1`` at the optimum, inflated for correlated residuals
-(:mod:`~vane_dem.analysis.fit_uncertainty`).  A Jacobian column that cannot
+(:mod:`~vane_dem.measure.fit_uncertainty`).  A Jacobian column that cannot
 be computed is never replaced by zeros: during the optimisation it fails the
-start (:class:`~vane_dem.analysis.fit_problem.JacobianError`, which
+start (:class:`~vane_dem.measure.fit_problem.JacobianError`, which
 :func:`fit_multistart` skips); at the optimum it makes the uncertainties
 unavailable (:attr:`FitResult.uncertainty` says which column and why, the
 standard errors and covariances are NaN).
@@ -46,12 +46,12 @@ standard errors and covariances are NaN).
 Layout
 ------
 This module runs the fit and holds its public names.  The pieces:
-:mod:`~vane_dem.analysis.fit_data` (the records and their prepared form),
-:mod:`~vane_dem.analysis.fit_propagators` (the model on a record's samples),
-:mod:`~vane_dem.analysis.fit_problem` (residuals and Jacobian),
-:mod:`~vane_dem.analysis.fit_starts` (starting values),
-:mod:`~vane_dem.analysis.fit_uncertainty` (covariance and standard errors),
-:mod:`~vane_dem.analysis.fit_result` (what a fit returns).
+:mod:`~vane_dem.measure.fit_data` (the records and their prepared form),
+:mod:`~vane_dem.measure.fit_propagators` (the model on a record's samples),
+:mod:`~vane_dem.measure.fit_problem` (residuals and Jacobian),
+:mod:`~vane_dem.measure.fit_starts` (starting values),
+:mod:`~vane_dem.measure.fit_uncertainty` (covariance and standard errors),
+:mod:`~vane_dem.measure.fit_result` (what a fit returns).
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
     fix_G : bool
         Hold G at ``G0`` (measured independently, e.g. the lock-in G' of
         the modulated runs) and fit ``a``, ``sigma_D`` and the initial
-        fluidities only (:class:`~vane_dem.analysis.fit_problem.FixedModulus`):
+        fluidities only (:class:`~vane_dem.measure.fit_problem.FixedModulus`):
         the elastic response can then not trade against the drift.
         ``stderr["G"]`` is 0 and :attr:`FitResult.fixed` names G.
 

@@ -1,6 +1,6 @@
 """Small readings of DEM records: the static threshold.
 
-The creep and drift rates are in :mod:`vane_dem.analysis.creep`.
+The creep and drift rates are in :mod:`vane_dem.measure.creep`.
 
 These work on :class:`vane_dem.storage.Record` objects of kind ``dem_run``.
 """

@@ -1,7 +1,7 @@
 """What the fluidity fit returns: the fitted parameters, their uncertainties and every optimum found.
 
 Plain typed dataclasses, read by the study layer by attribute
-(:func:`vane_dem.analysis.fit.fit_records` builds them).  Units: G and
+(:func:`vane_dem.measure.fit.fit_records` builds them).  Units: G and
 sigma_D in Pa, a and r dimensionless, fluidities in 1/s, times in s.
 """
 

@@ -1,4 +1,4 @@
-"""Space-time maps of rearrangement events, drawn from the results of :class:`~vane_dem.analysis.rearrangements.Rearrangements`.
+"""Space-time maps of rearrangement events, drawn from the results of :class:`~vane_dem.measure.rearrangements.Rearrangements`.
 
 Plotting only: the analysis computes the maps (events m^-3 s^-1 per radial,
 vertical and (r, z) bin), :func:`event_maps_figure` draws them into a Figure

@@ -160,7 +160,7 @@ class Problem:
         column fails only where a relative step of 1e-5 (1e-6 for f0) takes a
         parameter out of the model's valid range, i.e. this start has run to the
         edge of the domain; the fit reports the start failed and
-        :func:`~vane_dem.analysis.fit.fit_multistart` keeps the others.
+        :func:`~vane_dem.measure.fit.fit_multistart` keeps the others.
         """
         jac = self.jacobian_at(x)
         if not jac.complete:

@@ -94,7 +94,7 @@ def uncertainty(jac: Jacobian, res: np.ndarray, dof: int, inflation: float, mode
     Parameters
     ----------
     jac : Jacobian
-        At the optimum (:meth:`~vane_dem.analysis.fit_problem.Problem.jacobian_at`).
+        At the optimum (:meth:`~vane_dem.measure.fit_problem.Problem.jacobian_at`).
     res : array (N,)
         Residuals at the optimum.
     dof : int
