@@ -6,11 +6,11 @@ Usage::
     python analysis/bench_dem.py --mpi --grains 20000 [--ranks 2] [--steps N]
 
 The first form times, in one process, the first ``N / steps_per_sample + 1``
-samples of the scene's own run (:func:`vane_dem.dem.baseline.emulator_cost`:
+samples of the scene's own run (:func:`baseline.emulator_cost`:
 rigid vane, Atwood drive with the scene's torque formula, chunked runs, HDF5
 record, checkpoints at the scene's cadence; the first sample is not timed)
 and a bare LAMMPS instance of the same packing
-(:class:`vane_dem.dem.baseline.BareRun`: contacts, walls, gravity,
+(:class:`baseline.BareRun`: contacts, walls, gravity,
 integration only) that runs one chunk of the same length after every sample
 of the emulator: interleaved chunk by chunk, both see the same load on a
 shared machine.  The bare cost is its LAMMPS loop time, what one long
@@ -46,9 +46,9 @@ from pathlib import Path
 
 import numpy as np
 
+from baseline import SECTIONS, BareRun, emulator_cost
 from vane_dem import scene, storage
 from vane_dem import dem
-from vane_dem.dem.baseline import SECTIONS, BareRun, emulator_cost
 
 #: the emulator's time outside the LAMMPS loop (keys of Cost.parts) and what each is
 PARTS = {

@@ -39,8 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import accuracy as acc
 from vane_dem import dem, scene, storage
-from vane_dem.study import accuracy as acc
 
 
 def variants(base: scene.Scene) -> list[acc.Variant]:

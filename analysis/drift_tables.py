@@ -18,8 +18,8 @@ import json
 import math
 from pathlib import Path
 
+import accuracy
 from vane_dem import scene, storage
-from vane_dem.study import accuracy
 
 #: the verdict's entries the sweep reads: q, p and whether every amplitude drifts
 CLAIMS = ("delta_exponent", "omega_exponent", "no_threshold")
@@ -216,7 +216,7 @@ def _scene(study_dir: Path) -> dict:
 def stiffness_number(study_dir: Path) -> float:
     """kappa = (E/P)^(2/3), P = rho phi g h at the vane depth, of a study's runs.
 
-    :func:`vane_dem.study.accuracy.stiffness_number` of the scene the runs' records store.
+    :func:`accuracy.stiffness_number` of the scene the runs' records store.
     """
     return accuracy.stiffness_number(scene.from_dict(_scene(study_dir)))
 

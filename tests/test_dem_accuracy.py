@@ -1,18 +1,22 @@
-"""Issue 5: the pieces of the speed-against-error sweep (vane_dem.study.accuracy, new scene options).
+"""Issue 5: the pieces of the speed-against-error sweep (analysis/accuracy.py, new scene options).
 
 The sweep itself (analysis/dem_accuracy.py) is long and stays out of the test run;
 one test runs the comparison-table builder on two short real runs of the demo scene.
 """
 
 import math
+import sys
+from pathlib import Path
 
 import pytest
 
 from vane_dem import scene
 from vane_dem import dem
 from vane_dem.dem import drive
-from vane_dem.study import accuracy as acc
 from vane_dem.errors import InputError
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
+import accuracy as acc  # noqa: E402
 
 
 @pytest.fixture(scope="module")

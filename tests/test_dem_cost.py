@@ -1,14 +1,23 @@
-"""The cost measurements (vane_dem.dem.baseline) and the removals of per-step work they led to."""
+"""The cost measurements (analysis/baseline.py) and the removals of per-step work they led to."""
+
+import re
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from vane_dem import scene, storage
 from vane_dem import dem
-from vane_dem.dem import baseline, observers
+from vane_dem.dem import observers, templates
 from vane_dem.dem.checkpoint import Start
 from vane_dem.dem.driven import VaneRun
 from vane_dem.dem.profile import Lammps
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
+import baseline  # noqa: E402
+
+REFERENCE = re.compile(r"\$\{(\w+)\}|\bv_(\w+)")
 
 SUMMARY = """Loop time of {loop} on 1 procs for {steps} steps with 528 atoms
 
@@ -36,6 +45,16 @@ def test_timer_sections_sum_the_run_summaries():
     assert s["loop"] == pytest.approx(0.15) and s["Pair"] == pytest.approx(0.11)
     assert s["Modify"] == pytest.approx(2 * 0.023063) and s["Other"] == pytest.approx(2 * 0.0007076)
     assert set(baseline.SECTIONS) <= set(s)
+
+
+def test_bare_stage_declares_what_its_parts_read():
+    reads = set()
+    for part in baseline.BARE.parts:
+        if isinstance(part, templates.File):
+            reads |= templates.file_contract(part.name)[0]
+        else:
+            reads |= {a or b for a, b in REFERENCE.findall(part)}
+    assert baseline.BARE.reads == reads
 
 
 def test_cost_units():
@@ -82,10 +101,10 @@ def test_emulator_cost_accounts_for_its_span_and_records_what_run_records(tmp_pa
 @pytest.mark.lammps
 def test_bare_cost_times_one_run(tmp_path):
     sc = _short()
-    c = dem.bare_cost(sc, dem.prepare(sc), 50, log=tmp_path / "bare.log")
+    c = baseline.bare_cost(sc, dem.prepare(sc), 50, log=tmp_path / "bare.log")
     assert c.steps == 50 and c.sections["runs"] == 1 and c.sections["steps"] == 50
     assert c.seconds > 0 and c.parts["setup"] >= 0
-    assert dem.bare_cost(sc, dem.prepare(sc), 20).sections == {}
+    assert baseline.bare_cost(sc, dem.prepare(sc), 20).sections == {}
 
 
 @pytest.mark.lammps

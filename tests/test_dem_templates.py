@@ -50,18 +50,8 @@ def test_file_stage_declares_what_its_file_reads_defines_and_yields(stage):
 
 def test_every_input_file_has_a_stage_or_is_included():
     staged = {s.parts[0].name for s in FILE_STAGES}
-    included = {"common.in", "contact.in"}  # read through include, or by BARE as parts
+    included = {"common.in", "contact.in"}  # read through include (and by analysis/baseline.py's BARE as parts)
     assert set(INPUT_FILES) == staged | included
-
-
-def test_bare_stage_declares_what_its_parts_read():
-    reads = set()
-    for part in templates.BARE.parts:
-        if isinstance(part, templates.File):
-            reads |= templates.file_contract(part.name)[0]
-        else:
-            reads |= {a or b for a, b in REFERENCE.findall(part)}
-    assert templates.BARE.reads == reads
 
 
 @pytest.mark.parametrize("name", INPUT_FILES)

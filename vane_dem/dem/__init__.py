@@ -19,7 +19,6 @@ Public entry points:
 * :func:`run` -- the Atwood-driven run, recorded to HDF5, resumable;
 * :func:`resume_plan`, :func:`checkpoint_dir`, :func:`read_checkpoint` -- what a resume will do;
   :func:`extends` -- whether a record can be extended to a longer run;
-* :func:`bare_cost` -- a bare LAMMPS run of the same packing (benchmark baseline);
 * :func:`contact_variables` -- the scene's contact model as LAMMPS variables;
 * :mod:`~vane_dem.dem.drive` -- the Atwood drive law (torque from mass and buoyancy).
 
@@ -34,12 +33,10 @@ Layout, one job per module:
 * :mod:`~vane_dem.dem.checkpoint` -- checkpoints, resume, where a run starts;
 * :mod:`~vane_dem.dem.driven` and :mod:`~vane_dem.dem.observers` -- the driven
   run and what acts after each sample (record, guards, progress, stop,
-  checkpoints);
-* :mod:`~vane_dem.dem.baseline` -- :func:`bare_cost`.
+  checkpoints).
 """
 
 from . import drive
-from .baseline import bare_cost
 from .checkpoint import checkpoint_dir, extends, read_checkpoint, resume_plan
 from .contact import contact_variables
 from .observers import COLUMNS
@@ -47,5 +44,5 @@ from .packing import Packing, cache_dir, cached_packing, prepare
 from .profile import mpi_rank
 from .driven import run
 
-__all__ = ["COLUMNS", "Packing", "bare_cost", "cache_dir", "cached_packing", "checkpoint_dir", "contact_variables",
-           "drive", "extends", "mpi_rank", "prepare", "read_checkpoint", "resume_plan", "run"]
+__all__ = ["COLUMNS", "Packing", "cache_dir", "cached_packing", "checkpoint_dir", "contact_variables", "drive",
+           "extends", "mpi_rank", "prepare", "read_checkpoint", "resume_plan", "run"]

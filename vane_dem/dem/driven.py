@@ -108,7 +108,7 @@ class VaneRun:
     summaries : bool
         Let LAMMPS end every chunk with its run summary (``post yes``: loop
         time, timer sections, neighbour statistics) in its log; False in a
-        production run, True while :func:`vane_dem.dem.baseline.emulator_cost`
+        production run, True while ``emulator_cost`` of ``analysis/baseline.py``
         measures.
     seconds : dict of str to float
         Wall time spent in :meth:`advance`, s: ``lammps`` (the ``run``

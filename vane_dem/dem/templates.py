@@ -237,13 +237,3 @@ COORDINATION = Stage("coordination", (
     "compute zm grains reduce ave c_zc",
     "thermo_style custom step time c_kg c_rg c_zm atoms",
 ), yields=("Step", "Time", "c_kg", "c_rg", "c_zm", "Atoms"))
-#: the benchmark baseline: run.in and stage.in without the reset, the drive and the rigid vane
-BARE = Stage("bare LAMMPS", (
-    File("common.in"),
-    "read_data ${datafile}",
-    "group grains type 1",
-    "group vane type 2",
-    File("contact.in"),
-    "thermo_style custom step atoms",
-    "thermo 0",
-), reads=frozenset(f"{COMMON_READS} {CONTACT_READS} datafile".split()), yields=("Step", "Atoms"))

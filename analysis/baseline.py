@@ -30,15 +30,26 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import require_int
-from ..scene import Scene
-from . import observers
-from .checkpoint import Start
-from .contact import contact_variables
-from .driven import Sample, VaneRun
-from .packing import Packing
-from .profile import Lammps
-from .templates import BARE
+from vane_dem.dem import observers
+from vane_dem.dem.checkpoint import Start
+from vane_dem.dem.contact import contact_variables
+from vane_dem.dem.driven import Sample, VaneRun
+from vane_dem.dem.packing import Packing
+from vane_dem.dem.profile import Lammps
+from vane_dem.dem.templates import COMMON_READS, CONTACT_READS, File, Stage
+from vane_dem.errors import require_int
+from vane_dem.scene import Scene
+
+#: the benchmark baseline: run.in and stage.in without the reset, the drive and the rigid vane
+BARE = Stage("bare LAMMPS", (
+    File("common.in"),
+    "read_data ${datafile}",
+    "group grains type 1",
+    "group vane type 2",
+    File("contact.in"),
+    "thermo_style custom step atoms",
+    "thermo 0",
+), reads=frozenset(f"{COMMON_READS} {CONTACT_READS} datafile".split()), yields=("Step", "Atoms"))
 
 #: the sections of LAMMPS's timer breakdown, in the order of its run summary
 SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")

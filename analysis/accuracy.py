@@ -43,12 +43,11 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .. import storage
-from ..measure import creep
-from ..measure import threshold as dem_analysis
-from .. import dem
-from ..dem import drive
-from ..scene import Scene, lithostatic_pressure, timestep, with_overrides
+from vane_dem import dem, storage
+from vane_dem.dem import drive
+from vane_dem.measure import creep
+from vane_dem.measure import threshold as dem_analysis
+from vane_dem.scene import Scene, lithostatic_pressure, timestep, with_overrides
 
 QUANTITIES = ("sigma_Y", "c1", "eta_fd")
 QUANTITY_LABEL = {"sigma_Y": "sigma_Y", "c1": "log-creep slope c1", "eta_fd": "eta (as eta f delta)"}
