@@ -5,7 +5,6 @@ import dataclasses
 import pytest
 
 from vane_dem import cli, dem, scene
-from vane_dem.dem import profile
 
 GOOD_TINY = """
 seed = 5
@@ -75,18 +74,6 @@ SET_CASES = [
     ("numerics.neigh_one=0", "numerics.neigh_one"),
     ("protocol.sigma_Y=-3.0", "protocol.sigma_Y"),
 ]
-
-
-@pytest.fixture
-def no_lammps(monkeypatch):
-    calls = []
-
-    def fake():
-        calls.append(1)
-        raise AssertionError("LAMMPS must not start on bad input")
-
-    monkeypatch.setattr(profile, "new_lammps", fake)  # where Lammps() looks it up
-    return calls
 
 
 def _check(capsys, argv, field, calls):
@@ -187,8 +174,8 @@ def test_resume_of_a_file_that_is_not_a_record(capsys, no_lammps, tmp_path):
 
 
 def test_the_guard_sits_where_lammps_starts(no_lammps, tmp_path, monkeypatch):
-    """Good input reaches the patched new_lammps: the refusals above are not vacuous."""
+    """Good input reaches the patched new_lammps (conftest's no_lammps): the refusals above are not vacuous."""
     monkeypatch.setenv("VANE_DEM_CACHE", str(tmp_path))  # empty cache: prepare must start LAMMPS
     with pytest.raises(AssertionError, match="must not start"):
         dem.prepare(scene.load_scene("tiny"))
-    assert no_lammps == [1]
+    assert no_lammps == ["new_lammps"]

@@ -12,7 +12,6 @@ import pytest
 
 from vane_dem import cli, scene, storage
 from vane_dem import dem
-from vane_dem.dem import profile
 
 pytestmark = pytest.mark.lammps
 
@@ -146,17 +145,14 @@ def test_resume_without_record_starts_fresh(tmp_path, capsys):
     assert storage.read_record(out).status == "complete"
 
 
-def test_resume_of_another_scene_is_refused(tmp_path, capsys, monkeypatch):
+def test_resume_of_another_scene_is_refused(tmp_path, capsys, request):
     over = {"grains.count": 0, "protocol.t_w": 0.002}
     out = tmp_path / "a.h5"
     assert cli.main(["run", "tiny", "--out", str(out), *_args(over)]) == 0
     with storage.RecordWriter.reopen(out) as w:  # pretend it was interrupted
         w.set_status("running")
 
-    def fake():
-        raise AssertionError("LAMMPS must not start")
-
-    monkeypatch.setattr(profile, "new_lammps", fake)  # where Lammps() looks it up
+    request.getfixturevalue("no_lammps")  # from here on, LAMMPS must not start
     capsys.readouterr()
     rc = cli.main(["run", "tiny", "--out", str(out), "--resume", *_args({**over, "protocol.sigma0": 3.0})])
     err = capsys.readouterr().err.strip().splitlines()

@@ -12,7 +12,6 @@ import pytest
 
 import vane_dem
 from vane_dem import storage
-from vane_dem.study import runner
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 HEAVY = ("numpy", "scipy", "h5py", "lammps", "matplotlib", "MDAnalysis", "distributed", "dask", "tqdm")
@@ -137,15 +136,7 @@ def test_read_study_refuses_what_is_not_a_study(case, tmp_path):
 
 # --- run_study -----------------------------------------------------------------------------------------------
 
-@pytest.fixture
-def no_packing(monkeypatch):
-    def refuse(*args, **kwargs):
-        raise AssertionError("no packing work on refused input")
-
-    monkeypatch.setattr(runner.LammpsRunner, "prepare", refuse)
-
-
-def test_run_study_checks_the_scheduler_before_the_packing(tmp_path, no_packing):
+def test_run_study_checks_the_scheduler_before_the_packing(tmp_path, no_lammps):
     pytest.importorskip("distributed")
     t0 = time.perf_counter()
     with pytest.raises(vane_dem.InputError, match="--scheduler"):
@@ -155,7 +146,7 @@ def test_run_study_checks_the_scheduler_before_the_packing(tmp_path, no_packing)
     assert time.perf_counter() - t0 < 10
 
 
-def test_run_study_refuses_mixed_forms(tmp_path, no_packing):
+def test_run_study_refuses_mixed_forms(tmp_path, no_lammps):
     sc = vane_dem.load_scene("demo")
     with pytest.raises(vane_dem.InputError, match="spec"):
         vane_dem.run_study(sc, tmp_path / "s")

@@ -3,22 +3,7 @@
 import pytest
 
 from vane_dem import cli, dem, scene, storage
-from vane_dem.dem import profile
 from vane_dem.errors import InputError
-from vane_dem.study import runner
-
-
-@pytest.fixture
-def no_work(monkeypatch):
-    calls = []
-
-    def refuse(*args, **kwargs):
-        calls.append(args)
-        raise AssertionError("LAMMPS and the packing must not start on refused input")
-
-    monkeypatch.setattr(profile, "new_lammps", refuse)
-    monkeypatch.setattr(runner.LammpsRunner, "prepare", refuse)
-    return calls
 
 
 def _one_line(capsys, argv):
@@ -36,16 +21,16 @@ def _complete_record(path, sc):
         w.set_status("complete")
 
 
-def test_resume_of_a_complete_record_of_another_scene_is_refused(tmp_path, capsys, no_work):
+def test_resume_of_a_complete_record_of_another_scene_is_refused(tmp_path, capsys, no_lammps):
     out = tmp_path / "done.h5"
     _complete_record(out, scene.load_scene("tiny"))
     before = out.stat().st_mtime_ns
     line = _one_line(capsys, ["run", "tiny", "--out", str(out), "--resume", "--set", "protocol.sigma0=3.0"])
     assert "protocol.sigma0" in line and "differs" in line
-    assert out.stat().st_mtime_ns == before and not no_work
+    assert out.stat().st_mtime_ns == before and not no_lammps
 
 
-def test_resume_of_a_complete_record_of_the_same_scene_is_still_a_noop(tmp_path, capsys, no_work):
+def test_resume_of_a_complete_record_of_the_same_scene_is_still_a_noop(tmp_path, capsys, no_lammps):
     out = tmp_path / "done.h5"
     _complete_record(out, scene.load_scene("tiny"))
     assert cli.main(["run", "tiny", "--out", str(out), "--resume"]) == 0
@@ -68,11 +53,11 @@ NOT_UTF8 = {
 
 @pytest.mark.parametrize("encoding", sorted(NOT_UTF8))
 @pytest.mark.parametrize("command", ["show", "study", "run", "prepare"])
-def test_a_scene_file_that_is_not_utf8_is_one_line(command, encoding, tmp_path, capsys, no_work):
+def test_a_scene_file_that_is_not_utf8_is_one_line(command, encoding, tmp_path, capsys, no_lammps):
     bad = tmp_path / "BAD.toml"
     bad.write_bytes(NOT_UTF8[encoding])
     argv = {"show": ["scene", "show", str(bad)], "study": ["study", str(bad), "--out", str(tmp_path / "X")],
             "run": ["run", str(bad), "--out", str(tmp_path / "x.h5")], "prepare": ["prepare", str(bad)]}[command]
     line = _one_line(capsys, argv)
     assert "SCENE" in line and str(bad) in line and "UTF-8" in line
-    assert not (tmp_path / "X").exists() and not no_work
+    assert not (tmp_path / "X").exists() and not no_lammps

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from vane_dem import cli, dem, scene, storage
-from vane_dem.dem import profile
 
 pytestmark = pytest.mark.lammps
 
@@ -43,11 +42,7 @@ def test_prepare_log(tmp_path, capsys):
     assert not again.exists() and "cached" in capsys.readouterr().err
 
 
-def test_unwritable_log_path_is_refused_before_lammps(tmp_path, capsys, monkeypatch):
-    def refuse(*args, **kwargs):
-        raise AssertionError("LAMMPS must not start")
-
-    monkeypatch.setattr(profile, "new_lammps", refuse)
+def test_unwritable_log_path_is_refused_before_lammps(tmp_path, capsys, no_lammps):
     for cmd in (["run", "tiny", "--out", str(tmp_path / "x.h5")], ["prepare", "tiny", "--force"]):
         rc = cli.main([*cmd, "--lammps-log", str(tmp_path), "--quiet"])  # a folder, not a file
         err = capsys.readouterr().err.strip().splitlines()

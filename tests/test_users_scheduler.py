@@ -8,26 +8,10 @@ import time
 import pytest
 
 from vane_dem import cli
-from vane_dem.dem import profile
 from vane_dem.errors import InputError
-from vane_dem.study import runner
 from vane_dem.study.execute import check_scheduler
 
 pytest.importorskip("distributed")
-
-
-@pytest.fixture
-def no_work(monkeypatch):
-    """Neither the packing nor LAMMPS may start."""
-    calls = []
-
-    def refuse(*args, **kwargs):
-        calls.append(args)
-        raise AssertionError("no packing or LAMMPS work before the scheduler is checked")
-
-    monkeypatch.setattr(profile, "new_lammps", refuse)
-    monkeypatch.setattr(runner.LammpsRunner, "prepare", refuse)
-    return calls
 
 
 def _closed_port() -> int:
@@ -36,7 +20,7 @@ def _closed_port() -> int:
         return s.getsockname()[1]  # closed once the block ends: nothing listens there
 
 
-def _refused(capsys, address, tmp_path, no_work):
+def _refused(capsys, address, tmp_path, no_lammps):
     t0 = time.perf_counter()
     rc = cli.main(["study", "demo", "--out", str(tmp_path / "out"), "--scheduler", address, "--quiet"])
     wall = time.perf_counter() - t0
@@ -45,27 +29,27 @@ def _refused(capsys, address, tmp_path, no_work):
     assert len(err) == 1, err
     assert "--scheduler" in err[0] and address in err[0]
     assert wall < 10, wall
-    assert not no_work
+    assert not no_lammps
     assert not (tmp_path / "out").exists()
     return err[0]
 
 
 @pytest.mark.parametrize("address", ["tcp://127.0.0.1:1", "closed"])
-def test_closed_loopback_port_is_refused_at_once(address, capsys, tmp_path, no_work):
+def test_closed_loopback_port_is_refused_at_once(address, capsys, tmp_path, no_lammps):
     address = f"tcp://127.0.0.1:{_closed_port()}" if address == "closed" else address
-    line = _refused(capsys, address, tmp_path, no_work)
+    line = _refused(capsys, address, tmp_path, no_lammps)
     assert "connection" in line.lower()
 
 
-def test_bogus_scheme_is_refused(capsys, tmp_path, no_work):
-    line = _refused(capsys, "bogus://x", tmp_path, no_work)
+def test_bogus_scheme_is_refused(capsys, tmp_path, no_lammps):
+    line = _refused(capsys, "bogus://x", tmp_path, no_lammps)
     assert "scheme" in line and "tcp://" in line  # says what is allowed
 
 
 @pytest.mark.parametrize("address,words", [("tcp://127.0.0.1", "HOST:PORT"), ("tcp://127.0.0.1:port", "HOST:PORT"),
                                            ("tcp://no-such-host.invalid:8786", "not found")])
-def test_malformed_address_is_refused(address, words, capsys, tmp_path, no_work):
-    assert words in _refused(capsys, address, tmp_path, no_work)
+def test_malformed_address_is_refused(address, words, capsys, tmp_path, no_lammps):
+    assert words in _refused(capsys, address, tmp_path, no_lammps)
 
 
 def test_a_listener_that_is_not_a_scheduler_is_refused_within_the_timeout():
