@@ -173,6 +173,23 @@ def test_resume_of_a_file_that_is_not_a_record(capsys, no_lammps, tmp_path):
     _check(capsys, ["run", "tiny", "--out", str(out), "--resume"], "--out", no_lammps)
 
 
+HERTZ = ["--set", "grains.pair_style=gran/hertz/history"]
+
+
+@pytest.mark.parametrize("setting,field,value", [
+    ('grains.tangential="linear_history"', "grains.tangential", "linear_history"),
+    ('run_contact.tangential="mindlin_rescale"', "run_contact.tangential", "mindlin_rescale"),
+    ('run_contact.tangential="mindlin/force"', "run_contact.tangential", "mindlin/force"),
+])
+def test_a_tangential_model_gran_hertz_history_ignores_is_refused(setting, field, value, capsys, no_lammps, tmp_path):
+    """gran/hertz/history has one tangential model: naming another is refused in one line, not silently ignored."""
+    line = _check(capsys, ["run", "tiny", "--out", str(tmp_path / "x.h5"), *HERTZ, "--set", setting], field, no_lammps)
+    assert value in line and "gran/hertz/history" in line and "mindlin" in line and "granular" in line, line
+    # the same setting under pair_style granular is a run (it reaches LAMMPS)
+    with pytest.raises(AssertionError, match="must not start"):
+        cli.main(["run", "tiny", "--out", str(tmp_path / "y.h5"), "--set", setting, "--quiet"])
+
+
 def test_the_guard_sits_where_lammps_starts(no_lammps, tmp_path, monkeypatch):
     """Good input reaches the patched new_lammps (conftest's no_lammps): the refusals above are not vacuous."""
     monkeypatch.setenv("VANE_DEM_CACHE", str(tmp_path))  # empty cache: prepare must start LAMMPS

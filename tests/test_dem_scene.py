@@ -7,6 +7,7 @@ import pytest
 
 from vane_dem import cli, scene
 from vane_dem.dem import drive
+from vane_dem.errors import InputError
 
 
 def test_lengths_in_diameters_and_overrides():
@@ -113,3 +114,26 @@ def test_the_runs_time_step_is_their_own_only_where_set():
     assert scene.dt_fraction(fine, run=True) == 0.1 and scene.dt_fraction(fine) == base.numerics.dt_fraction
     assert scene.timestep(fine, run=True) == pytest.approx(0.1 * scene.rayleigh_time(fine), rel=1e-15)
     assert scene.derive(fine).dt == scene.timestep(fine, run=True)  # what `scene show` prints: the runs' step
+
+
+def test_gran_hertz_history_takes_only_its_own_tangential_model():
+    hertz = {"grains.pair_style": "gran/hertz/history"}
+    with pytest.raises(InputError, match="gran/hertz/history") as exc:
+        scene.load_scene("tiny", {**hertz, "grains.tangential": "mindlin_rescale"})
+    assert (exc.value.field, exc.value.value) == ("grains.tangential", "mindlin_rescale")
+    with pytest.raises(InputError, match="gran/hertz/history") as exc:
+        scene.load_scene("tiny", {**hertz, "run_contact.tangential": "linear_history"})
+    assert (exc.value.field, exc.value.value) == ("run_contact.tangential", "linear_history")
+    assert "\n" not in str(exc.value)
+    # what it honours: mindlin (the bundled scenes name it), the runs' tangential unset or mindlin, and the
+    # runs' friction and restitution (they enter its coefficients)
+    sc = scene.load_scene("tiny", hertz)
+    assert sc.grains.tangential == "mindlin" and sc.run_contact.tangential is None
+    scene.load_scene("tiny", {**hertz, "run_contact.tangential": "mindlin", "run_contact.friction": 1000.0,
+                              "run_contact.restitution": 0.9})
+    # a record's stored scene is checked the same way
+    with pytest.raises(InputError, match="run_contact.tangential"):
+        scene.from_dict(sc.to_dict(), {"run_contact.tangential": "mindlin_rescale/force"})
+    # under pair_style granular every tangential model stays allowed
+    for model in scene.TANGENTIAL:
+        scene.load_scene("tiny", {"grains.tangential": model, "run_contact.tangential": model})

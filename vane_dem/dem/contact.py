@@ -9,7 +9,9 @@ Two formulations (``grains.pair_style``):
   vane-depth load, :attr:`vane_dem.scene.HertzLinearisation.k_tangential`
   (``linear_history`` takes a number where the mindlin family takes ``NULL``);
 * ``gran/hertz/history``: coefficients from
-  :func:`vane_dem.scene.hertz_history_coeffs` (``grains.tangential`` ignored).
+  :func:`vane_dem.scene.hertz_history_coeffs`; its one tangential model is
+  Mindlin's no-slip spring (a scene naming another ``grains.tangential`` or
+  ``run_contact.tangential`` is refused when it is loaded).
 
 The wall (``fix wall/gran/region``) uses the same model as grain pairs.  A
 run uses ``[run_contact]``'s tangential model, friction and restitution where

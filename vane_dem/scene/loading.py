@@ -277,12 +277,33 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
         raise InputError("numerics.omp_threads", s["numerics"]["omp_threads"],
                          "needs grains.pair_style = gran/hertz/history: pair_style granular has no /omp variant "
                          "(parallelise it with MPI ranks instead)")
+    _validate_pair_style(s)
     if s["vane"]["blades"] < 2 or s["vane"]["blades"] > 12:
         raise InputError("vane.blades", s["vane"]["blades"], "must be an integer in [2, 12] (the letter's vane has 4)")
     for name in ("dt_fraction", "run_dt_fraction"):
         if (s["numerics"][name] or 0.0) > 0.3:
             raise InputError(f"numerics.{name}", s["numerics"][name],
                              "must be <= 0.3 of the Rayleigh time (0.1-0.2 is safe)")
+
+
+def _validate_pair_style(s: dict[str, dict[str, Any]]) -> None:
+    """Refuse a ``[grains]`` / ``[run_contact]`` contact setting the chosen ``grains.pair_style`` would not honour.
+
+    Of the contact fields, only the tangential model depends on the pair
+    style: pair_style granular takes any of :data:`~vane_dem.scene.schema.TANGENTIAL`,
+    gran/hertz/history has one tangential spring, Mindlin's no-slip stiffness
+    (:func:`~vane_dem.scene.hertz_history_coeffs`), which ``mindlin`` names.
+    Friction, restitution, Young's modulus and Poisson's ratio enter both.
+    """
+    if s["grains"]["pair_style"] != "gran/hertz/history":
+        return
+    for name, value in (("grains.tangential", s["grains"]["tangential"]),
+                        ("run_contact.tangential", s["run_contact"]["tangential"])):
+        if value not in (None, "mindlin"):
+            raise InputError(name, value, "is not honoured by grains.pair_style = gran/hertz/history, whose one "
+                                          "tangential model is Mindlin's no-slip spring: allowed mindlin"
+                                          + (" or unset" if name.startswith("run_contact") else "")
+                                          + ", or the other tangential models with grains.pair_style = granular")
 
 
 def _resolve_fill(s: dict[str, dict[str, Any]]) -> None:

@@ -53,7 +53,8 @@ class Grains:
                          doc="contact formulation: LAMMPS pair_style granular (hertz/material, grains.tangential, "
                              "velocity-independent restitution) or the classic gran/hertz/history (Hertz + "
                              "Mindlin-type tangential spring, damping matched to grains.restitution at the "
-                             "vane-depth load; ~1.8x cheaper, has an /omp variant; grains.tangential ignored)")
+                             "vane-depth load; ~1.8x cheaper, has an /omp variant; its tangential model is mindlin, "
+                             "another grains.tangential or run_contact.tangential is refused)")
     phi_nominal: float = _f("float", 0.6, doc="packing fraction assumed before the packing exists")
 
 
@@ -140,7 +141,8 @@ class RunContact:
     tangential springs under either law.
     """
 
-    tangential: str | None = _f("optstr", None, choices=TANGENTIAL, doc="tangential model of the runs")
+    tangential: str | None = _f("optstr", None, choices=TANGENTIAL,
+                                doc="tangential model of the runs (gran/hertz/history takes only mindlin)")
     friction: float | None = _f("optfloat", None, doc="sliding friction coefficient of the runs, grains and walls")
     restitution: float | None = _f("optfloat", None, doc="normal restitution coefficient of the runs (their damping)")
 
