@@ -19,13 +19,13 @@ def _run(tmp_path, name, **over):
 
 def test_constant_torque_parabola(tmp_path):
     sc, rec = _run(tmp_path, "k")
-    I = scene.inertia_eff(sc)
+    inertia = scene.inertia_eff(sc)
     T = sc.torque0
     t = rec["time"]
-    expected = T * t**2 / (2 * I)
+    expected = T * t**2 / (2 * inertia)
     assert rec["alpha"][-1] > 0.2  # the test means something: the vane turned
     np.testing.assert_allclose(rec["alpha"], expected, rtol=1e-2)
-    np.testing.assert_allclose(rec["omega"], T * t / I, rtol=1e-2)
+    np.testing.assert_allclose(rec["omega"], T * t / inertia, rtol=1e-2)
     np.testing.assert_allclose(rec["sigma"], sc.protocol.sigma0, rtol=1e-12)
     np.testing.assert_allclose(rec["gamma"], rec["alpha"] * sc.strain_per_angle, rtol=1e-12)
     assert np.max(np.abs(rec["torque_contact"])) < 1e-6 * T  # no grains, no contact torque
@@ -38,9 +38,9 @@ def test_the_runs_own_time_step_integrates_the_same_parabola(tmp_path):
     assert rec.meta["run"]["steps_per_sample"] == round(sc.sampling.interval / rec.meta["run"]["dt"])
     t = rec["time"]
     np.testing.assert_allclose(np.diff(t), sc.sampling.interval, rtol=0.05)  # the same sampling
-    I, T = scene.inertia_eff(sc), sc.torque0
+    inertia, T = scene.inertia_eff(sc), sc.torque0
     assert rec["alpha"][-1] > 0.2
-    np.testing.assert_allclose(rec["alpha"], T * t**2 / (2 * I), rtol=1e-2)
+    np.testing.assert_allclose(rec["alpha"], T * t**2 / (2 * inertia), rtol=1e-2)
 
 
 def test_hanging_mass_inertia_lowers_acceleration(tmp_path):
@@ -62,13 +62,13 @@ def test_drive_through_every_phase_turns_the_vane_by_the_torque_integral(tmp_pat
     sc, rec = _run(tmp_path, "phases", **{"protocol.ramp_rate": 2.0 / 0.004, "protocol.t_w": 0.003,
                                           "protocol.modulation_time": 0.01})
     assert sc.ramp_time > 0 and sc.delta_torque > 0.05 * sc.torque0
-    dt, I = scene.timestep(sc), scene.inertia_eff(sc)
+    dt, inertia = scene.timestep(sc), scene.inertia_eff(sc)
     steps = rec["step"].astype(int)
     t = dt * np.arange(steps[-1] + 1)
     T = dem.drive.applied_torque(sc, t)
     # fix rigid's half kicks integrate the torque by the trapezoid rule on the step grid
     L = np.concatenate([[0.0], np.cumsum(0.5 * dt * (T[1:] + T[:-1]))])
-    np.testing.assert_allclose(rec["omega"], L[steps] / I, rtol=1e-9, atol=1e-12 * np.max(np.abs(L)) / I)
+    np.testing.assert_allclose(rec["omega"], L[steps] / inertia, rtol=1e-9, atol=1e-12 * np.max(np.abs(L)) / inertia)
     np.testing.assert_allclose(rec["torque_applied"], T[steps], rtol=1e-14)
     # the contact torque is the body's torque less the applied one averaged over the same steps: here nothing
     assert np.max(np.abs(rec["torque_contact"])) < 1e-12 * sc.torque0

@@ -118,7 +118,7 @@ def correlate_with_fluidity(t_rate: np.ndarray, rate: np.ndarray, t_f: np.ndarra
     lags = np.arange(1, n)
     weights = rho ** lags
     used = lags[weights > 1e-6]
-    cross = np.array([x[:-l] @ x[l:] for l in used]) if used.size else np.zeros(0)
+    cross = np.array([x[:-lag] @ x[lag:] for lag in used]) if used.size else np.zeros(0)
     var_k = s2 * (sxx + 2.0 * float(weights[: used.size] @ cross)) / sxx**2
     var_iid = s2 / sxx
     if np.ptp(x) > 0 and np.ptp(y) > 0:
