@@ -50,6 +50,7 @@ def synthetic(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(study, "run_study", partial(study.run_study, runner=SyntheticRunner()))
         assert cli.main(["demo", "--out", str(out), "--quiet", "--workers", "2", "--format", "svg", *SET]) == 0
+    out = out / "replicas" / "r00"  # the one packing's figures and records
     sc, spec = study.load_study("demo", OVERRIDES)
     runs = study.plan_runs(sc, spec)
     res = analyse(sc, spec, runs, out / "runs", {r.name: RunInfo(True, True, 0.0, None) for r in runs})

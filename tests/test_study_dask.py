@@ -26,6 +26,7 @@ def test_dask_study_is_the_local_study(tmp_path, tmp_path_factory):
             # the three runs really went through the cluster's worker
             executed = client.run(lambda dask_worker: dask_worker.state.executed_count)
             assert sum(executed.values()) >= 3, executed
+    local, out = local / "replicas" / "r00", out / "replicas" / "r00"  # the one packing's records and summary
     summary = read_summary(out)
     assert set(summary["runs"]) == {"ramp", "creep_s2", "mod_s2_d0.2_f400"}
     assert all(not v["reused"] and v["ok"] for v in summary["runs"].values()), summary["runs"]

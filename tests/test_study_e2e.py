@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
+import vane_dem
 from vane_dem import cli, export, storage, study
 from vane_dem.measure import creep, threshold
 from vane_dem.dem import drive
@@ -44,7 +45,27 @@ def _finite_numbers(obj, path="$"):
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    return local_tiny_study(tmp_path_factory)
+    """The tiny study's one packing: its records and products (replicas/r00 of the study folder)."""
+    return local_tiny_study(tmp_path_factory) / "replicas" / "r00"
+
+
+def test_every_study_folder_has_the_same_top_files(tiny):
+    top = tiny.parents[1]
+    for name in ("study.h5", "summary.json", "report.md", "points.csv"):
+        assert (top / name).is_file() and (top / name).stat().st_size > 0, name
+    s = vane_dem.read_study(top)
+    assert s.kind == "study" and s.replicas == 1 and s.replica_list[0].folder == "replicas/r00"
+    rep = s.replica(0)
+    assert rep.kind == "replica" and rep.path == tiny and rep.sigma_Y.value == s.replica_list[0].sigma_Y
+    assert s.layout_version == rep.layout_version == "2.0"
+    header, row = (top / "points.csv").read_text().splitlines()
+    assert header.startswith("name [],sigma0_level [1],delta_level [1],sigma0 [Pa]") and row.startswith(
+        s.points[0].name + ",")
+    with h5py.File(top / "study.h5", "r") as f:
+        assert json.loads(f["summary"].attrs["json"]) == s.as_json()
+        assert f["points/freq"][0] == s.points[0].freq and f["points/freq"].attrs["units"] == "Hz"
+        # the replica's own study.h5, through the external link
+        assert f["replicas/r00/analysis/points/freq"][0] == rep.points[0].freq
 
 
 def test_products_exist_with_units(tiny):
@@ -146,12 +167,13 @@ def test_study_h5_holds_the_records_and_the_summary(tiny):
 
 
 def test_resume_reruns_only_the_unfinished_run_and_gives_the_same_summary(tiny, tmp_path):
-    out = copy_study(tiny, tmp_path / "study")
+    top = copy_study(tiny.parents[1], tmp_path / "study")
+    out = top / "replicas" / "r00"
     done = out / "runs" / "ramp.h5"
     mtime = done.stat().st_mtime_ns
     with h5py.File(out / "runs" / "creep_s2.h5", "r+") as f:
         f["status"][()] = "running"
-    assert cli.main(["study", "tiny", "--out", str(out), "--workers", "1", "--quiet", *TINY]) == 0
+    assert cli.main(["study", "tiny", "--out", str(top), "--workers", "1", "--quiet", *TINY]) == 0
     s2 = read_summary(out)
     assert s2["runs"]["ramp"]["reused"] and s2["runs"]["mod_s2_d0.2_f400"]["reused"]
     assert not s2["runs"]["creep_s2"]["reused"]

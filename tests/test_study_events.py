@@ -63,10 +63,10 @@ def test_engine_writes_no_dump_by_default(tmp_path):
 
 @pytest.fixture(scope="module")
 def tiny_events(tmp_path_factory):
-    """The tiny study with dumps and a fixed threshold: its folder."""
+    """The tiny study with dumps and a fixed threshold: its one packing's folder."""
     out = tmp_path_factory.mktemp("events") / "study"
     assert cli.main(["study", "tiny", "--out", str(out), "--workers", "1", "--quiet", *TINY]) == 0
-    return out
+    return out / "replicas" / "r00"
 
 
 def test_tiny_study_with_dumps_reports_rearrangements(tiny_events):

@@ -35,7 +35,7 @@ def test_study_survives_sigkill(tmp_path):
     deadline = time.monotonic() + 300
     done = {}
     while time.monotonic() < deadline and proc.poll() is None:
-        done = _complete_runs(out / "runs")
+        done = _complete_runs(out / "replicas" / "r00" / "runs")
         if done:
             break
         time.sleep(0.2)
@@ -46,6 +46,6 @@ def test_study_survives_sigkill(tmp_path):
     assert cli.main(["study", "tiny", "--out", str(out), "--workers", "1", "--quiet", *TINY]) == 0
     summary = json.loads((out / "summary.json").read_text())
     for name, mtime in done.items():
-        assert summary["runs"][name]["reused"], name
-        assert (out / "runs" / f"{name}.h5").stat().st_mtime_ns == mtime
+        assert summary["runs"][f"r00/{name}"]["reused"], name
+        assert (out / "replicas" / "r00" / "runs" / f"{name}.h5").stat().st_mtime_ns == mtime
     assert (out / "report.md").is_file() and (out / "study.h5").is_file()

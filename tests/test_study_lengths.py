@@ -28,7 +28,7 @@ RUNNER = ScatteredRunner(noise=2e-5)
 def lengthened(tmp_path_factory):
     sc, spec = study.load_study("demo", OVER)
     out = tmp_path_factory.mktemp("lengths") / "study"
-    summary = study.run_study(sc, spec, out, runner=RUNNER, workers=1, progress=False, figure_formats=("png",))
+    summary = study.run_study(sc, spec, out, runner=RUNNER, workers=1, progress=False, figure_formats=("png",)).as_json()
     return sc, spec, out, summary
 
 
@@ -65,7 +65,7 @@ def test_undecided_runs_are_lengthened_until_decided_or_capped(lengthened):
 def test_a_rerun_continues_from_the_lengths_reached(lengthened):
     sc, spec, out, s = lengthened
     before = {k: len(r) for k, r in _records(out).items()}
-    again = study.run_study(sc, spec, out, runner=RUNNER, workers=1, progress=False, figure_formats=("png",))
+    again = study.run_study(sc, spec, out, runner=RUNNER, workers=1, progress=False, figure_formats=("png",)).as_json()
     assert all(v["reused"] for v in again["runs"].values())  # nothing shortened, nothing run again
     assert {k: len(r) for k, r in _records(out).items()} == before
     assert summary_differences(s, again) == []

@@ -76,4 +76,4 @@ def test_workers_end_with_a_killed_study(tmp_path):
     for w in still:  # do not leave them to the next test
         os.kill(w, signal.SIGKILL)
     assert not still, "worker processes outlived their study by 10 s"
-    assert not list((tmp_path / "study" / "runs").glob("mod_*.h5"))  # they stopped before writing a record
+    assert not list((tmp_path / "study").rglob("mod_*.h5"))  # they stopped before writing a record

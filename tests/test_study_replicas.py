@@ -31,7 +31,7 @@ def _run(tmp_path, runner, **over):
     sc, spec = study.load_study("demo", {**OVERRIDES, **over})
     out = tmp_path / "study"
     t0 = time.perf_counter()
-    summary = study.run_study(sc, spec, out, runner=runner, workers=2, progress=False, figure_formats=())
+    summary = study.run_study(sc, spec, out, runner=runner, workers=2, progress=False, figure_formats=()).as_json()
     return sc, spec, out, summary, time.perf_counter() - t0
 
 
@@ -76,7 +76,7 @@ def test_the_letters_model_agrees_with_every_claim(letter):
     assert need["target"] == spec.target_ci and need["replicas"] == max(need["per_point"].values())
     assert f"about {need['replicas']} (point `{need['point']}`" in (out / "report.md").read_text()
     read = vane_dem.read_study(letter[2]).verdict  # the typed reader sees the same verdict
-    assert [(c.name, c.status) for c in read] == [(k, c["status"]) for k, c in v.items()]
+    assert [(k, c.status) for k, c in read.items()] == [(k, c["status"]) for k, c in v.items()]
     g = s["G_inphase"]
     assert g["n_replicas"] == 3 and g["units"] == "Pa" and g["ci"][0] <= g["value"] <= g["ci"][1]
 
@@ -159,7 +159,7 @@ def test_a_replica_whose_points_cannot_be_driven_is_said_at_once_and_reported(tm
     over = {"study.replicas": 2, "study.points": [[0.9, 100.0]], "atwood.immersion": 2e-5, "atwood.amplitude": 1e-5}
     sc, spec = study.load_study("demo", {**OVERRIDES, **over})
     s = study.run_study(sc, spec, tmp_path / "study", runner=ScatteredRunner(), workers=1, progress=True,
-                        figure_formats=())
+                        figure_formats=()).as_json()
     err = capsys.readouterr().err
     for k, r in enumerate(s["replica_list"]):
         assert r["sigma_Y"] is None and "atwood.immersion" in r["reason"]

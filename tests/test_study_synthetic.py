@@ -8,6 +8,7 @@ rate, and the fit must give G, a and r back.
 """
 
 import math
+import shutil
 
 import h5py
 import pytest
@@ -26,9 +27,10 @@ OVERRIDES = {"study.sigma0": [4.0, 6.0], "study.points": [[0.5, 100.0], [1.0, 25
 def synthetic(tmp_path_factory):
     sc, spec = study.load_study("demo", OVERRIDES)
     runner = SyntheticRunner()
-    out = tmp_path_factory.mktemp("synthetic") / "study"
-    summary = study.run_study(sc, spec, out, runner=runner, workers=2, progress=False)
-    return sc, spec, runner, out, summary
+    top = tmp_path_factory.mktemp("synthetic") / "study"
+    # one packing is the study's one replica: its own products are in replicas/r00
+    summary = study.run_study(sc, spec, top, runner=runner, workers=2, progress=False).replica(0).as_json()
+    return sc, spec, runner, top / "replicas" / "r00", summary
 
 
 def test_every_run_went_through_the_runner(synthetic):
@@ -94,15 +96,30 @@ def test_creep_and_fig3_lines(synthetic):
 
 def test_rerun_reuses_every_record_and_gives_the_same_study(synthetic):
     sc, spec, runner, out, s = synthetic
-    s2 = study.run_study(sc, spec, out, runner=runner, workers=2, progress=False)
+    s2 = study.run_study(sc, spec, out.parents[1], runner=runner, workers=2, progress=False).replica(0).as_json()
     assert all(v["reused"] for v in s2["runs"].values())
     assert summary_differences(s, s2) == []
+
+
+def test_a_folder_of_the_old_one_packing_layout_is_moved_and_its_records_reused(synthetic, tmp_path, capsys):
+    sc, spec, runner, out, s = synthetic
+    old = tmp_path / "old"
+    shutil.copytree(out, old)  # what vane_dem < 0.2 left: one packing's products at the top, records in runs/
+    top = study.run_study(sc, spec, old, runner=runner, workers=1, progress=True)
+    assert "had the one-packing layout" in capsys.readouterr().err
+    assert sorted(p.name for p in (old / "replicas" / "r00" / "runs").glob("*.h5")) == sorted(
+        p.name for p in (out / "runs").glob("*.h5"))
+    assert not (old / "runs").exists() and all(v.reused for v in top.runs.values())
+    assert summary_differences(s, top.replica(0).as_json()) == []
 
 
 def test_a_failed_run_is_reported_and_the_rest_analysed(tmp_path):
     sc, spec = study.load_study("demo", {**OVERRIDES, "study.sigma0": [4.0]})
     runner = SyntheticRunner(fail_freq=250.0)
-    s = study.run_study(sc, spec, tmp_path, runner=runner, workers=1, progress=False)
+    top = study.run_study(sc, spec, tmp_path, runner=runner, workers=1, progress=False)
+    assert top.failed_runs == ["r00/mod_s4_d1_f250"]
+    s = top.replica(0).as_json()
+    rep = tmp_path / "replicas" / "r00"
     bad = "mod_s4_d1_f250"
     assert s["runs"][bad] == {"reused": False, "ok": False, "wall_s": s["runs"][bad]["wall_s"],
                               "error": "RunError: synthetic failure at 250 Hz"}
@@ -112,6 +129,6 @@ def test_a_failed_run_is_reported_and_the_rest_analysed(tmp_path):
     assert good["status"] == "complete" and good["resolved"]
     assert s["G"]["value"] == pytest.approx(runner.G, rel=0.05)
     assert s["fig3_lines"] == {}  # one complete point at sigma0 = 4 Pa: no line
-    assert "run failed: RunError: synthetic failure at 250 Hz" in (tmp_path / "report.md").read_text()
-    with h5py.File(tmp_path / "study.h5", "r") as f:
+    assert "run failed: RunError: synthetic failure at 250 Hz" in (rep / "report.md").read_text()
+    with h5py.File(rep / "study.h5", "r") as f:
         assert f[f"runs/{bad}"].attrs["status"] == "missing or incomplete"

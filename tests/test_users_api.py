@@ -51,6 +51,7 @@ def _value(v, stderr, units, **extra):
     return {"value": v, "stderr": stderr, "units": units, **extra}
 
 
+#: a one-packing study's summary.json of layout 1.0 (what earlier versions wrote at a study's top)
 SUMMARY = {
     "layout": "vane_dem_study_summary", "layout_version": "1.0", "vane_dem": "0.1.0", "scene": "demo",
     "units_system": "SI",
@@ -70,9 +71,8 @@ SUMMARY = {
     "runs": {"ramp": {"reused": True, "ok": True, "wall_s": 1.5, "error": None},
              "mod_s6_d1_f250": {"reused": False, "ok": False, "wall_s": 0.5, "error": "RunError: lost atoms"}},
     "fit": {"converged": True, "success": True}, "fit_error": None,
-    "verdict": [{"name": "eta_ratio", "estimate": 0.97, "ci": [0.9, 1.05], "expected": 1.0, "status": "agrees",
-                 "n_runs": 3, "why": "within a factor 2"}],
-    "future_key": {"kept": "in raw"},
+    "verdict": {"eta_ratio": {"estimate": 0.97, "ci": [0.9, 1.05], "expected": 1.0, "status": "agrees",
+                              "n_runs": 3, "why": "within a factor 2"}},
 }
 
 
@@ -83,26 +83,25 @@ def _study_dir(tmp_path, summary=SUMMARY, name="study"):
     return d
 
 
-def test_read_study_types_the_summary(tmp_path):
+def test_read_study_types_a_one_packing_summary_of_layout_1(tmp_path):
     s = vane_dem.read_study(_study_dir(tmp_path))
-    assert isinstance(s, vane_dem.StudySummary) and s.scene == "demo"
-    assert s.sigma_Y == vane_dem.Quantity(12.5, 0.14, "Pa", None, "stress ramp") and s.G.units == "Pa"
-    assert not s.r.known and s.r.reason == "no fit" and "undetermined" in str(s.r)
+    assert isinstance(s, vane_dem.ReplicaSummary) and s.kind == "replica" and s.scene == "demo"
+    assert s.sigma_Y == vane_dem.Quantity(value=12.5, stderr=0.14, units="Pa", method="stress ramp")
+    assert s.G.units == "Pa" and not s.r.known and s.r.reason == "no fit" and "undetermined" in str(s.r)
     assert str(s.a) == "9.9 +- 0.03"
     ok, failed = s.points
-    assert ok.complete and ok.gamma_dot_inf.value == 4.5e-3 and ok.gamma_dot_inf.units == "1/s"
-    assert ok.gamma_dot_inf_ci == (4.49e-3, 4.53e-3) and ok.eta_dem.units == "Pa s" and ok.ratio.value == 0.967
-    assert not failed.complete and failed.eta_dem.value is None and failed.ratio.reason == "no eta"
+    assert ok.complete and ok.gamma_dot_inf == 4.5e-3 and ok.units["gamma_dot_inf"] == "1/s"
+    assert ok.gamma_dot_inf_ci == [4.49e-3, 4.53e-3] and ok.ratio == 0.967
+    assert not failed.complete and failed.eta_dem is None and failed.ratio_reason == "no eta"
     assert failed.gamma_dot_inf_ci is None and failed.reason == "the run failed"
     assert s.point("mod_s6_d1_f250") is failed and s.failed_runs == ["mod_s6_d1_f250"]
     assert s.runs["ramp"].reused and s.record_path("ramp") == s.path / "runs" / "ramp.h5"
     assert s.fit_converged is True and s.fit_error is None
-    assert s.verdict == (vane_dem.VerdictClaim("eta_ratio", "agrees", 0.97, (0.9, 1.05), 1.0, 3, "within a factor 2"),)
-    assert s.raw["future_key"] == {"kept": "in raw"}
-    with pytest.raises(Exception):
-        s.G = s.a  # frozen
-    with pytest.raises(TypeError):
-        s.raw["x"] = 1  # read-only view
+    assert s.verdict == {"eta_ratio": vane_dem.VerdictClaim(estimate=0.97, ci=(0.9, 1.05), expected=1.0,
+                                                            status="agrees", n_runs=3, why="within a factor 2")}
+    assert s.as_json() == json.loads(json.dumps(SUMMARY))  # what was read is what is written back
+    with pytest.raises(Exception, match="frozen"):
+        s.G = s.a
     with pytest.raises(KeyError, match="mod_s4_d0.5_f100"):
         s.point("nope")
 
@@ -114,24 +113,9 @@ def test_read_study_without_verdict_or_fit(tmp_path):
     assert s.verdict is None and s.fit_converged is None and s.fit_error == "too few records"
 
 
-@pytest.mark.parametrize("case", ["missing", "empty", "not json", "other layout", "layout 2", "a file"])
-def test_read_study_refuses_what_is_not_a_study(case, tmp_path):
-    target = tmp_path / "d"
-    if case == "empty":
-        target.mkdir()
-    elif case == "not json":
-        target.mkdir()
-        (target / "summary.json").write_text("{nope")
-    elif case == "other layout":
-        target = _study_dir(tmp_path, {**SUMMARY, "layout": "something"}, "d")
-    elif case == "layout 2":
-        target = _study_dir(tmp_path, {**SUMMARY, "layout_version": "2.0"}, "d")
-    elif case == "a file":
-        target.write_text("x")
-    with pytest.raises(vane_dem.InputError) as err:
-        vane_dem.read_study(target)
-    msg = str(err.value)
-    assert msg.startswith("DIR = ") and str(target) in msg and "\n" not in msg
+def test_read_study_refuses_a_key_outside_the_layout(tmp_path):
+    with pytest.raises(vane_dem.InputError, match="of a replica .1 problem; first at future_key: Extra inputs are not permitted"):
+        vane_dem.read_study(_study_dir(tmp_path, {**SUMMARY, "future_key": {"kept": "nowhere"}}))
 
 
 # --- run_study -----------------------------------------------------------------------------------------------

@@ -20,8 +20,10 @@ Scenes and the DEM
     Atwood-driven run recorded to HDF5), :func:`read_record`.
 The study
     :func:`run_study` (the letter's measurement end to end) and
-    :func:`read_study` (a study folder as a typed :class:`StudySummary` of
-    :class:`Quantity`, :class:`StudyPoint`, :class:`VerdictClaim`).
+    :func:`read_study` (a study folder's summary.json as the typed result
+    tree :class:`StudySummary`, with :class:`StudyPoint`, :class:`Interval`
+    and :class:`VerdictClaim`; each replica's :class:`ReplicaSummary`, with
+    :class:`ReplicaPoint` and :class:`Quantity`).
 The fluidity model
     :class:`SimpleModel`, :class:`GeneralModel`; stress histories
     :class:`Constant`, :class:`Ramp`, :class:`Sine`, :class:`Triangle`,
@@ -51,11 +53,14 @@ _EXPORTS = {
     "run": "vane_dem.dem",
     "read_record": "vane_dem.storage",
     "run_study": "vane_dem.api",
-    "read_study": "vane_dem.study.reading",
-    "StudySummary": "vane_dem.study.reading",
-    "StudyPoint": "vane_dem.study.reading",
-    "Quantity": "vane_dem.study.reading",
-    "VerdictClaim": "vane_dem.study.reading",
+    "read_study": "vane_dem.study.schema",
+    "StudySummary": "vane_dem.study.schema",
+    "StudyPoint": "vane_dem.study.schema",
+    "ReplicaSummary": "vane_dem.study.schema",
+    "ReplicaPoint": "vane_dem.study.schema",
+    "Interval": "vane_dem.study.schema",
+    "Quantity": "vane_dem.study.schema",
+    "VerdictClaim": "vane_dem.study.schema",
     "SimpleModel": "vane_dem.fluidity.models",
     "GeneralModel": "vane_dem.fluidity.models",
     "Constant": "vane_dem.fluidity.stress",
@@ -90,7 +95,8 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time __getattr__ imports
     from .fluidity.theory import predict
     from .scene import Scene, load_scene
     from .storage import read_record
-    from .study.reading import Quantity, StudyPoint, StudySummary, VerdictClaim, read_study
+    from .study.schema import (Interval, Quantity, ReplicaPoint, ReplicaSummary, StudyPoint, StudySummary,
+                               VerdictClaim, read_study)
 
 
 def __getattr__(name: str) -> Any:

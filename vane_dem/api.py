@@ -4,7 +4,7 @@ The study machinery (:func:`vane_dem.study.run_study`) takes a scene and its
 validated ``[study]`` table and returns the plain summary;
 :func:`run_study` here takes what a user has at hand -- a bundled name or
 a TOML file, with overrides -- checks a scheduler address before any
-packing work, and returns the typed :class:`~vane_dem.study.reading.StudySummary`.
+packing work, and returns the typed :class:`~vane_dem.study.schema.StudySummary`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any, Mapping
 
 from . import scene as scene_mod
 from .errors import InputError, require_int
-from .study.reading import StudySummary, read_study
+from .study.schema import StudySummary, read_study
 
 
 def run_study(scene: str | os.PathLike | scene_mod.Scene, out_dir: str | os.PathLike, *,
@@ -69,7 +69,7 @@ def run_study(scene: str | os.PathLike | scene_mod.Scene, out_dir: str | os.Path
     if scheduler is not None:
         scheduler = check_scheduler(scheduler)
     study.run_study(sc, table, out_dir, runner=runner, workers=workers, scheduler=scheduler, progress=progress)
-    return read_study(out_dir)
+    return read_study(out_dir)  # as a reader of the folder sees it (the same tree the study returned)
 
 
 def _scene_and_spec(scene, overrides, spec):

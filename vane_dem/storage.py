@@ -30,8 +30,19 @@ an incompatible layout.
 
 Study files (:func:`write_tree`, layout :data:`STUDY_LAYOUT_VERSION`)
 --------------------------------------------------------------------
-A study (``vane-dem study``) gathers its runs and fits into one HDF5 file,
-written whole to a temporary file and moved into place::
+A study (``vane-dem study``) writes one HDF5 file at the top of its folder,
+whole to a temporary file and moved into place::
+
+    /                        attrs: layout="vane_dem_study", layout_version,
+                                    kind="study", units_system="SI", created
+    /spec                    attrs: scene, study (JSON)
+    /summary                 attrs: json (= summary.json)
+    /points/<col>            one entry per point over replicas, attr ``units``
+                             (NaN where summary.json says null); attr ``names``
+    /replicas/rNN            external link to replicas/rNN/study.h5 (below)
+
+and one per replica (packing) in ``replicas/rNN/``, that gathers its runs
+and fits::
 
     /                        attrs: layout="vane_dem_study", layout_version,
                                     kind="study", units_system="SI", created
@@ -137,13 +148,19 @@ def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
 def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray], units: Mapping[str, str]) -> Path:
     """Write equal-length columns to a CSV file atomically.
 
-    The header names each column with its unit, ``name [unit]``.
+    The header names each column with its unit, ``name [unit]``.  Numeric
+    columns are written with 10 significant digits (``nan`` where
+    undetermined); a column of strings (a point's name) as text.
     """
     names = list(columns)
-    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names]) if names else np.empty((0, 0))
+    cols = [np.asarray(columns[n]) for n in names]
+    text = [c.dtype.kind in "USO" for c in cols]
+    cols = [c if t else c.astype(float) for c, t in zip(cols, text)]
     header = ",".join(f"{n} [{units.get(n, '')}]" for n in names)
+    rows = [",".join(str(c[i]) if t else f"{c[i]:.10g}" for c, t in zip(cols, text))
+            for i in range(len(cols[0]) if cols else 0)]
     with atomic_path(path) as tmp:
-        np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.10g")
+        tmp.write_text("\n".join([header, *rows]) + "\n", encoding="utf-8")
     return Path(path)
 
 
@@ -480,8 +497,24 @@ def check_writable(path: str | os.PathLike) -> Path:
 # whole HDF5 trees (study files)
 
 
+@dataclass(frozen=True)
+class ExternalLink:
+    """A node of a study tree that links to a group of another HDF5 file.
+
+    ``file`` is relative to the folder of the file that holds the link (HDF5
+    looks there after the working directory), so a study folder can be moved
+    whole.
+    """
+
+    file: str
+    path: str = "/"
+
+
 def _write_node(g: "h5py.Group", node: Mapping[str, Any]) -> None:
     for key, value in node.items():
+        if isinstance(value, ExternalLink):
+            g[key] = h5py.ExternalLink(value.file, value.path)
+            continue
         if key == "@attrs":
             for ak, av in value.items():
                 if isinstance(av, (str, int, float, np.integer, np.floating)) and not isinstance(av, bool):
@@ -508,7 +541,8 @@ def write_tree(path: str | os.PathLike, tree: Mapping[str, Any], *, kind: str = 
     tree : mapping
         ``{"@attrs": {...}}`` sets attributes (non-scalars as JSON strings);
         a mapping value is a group; ``(array, units)`` a dataset with a
-        ``units`` attribute; a ``str`` a string dataset.
+        ``units`` attribute; a ``str`` a string dataset; an
+        :class:`ExternalLink` a link to another file's group.
     kind : str
         Root attribute ``kind``.
     """

@@ -63,7 +63,7 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
         # before the packing: a wrong address must not cost a pour and a settling first
         scheduler = check_scheduler(args.scheduler)
     summary = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=scheduler,
-                              progress=not args.quiet, figure_formats=formats)
+                              progress=not args.quiet, figure_formats=formats).as_json()
     brief = {k: summary[k] for k in ("sigma_Y", "sigma_D", "G", "a", "r")}
     brief["points"] = [{k: p.get(k) for k in ("name", "gamma_dot_inf", "gamma_dot_inf_ci", "eta_dem", "eta_pred", "ratio")}
                        for p in summary["points"]]

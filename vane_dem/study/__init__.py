@@ -12,22 +12,27 @@ several packings, :mod:`~vane_dem.study.replicated` runs every replica and
 letter's claims; with ``max_periods`` :mod:`~vane_dem.study.lengths`
 lengthens undecided runs until their state is decided.
 
-Outputs in DIR: ``runs/<name>.h5`` (the raw records; a record whose status is
-``complete`` and whose scene is the one asked for is reused on a rerun, so an
-interrupted study resumes), ``csv/<name>.csv``, ``study.h5``,
-``summary.json``, ``report.md`` and ``fig_*.png``.  With
-``sampling.dump_interval > 0`` every run also writes ``runs/<name>.dump``
-and the study adds the D2min rearrangement rate of each creep / modulated
-run, its space-time maps (``fig_events_<name>.png``, ``fig_events_rate.png``)
-and its correlation with the fitted fluidity f(t) (``summary.json``
-``rearrangements``).
+Outputs in DIR, the same for one packing as for many: at the top
+``summary.json`` (the result tree of :mod:`~vane_dem.study.schema`, read back
+by :func:`~vane_dem.study.schema.read_study`), ``study.h5``, ``points.csv``,
+``report.md`` and ``fig_replicas.png``; per packing, in ``replicas/rNN/``,
+``runs/<name>.h5`` (the raw records; a record whose status is ``complete``
+and whose scene is the one asked for is reused on a rerun, so an
+interrupted study resumes), ``csv/<name>.csv``, the packing's own
+``summary.json``, ``study.h5``, ``points.csv``, ``report.md`` and
+``fig_*.png``.  With ``sampling.dump_interval > 0`` every run also writes
+``runs/<name>.dump`` and the study adds the D2min rearrangement rate of each
+creep / modulated run, its space-time maps (``fig_events_<name>.png``,
+``fig_events_rate.png``) and its correlation with the fitted fluidity f(t)
+(``summary.json`` ``rearrangements``).
 """
 
 from .pipeline import run_study
 from .plan import RunSpec, plan_runs
 from .results import StudyResults
 from .runner import LammpsRunner, Runner
+from .schema import ReplicaSummary, StudySummary, read_study
 from .spec import StudySpec, build_spec, load_study
 
-__all__ = ["LammpsRunner", "RunSpec", "Runner", "StudyResults", "StudySpec", "build_spec", "load_study", "plan_runs",
-           "run_study"]
+__all__ = ["LammpsRunner", "ReplicaSummary", "RunSpec", "Runner", "StudyResults", "StudySpec", "StudySummary",
+           "build_spec", "load_study", "plan_runs", "read_study", "run_study"]

@@ -230,35 +230,6 @@ def _local(todo: list[Job], runner: Runner, workers: int | None, done: Callable)
             done(futs[fut], fut.result())
 
 
-def execute(runs: list[RunSpec], run_dir: Path, runner: Runner, packing, *, workers: int | None = None,
-            scheduler: str | None = None, progress: bool = True) -> dict[str, RunInfo]:
-    """Run what is not already complete.
-
-    Parameters
-    ----------
-    runs : list of RunSpec
-    run_dir : Path
-        Folder of the records (created).
-    runner : Runner
-        Turns each run's scene into a record (picklable).
-    packing
-        What ``runner.prepare`` returned; passed to every run.
-    workers : int, optional
-        Local worker processes (default: the cores, at most one per run).
-    scheduler : str, optional
-        Dask scheduler address; the runs go there instead.
-    progress : bool
-        Progress of the runs on stderr.
-
-    Returns
-    -------
-    dict
-        ``{name: RunInfo}`` in the order of ``runs``.
-    """
-    jobs = [Job(r.name, r, record_path(run_dir, r), packing) for r in runs]
-    return execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress)
-
-
 def execute_jobs(jobs: list[Job], runner: Runner, *, workers: int | None = None, scheduler: str | None = None,
                  progress: bool = True) -> dict[str, RunInfo]:
     """Run the jobs whose record is not already complete, all in one pool (e.g. every replica's runs at once).

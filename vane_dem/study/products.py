@@ -6,7 +6,7 @@
 :mod:`vane_dem.study.figures` and :mod:`vane_dem.study.run_figures` (named
 here, :data:`FIGURES`, with each rearrangement run's space-time maps
 ``fig_events_<name>``), as PNG and optionally SVG / PDF beside it, and
-``csv/<name>.csv`` per complete record.
+``csv/<name>.csv`` per complete record, ``points.csv`` (one row per modulated point).
 Everything goes through :mod:`vane_dem.storage` (atomic).
 """
 
@@ -19,7 +19,7 @@ from ..errors import InputError
 from . import figures, run_figures
 from .report import render_markdown
 from .results import StudyResults
-from .summary import finite_or_none, study_tree, summary_json
+from .summary import point_columns, study_tree, summary_json
 
 def write_csvs(res: StudyResults, out: Path) -> list[Path]:
     """``csv/<name>.csv`` of every complete record, in the rheometer format of ``vane-dem export``."""
@@ -102,26 +102,25 @@ def write_figures(res: StudyResults, out: Path, formats=("png",)) -> list[Path]:
     return paths
 
 
-def write_all(res: StudyResults, out: str | Path, *, extra: dict | None = None, preface: str = "",
-              figure_formats: tuple[str, ...] = ("png",)) -> dict:
-    """Write every product of a study into ``out``; return the summary (as in summary.json).
+def write_all(res: StudyResults, out: str | Path, *, figure_formats: tuple[str, ...] = ("png",)):
+    """Write every product of one packing into ``out``; return its summary tree (as in summary.json).
 
-    ``extra`` keys are added to the summary (the verdict of a one-packing
-    study); ``preface`` is Markdown put after the report's title (its verdict
-    table); ``figure_formats`` are the figures' formats besides PNG, always
-    written (:func:`write_figures`), and ``()`` draws no figure at all (a
-    quick analysis).
+    ``figure_formats`` are the figures' formats besides PNG, always written
+    (:func:`write_figures`); ``()`` draws no figure at all (a quick analysis).
+
+    Returns
+    -------
+    ReplicaSummary
+        The summary written (:class:`vane_dem.study.schema.ReplicaSummary`).
     """
     out = Path(out)
-    summary = finite_or_none({**summary_json(res), **(extra or {})})
+    summary = summary_json(res)
     write_csvs(res, out)
     if figure_formats:
         write_figures(res, out, figure_formats)
     storage.write_tree(out / "study.h5", study_tree(res, summary))
-    storage.write_json(out / "summary.json", summary)
-    report = render_markdown(res)
-    if preface:
-        title, _, rest = report.partition("\n")
-        report = f"{title}\n\n{preface}{rest}"
-    storage.write_text(out / "report.md", report)
+    cols, units = point_columns(res)
+    storage.write_csv(out / "points.csv", {"name": [p.name for p in res.points], **cols}, units)
+    storage.write_json(out / "summary.json", summary.as_json())
+    storage.write_text(out / "report.md", render_markdown(res))
     return summary

@@ -39,6 +39,7 @@ from .products import write_all
 from .replicated_products import write_replicated
 from .results import RunInfo
 from .runner import Runner
+from .schema import StudySummary
 from .spec import StudySpec, resolve
 
 REPLICA_DIR = "replicas"
@@ -72,15 +73,35 @@ def _plan_replica(sc: scene_mod.Scene, spec: StudySpec, ramp: RunSpec,
         return None, [ramp], str(exc)
 
 
+def adopt_one_packing_folder(out: Path, *, progress: bool = True) -> bool:
+    """A study folder in the one-packing layout of vane_dem < 0.2 (records in ``DIR/runs``) moved into ``replicas/r00``.
+
+    That layout had replica 0's products at the top; moving them (no copy,
+    nothing deleted) lets the rerun reuse every complete record, as any
+    rerun does.  True if the folder was moved.
+    """
+    if not (out / "runs").is_dir() or (out / REPLICA_DIR).exists():
+        return False
+    dest = replica_folder(out, 0)
+    dest.mkdir(parents=True)
+    for p in sorted(out.iterdir()):
+        if p.name != REPLICA_DIR:
+            os.replace(p, dest / p.name)
+    if progress:
+        _say(f"{out} had the one-packing layout of vane_dem < 0.2: its files are now in {dest} (records reused)")
+    return True
+
+
 def _say(line: str) -> None:
     sys.stderr.write(f"vane-dem study: {line}\n")
 
 
 def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runner, *, workers: int | None = None,
                    scheduler: str | None = None, progress: bool = True,
-                   figure_formats: tuple[str, ...] = ("png",)) -> dict:
+                   figure_formats: tuple[str, ...] = ("png",)) -> StudySummary:
     """Run (or resume) a study over ``spec.replicas`` packings and write every product; the top-level summary."""
     t0 = time.perf_counter()
+    adopt_one_packing_folder(out, progress=progress)
     seeds = [replica_seed(sc.seed, k) for k in range(spec.replicas)]
     scenes = [scene_mod.with_overrides(sc, {"seed": s}) for s in seeds]
     if not spec.relative:
@@ -146,11 +167,6 @@ def _analyse_all(tasks: dict, *, workers: int | None, progress: bool) -> dict:
     with local_pool(n, fresh=False) as ex:
         futs = {k: ex.submit(analyse_replica, *t) for k, t in tasks.items()}
         return {k: f.result() for k, f in futs.items()}
-
-
-def is_replicated(spec: StudySpec) -> bool:
-    """A study of several packings, or one at relative stresses: the replica pipeline."""
-    return spec.replicas > 1 or spec.relative
 
 
 def check_out(out: Path) -> None:

@@ -1,4 +1,4 @@
-"""The top-level products of a study over replicas: summary.json and report.md from one :class:`Aggregate`.
+"""The top-level products of a study: summary.json, study.h5, points.csv, report.md, from one :class:`Aggregate`.
 
 ``summary.json`` keeps every key of a single-packing summary, at replica
 level (``sigma_Y``, ``G``, ``a``, ``r``, ``sigma_D`` are medians over
@@ -9,7 +9,10 @@ per point, ``n_replicas``, ``fraction_drifting`` (with ``_ci``),
 ``strain_per_cycle`` (with ``_ci``), ``eta_dem_ci``, and the run length:
 ``periods`` (median over replicas, with ``periods_range``) against the
 theory's ``T_obs_periods`` = sigma_D / delta (median over replicas).  Each replica's own
-products are in ``replicas/rNN/``.
+products are in ``replicas/rNN/``.  The summary is a
+:class:`~vane_dem.study.schema.StudySummary`; ``study.h5`` holds it, the
+points over replicas as columns and an external link to each replica's own
+``study.h5``; ``points.csv`` the same columns.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__, provenance, storage
+from . import schema
 from ..measure import replicas as rp
 from ..fluidity import theory
 from .aggregate import Aggregate
@@ -111,8 +115,8 @@ def replicas_for_target(points: list[dict], target: float) -> dict[str, Any]:
                       "log-scatter, over the share of the point's replicas that drift; largest over the points"}
 
 
-def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: float) -> dict:
-    """The top-level summary.json of a study over replicas."""
+def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: float) -> schema.StudySummary:
+    """The top-level summary.json of a study over replicas, built and validated."""
     reps = []
     for o in agg.replicas:
         reps.append({"index": o.index, "seed": o.seed, "folder": f"replicas/r{o.index:02d}",
@@ -120,7 +124,8 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
                      "G_inphase": o.G_inphase, "reason": o.reason})
     points = [point_json(agg, ps) for ps in agg.points]
     summary = {
-        "layout": "vane_dem_study_summary", "layout_version": "1.3", "vane_dem": __version__, "scene": sc.name,
+        "layout": schema.LAYOUT, "layout_version": schema.LAYOUT_VERSION, "kind": "study", "vane_dem": __version__,
+        "scene": sc.name,
         "units_system": "SI", "replicas": len(agg.replicas), "replica_list": reps,
         **{k: interval_json(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
         "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
@@ -142,7 +147,7 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
         "unresolved_points": sum(1 for p in points if p["status"] != "complete"),
         "provenance": provenance.collect(scene=sc),
     }
-    return finite_or_none(summary)
+    return schema.build(finite_or_none(summary))
 
 
 def _cell(x: Any, fmt: str = ".3g") -> str:
@@ -226,11 +231,51 @@ def replicated_report(summary: dict, *, figure: bool = False) -> str:
     return "\n".join(L) + "\n"
 
 
+#: the columns of points.csv and of study.h5's /points (a point over replicas), and their units
+POINT_COLUMNS = {"sigma0_level": "1", "delta_level": "1", "sigma0": "Pa", "delta": "Pa", "freq": "Hz",
+                 "R_sigma": "Pa/s", "n_replicas": "1", "drifting": "1", "arrested": "1", "flowing": "1",
+                 "undecided": "1", "fraction_drifting": "1", "fraction_drifting_lo": "1", "fraction_drifting_hi": "1",
+                 "gamma_dot_inf": "1/s", "strain_per_cycle": "1", "strain_per_cycle_lo": "1",
+                 "strain_per_cycle_hi": "1", "eta_dem": "Pa s", "eta_dem_lo": "Pa s", "eta_dem_hi": "Pa s",
+                 "eta_pred": "Pa s", "ratio": "1", "periods": "1", "T_obs_periods": "1"}
+
+
+def point_columns(summary: schema.StudySummary) -> dict[str, np.ndarray]:
+    """The points over replicas as columns of :data:`POINT_COLUMNS` (NaN where summary.json says null)."""
+    def num(x) -> float:
+        return np.nan if x is None else float(x)
+
+    rows = []
+    for p in summary.points:
+        st = p.states
+        rows.append([p.sigma0_level, p.delta_level, p.sigma0, p.delta, p.freq, p.R_sigma, p.n_replicas, st.drifting,
+                     st.arrested, st.flowing, st.undecided, p.fraction_drifting, *p.fraction_drifting_ci,
+                     p.gamma_dot_inf, p.strain_per_cycle, *p.strain_per_cycle_ci, p.eta_dem, *p.eta_dem_ci,
+                     p.eta_pred, p.ratio, p.periods, p.T_obs_periods])
+    return {k: np.array([num(r[i]) for r in rows], dtype=float) for i, k in enumerate(POINT_COLUMNS)}
+
+
+def study_file_tree(sc, agg: Aggregate, summary: schema.StudySummary) -> dict[str, Any]:
+    """The tree of the study's own study.h5: spec, summary, the points, and each replica's study.h5 linked."""
+    cols = point_columns(summary)
+    points: dict[str, Any] = {k: (v, POINT_COLUMNS[k]) for k, v in cols.items()}
+    points["@attrs"] = {"names": [p.name for p in summary.points]}
+    replicas = {f"r{e.index:02d}": storage.ExternalLink(f"{e.folder}/study.h5", "/")
+                for e in summary.replica_list if e.reason is None}
+    return {"spec": {"@attrs": {"scene": sc.to_dict(), "study": agg.spec.as_dict()}},
+            "summary": {"@attrs": {"json": storage.to_json(summary.as_json(), indent=None)}},
+            "points": points, "replicas": replicas}
+
+
 def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *, wall_s: float,
-                     figure_formats: tuple[str, ...] = ("png",)) -> dict:
-    """Write the top-level summary.json, report.md and (unless ``figure_formats`` is empty) ``fig_replicas``."""
+                     figure_formats: tuple[str, ...] = ("png",)) -> schema.StudySummary:
+    """Write the study's summary.json, study.h5, points.csv, report.md and (with figures) ``fig_replicas``."""
     summary = replicated_summary(sc, agg, info, wall_s)
-    storage.write_json(out / "summary.json", summary)
+    data = summary.as_json()
+    storage.write_tree(out / "study.h5", study_file_tree(sc, agg, summary))
+    storage.write_csv(out / "points.csv", {"name": [p.name for p in summary.points], **point_columns(summary)},
+                      POINT_COLUMNS)
+    storage.write_json(out / "summary.json", data)
     figure = False
     if figure_formats:
         from .products import save_figure
@@ -240,5 +285,5 @@ def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *,
         if fig is not None:
             save_figure(fig, out, "fig_replicas", 120, figure_formats)
             figure = True
-    storage.write_text(out / "report.md", replicated_report(summary, figure=figure))
+    storage.write_text(out / "report.md", replicated_report(data, figure=figure))
     return summary

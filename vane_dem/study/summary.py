@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__, storage
+from . import schema
 from .plan import tag
 from .results import (
     ratio_or_none,
@@ -200,11 +201,11 @@ def rearrangement_json(e: Rearrangement) -> dict:
     return out
 
 
-def summary_json(res: StudyResults) -> dict:
-    """The plain-data summary of a study (summary.json)."""
+def summary_json(res: StudyResults) -> schema.ReplicaSummary:
+    """One packing's summary (its summary.json), built from its results and validated."""
     fs = res.fit
     summary = {
-        "layout": "vane_dem_study_summary", "layout_version": "1.0", "vane_dem": __version__,
+        "layout": schema.LAYOUT, "layout_version": schema.LAYOUT_VERSION, "kind": "replica", "vane_dem": __version__,
         "scene": res.scene.name, "units_system": "SI",
         "sigma_Y": value_json(res.threshold.sigma_Y), "sigma_D": value_json(fs.sigma_D), "G": value_json(fs.G),
         "a": value_json(fs.a), "r": value_json(fs.r),
@@ -224,7 +225,7 @@ def summary_json(res: StudyResults) -> dict:
         "rearrangements": [rearrangement_json(e) for e in res.rearrangements],
         "unresolved_points": sum(1 for p in res.points if p.complete and not p.drift.resolved),
     }
-    return finite_or_none(summary)
+    return schema.build(finite_or_none(summary))
 
 
 #: the columns of /analysis/points and their units
@@ -243,9 +244,8 @@ def _point_row(p: ModulatedPoint, q: PointPrediction) -> dict[str, float | None]
 
 def _points_node(res: StudyResults) -> dict:
     """/analysis/points: one entry per modulated point, NaN where undetermined."""
-    rows = [_point_row(p, q) for p, q in res.compared()]
-    node: dict[str, Any] = {k: (np.array([np.nan if r[k] is None else r[k] for r in rows], dtype=float), u)
-                            for k, u in POINT_COLUMNS.items()}
+    cols, units = point_columns(res)
+    node: dict[str, Any] = {k: (v, units[k]) for k, v in cols.items()}
     node["@attrs"] = {"names": [p.name for p in res.points],
                       "null_reason": {q.name: q.ratio_reason for q in res.predictions if q.ratio is None}}
     return node
@@ -262,11 +262,18 @@ def _fit_node(fs: FitSummary) -> dict:
     return node
 
 
-def study_tree(res: StudyResults, summary: dict | None = None) -> dict:
-    """The tree of study.h5: spec, summary, every run's record, the points and the fit."""
+def point_columns(res: StudyResults) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """One packing's points as columns (NaN where undetermined) and their units: /analysis/points and points.csv."""
+    rows = [_point_row(p, q) for p, q in res.compared()]
+    cols = {k: np.array([np.nan if r[k] is None else r[k] for r in rows], dtype=float) for k in POINT_COLUMNS}
+    return cols, dict(POINT_COLUMNS)
+
+
+def study_tree(res: StudyResults, summary: schema.ReplicaSummary | None = None) -> dict:
+    """The tree of one packing's study.h5: spec, summary, every run's record, the points and the fit."""
+    summary = summary if summary is not None else summary_json(res)
     tree: dict[str, Any] = {"spec": {"@attrs": {"scene": res.scene.to_dict(), "study": res.spec.as_dict()}},
-                            "summary": {"@attrs": {"json": storage.to_json(
-                                summary if summary is not None else summary_json(res), indent=None)}}}
+                            "summary": {"@attrs": {"json": storage.to_json(summary.as_json(), indent=None)}}}
     runs: dict[str, Any] = {}
     for r in res.runs:
         rec = res.records.get(r.name)

@@ -1,0 +1,126 @@
+"""The study's result tree: one set of classes writes, reads back and describes (JSON Schema) every summary.json.
+
+No LAMMPS: the kept studies of ``analysis/`` (layouts 1.0 to 1.3, both kinds)
+and hand-made summaries are read through :mod:`vane_dem.study.schema`.
+"""
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+import vane_dem
+from vane_dem.study import schema
+
+ROOT = Path(__file__).resolve().parents[1]
+KEPT = sorted((ROOT / "analysis").rglob("summary.json"))
+
+
+def _differences(a, b, path="$"):
+    """Where two JSON trees differ: a key in one only, or a value (with its JSON type) not equal."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b)) for d in (
+            [f"{path}.{k}: in one only"] if k not in a or k not in b else _differences(a[k], b[k], f"{path}.{k}"))]
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path}: lengths {len(a)} and {len(b)}"]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in _differences(x, y, f"{path}[{i}]")]
+    return [] if a == b and isinstance(a, bool) == isinstance(b, bool) else [f"{path}: {a!r} != {b!r}"]
+
+
+def test_the_shipped_schema_is_the_one_the_classes_give():
+    shipped = json.loads(schema.SCHEMA_FILE.read_text())
+    assert shipped == json.loads(json.dumps(schema.json_schema())), \
+        "regenerate it: python -c 'from vane_dem.study import schema; schema.write_schema()'"
+    jsonschema.Draft202012Validator.check_schema(shipped)
+
+
+def test_there_are_kept_studies_of_both_kinds_and_of_every_older_layout():
+    raws = [json.loads(p.read_text()) for p in KEPT]
+    kinds = {("study" if "replica_list" in r else "replica", r["layout_version"]) for r in raws}
+    assert {("replica", "1.0"), ("study", "1.1"), ("study", "1.2"), ("study", "1.3")} <= kinds
+
+
+@pytest.mark.parametrize("path", KEPT, ids=[str(p.relative_to(ROOT / "analysis")) for p in KEPT])
+def test_every_kept_summary_validates_and_reads_back_to_the_same_data(path):
+    raw = json.loads(path.read_text())
+    jsonschema.validate(raw, json.loads(schema.SCHEMA_FILE.read_text()))
+    s = vane_dem.read_study(path.parent)
+    assert s.path == path.parent
+    assert s.kind == ("study" if "replica_list" in raw else "replica")
+    assert _differences(raw, s.as_json()) == []  # every key, every number, to the last digit
+
+
+def test_a_study_reads_its_replicas_typed():
+    top = ROOT / "analysis" / "letter_rescale"
+    s = vane_dem.read_study(top)
+    assert isinstance(s, vane_dem.StudySummary) and s.replicas == len(s.replica_list) == 8
+    assert isinstance(s.sigma_Y, vane_dem.Interval) and s.sigma_Y.units == "Pa"
+    assert s.sigma_Y.ci[0] <= s.sigma_Y.value <= s.sigma_Y.ci[1]
+    assert set(s.verdict) == {"linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse",
+                              "eta_ratio", "no_threshold"}
+    assert all(isinstance(c, vane_dem.VerdictClaim) for c in s.verdict.values())
+    p = s.points[0]
+    assert isinstance(p, vane_dem.StudyPoint) and p.n_replicas == 8 and s.point(p.name) is p
+    assert sum(p.states.model_dump().values()) == p.n_replicas == len(p.runs)
+    r = s.replica(3)
+    assert isinstance(r, vane_dem.ReplicaSummary) and r.path == top / "replicas" / "r03"
+    assert r.sigma_Y.value == s.replica_list[3].sigma_Y and isinstance(r.sigma_Y, vane_dem.Quantity)
+    assert all(isinstance(q, vane_dem.ReplicaPoint) for q in r.points)
+    assert r.record_path("ramp") == top / "replicas" / "r03" / "runs" / "ramp.h5"
+    with pytest.raises(KeyError, match="no replica 8"):
+        s.replica(8)
+    with pytest.raises(KeyError, match="no point 'nope'"):
+        s.point("nope")
+
+
+def test_the_tree_is_frozen_and_refuses_what_it_does_not_know():
+    raw = json.loads((ROOT / "analysis" / "letter_rescale" / "summary.json").read_text())
+    s = schema.build(raw)
+    with pytest.raises(Exception, match="frozen"):
+        s.scene = "other"
+    with pytest.raises(Exception, match="points.0.bogus"):
+        schema.build({**raw, "points": [{**raw["points"][0], "bogus": 1}]})
+    with pytest.raises(Exception, match="replicas"):
+        schema.build({k: v for k, v in raw.items() if k != "replicas"})
+
+
+def test_quantity_says_what_it_is():
+    q = vane_dem.Quantity(value=9.9, stderr=0.03, units="1")
+    assert q.known and str(q) == "9.9 +- 0.03"
+    assert str(vane_dem.Quantity(value=12.5, stderr=0.14, units="Pa")) == "12.5 +- 0.14 Pa"
+    u = vane_dem.Quantity(value=None, units="1", reason="no fit")
+    assert not u.known and str(u) == "undetermined (no fit)"
+    assert u.as_json() == {"value": None, "units": "1", "reason": "no fit"}  # unset keys stay out of the file
+
+
+def _write(folder: Path, data) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "summary.json").write_text(data if isinstance(data, str) else json.dumps(data))
+    return folder
+
+
+@pytest.mark.parametrize("case", ["missing", "empty", "not json", "other layout", "layout 3", "a file",
+                                  "wrong shape"])
+def test_read_study_refuses_what_is_not_a_study_in_one_line(case, tmp_path):
+    raw = json.loads((ROOT / "analysis" / "letter_rescale" / "summary.json").read_text())
+    target = tmp_path / "d"
+    if case == "empty":
+        target.mkdir()
+    elif case == "not json":
+        _write(target, "{nope")
+    elif case == "other layout":
+        _write(target, {**raw, "layout": "something"})
+    elif case == "layout 3":
+        _write(target, {**raw, "layout_version": "3.0"})
+    elif case == "a file":
+        target.write_text("x")
+    elif case == "wrong shape":
+        _write(target, {**raw, "replicas": "eight"})
+    with pytest.raises(vane_dem.InputError) as err:
+        vane_dem.read_study(target)
+    msg = str(err.value)
+    assert msg.startswith("DIR = ") and str(target) in msg and "\n" not in msg
+    if case == "wrong shape":
+        assert "first at replicas" in msg

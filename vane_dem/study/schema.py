@@ -1,0 +1,653 @@
+"""The study's result tree: one set of frozen, typed classes that ``summary.json`` serialises.
+
+Every ``summary.json`` the code writes -- the study's own at the top of its
+folder (:class:`StudySummary`, ``kind = "study"``) and each replica's in
+``replicas/rNN/`` (:class:`ReplicaSummary`, ``kind = "replica"``) -- is one of
+these trees, validated when it is built and written by
+:meth:`ResultNode.as_json`; :func:`read_study` validates a file back into
+the same classes, and :func:`json_schema` is their JSON Schema (shipped as
+``summary.schema.json`` beside this module).  There is no second, mirrored
+reader.
+
+Conventions, the same in every node:
+
+* SI units, named next to the numbers (``units`` fields);
+* JSON never holds NaN: an undetermined number is ``null``, and where the
+  study knows why, a ``reason`` (or ``<key>_reason``) sits next to it;
+* a key that a writer leaves out is absent from the file, not ``null``
+  (the field is unset, and :meth:`ResultNode.as_json` keeps it out), so an
+  optional key's presence means what it meant in layout 1.x.
+
+Why pydantic: it builds, validates, serialises and describes (JSON Schema)
+one dataclass-like tree, so the writer, the reader and the published schema
+cannot drift apart; hand-written ``to_dict``/``from_dict`` pairs did.
+
+Layouts: ``vane_dem_study_summary`` 2.0 for both kinds.  Files of layout 1.x
+(1.0 for a replica or a one-packing study, 1.1-1.3 for a study over
+replicas) hold a subset of these keys and read into the same classes; their
+kind is told by the key ``replica_list``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Discriminator, PrivateAttr, Tag, TypeAdapter, ValidationError
+
+from ..errors import InputError
+
+LAYOUT = "vane_dem_study_summary"
+#: the layout version every summary.json written now carries
+LAYOUT_VERSION = "2.0"
+#: the major versions :func:`read_study` reads (2 now, 1 for the kept studies of earlier versions)
+READABLE_MAJORS = ("1", "2")
+
+Num = float | None
+Pair = tuple[Num, Num]
+
+
+class ResultNode(BaseModel):
+    """A node of the result tree: frozen, no key outside its fields."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    def as_json(self) -> dict[str, Any]:
+        """The node as JSON data (what summary.json holds): unset keys left out, tuples as lists."""
+        return self.model_dump(mode="json", exclude_unset=True)
+
+
+# --------------------------------------------------------------------------
+# shared leaves
+
+
+class Quantity(ResultNode):
+    """A number of one packing with its standard error and units, or why it is undetermined.
+
+    ``value`` and ``stderr`` are in ``units`` (SI; ``"1"`` dimensionless).
+    """
+
+    value: Num
+    stderr: Num = None
+    units: str = ""
+    reason: str | None = None
+    method: str | None = None
+
+    @property
+    def known(self) -> bool:
+        """True when the value was determined."""
+        return self.value is not None
+
+    def __str__(self) -> str:
+        if self.value is None:
+            return f"undetermined ({self.reason})" if self.reason else "undetermined"
+        err = "" if self.stderr is None else f" +- {self.stderr:.3g}"
+        units = "" if self.units in ("", "1") else f" {self.units}"
+        return f"{self.value:.6g}{err}{units}"
+
+
+class Interval(ResultNode):
+    """A value over independent packings: the estimate and its ``level`` interval from their scatter.
+
+    ``value`` and ``ci`` in ``units``; ``reason`` where it is undetermined.
+    """
+
+    value: Num
+    ci: Pair
+    level: Num
+    n_replicas: int
+    units: str
+    method: str | None = None
+    reason: str | None = None
+
+
+class RunsInterval(ResultNode):
+    """A value of one packing over its runs (the in-phase and lock-in moduli, Pa): estimate and interval."""
+
+    value: Num
+    ci: Pair
+    level: Num
+    n_runs: int
+    units: str
+    method: str | None = None
+
+
+class RunOutcome(ResultNode):
+    """What happened to one run: reused from an earlier invocation, ok, its wall time (s), its error."""
+
+    reused: bool
+    ok: bool
+    wall_s: Num
+    error: str | None
+
+
+class Timing(ResultNode):
+    """Wall times of the study's invocation (s)."""
+
+    runs_wall_s: Num
+
+
+class VerdictClaim(ResultNode):
+    """One claim of the letter tested over replicas: estimate, interval, what the letter expects, the status.
+
+    ``status`` is ``agrees``, ``disagrees`` or ``unresolved``; ``why`` says how
+    it was decided.
+    """
+
+    estimate: Num
+    ci: Pair
+    expected: Num
+    status: str
+    n_runs: int
+    why: str
+
+
+# --------------------------------------------------------------------------
+# one packing (a replica)
+
+
+class CreepRate(ResultNode):
+    """The unmodulated hold's own strain rate at a point's time (1/s) and its interval."""
+
+    gamma_dot: Num
+    ci: list[Num]
+
+
+class ReplicaPoint(ResultNode):
+    """One modulated run of one packing: what the DEM measured and what the fitted model predicts.
+
+    Stresses in Pa, frequencies in Hz, rates in 1/s, viscosities in Pa s (as
+    ``units`` says).  Keys that a run's state does not give are absent:
+    ``eta_dem_stderr``/``eta_dem_ci`` for a resolved drift,
+    ``eta_dem_lower_bound``/``eta_dem_reason`` otherwise, ``reason`` for an
+    incomplete run.
+    """
+
+    name: str
+    sigma0: Num
+    delta: Num
+    freq: Num
+    waveform: str
+    R_sigma: Num
+    status: str
+    sigma_dot_rms: Num = None
+    delta_recorded: Num = None
+    gamma_dot_inf: Num = None
+    gamma_dot_inf_stderr: Num = None
+    gamma_dot_inf_ci: list[Num] | None = None
+    resolved: bool | None = None
+    linear: bool | None = None
+    resolution: Num = None
+    eta_dem: Num = None
+    eta_dem_stderr: Num = None
+    eta_dem_ci: list[Num] | None = None
+    eta_dem_lower_bound: Num = None
+    eta_dem_reason: str | None = None
+    eta_pred: Num = None
+    eta_pred_stderr: Num = None
+    eta_pred_reason: str | None = None
+    gamma_dot_inf_pred: Num = None
+    regime_pred: str | None = None
+    ratio: Num = None
+    ratio_stderr: Num = None
+    ratio_reason: str | None = None
+    eta_star: Num = None
+    eta_pred_free: Num = None
+    ratio_free: Num = None
+    creep_baseline: CreepRate | None = None
+    note: str | None = None
+    reason: str | None = None
+    #: the drift estimate's own record (:meth:`vane_dem.measure.creep.DriftEstimate.as_dict`)
+    drift: dict[str, Any] | None = None
+    units: dict[str, str] = {}
+
+    @property
+    def complete(self) -> bool:
+        """True when the run's record was complete and its drift measured."""
+        return self.status == "complete"
+
+
+class CreepHold(ResultNode):
+    """One unmodulated hold: its logarithmic creep (``log_creep``) and strains at its end and at modulation start."""
+
+    name: str
+    sigma0: Num
+    #: :meth:`vane_dem.measure.creep.LogCreep.as_dict`
+    log_creep: dict[str, Any]
+    gamma_end: Num
+    gamma_at_modulation_start: Num
+
+
+class Fig3Line(ResultNode):
+    """gamma_dot_inf against R_sigma at one sigma0 (Pa): slope (1/Pa), intercept (1/s), their errors."""
+
+    sigma0: Num
+    slope: Num
+    slope_stderr: Num
+    intercept: Num
+    intercept_stderr: Num
+    units: dict[str, str]
+
+
+class FreeFit(ResultNode):
+    """The free fit of the fluidity model to the packing's records: how it ended and its diagnostics."""
+
+    method: str | None = None
+    success: bool | None = None
+    converged: bool | None = None
+    message: str | None = None
+    nfev: int | None = None
+    njev: int | None = None
+    wall_s: Num = None
+    n_starts: int | None = None
+    nfev_all_starts: int | None = None
+    wall_s_all_starts: Num = None
+    analysis_fit_wall_s: Num = None
+    n_samples: int | None = None
+    dof: int | None = None
+    chi2_red: Num = None
+    stderr_inflation: Num = None
+    residual_lag1_correlation: Num = None
+    f0: dict[str, Any] | None = None
+    f0_groups: dict[str, Any] | None = None
+    rms_residual: dict[str, Any] | None = None
+    noise_scale: dict[str, Any] | None = None
+    start: dict[str, Any] | None = None
+    cov_log: list[list[Num]] | None = None
+    corr_ln_G_a_r: list[list[Num]] | None = None
+    corr_ln_G_a_sigmaD: list[list[Num]] | None = None
+    cond_corr: dict[str, Any] | None = None
+    local_minima: list[dict[str, Any]] | None = None
+    uncertainty: Any = None
+
+
+class SigmaDProfile(ResultNode):
+    """The fit's cost against sigma_D (Pa) with G fixed, and the interval it gives."""
+
+    G: Num
+    sigma_D: list[Num]
+    cost: list[Num]
+    delta_cost: Num
+    ci: list[Num]
+    level: Num
+    units: dict[str, str]
+    method: str
+
+
+class FixedFit(ResultNode):
+    """The fit with G held at the lock-in modulus (eta_pred comes from it)."""
+
+    G: Quantity
+    a: Quantity
+    r: Quantity
+    sigma_D: Quantity
+    fixed: list[str]
+    chi2_red: Num
+    cost: Num
+    dof: int | None
+    success: bool
+    n_starts: int | None
+    uncertainty: Any = None
+    start: dict[str, Any] | None = None
+    local_minima: list[dict[str, Any]] | None = None
+    analysis_fit_wall_s: Num = None
+    note: str | None = None
+    sigma_D_profile: SigmaDProfile | None = None
+
+
+class FitComparison(ResultNode):
+    """How the free fit differs from the fit with G fixed (ratios, dimensionless)."""
+
+    G_free_over_G_lockin: Num
+    sigma_D_free_over_fixed: Num
+    a_free_over_fixed: Num
+    chi2_red_free: Num
+    chi2_red_fixed: Num
+    eta_pred_free_over_fixed_median: Num
+    eta_pred_from: str
+
+
+class RearrangementRun(ResultNode):
+    """One run's rearrangement events (D2min): the analysis, the rate (1/(m^3 s)), the fluidity beside it."""
+
+    name: str
+    role: str
+    sigma0: Num
+    delta: Num
+    freq: Num
+    dump: str | None
+    units: dict[str, str]
+    status: str
+    threshold: Any = None
+    reason: str | None = None
+    analysis: dict[str, Any] | None = None
+    times: list[Num] | None = None
+    rate: list[Num] | None = None
+    fluidity: dict[str, Any] | None = None
+    correlation: dict[str, Any] | None = None
+    correlation_reason: str | None = None
+    maps_figure: str | None = None
+
+
+class _Summary(ResultNode):
+    """What both kinds of summary.json share, and the reading helpers."""
+
+    _folder: Path | None = PrivateAttr(default=None)
+
+    @property
+    def path(self) -> Path | None:
+        """The study folder this summary was read from (None for one built in memory)."""
+        return self._folder
+
+    @property
+    def failed_runs(self) -> list[str]:
+        """Names of the runs that did not finish."""
+        return [k for k, v in self.runs.items() if not v.ok]
+
+    def point(self, name: str):
+        """The point called ``name``."""
+        for p in self.points:
+            if p.name == name:
+                return p
+        raise KeyError(f"no point {name!r}; the points are {', '.join(p.name for p in self.points)}")
+
+
+class ReplicaSummary(_Summary):
+    """summary.json of one packing (``replicas/rNN/``; in layout 1.0 also a one-packing study's own).
+
+    The fitted and measured constants (Pa for stresses and moduli; a, r
+    dimensionless), one :class:`ReplicaPoint` per modulated run, the holds,
+    the fits, every run's outcome.  ``replicas``, ``verdict`` and
+    ``provenance`` are only in layout-1.0 one-packing studies.
+    """
+
+    layout: Literal["vane_dem_study_summary"]
+    layout_version: str
+    kind: Literal["replica"] = "replica"
+    vane_dem: str
+    scene: str
+    units_system: Literal["SI"] = "SI"
+    sigma_Y: Quantity
+    sigma_D: Quantity
+    G: Quantity
+    a: Quantity
+    r: Quantity
+    points: list[ReplicaPoint]
+    creep: list[CreepHold] = []
+    fig3_lines: dict[str, Fig3Line] = {}
+    fit: FreeFit | None = None
+    fit_error: str | None = None
+    G_inphase: RunsInterval | None = None
+    G_lockin: RunsInterval | None = None
+    fit_fixed_G: FixedFit | None = None
+    fit_fixed_G_reason: str | None = None
+    fit_comparison: FitComparison | None = None
+    #: the study's ``[study]`` table as run (:meth:`vane_dem.study.spec.StudySpec.as_dict`, validated there)
+    study: dict[str, Any] = {}
+    runs: dict[str, RunOutcome] = {}
+    timing: Timing | None = None
+    rearrangements: list[RearrangementRun] = []
+    unresolved_points: int | None = None
+    replicas: int | None = None
+    verdict: dict[str, VerdictClaim] | None = None
+    #: where the result comes from (:func:`vane_dem.provenance.collect`)
+    provenance: dict[str, Any] | None = None
+
+    @property
+    def fit_converged(self) -> bool | None:
+        """Whether the free fit converged (None without a fit)."""
+        return None if self.fit is None else self.fit.converged
+
+    def record_path(self, name: str) -> Path:
+        """Where run ``name``'s record is (``runs/<name>.h5`` of this packing's folder)."""
+        if self.path is None:
+            raise ValueError("a summary built in memory has no folder")
+        return self.path / "runs" / f"{name}.h5"
+
+
+# --------------------------------------------------------------------------
+# over replicas (the study)
+
+
+class ReplicaEntry(ResultNode):
+    """One replica of a study: its index, seed, folder, sigma_Y and G' (Pa), or why it has no results."""
+
+    index: int
+    seed: int
+    folder: str
+    sigma_Y: Num
+    G_inphase: Num
+    reason: str | None
+
+
+class PointStates(ResultNode):
+    """How many replicas' runs at a point are in each state."""
+
+    arrested: int
+    drifting: int
+    flowing: int
+    undecided: int
+
+
+class PointRun(ResultNode):
+    """One replica's run at a point: its state, why, its drift rate and excess over the hold (1/s)."""
+
+    replica: int
+    state: str
+    why: str
+    gamma_dot_inf: Num
+    #: (estimate, lo, hi) of the drift beyond the hold's, 1/s
+    excess: list[Num]
+
+
+class StudyPoint(ResultNode):
+    """One point of a study over replicas: the per-replica state counts and the drift's statistics.
+
+    Drift statistics are over the drifting replicas only; ``fraction_drifting``
+    over the decided ones (Wilson interval).  Units as ``units`` says.
+    """
+
+    name: str
+    sigma0_level: Num
+    sigma0: Num
+    delta_level: Num
+    delta: Num
+    freq: Num
+    R_sigma: Num
+    status: str
+    n_replicas: int
+    states: PointStates
+    fraction_drifting: Num
+    fraction_drifting_ci: Pair
+    gamma_dot_inf: Num
+    strain_per_cycle: Num
+    strain_per_cycle_ci: Pair
+    strain_per_cycle_gmean: Num = None
+    strain_per_cycle_gmean_ci: Pair | None = None
+    drifting_replicas_needed: int | None = None
+    eta_dem: Num
+    eta_dem_ci: Pair
+    eta_dem_gmean: Num = None
+    eta_pred: Num
+    ratio: Num
+    periods: Num = None
+    periods_range: Pair | None = None
+    T_obs_periods: Num = None
+    runs: list[PointRun] = []
+    units: dict[str, str]
+    reason: str | None = None
+
+    @property
+    def complete(self) -> bool:
+        """True when at least one replica drifts here."""
+        return self.status == "complete"
+
+
+class ReplicasForTarget(ResultNode):
+    """How many replicas every drifting point's +-``target`` strain per cycle would take (a plan, not a measurement)."""
+
+    target: float
+    replicas: int | None
+    point: str | None
+    per_point: dict[str, int]
+    method: str
+
+
+class FixedFitOverReplicas(ResultNode):
+    """The fits with G fixed, over replicas: a and sigma_D (Pa)."""
+
+    a: Interval
+    sigma_D: Interval
+    method: str
+
+
+class FitComparisonOverReplicas(ResultNode):
+    """The free fit against the fixed-G fit, over replicas (ratios)."""
+
+    G_free_over_G_lockin: Interval
+    sigma_D_free_over_fixed: Interval
+    eta_pred_from: str
+
+
+class StudySummary(_Summary):
+    """summary.json at the top of a study folder: the replica-level results and the verdict.
+
+    ``sigma_Y``, ``sigma_D``, ``G``, ``a``, ``r`` and ``G_inphase`` are medians
+    over replicas with intervals from their scatter (Pa, except a and r);
+    ``verdict`` has one :class:`VerdictClaim` per claim of the letter; each
+    replica's own summary is :meth:`replica`.  ``creep``, ``fig3_lines``,
+    ``fit`` and ``rearrangements`` stay empty here (each replica has its own).
+    """
+
+    layout: Literal["vane_dem_study_summary"]
+    layout_version: str
+    kind: Literal["study"] = "study"
+    vane_dem: str
+    scene: str
+    units_system: Literal["SI"] = "SI"
+    replicas: int
+    replica_list: list[ReplicaEntry]
+    sigma_Y: Interval
+    sigma_D: Interval
+    G: Interval
+    a: Interval
+    r: Interval
+    G_inphase: Interval
+    fit_fixed_G: FixedFitOverReplicas
+    fit_comparison: FitComparisonOverReplicas
+    verdict: dict[str, VerdictClaim]
+    points: list[StudyPoint]
+    replicas_for_target: ReplicasForTarget | None = None
+    creep: list[Any] = []
+    fig3_lines: dict[str, Any] = {}
+    fit: None = None
+    fit_error: str | None = None
+    #: the study's ``[study]`` table as run (:meth:`vane_dem.study.spec.StudySpec.as_dict`, validated there)
+    study: dict[str, Any]
+    runs: dict[str, RunOutcome]
+    timing: Timing
+    rearrangements: list[Any] = []
+    unresolved_points: int
+    #: where the result comes from (:func:`vane_dem.provenance.collect`)
+    provenance: dict[str, Any] | None = None
+
+    def replica(self, k: int) -> ReplicaSummary:
+        """Replica ``k``'s own summary, read from its folder."""
+        entries = {e.index: e for e in self.replica_list}
+        if k not in entries:
+            raise KeyError(f"no replica {k}; the replicas are {sorted(entries)}")
+        if entries[k].reason is not None:
+            raise KeyError(f"replica {k} has no results: {entries[k].reason}")
+        if self.path is None:
+            raise ValueError("a summary built in memory has no folder")
+        summary = read_study(self.path / entries[k].folder)
+        if not isinstance(summary, ReplicaSummary):
+            raise InputError("DIR", str(self.path / entries[k].folder), "holds a study's summary, not a replica's")
+        return summary
+
+
+def _kind(obj: Any) -> str:
+    # a 1.x file has no ``kind``: a study over replicas is the one with a replica list
+    if isinstance(obj, dict):
+        return obj.get("kind") or ("study" if "replica_list" in obj else "replica")
+    return getattr(obj, "kind", "replica")
+
+
+#: either kind of summary.json, told apart by ``kind`` (or, in layout 1.x, by ``replica_list``)
+Summary = Annotated[Union[Annotated[StudySummary, Tag("study")], Annotated[ReplicaSummary, Tag("replica")]],
+                    Discriminator(_kind)]
+_ADAPTER: TypeAdapter = TypeAdapter(Summary)
+
+
+def build(data: dict[str, Any]) -> StudySummary | ReplicaSummary:
+    """A summary tree from the JSON data a writer assembled, validated (a writer's mistake raises here)."""
+    return _ADAPTER.validate_python(data)
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema of summary.json (both kinds), generated from these classes."""
+    schema = _ADAPTER.json_schema(mode="validation")
+    schema.update({"$schema": "https://json-schema.org/draft/2020-12/schema", "title": f"{LAYOUT} {LAYOUT_VERSION}",
+                   "description": "summary.json of a vane_dem study folder (kind 'study') or of one of its "
+                                  "replicas (kind 'replica'); SI units, named next to the numbers."})
+    return schema
+
+
+#: where the shipped schema lives (tests check it equals :func:`json_schema`)
+SCHEMA_FILE = Path(__file__).with_name("summary.schema.json")
+
+
+def read_study(study_dir: str | os.PathLike) -> StudySummary | ReplicaSummary:
+    """The ``summary.json`` of a study folder (or of one replica's folder), typed.
+
+    Parameters
+    ----------
+    study_dir : path-like
+        A folder written by ``vane-dem study`` (or one of its ``replicas/rNN``).
+
+    Returns
+    -------
+    StudySummary or ReplicaSummary
+        By the file's ``kind``; its :attr:`~_Summary.path` is ``study_dir``.
+
+    Raises
+    ------
+    InputError
+        If the folder has no readable summary.json, or one of another
+        layout, version or shape (one line naming the folder and what is wrong).
+    """
+    folder = Path(study_dir)
+    file = folder / "summary.json"
+    if not folder.is_dir():
+        raise InputError("DIR", str(folder), "is not a study folder (no such directory)")
+    try:
+        raw = json.loads(file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("DIR", str(folder), "has no summary.json (not a finished study)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError("DIR", str(folder), f"summary.json cannot be read ({exc})") from None
+    if not isinstance(raw, dict) or raw.get("layout") != LAYOUT:
+        raise InputError("DIR", str(folder), f"summary.json is not a vane_dem study summary (layout {LAYOUT!r})")
+    version = str(raw.get("layout_version", ""))
+    if version.split(".")[0] not in READABLE_MAJORS:
+        raise InputError("DIR", str(folder), f"summary.json has layout version {version!r}; this vane_dem reads "
+                                             f"{' and '.join(m + '.x' for m in READABLE_MAJORS)}")
+    try:
+        summary = build(raw)
+    except ValidationError as exc:
+        first, n = exc.errors()[0], exc.error_count()
+        where = ".".join(str(x) for x in first["loc"][1:])  # [0] is the kind, the union's tag
+        raise InputError("DIR", str(folder), f"summary.json does not match layout {version} of a {_kind(raw)} "
+                                             f"({n} problem{'s' if n > 1 else ''}; first at {where}: "
+                                             f"{first['msg']})") from None
+    summary._folder = folder
+    return summary
+
+
+def write_schema(path: str | os.PathLike = SCHEMA_FILE) -> Path:
+    """Write :func:`json_schema` to ``path`` (by default the file shipped in the package, which a test keeps equal)."""
+    from .. import storage
+
+    return storage.write_json(path, json_schema())
