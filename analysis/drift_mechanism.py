@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import math
 import re
 import sys
@@ -53,7 +52,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from vane_dem import storage
+from vane_dem import read_study, storage
 from vane_dem.measure import rearrangements as rea
 from vane_dem.measure import replicas as rp
 from vane_dem.study.summary import finite_or_none
@@ -68,14 +67,14 @@ def _level(delta: float, sigma0: float, levels: list[float]) -> float:
 
 def runs_of(study_dir: Path) -> dict[int, dict[str, Any]]:
     """Each replica's hold record and modulated records, by (delta/sigma0, f in Hz), with the study's verdict per run."""
-    summary = json.loads((study_dir / "summary.json").read_text())
-    levels = sorted({p["delta_level"] for p in summary["points"]})
-    state = {(r["replica"], p["delta_level"], p["freq"]): r for p in summary["points"] for r in p["runs"]}
+    summary = read_study(study_dir)
+    levels = sorted({p.delta_level for p in summary.points})
+    state = {(r.replica, p.delta_level, p.freq): r for p in summary.points for r in p.runs}
     out: dict[int, dict[str, Any]] = {}
-    for rep in summary["replica_list"]:
-        i, runs = rep["index"], {}
+    for rep in summary.replica_list:
+        i, runs = rep.index, {}
         hold = None
-        for f in sorted((study_dir / rep["folder"] / "runs").glob("*.h5")):
+        for f in sorted((study_dir / rep.folder / "runs").glob("*.h5")):
             m = _NAME.match(f.stem)
             if not m:
                 continue
@@ -83,8 +82,10 @@ def runs_of(study_dir: Path) -> dict[int, dict[str, Any]]:
                 hold = f
                 continue
             key = (_level(float(m[3]), float(m[2]), levels), float(m[4]))
-            runs[key] = {"path": f, **{k: state.get((i,) + key, {}).get(k) for k in ("state", "excess")}}
-        out[i] = {"hold": hold, "runs": runs, "sigma_Y": rep["sigma_Y"]}
+            run = state.get((i,) + key)
+            runs[key] = {"path": f, "state": None if run is None else run.state,
+                         "excess": None if run is None else run.excess}
+        out[i] = {"hold": hold, "runs": runs, "sigma_Y": rep.sigma_Y}
     return out
 
 

@@ -71,6 +71,7 @@ from typing import Any
 
 from drift_tables import (amplitude_steps, amplitude_threshold, beyond_hold, core_seconds, dt_fraction, paired_table,
                           replica_runs, row, steps_table, stiffness_number, table, trend_table, vane_size)
+import vane_dem
 from vane_dem import study
 from vane_dem.measure import replicas as rp
 from vane_dem.scene import parse_override
@@ -246,7 +247,8 @@ def trend(out: Path, group: str) -> dict | None:
         strain[x] = [r["strain_per_cycle"] for r in moving.values()]
         eta[x] = [fraction * r["sigma_Y"] / (r["strain_per_cycle"] * point[1]) for r in moving.values()]
         sigma_Y[x] = [r["sigma_Y"] for r in runs.values() if r["sigma_Y"]]
-        q = json.loads((d / "summary.json").read_text()).get("verdict", {}).get("delta_exponent", {})
+        claim = vane_dem.read_study(d).verdict.get("delta_exponent")
+        q = {} if claim is None else claim.model_dump(mode="json")
         rows.append({"variant": name, "study": str(d.relative_to(out)), "x": x, "n_replicas": len(runs),
                      "n_used": len(moving), "n_beyond_hold": len(beyond), "states": [runs[k]["state"] for k in sorted(runs)],
                      "strain_per_cycle": rp.replica_median(strain[x]).as_dict(),
@@ -263,7 +265,7 @@ def collect(out: Path, variants: list[Variant]) -> list[dict]:
     for v in variants:
         f = folder(out, v) / "summary.json"
         if f.is_file():
-            rows.append(row(v, json.loads(f.read_text())) | {"core_seconds": core_seconds(folder(out, v)),
+            rows.append(row(v, vane_dem.read_study(f.parent)) | {"core_seconds": core_seconds(folder(out, v)),
                                                              "amplitude_threshold": amplitude_threshold(folder(out, v))})
     return rows
 

@@ -14,12 +14,11 @@ dimensionless, rates 1/s, stresses Pa, times s.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import accuracy
-from vane_dem import scene, storage
+from vane_dem import StudySummary, read_study, scene, storage
 
 #: the verdict's entries the sweep reads: q, p and whether every amplitude drifts
 CLAIMS = ("delta_exponent", "omega_exponent", "no_threshold")
@@ -37,16 +36,16 @@ def _num(x) -> str:
     return "-" if x is None or math.isnan(x) else f"{x:.3g}"
 
 
-def row(v, summary: dict) -> dict:
+def row(v, summary: StudySummary) -> dict:
     """What the table keeps of one variant's summary (``v``: its :class:`drift_origin.Variant`)."""
-    points = [{k: p.get(k) for k in ("name", "delta_level", "freq", "n_replicas", "states", "fraction_drifting",
-                                     "fraction_drifting_ci", "strain_per_cycle", "strain_per_cycle_ci")}
-              for p in summary.get("points", [])]
-    verdict = {c: {k: summary.get("verdict", {}).get(c, {}).get(k) for k in ("estimate", "ci", "status", "why")}
-               for c in CLAIMS}
-    return {"group": v.group, "variant": v.name, "overrides": v.overrides, "replicas": summary.get("replicas"),
-            "sigma_Y": summary.get("sigma_Y"), "verdict": verdict, "points": points,
-            "timing": summary.get("timing")}
+    keep = {"name", "delta_level", "freq", "n_replicas", "states", "fraction_drifting", "fraction_drifting_ci",
+            "strain_per_cycle", "strain_per_cycle_ci"}
+    points = [p.model_dump(mode="json", include=keep) for p in summary.points]
+    verdict = {c: (summary.verdict[c].model_dump(mode="json", include={"estimate", "ci", "status", "why"})
+                   if c in summary.verdict else dict.fromkeys(("estimate", "ci", "status", "why"))) for c in CLAIMS}
+    return {"group": v.group, "variant": v.name, "overrides": v.overrides, "replicas": summary.replicas,
+            "sigma_Y": summary.sigma_Y.as_json(), "verdict": verdict, "points": points,
+            "timing": summary.timing.as_json()}
 
 
 def table(rows: list[dict]) -> str:
@@ -90,15 +89,15 @@ def replica_runs(study_dir: Path) -> dict[tuple[int, float, float], dict]:
     (the run's linear-creep rate over f; None without one), whatever the
     state: the paired comparison below subtracts it run by run.
     """
-    summary = json.loads((study_dir / "summary.json").read_text())
-    sigma_Y = {r["index"]: r["sigma_Y"] for r in summary.get("replica_list", [])}
+    summary = read_study(study_dir)
+    sigma_Y = {r.index: r.sigma_Y for r in summary.replica_list}
     out = {}
-    for p in summary.get("points", []):
-        for r in p.get("runs", []):
-            g = r["gamma_dot_inf"]
-            out[(r["replica"], p["delta_level"], p["freq"])] = {
-                "sigma_Y": sigma_Y.get(r["replica"]), "state": r["state"],
-                "strain_per_cycle": None if g is None else g / p["freq"], "excess": r.get("excess")}
+    for p in summary.points:
+        for r in p.runs:
+            g = r.gamma_dot_inf
+            out[(r.replica, p.delta_level, p.freq)] = {
+                "sigma_Y": sigma_Y.get(r.replica), "state": r.state,
+                "strain_per_cycle": None if g is None else g / p.freq, "excess": r.excess}
     return out
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+import vane_dem
 from vane_dem import storage
 from vane_dem.errors import InputError
 from synthetic_runner import SyntheticRunner
@@ -124,3 +125,19 @@ def test_a_scaled_cell_can_drive_the_letters_amplitudes(name):
     sc0, spec0 = study.load_study("letter", base | {k: x for k, x in v.overrides.items() if k != "atwood.area"})
     with pytest.raises(InputError, match="atwood.immersion"):
         plan_runs(sc0, resolve(spec0, sigma_Y))
+
+
+def test_the_kept_table_rows_are_what_the_typed_reader_gives():
+    """Every kept variant's row of table.json (its verdict, points, sigma_Y) read again through vane_dem.read_study."""
+    import drift_tables
+
+    kept_dir = Path(__file__).resolve().parents[1] / "analysis" / "drift_origin"
+    rows = {(r["group"], r["variant"]): r for r in json.loads((kept_dir / "table.json").read_text())["variants"]}
+    checked = 0
+    for v in drift_origin.VARIANTS:
+        d = drift_origin.folder(kept_dir, v)
+        if (d / "summary.json").is_file() and (v.group, v.name) in rows:
+            new = json.loads(json.dumps(drift_tables.row(v, vane_dem.read_study(d))))
+            assert new == {k: rows[(v.group, v.name)][k] for k in new}, (v.group, v.name)
+            checked += 1
+    assert checked >= 18

@@ -58,6 +58,7 @@ def test_a_study_reads_its_replicas_typed():
     assert isinstance(s, vane_dem.StudySummary) and s.replicas == len(s.replica_list) == 8
     assert isinstance(s.sigma_Y, vane_dem.Interval) and s.sigma_Y.units == "Pa"
     assert s.sigma_Y.ci[0] <= s.sigma_Y.value <= s.sigma_Y.ci[1]
+    assert str(s.sigma_Y) == f"{s.sigma_Y.value:.4g} [{s.sigma_Y.ci[0]:.3g}, {s.sigma_Y.ci[1]:.3g}] Pa"
     assert set(s.verdict) == {"linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse",
                               "eta_ratio", "no_threshold"}
     assert all(isinstance(c, vane_dem.VerdictClaim) for c in s.verdict.values())
@@ -124,3 +125,11 @@ def test_read_study_refuses_what_is_not_a_study_in_one_line(case, tmp_path):
     assert msg.startswith("DIR = ") and str(target) in msg and "\n" not in msg
     if case == "wrong shape":
         assert "first at replicas" in msg
+
+
+def test_docs_name_every_key_of_both_kinds():
+    text = (ROOT / "docs" / "formats.md").read_text()
+    section = text[text.index("## summary.json"):]
+    missing = [k for cls in (schema.StudySummary, schema.ReplicaSummary) for k in cls.model_fields
+               if f"`{k}`" not in section]
+    assert missing == []

@@ -102,6 +102,13 @@ class Interval(ResultNode):
     method: str | None = None
     reason: str | None = None
 
+    def __str__(self) -> str:
+        if self.value is None:
+            return f"undetermined ({self.reason})" if self.reason else "undetermined"
+        lo, hi = ("-" if x is None else f"{x:.3g}" for x in self.ci)
+        units = "" if self.units in ("", "1") else f" {self.units}"
+        return f"{self.value:.4g} [{lo}, {hi}]{units}"
+
 
 class RunsInterval(ResultNode):
     """A value of one packing over its runs (the in-phase and lock-in moduli, Pa): estimate and interval."""
