@@ -100,12 +100,13 @@ def test_the_default_threshold_is_each_levels_hold_tail(tiny_events, tmp_path, c
     """``events_threshold = "hold"``: the D2min the hold exceeds in a share events_tail of its windows after the load."""
     from vane_dem.measure.d2min import tail_threshold
 
-    out = tmp_path / "study"
-    shutil.copytree(tiny_events, out)
+    top = tmp_path / "study"
+    shutil.copytree(tiny_events.parents[1], top)
+    out = top / "replicas" / "r00"
     k = TINY.index("study.events_threshold=1e-5")
     fixed = TINY[:k - 1] + TINY[k + 1:]
     # the same runs, analysed again (nothing reruns: the threshold is not part of a run)
-    assert cli.main(["study", "tiny", "--out", str(out), "--workers", "1", *fixed, "--set", "study.events_tail=0.01"]) == 0
+    assert cli.main(["study", "tiny", "--out", str(top), "--workers", "1", *fixed, "--set", "study.events_tail=0.01"]) == 0
     assert "0 to run" in capsys.readouterr().err
     s = json.loads((out / "summary.json").read_text())
     assert s["study"]["events_threshold"] == "hold" and s["study"]["events_tail"] == 0.01

@@ -137,7 +137,8 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
     rho, inflation = residual_correlation(sol.fun, problem.rows)
     unc = uncertainty(problem.jacobian_at(sol.x), sol.fun, dof, inflation, model, fixed_G=fix_G)
     start = FitStart(G0, sigma_D0, float(math.exp(x0[1])), tuple(float(a) for a in candidates), tuple(costs))
-    return _result(full, sol, x, model, unc, dof, rho, inflation, start, t_start, ("G",) if fix_G else ())
+    return _result(full, sol, x, model=model, unc=unc, dof=dof, rho=rho, inflation=inflation, start=start,
+                   t_start=t_start, fixed=("G",) if fix_G else ())
 
 
 def _per_record(data: tuple[RecordData, ...], model, f0g: np.ndarray) -> tuple[dict, dict, dict]:
@@ -152,9 +153,15 @@ def _per_record(data: tuple[RecordData, ...], model, f0g: np.ndarray) -> tuple[d
     return f0, offsets, rms
 
 
-def _result(problem: Problem, sol, x: np.ndarray, model, unc: Uncertainty, dof: int, rho: float, inflation: float,
+def _result(problem: Problem, sol, x: np.ndarray, *, model, unc: Uncertainty, dof: int, rho: float, inflation: float,
             start: FitStart, t_start: float, fixed: tuple[str, ...]) -> FitResult:
-    """Assemble the :class:`FitResult` of one optimisation (``sol`` from least_squares, ``x`` its full optimum)."""
+    """Assemble the :class:`FitResult` of one optimisation (``sol`` from least_squares, ``x`` its full optimum).
+
+    The rest by name: the fitted ``model``, its uncertainty ``unc``, the degrees of
+    freedom, the residuals' lag-1 correlation ``rho`` and the standard errors'
+    ``inflation`` for it, the ``start``, the wall-clock ``t_start`` (s, from
+    :func:`time.perf_counter`) and the ``fixed`` parameters.
+    """
     f0g = np.exp(x[3:])
     f0, offsets, rms = _per_record(problem.data, model, f0g)
     return FitResult(

@@ -40,7 +40,7 @@ _SLACK = 1e-9
 
 @dataclass(frozen=True)
 class Replica:
-    """What the lengthening of one replica needs.
+    """One replica's plan: what its runs and their lengthening need.
 
     Attributes
     ----------
@@ -55,15 +55,21 @@ class Replica:
     packing
         What the runner prepared for it.
     prefix : str
-        Its key prefix in the study's ``{key: RunInfo}`` (``"r03/"``; ``""`` for a one-packing study).
+        Its key prefix in the study's ``{key: RunInfo}`` (``"r03/"``).
+    index : int
+        Its index in the study.
+    why : str or None
+        Why it has no plan (``spec`` is then None and ``runs`` its ramp alone).
     """
 
     scene: scene_mod.Scene
-    spec: StudySpec
+    spec: StudySpec | None
     runs: list[RunSpec]
     run_dir: Path
     packing: Any
     prefix: str = ""
+    index: int = 0
+    why: str | None = None
 
     def job(self, run: RunSpec) -> Job:
         """The execution job of one of its runs."""

@@ -25,15 +25,18 @@ import hashlib
 import os
 import sys
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from .. import scene as scene_mod
 from .. import storage
 from ..errors import InputError
 from . import lengths
+from .lengths import Replica
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from .analyse import analyse, measure_threshold, read_records
-from .execute import Job, execute_jobs, local_pool, prepare_all, record_path
+from .execute import execute_jobs, local_pool, prepare_all
 from .plan import RunSpec, plan_runs, ramp_run
 from .products import write_all
 from .replicated_products import write_replicated
@@ -58,19 +61,23 @@ def replica_folder(out: Path, k: int) -> Path:
     return out / REPLICA_DIR / f"r{k:02d}"
 
 
-def _plan_replica(sc: scene_mod.Scene, spec: StudySpec, ramp: RunSpec,
-                  runs_dir: Path) -> tuple[StudySpec | None, list[RunSpec], str | None]:
-    """This replica's resolved spec and full plan from its own ramp, or why it has none."""
+def _bare(k: int, sc: scene_mod.Scene, ramp: RunSpec, folder: Path, packing: Any, why: str | None = None) -> Replica:
+    """Replica ``k`` with its ramp alone (before its sigma_Y is known, or when it has no plan: ``why``)."""
+    return Replica(sc, None, [ramp], folder / "runs", packing, f"r{k:02d}/", k, why)
+
+
+def _plan_replica(bare: Replica, spec: StudySpec) -> Replica:
+    """The replica's resolved spec and full plan from its own ramp, or why it has none."""
     if not spec.relative:
-        return spec, plan_runs(sc, spec), None
-    thr = measure_threshold(sc, spec, read_records([ramp], runs_dir))
+        return replace(bare, spec=spec, runs=plan_runs(bare.scene, spec))
+    thr = measure_threshold(bare.scene, spec, read_records(bare.runs, bare.run_dir))
     if thr.sigma_Y.value is None:
-        return None, [ramp], f"no sigma_Y: {thr.sigma_Y.reason}"
+        return replace(bare, why=f"no sigma_Y: {thr.sigma_Y.reason}")
     try:
         mine = resolve(spec, thr.sigma_Y.value)
-        return mine, plan_runs(sc, mine), None
+        return replace(bare, spec=mine, runs=plan_runs(bare.scene, mine))
     except InputError as exc:
-        return None, [ramp], str(exc)
+        return replace(bare, why=str(exc))
 
 
 def adopt_one_packing_folder(out: Path, *, progress: bool = True) -> bool:
@@ -110,49 +117,63 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     folders = [replica_folder(out, k) for k in range(spec.replicas)]
     ramps = [ramp_run(s, spec) for s in scenes]
     info: dict[str, RunInfo] = {}
-    jobs = [Job(f"r{k:02d}/{r.name}", r, record_path(folders[k] / "runs", r), packings[k]) for k, r in enumerate(ramps)]
-    info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
-    plans = [_plan_replica(s, spec, r, f / "runs") for s, r, f in zip(scenes, ramps, folders)]
-    for k, (mine, _, why) in enumerate(plans):
-        if mine is None and progress:  # said now, not only in the report: the replica's other runs will not start
-            _say(f"replica r{k:02d} has no plan: {why}")
+    bare = [_bare(k, scenes[k], ramps[k], folders[k], packings[k]) for k in range(spec.replicas)]
+    info.update(execute_jobs([p.job(p.runs[0]) for p in bare], runner, workers=workers, scheduler=scheduler,
+                             progress=progress))
+    plans = [_plan_replica(p, spec) for p in bare]
+    for p in plans:
+        if p.spec is None and progress:  # said now, not only in the report: the replica's other runs will not start
+            _say(f"replica r{p.index:02d} has no plan: {p.why}")
     if spec.segmented:  # a rerun continues every record from the length it reached
-        plans = [(m, lengths.adopt_lengths(runs, m, f / "runs") if m is not None else runs, why)
-                 for (m, runs, why), f in zip(plans, folders)]
-    jobs = [Job(f"r{k:02d}/{r.name}", r, record_path(folders[k] / "runs", r), packings[k])
-            for k, (_, runs, _) in enumerate(plans) for r in runs if r.name != ramps[k].name]
+        plans = [replace(p, runs=lengths.adopt_lengths(p.runs, p.spec, p.run_dir)) if p.spec is not None
+                 else p for p in plans]
+    jobs = [p.job(r) for p in plans for r in p.runs if r.name != ramps[p.index].name]
     info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
     if spec.segmented:
-        reps = {k: lengths.Replica(scenes[k], m, runs, folders[k] / "runs", packings[k], f"r{k:02d}/")
-                for k, (m, runs, _) in enumerate(plans) if m is not None}
         done = lengths.lengthen_until_decided(
-            list(reps.values()), lambda js: execute_jobs(js, runner, workers=workers, scheduler=scheduler,
-                                                         progress=progress), info, log=_say if progress else None)
-        for k, rep in zip(reps, done):
-            plans[k] = (plans[k][0], rep.runs, plans[k][2])
+            [p for p in plans if p.spec is not None],
+            lambda js: execute_jobs(js, runner, workers=workers, scheduler=scheduler, progress=progress), info,
+            log=_say if progress else None)
+        for rep in done:
+            plans[rep.index] = rep
     wall = time.perf_counter() - t0
-    tasks = {k: (scenes[k], mine, runs, folders[k], {r.name: info[f"r{k:02d}/{r.name}"] for r in runs}, wall,
-                 figure_formats) for k, (mine, runs, _) in enumerate(plans) if mine is not None}
+    tasks = {p.index: AnalysisTask(p.scene, p.spec, p.runs, folders[p.index],
+                                   {r.name: info[p.prefix + r.name] for r in p.runs}, wall, figure_formats)
+             for p in plans if p.spec is not None}
     results = _analyse_all(tasks, workers=1 if scheduler else workers, progress=progress)
-    outcomes = []
-    for k, (mine, runs, reason) in enumerate(plans):
-        if mine is None:
-            outcomes.append(ReplicaOutcome(k, seeds[k], None, float("nan"), reason))
-            continue
-        outcomes.append(ReplicaOutcome(k, seeds[k], results[k], inphase_modulus(results[k])))
+    outcomes = [ReplicaOutcome(p.index, seeds[p.index], None, float("nan"), p.why) if p.spec is None
+                else ReplicaOutcome(p.index, seeds[p.index], results[p.index], inphase_modulus(results[p.index]))
+                for p in plans]
     agg = aggregate(spec, outcomes)
     return write_replicated(sc, agg, info, out, wall_s=wall, figure_formats=figure_formats)
 
 
-def analyse_replica(sc: scene_mod.Scene, spec: StudySpec, runs: list[RunSpec], folder: Path, info: dict[str, RunInfo],
-                    wall: float, figure_formats: tuple[str, ...]):
-    """One replica analysed as a one-packing study and its products written to ``folder``; its results."""
-    res = analyse(sc, spec, runs, folder / "runs", info, runs_wall_s=wall)
-    write_all(res, folder, figure_formats=figure_formats)
+@dataclass(frozen=True)
+class AnalysisTask:
+    """What one replica's analysis needs (picklable: it goes to a worker process).
+
+    ``info`` maps each run's own name to its :class:`RunInfo`; ``wall`` is the
+    study's wall time so far (s); ``figure_formats`` as
+    :func:`~vane_dem.study.products.write_all` takes them.
+    """
+
+    scene: scene_mod.Scene
+    spec: StudySpec
+    runs: list[RunSpec]
+    folder: Path
+    info: dict[str, RunInfo]
+    wall: float
+    figure_formats: tuple[str, ...]
+
+
+def analyse_replica(task: AnalysisTask):
+    """One replica analysed as a one-packing study and its products written to its folder; its results."""
+    res = analyse(task.scene, task.spec, task.runs, task.folder / "runs", task.info, runs_wall_s=task.wall)
+    write_all(res, task.folder, figure_formats=task.figure_formats)
     return res
 
 
-def _analyse_all(tasks: dict, *, workers: int | None, progress: bool) -> dict:
+def _analyse_all(tasks: dict[int, AnalysisTask], *, workers: int | None, progress: bool) -> dict:
     """:func:`analyse_replica` for every replica: on local processes when there are several cores and replicas.
 
     Each replica's fits are independent and take minutes on long records, so
@@ -163,9 +184,9 @@ def _analyse_all(tasks: dict, *, workers: int | None, progress: bool) -> dict:
     if progress:
         _say(f"analysing {len(tasks)} replicas ({n} at a time)")
     if n == 1:
-        return {k: analyse_replica(*t) for k, t in tasks.items()}
+        return {k: analyse_replica(t) for k, t in tasks.items()}
     with local_pool(n, fresh=False) as ex:
-        futs = {k: ex.submit(analyse_replica, *t) for k, t in tasks.items()}
+        futs = {k: ex.submit(analyse_replica, t) for k, t in tasks.items()}
         return {k: f.result() for k, f in futs.items()}
 
 
