@@ -11,7 +11,7 @@ from vane_dem.dem.observers import Periodic
 from vane_dem.errors import RunError
 
 FILE_STAGES = [templates.PACK, templates.VANE, templates.RUN, templates.RESUME, templates.STAGE, templates.RECORD,
-               templates.RIGID]
+               templates.RIGID, templates.TWO_GRAINS]
 INPUT_FILES = sorted(p.name for p in templates.INPUTS.glob("*.in"))
 REFERENCE = re.compile(r"\$\{(\w+)\}|\bv_(\w+)")
 

@@ -220,6 +220,10 @@ RECORD = _file_stage("record.in", "T tip nsample", defines="tz ax ay avx avy",
                      yields="Step Time v_T f_avt v_ax v_ay v_avx v_avy c_kg c_rg c_zm Atoms")
 #: the rigid vane (re)defined from a body file: at each checkpoint
 RIGID = _file_stage("rigid.in", "bodyfile")
+#: two grains in one contact, the second moved by formulas (tangential displacement, then a cycling
+#: overlap): the known-answer tests of the tangential laws, tests/test_contact_laws.py
+TWO_GRAINS = _file_stage("two_grains.in", "paircoeff d rho dt dn0 s eps nramp ncycle",
+                         defines="D0 L skin th vth ph D vD mx my mvx mvy zero stp dn fn ft", yields="Step Atoms")
 
 #: the grains a random insertion gave up on, inserted with another seed; per-grain
 #: diameters redone; groups are static, so "grains" is redefined to take them in
