@@ -1,13 +1,15 @@
 """A study over independent packings: each replica its own packing, sigma_Y and runs; one verdict.
 
 Replica ``k`` is the study's scene with the seed :func:`replica_seed` (replica
-0 keeps the scene's own), so it has its own cached packing.  The study runs in
-three waves, each over every replica at once (local pool or Dask):
+0 keeps the scene's own), so it has its own cached packing.  A study of one
+packing is the case ``replicas = 1``.  The study runs in waves, each over
+every replica at once (local pool or Dask):
 
 1. the packings are prepared;
-2. every replica's threshold ramp runs, and each replica's holds and
-   modulated runs are planned from its own sigma_Y
-   (:func:`vane_dem.study.spec.resolve`: sigma0 = fraction x sigma_Y);
+2. at relative stresses, every replica's threshold ramp runs, and each
+   replica's holds and modulated runs are planned from its own sigma_Y
+   (:func:`vane_dem.study.spec.resolve`: sigma0 = fraction x sigma_Y); at
+   absolute stresses the ramp joins the next wave;
 3. every hold and modulated run;
 4. with ``max_periods`` (a segmented study), waves that lengthen the
    undecided runs and their holds (:mod:`vane_dem.study.lengths`).
@@ -118,8 +120,9 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     ramps = [ramp_run(s, spec) for s in scenes]
     info: dict[str, RunInfo] = {}
     bare = [_bare(k, scenes[k], ramps[k], folders[k], packings[k]) for k in range(spec.replicas)]
-    info.update(execute_jobs([p.job(p.runs[0]) for p in bare], runner, workers=workers, scheduler=scheduler,
-                             progress=progress))
+    if spec.relative:  # each replica's stresses come from its own ramp: the ramps first
+        info.update(execute_jobs([p.job(p.runs[0]) for p in bare], runner, workers=workers, scheduler=scheduler,
+                                 progress=progress))
     plans = [_plan_replica(p, spec) for p in bare]
     for p in plans:
         if p.spec is None and progress:  # said now, not only in the report: the replica's other runs will not start
@@ -127,7 +130,7 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     if spec.segmented:  # a rerun continues every record from the length it reached
         plans = [replace(p, runs=lengths.adopt_lengths(p.runs, p.spec, p.run_dir)) if p.spec is not None
                  else p for p in plans]
-    jobs = [p.job(r) for p in plans for r in p.runs if r.name != ramps[p.index].name]
+    jobs = [p.job(r) for p in plans for r in p.runs if not (spec.relative and r.name == ramps[p.index].name)]
     info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
     if spec.segmented:
         done = lengths.lengthen_until_decided(
