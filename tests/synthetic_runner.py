@@ -9,6 +9,11 @@ metadata the study reads (``time``, ``sigma``, ``gamma``, ``gamma_dot``,
   an elastic strain sigma / G below :attr:`SyntheticRunner.sigma_Y` and a
   strain of twice the stop strain from the first sample at or above it, so
   the study must find sigma_Y to one sample's stress step;
+* a flow-threshold probe (a hold with ``protocol.stop_strain > 0``): the
+  simple model under the constant load, stopped where its strain passes
+  the stop strain -- which it does when the load is above sigma_D (the
+  fluidity diverges) and not below (log creep): the study's bisection must
+  find sigma_D;
 * every other run: the simple model (G, a, r = a (G / sigma_D)^2) integrated
   exactly (:func:`vane_dem.fluidity.riccati.integrate_simple`) under the
   letter's protocol with the scene's load, hold and modulation
@@ -89,7 +94,9 @@ class SyntheticRunner:
         dt = scene.sampling.interval
         t = dt * np.arange(1, int(math.ceil(scene.duration / dt - 1e-9)) + 1)
         sigma = dem.drive.applied_torque(scene, t) * scene.stress_per_torque
-        if scene.protocol.stop_strain > 0:
+        if scene.protocol.stop_strain > 0 and scene.protocol.t_w > 0:
+            rows, status = self._probe(scene, t, sigma)
+        elif scene.protocol.stop_strain > 0:
             rows, status = self._ramp(scene, t, sigma)
         else:
             rows, status = self._model(scene, t, sigma, modulated), "complete"
@@ -114,6 +121,34 @@ class SyntheticRunner:
                   if above.size else "complete")
         return rows, status
 
+    def _probe(self, scene: Scene, t: np.ndarray, sigma: np.ndarray) -> tuple[dict, str]:
+        """The model under a constant load until its strain passes the stop strain (or diverges: it flows)."""
+        tr = self._integrate(scene, t, False)
+        stop = scene.protocol.stop_strain
+        n = len(tr.t)
+        gamma = tr.gamma + self._noise(scene, len(t))[:n]
+        above = np.flatnonzero(np.abs(gamma) > stop)
+        if not above.size and tr.blowup_time is not None and n < len(t):
+            # diverged between two samples: the next sample is past any strain
+            gamma, n, above = np.append(gamma, 2.0 * stop), n + 1, np.array([n])
+        if above.size:
+            n = int(above[0]) + 1
+        rows = {"time": t[:n], "sigma": sigma[:n], "gamma": gamma[:n], "gamma_dot": np.gradient(gamma[:n], t[:n])}
+        status = (f"complete (stopped: gamma > protocol.stop_strain = {stop} at t = {t[n - 1]:.6g} s)"
+                  if above.size else "complete")
+        return rows, status
+
+    def _integrate(self, scene: Scene, t: np.ndarray, modulated: bool):
+        hist = self.history(scene, modulated)
+        # steps of 1/16 sample: Magnus steps of a whole sample would err by ~1e-3 at 8 samples per period
+        return riccati.integrate_simple(self.model, hist, t, self.f_init, t_start=0.0, max_step=t[0] / 16,
+                                        gamma0=float(hist.sigma(np.array([0.0]))[0]) / self.G)
+
+    def _noise(self, scene: Scene, n: int) -> np.ndarray:
+        rng = np.random.default_rng([scene.seed, round(scene.protocol.sigma0 * 1e3), round(scene.delta * 1e6),
+                                     round(scene.atwood.frequency * 1e3)])
+        return rng.normal(0.0, self.noise, n)
+
     def history(self, scene: Scene, modulated: bool):
         """The stress the model is driven by: the scene's load, hold and modulation (Pa)."""
         s0, p = scene.protocol.sigma0, scene.protocol
@@ -128,18 +163,12 @@ class SyntheticRunner:
         return stress.letter_protocol(p.ramp_rate, s0, p.t_w, mod)
 
     def _model(self, scene: Scene, t: np.ndarray, sigma: np.ndarray, modulated: bool) -> dict:
-        hist = self.history(scene, modulated)
-        if not np.allclose(hist.sigma(t), sigma, rtol=1e-9, atol=1e-12):
+        if not np.allclose(self.history(scene, modulated).sigma(t), sigma, rtol=1e-9, atol=1e-12):
             raise RunError("the synthetic history differs from the drive law")
-        # steps of 1/16 sample: Magnus steps of a whole sample would err by ~1e-3 at 8 samples per period
-        tr = riccati.integrate_simple(self.model, hist, t, self.f_init, t_start=0.0, max_step=t[0] / 16,
-                                      gamma0=float(hist.sigma(np.array([0.0]))[0]) / self.G)
+        tr = self._integrate(scene, t, modulated)
         if tr.blowup_time is not None:
             raise RunError(f"the synthetic model flows (blow-up at t = {tr.blowup_time:.4g} s)")
-        rng = np.random.default_rng([scene.seed, round(scene.protocol.sigma0 * 1e3), round(scene.delta * 1e6),
-                                     round(scene.atwood.frequency * 1e3)])
-        return {"time": t, "sigma": sigma, "gamma": tr.gamma + rng.normal(0.0, self.noise, len(t)),
-                "gamma_dot": tr.gamma_dot}
+        return {"time": t, "sigma": sigma, "gamma": tr.gamma + self._noise(scene, len(t)), "gamma_dot": tr.gamma_dot}
 
 
 @dataclass(frozen=True)

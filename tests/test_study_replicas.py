@@ -15,6 +15,7 @@ import vane_dem
 from vane_dem import study
 from vane_dem.measure import replicas as rp
 from vane_dem.study import replicated
+from vane_dem.study import verdict as vd
 from synthetic_runner import ScatteredRunner
 
 # small modulations, where the letter's leading order holds: the exact model's own drift exponent in delta is
@@ -24,7 +25,9 @@ POINTS = [[0.01, 100.0], [0.04, 100.0], [0.04, 250.0]]  # delta / sigma0, Hz
 OVERRIDES = {"study.sigma0_fraction": LEVELS, "study.points": POINTS, "study.delta_fraction": True,
              "study.replicas": 3, "study.threshold_sigma_max": 40.0,
              # a long hold first: its log-creep rate, the noise floor, has decayed when the modulation starts
-             "study.t_w": 0.2}
+             "study.t_w": 0.2,
+             # each replica's sigma_D measured by bisection on holds: the fit-free eta_pred takes it
+             "study.sigma_D_probes": 5}
 
 
 def _run(tmp_path, runner, **over):
@@ -58,14 +61,17 @@ def test_replicas_have_their_own_seed_sigma_y_and_stress(letter):
 def test_the_letters_model_agrees_with_every_claim(letter):
     _, spec, out, s, _ = letter
     v = s["verdict"]
-    assert list(v) == ["linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse", "eta_ratio",
-                       "no_threshold"]
+    assert list(v) == list(vd.CLAIMS)
     for name, c in v.items():
         assert c["status"] == "agrees", (name, c)
         assert set(c) == {"estimate", "ci", "expected", "status", "n_runs", "why"}
     # the leading order is what the letter predicts; the exact model and the fit differ from it by ~1 %
+    lo, hi = v["eta_ratio_fit"]["ci"]
+    assert 0.97 < lo <= v["eta_ratio_fit"]["estimate"] <= hi < 1.03
+    # without a fit: 1.05 [1.00, 1.11] here -- the measured sigma_D is known to the bisection's resolution (+-2 % at
+    # five probes) and the lock-in |G*|^2/G' is the model's G only to a few per cent
     lo, hi = v["eta_ratio"]["ci"]
-    assert 0.97 < lo <= v["eta_ratio"]["estimate"] <= hi < 1.03
+    assert 0.95 < lo <= v["eta_ratio"]["estimate"] <= hi < 1.15
     for p in s["points"]:
         assert p["n_replicas"] == 3 and p["fraction_drifting"] == 1.0 and p["states"]["drifting"] == 3
         assert p["strain_per_cycle_ci"][0] <= p["strain_per_cycle"] <= p["strain_per_cycle_ci"][1]
@@ -145,8 +151,7 @@ def test_the_letter_scene_is_the_issue_s_design():
 def test_a_one_packing_study_says_unresolved_and_carries_its_provenance(tmp_path):
     over = {"study.replicas": 1, "study.points": POINTS[:2]}
     _, _, out, s, _ = _run(tmp_path, ScatteredRunner(), **over)
-    assert s["replicas"] == 1 and set(s["verdict"]) == {"linear_in_R_sigma", "delta_exponent", "omega_exponent",
-                                                         "eta_star_collapse", "eta_ratio", "no_threshold"}
+    assert s["replicas"] == 1 and list(s["verdict"]) == list(vd.CLAIMS)
     assert all(c["status"] == "unresolved" for c in s["verdict"].values())  # one packing: no scatter, no verdict
     p = s["provenance"]
     assert p["scene"]["name"] == "demo" and "[study]" in p["scene"]["text"] and p["packages"]["numpy"]

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from vane_dem.fluidity import theory
 from vane_dem.measure import replicas as rp
 from vane_dem.study import replicated_products as rp_products
 from vane_dem.study import verdict as vd
@@ -38,8 +39,13 @@ def _population(rate, n_rep=6, seed=0, noise=0.05):
             g = rate(strength, s0, d, f) * math.exp(rng.normal(0, noise))
             omega = 2 * math.pi * f
             pred = strength * G * math.sqrt(2 * (1 - (s0 / SIGMA_D) ** 2)) * SIGMA_D / (omega * d) if s0 < SIGMA_D else None
+            # measured without a fit on the same packing: its modulus and sigma_D; the drift in delta / G
+            sf = s0 / SIGMA_D / math.sqrt(1 - (s0 / SIGMA_D) ** 2) if s0 < SIGMA_D else None
+            letter = theory.elastic_drift(s0, SIGMA_D, 2 * math.pi * f * d / math.sqrt(2), d, f)
             runs.append(vd.ReplicaPoint(rep, lv, s0, dk, d, f, _state("drifting" if g > 0 else "arrested", g),
-                                        g, 2 * omega * d / math.pi, pred, SIGMA_D))
+                                        g, 2 * omega * d / math.pi, pred, SIGMA_D, eta_pred_measured=pred,
+                                        elastic_drift=g / f / (d / (strength * G)), elastic_drift_letter=letter,
+                                        s_factor=sf))
     return runs
 
 
@@ -131,7 +137,7 @@ def test_replica_figure_draws_each_replica_and_the_median():
     runs = _population(_letter, n_rep=4)
     runs[0] = replace(runs[0], state=_state("arrested", 0.0), gamma_dot_inf=0.0)
     nan = rp.Interval(math.nan, math.nan, math.nan)
-    agg = Aggregate(None, (), tuple(runs), tuple(vd.point_stats(runs)), (), *([nan] * 10))
+    agg = Aggregate(None, (), tuple(runs), tuple(vd.point_stats(runs)), (), *([nan] * 11))
     fig = replica_figure(agg)
     ax = fig.axes[0]
     lv, f = LEVELS[0], FREQS[0]

@@ -85,6 +85,31 @@ def predict(G: float, sigma_D: float, sigma0: float, sigma_dot: float) -> Predic
     return Prediction(SUBTHRESHOLD, f_star, G / f_star, gd, sigma_dot)
 
 
+def elastic_drift(sigma0: float, sigma_D: float, sigma_dot: float, delta: float, freq: float) -> float | None:
+    """The letter's strain per cycle over the elastic strain amplitude delta / G (dimensionless).
+
+    ``(sigma_dot / (freq delta)) s / sqrt(1 - s^2)`` with ``s = sigma0 /
+    sigma_D``: the leading-order drift ``gamma_dot_inf = f* sigma0 / G``
+    (:func:`predict`) per period ``1 / freq``, in units of ``delta / G``, so G
+    drops out; for a triangle (``sigma_dot = 4 delta freq``) it is ``4 s /
+    sqrt(1 - s^2)``.  None at or above the threshold (``s >= 1``: flow).
+
+    Parameters
+    ----------
+    sigma0, sigma_D, delta : float
+        Mean stress, threshold and modulation amplitude, Pa.
+    sigma_dot : float
+        RMS stress rate of the modulation, Pa/s.
+    freq : float
+        Modulation frequency, Hz.
+    """
+    s = require_finite("sigma0", sigma0) / require_positive("sigma_D", sigma_D)
+    if abs(s) >= 1.0:
+        return None
+    rate = require_positive("sigma_dot", sigma_dot) / (require_positive("freq", freq) * require_positive("delta", delta))
+    return rate * s / math.sqrt(1.0 - s * s)
+
+
 def sigma_dot_sine(delta: float, freq: float) -> float:
     """RMS stress rate of a sine, omega delta / sqrt(2), Pa/s (delta in Pa, freq in Hz)."""
     return 2.0 * math.pi * freq * delta / math.sqrt(2.0)

@@ -11,7 +11,7 @@ functions of results; SI units.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 from ..measure import replicas as rp
@@ -57,6 +57,8 @@ class Aggregate:
         Median over replicas of each replica's in-phase modulus, Pa.
     sigma_Y, G, a, r, sigma_D : Interval
         Medians over replicas of each replica's threshold and fitted parameters (the free fit).
+    sigma_D_measured : Interval
+        The measured flow thresholds' median over replicas (Pa).
     fixed_a, fixed_sigma_D : Interval
         The same for the fit with G fixed to each replica's G' (what eta_pred comes from).
     G_free_over_lockin, sigma_D_free_over_fixed : Interval
@@ -74,6 +76,7 @@ class Aggregate:
     a: rp.Interval
     r: rp.Interval
     sigma_D: rp.Interval
+    sigma_D_measured: rp.Interval
     fixed_a: rp.Interval
     fixed_sigma_D: rp.Interval
     G_free_over_lockin: rp.Interval
@@ -102,15 +105,19 @@ def replica_points(index: int, res: StudyResults) -> list[ReplicaPoint]:
     by_name = {r.name: r for r in res.runs}
     sigma_D = res.predicting_fit.sigma_D.value  # the threshold of the fit that predicts eta
     out = []
+    free = {f.name: f for f in res.fit_free}
     for p, q in res.compared():
         run = by_name[p.name]
+        ff = free.get(p.name)
         state = classify(res.spec, p)
         # the hold decides the state (is there a drift beyond log creep?); the drift itself is the run's own
         # linear-creep rate, as the letter measures it: subtracting the hold's decaying rate would bias the
         # exponents at finite times (at small delta the hold's rate is a larger share of the drift)
         gdot = p.drift.gamma_dot_inf if p.drift is not None else float("nan")
         out.append(ReplicaPoint(index, run.level, p.sigma0, run.delta_key, p.delta, p.freq, state, gdot, p.R_sigma,
-                                _eta_pred(q), sigma_D, run.freq * run.scene.protocol.modulation_time))
+                                _eta_pred(q), sigma_D, run.freq * run.scene.protocol.modulation_time,
+                                *((None,) * 4 if ff is None else
+                                  (ff.eta_pred, ff.elastic_drift, ff.elastic_drift_letter, ff.s_factor))))
     return out
 
 
@@ -133,13 +140,24 @@ def aggregate(spec: StudySpec, replicas: list[ReplicaOutcome]) -> Aggregate:
 
     return Aggregate(
         spec=spec, replicas=tuple(replicas), runs=tuple(runs), points=tuple(point_stats(runs, target=spec.target_ci)),
-        claims=tuple(claims(runs, exponent_tolerance=spec.exponent_tolerance, ratio_tolerance=spec.ratio_tolerance)),
+        claims=tuple(_with_fit_convergence(claims(runs, exponent_tolerance=spec.exponent_tolerance,
+                                                  ratio_tolerance=spec.ratio_tolerance), done)),
         G_inphase=rp.replica_median([o.G_inphase for o in done]),
         sigma_Y=med(lambda r: r.threshold.sigma_Y.value), G=med(lambda r: r.fit.G.value),
         a=med(lambda r: r.fit.a.value), r=med(lambda r: r.fit.r.value), sigma_D=med(lambda r: r.fit.sigma_D.value),
+        sigma_D_measured=med(lambda r: None if r.flow_threshold is None else r.flow_threshold.value),
         fixed_a=med(lambda r: _fixed(r, "a")), fixed_sigma_D=med(lambda r: _fixed(r, "sigma_D")),
         G_free_over_lockin=med(lambda r: r.free_over_fixed("G")),
         sigma_D_free_over_fixed=med(lambda r: r.free_over_fixed("sigma_D")))
+
+
+def _with_fit_convergence(cs: list[rp.Claim], done: list[ReplicaOutcome]) -> list[rp.Claim]:
+    """The claims, ``eta_ratio_fit``'s ``why`` saying how many of the fits it rests on converged."""
+    fits = [o.results.predicting_fit.result for o in done]
+    ok = sum(f is not None and f.success for f in fits)
+    note = f"; {ok} of {len(fits)} replicas' fits converged" + ("" if ok == len(fits) else
+                                                                  " (the others stopped at their budget)")
+    return [replace(c, why=c.why + note) if c.name == "eta_ratio_fit" else c for c in cs]
 
 
 def _fixed(res: StudyResults, name: str) -> float | None:

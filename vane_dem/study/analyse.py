@@ -27,6 +27,7 @@ import numpy as np
 from .. import dem, storage
 from ..measure import creep, fit, threshold
 from ..measure import replicas as rp
+from ..measure.flow_threshold import FlowThreshold
 from ..errors import InputError, RunError
 from ..fluidity import theory
 from ..scene import Scene
@@ -36,6 +37,7 @@ from .results import (
     NO_FIT_RECORDS,
     CreepHold,
     Fig3Line,
+    FitFreePoint,
     FitStartInfo,
     FitSummary,
     ModulatedPoint,
@@ -369,6 +371,35 @@ def predict_points(points: tuple[ModulatedPoint, ...], fs: FitSummary) -> tuple[
     return tuple(predict_point(p, fs) for p in points)
 
 
+def predict_fit_free(point: ModulatedPoint, G: float | None, sigma_D: float | None) -> FitFreePoint:
+    """The prediction for one run from a measured modulus and flow threshold (Pa), no fit; the drift in delta / G.
+
+    ``eta_pred = G / f*`` (:func:`vane_dem.fluidity.theory.predict` with the
+    run's recorded RMS stress rate), ``elastic_drift`` the run's strain per
+    cycle over delta / G and ``elastic_drift_letter`` the letter's value of it
+    (:func:`vane_dem.fluidity.theory.elastic_drift`), delta the recorded
+    amplitude where there is one.
+    """
+    p = point
+    delta = p.delta_recorded if p.delta_recorded else p.delta
+    missing = ("no measured sigma_D" if sigma_D is None or not math.isfinite(sigma_D) else
+               "no lock-in modulus" if G is None or not math.isfinite(G) or G <= 0 else
+               "no recorded modulation" if not p.sigma_dot_rms or not delta else None)
+    spc = p.drift.gamma_dot_inf / p.freq if p.drift is not None and p.freq > 0 else None
+    drift = spc / (delta / G) if spc is not None and missing is None else None
+    if missing is not None:
+        return FitFreePoint(p.name, None, None, drift, None, None, missing)
+    s = p.sigma0 / sigma_D
+    if abs(s) >= 1:
+        return FitFreePoint(p.name, None, None, drift, None, None,
+                            f"sigma0 = {p.sigma0:.4g} Pa is not below the measured sigma_D = {sigma_D:.4g} Pa")
+    pred = theory.predict(G, sigma_D, p.sigma0, p.sigma_dot_rms)
+    ratio = p.eta_dem / pred.eta if p.eta_dem is not None and math.isfinite(p.eta_dem) else None
+    return FitFreePoint(p.name, pred.eta, ratio, drift,
+                        theory.elastic_drift(p.sigma0, sigma_D, p.sigma_dot_rms, delta, p.freq),
+                        s / math.sqrt(1.0 - s * s), None if ratio is not None else "no eta_dem (no resolved drift)")
+
+
 def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple[Fig3Line, ...]:
     """gamma_dot_inf = slope R_sigma + intercept per sigma0, weighted by 1/stderr^2 (two distinct R_sigma at least)."""
     lines = []
@@ -390,7 +421,7 @@ def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple
 
 
 def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info: dict[str, RunInfo], *,
-            runs_wall_s: float = 0.0) -> StudyResults:
+            runs_wall_s: float = 0.0, flow_threshold: FlowThreshold | None = None) -> StudyResults:
     """Read every complete record and run every stage: the study's results.
 
     Parameters
@@ -406,6 +437,9 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
         ``{name: RunInfo}`` from the execution (a failed run's error explains its point).
     runs_wall_s : float
         Wall time of preparing and running, s (reported as is).
+    flow_threshold : FlowThreshold, optional
+        The packing's measured sigma_D (its probes ran before): the fit-free
+        predictions (:func:`predict_fit_free`) take it.
     """
     recs = read_records(runs, run_dir)
     thr = measure_threshold(sc, spec, recs)
@@ -420,5 +454,7 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
         points=points, predictions=predict_points(points, use), fit=fs, fig3_lines=fit_fig3_lines(spec, points),
         rearrangements=events.measure_rearrangements(spec, runs, run_dir, recs, fs), runs_wall_s=runs_wall_s,
         inphase=gi, lockin_modulus=gmax, fit_fixed=fixed, profile=sigma_D_profile(fixed, spec) if fixed is not None else None,
-        predictions_free=predict_points(points, fs))
+        predictions_free=predict_points(points, fs), flow_threshold=flow_threshold,
+        fit_free=() if flow_threshold is None else tuple(
+            predict_fit_free(p, gmax.estimate, flow_threshold.value) for p in points))
 

@@ -5,7 +5,11 @@
 * ``creep_s<sigma0>``: load as the scene's protocol says, then hold for
   ``t_w + modulation_time`` (the same length as the modulated runs);
 * ``mod_s<sigma0>_d<delta>_f<freq>``: load, hold ``t_w``, modulate.  The
-  tank amplitude is derived from delta (:func:`vane_dem.dem.drive.tank_amplitude`).
+  tank amplitude is derived from delta (:func:`vane_dem.dem.drive.tank_amplitude`);
+* ``probe_s<sigma>``: with ``sigma_D_probes``, a hold as long as the creep
+  holds, stopped at ``sigma_D_flow_strain``: does a constant load flow
+  (:mod:`vane_dem.measure.flow_threshold`)?  Planned one wave at a time, from
+  the probes before it.
 
 A segmented study (``max_periods`` > 0) plans the first segment; a run is
 lengthened by :func:`lengthen`.  Its holds and modulated runs then
@@ -27,6 +31,7 @@ from .spec import StudySpec
 RAMP = "ramp"
 CREEP = "creep"
 MODULATED = "modulated"
+PROBE = "probe"
 
 
 @dataclass(frozen=True)
@@ -83,6 +88,13 @@ def ramp_run(sc: scene_mod.Scene, spec: StudySpec) -> RunSpec:
         "protocol.sigma0": spec.threshold_sigma_max, "protocol.ramp_rate": spec.threshold_ramp_rate,
         "protocol.t_w": 0.0, "protocol.modulation_time": 0.0, "protocol.stop_strain": spec.threshold_strain,
         "atwood.amplitude": 0.0}))
+
+
+def probe_run(sc: scene_mod.Scene, spec: StudySpec, sigma: float) -> RunSpec:
+    """A flow-threshold probe: load to ``sigma`` (Pa) as the holds are loaded, hold as long, stop once it flows."""
+    return RunSpec(f"probe_s{tag(sigma)}", PROBE, sigma, 0.0, 0.0, scene_mod.with_overrides(sc, {
+        "protocol.sigma0": sigma, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
+        "protocol.stop_strain": spec.sigma_D_flow_strain, "atwood.amplitude": 0.0}))
 
 
 def segment_checkpoint_interval(sc: scene_mod.Scene, spec: StudySpec) -> float | None:

@@ -9,7 +9,13 @@ One figure, ``fig_replicas``, four panels, from the classified runs of
    its interval, and the letter's slope 1;
 2. gamma_dot_inf against omega at fixed delta / sigma0, likewise, and slope 1;
 3. the fraction drifting per point (Wilson interval) against delta;
-4. eta_DEM / eta_pred per drifting run against R_sigma, and 1.
+4. eta_DEM / eta_pred per drifting run against R_sigma (without a fit where
+   the study measured sigma_D, and the fit's), and 1.
+
+and, where the study measured each replica's flow threshold,
+``fig_elastic_drift`` (:func:`elastic_drift_figure`): every drifting run's
+strain per cycle over delta / G against s / sqrt(1 - s^2), with the letter's
+line.
 """
 
 from __future__ import annotations
@@ -92,13 +98,53 @@ def replica_figure(agg: Aggregate, fig: Figure | None = None) -> Figure | None:
            ylabel="fraction drifting [dimensionless]")
     ax.legend(fontsize=6)
     ax = axes[3]
-    pts = [(r.R_sigma, r.eta / r.eta_pred) for r in agg.runs if r.drifting and r.eta_pred]
-    if pts:
-        ax.plot(*zip(*pts), "o", ms=3, color="tab:blue", alpha=0.7, label="drifting runs")
+    free = [(r.R_sigma, r.eta / r.eta_pred_measured) for r in agg.runs if r.drifting and r.eta_pred_measured]
+    fitted = [(r.R_sigma, r.eta / r.eta_pred) for r in agg.runs if r.drifting and r.eta_pred]
+    if free:
+        ax.plot(*zip(*free), "o", ms=3, color="tab:blue", alpha=0.7, label="drifting runs (measured G, σ_D)")
+    if fitted:
+        ax.plot(*zip(*fitted), "o", ms=3, mfc="none", color="tab:grey", alpha=0.7, label="drifting runs (the fit)")
+    if free or fitted:
         ax.axhline(1.0, color="k", ls="--", lw=0.8, label="the letter")
         ax.legend(fontsize=6)
+    else:
+        ax.text(0.5, 0.5, "no drifting run", ha="center", va="center", transform=ax.transAxes)
     ax.set(xscale="log", yscale="log", xlabel="R_σ = 2ωδ/π [Pa/s]", ylabel="η_DEM / η_pred [dimensionless]")
     fig.suptitle("over replicas: thin lines one replica each, dots the median", fontsize=8)
+    return fig
+
+
+def elastic_drift_figure(agg: Aggregate, ax=None) -> Figure | None:
+    """Strain per cycle over delta / G against s / sqrt(1 - s^2) per drifting run, and the letter's line.
+
+    s = sigma0 / sigma_D measured (no fit), G the replica's lock-in modulus;
+    the letter's line is ``(sigma_dot_rms / (f delta)) x``, 4x for a triangle.
+    Draws on ``ax`` if given; None when no run has a measured sigma_D.
+    """
+    runs = [r for r in agg.runs if r.s_factor is not None]
+    if not runs:
+        return None
+    if ax is None:
+        fig, (ax,) = panels(1, cols=1, size=(4.6, 3.6))
+    else:
+        fig = ax.figure
+    levels = sorted({r.level for r in runs})
+    for i, lv in enumerate(levels):
+        pts = [(r.s_factor, r.elastic_drift) for r in runs if r.level == lv and r.drifting and r.elastic_drift]
+        if pts:
+            ax.plot(*zip(*pts), "o", ms=3, color=_COLOURS[i % len(_COLOURS)], alpha=0.8,
+                    label=f"σ0/σ_Y level {lv:g}")
+    others = [(r.s_factor, r.elastic_drift) for r in runs if not r.drifting and r.elastic_drift and r.elastic_drift > 0]
+    if others:  # the runs that do not drift (yet), for scale: their strain per cycle is the hold's creep or noise
+        ax.plot(*zip(*others), "o", ms=3, mfc="none", color="tab:grey", alpha=0.7, label="not drifting (undecided)")
+    slopes = [r.elastic_drift_letter / r.s_factor for r in runs if r.elastic_drift_letter and r.s_factor]
+    x = np.array([min(r.s_factor for r in runs) / 2, max(r.s_factor for r in runs) * 2])
+    ax.plot(x, float(np.median(slopes)) * x, "k--", lw=0.8, label="the letter, (σ̇_rms/fδ) x")
+    if not any(r.drifting and r.elastic_drift for r in runs):
+        ax.text(0.5, 0.5, "no drifting run", ha="center", va="center", transform=ax.transAxes)
+    ax.set(xscale="log", yscale="log", xlabel="s/√(1−s²), s = σ0/σ_D measured [dimensionless]",
+           ylabel="strain per cycle / (δ/G) [dimensionless]")
+    ax.legend(fontsize=6)
     return fig
 
 

@@ -11,7 +11,9 @@ every replica at once (local pool or Dask):
    (:func:`vane_dem.study.spec.resolve`: sigma0 = fraction x sigma_Y); at
    absolute stresses the ramp joins the next wave;
 3. every hold and modulated run;
-4. with ``max_periods`` (a segmented study), waves that lengthen the
+4. with ``sigma_D_probes``, waves of flow-threshold probes, one per replica
+   each (:func:`measure_flow_thresholds`);
+5. with ``max_periods`` (a segmented study), waves that lengthen the
    undecided runs and their holds (:mod:`vane_dem.study.lengths`).
 
 Each replica is then analysed as a single-packing study and written to
@@ -24,6 +26,7 @@ rerun reuses every complete record.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import sys
 import time
@@ -37,9 +40,10 @@ from ..errors import InputError
 from . import lengths
 from .lengths import Replica
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
+from ..measure.flow_threshold import Bracket, FlowThreshold, Probe, probe_state
 from .analyse import analyse, measure_threshold, read_records
-from .execute import execute_jobs, local_pool, prepare_all
-from .plan import RunSpec, plan_runs, ramp_run
+from .execute import execute_jobs, local_pool, prepare_all, record_path
+from .plan import CREEP, RunSpec, plan_runs, probe_run, ramp_run
 from .products import write_all
 from .replicated_products import write_replicated
 from .results import RunInfo
@@ -101,6 +105,59 @@ def adopt_one_packing_folder(out: Path, *, progress: bool = True) -> bool:
     return True
 
 
+def _probe_fate(rep: Replica, run: RunSpec, spec: StudySpec, info: dict[str, RunInfo]) -> str:
+    """Whether a probe's (or a hold's) load flowed or arrested, from its record (or its run's error)."""
+    try:
+        rec = storage.read_record(record_path(rep.run_dir, run))
+    except (OSError, ValueError, KeyError):
+        err = info.get(rep.prefix + run.name)
+        return probe_state(None if err is None or err.error is None else f"failed: {err.error}")
+    load = run.scene.ramp_time  # the hold starts when the load is complete; its ringing lasts fit_skip
+    return probe_state(rec.status, rec.timeseries.get("time"), rec.timeseries.get("gamma"), t_load=load,
+                       t_start=load + spec.fit_skip)
+
+
+def measure_flow_thresholds(plans: list[Replica], spec: StudySpec, run_jobs, info: dict[str, RunInfo], *,
+                            log=None) -> dict[int, FlowThreshold]:
+    """Each planned replica's flow threshold (Pa): ``spec.sigma_D_probes`` bisection holds, in waves over replicas.
+
+    The bracket is ``spec.sigma_D_bracket`` times the replica's own sigma_Y;
+    the replica's own creep holds (loaded and held as the probes are) count
+    first where they fall inside it; each wave then runs one probe per
+    replica still bisecting (:func:`~vane_dem.measure.flow_threshold.probe_state`
+    on its record decides its fate), so a rerun finds the same loads and
+    reuses their records.  Empty without probes.
+    """
+    if spec.sigma_D_probes <= 0:
+        return {}
+    brackets: dict[int, Bracket] = {}
+    for p in plans:
+        if p.spec is None:
+            continue
+        ramp = ramp_run(p.scene, spec)
+        sy = measure_threshold(p.scene, spec, read_records([ramp], p.run_dir)).sigma_Y.value
+        lo, hi = spec.sigma_D_bracket
+        if sy is None:
+            brackets[p.index] = Bracket(math.nan, math.nan, stopped="no sigma_Y to set the bracket from")
+            continue
+        b = Bracket(lo * sy, hi * sy)
+        for hold in sorted((r for r in p.runs if r.role == CREEP), key=lambda r: r.sigma0):
+            if b.lo < hold.sigma0 < b.hi:
+                b = b.after(Probe(hold.sigma0, _probe_fate(p, hold, p.spec, info)))
+        brackets[p.index] = b
+    by_index = {p.index: p for p in plans}
+    for wave in range(spec.sigma_D_probes):
+        todo = {k: probe_run(by_index[k].scene, spec, b.next_sigma) for k, b in brackets.items() if b.stopped is None}
+        if not todo:
+            break
+        if log is not None:
+            log(f"measuring sigma_D: probe {wave + 1} of {spec.sigma_D_probes} on {len(todo)} replicas")
+        info.update(run_jobs([by_index[k].job(r) for k, r in todo.items()]))
+        for k, r in todo.items():
+            brackets[k] = brackets[k].after(Probe(r.sigma0, _probe_fate(by_index[k], r, spec, info)))
+    return {k: b.result() for k, b in brackets.items()}
+
+
 def _say(line: str) -> None:
     sys.stderr.write(f"vane-dem study: {line}\n")
 
@@ -131,18 +188,21 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
         plans = [replace(p, runs=lengths.adopt_lengths(p.runs, p.spec, p.run_dir)) if p.spec is not None
                  else p for p in plans]
     jobs = [p.job(r) for p in plans for r in p.runs if not (spec.relative and r.name == ramps[p.index].name)]
-    info.update(execute_jobs(jobs, runner, workers=workers, scheduler=scheduler, progress=progress))
+
+    def run_jobs(js):
+        return execute_jobs(js, runner, workers=workers, scheduler=scheduler, progress=progress)
+
+    info.update(run_jobs(jobs))
+    thresholds = measure_flow_thresholds(plans, spec, run_jobs, info, log=_say if progress else None)
     if spec.segmented:
-        done = lengths.lengthen_until_decided(
-            [p for p in plans if p.spec is not None],
-            lambda js: execute_jobs(js, runner, workers=workers, scheduler=scheduler, progress=progress), info,
-            log=_say if progress else None)
+        done = lengths.lengthen_until_decided([p for p in plans if p.spec is not None], run_jobs, info,
+                                              log=_say if progress else None)
         for rep in done:
             plans[rep.index] = rep
     wall = time.perf_counter() - t0
     tasks = {p.index: AnalysisTask(p.scene, p.spec, p.runs, folders[p.index],
-                                   {r.name: info[p.prefix + r.name] for r in p.runs}, wall, figure_formats)
-             for p in plans if p.spec is not None}
+                                   {r.name: info[p.prefix + r.name] for r in p.runs}, wall, figure_formats,
+                                   thresholds.get(p.index)) for p in plans if p.spec is not None}
     results = _analyse_all(tasks, workers=1 if scheduler else workers, progress=progress)
     outcomes = [ReplicaOutcome(p.index, seeds[p.index], None, float("nan"), p.why) if p.spec is None
                 else ReplicaOutcome(p.index, seeds[p.index], results[p.index], inphase_modulus(results[p.index]))
@@ -157,7 +217,8 @@ class AnalysisTask:
 
     ``info`` maps each run's own name to its :class:`RunInfo`; ``wall`` is the
     study's wall time so far (s); ``figure_formats`` as
-    :func:`~vane_dem.study.products.write_all` takes them.
+    :func:`~vane_dem.study.products.write_all` takes them; ``flow_threshold``
+    the replica's measured sigma_D (None without probes).
     """
 
     scene: scene_mod.Scene
@@ -167,11 +228,13 @@ class AnalysisTask:
     info: dict[str, RunInfo]
     wall: float
     figure_formats: tuple[str, ...]
+    flow_threshold: FlowThreshold | None = None
 
 
 def analyse_replica(task: AnalysisTask):
     """One replica analysed as a one-packing study and its products written to its folder; its results."""
-    res = analyse(task.scene, task.spec, task.runs, task.folder / "runs", task.info, runs_wall_s=task.wall)
+    res = analyse(task.scene, task.spec, task.runs, task.folder / "runs", task.info, runs_wall_s=task.wall,
+                  flow_threshold=task.flow_threshold)
     write_all(res, task.folder, figure_formats=task.figure_formats)
     return res
 

@@ -60,6 +60,7 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
     runs = [r for r in agg.runs if (r.level, r.delta_key, r.freq) == (ps.level, ps.delta_key, ps.freq)]
     drifting = [r for r in runs if r.drifting]
     gdot = _median([r.gamma_dot_inf for r in drifting])
+    ratio_measured = _median([r.eta / r.eta_pred_measured for r in drifting if r.eta_pred_measured])
     eta_pred = _median([r.eta_pred for r in drifting])
     ratio = _median([r.eta / r.eta_pred for r in drifting if r.eta_pred])
     delta = _median([r.delta for r in runs])
@@ -80,6 +81,7 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
         "eta_dem_gmean": ps.eta_dem_gmean.estimate, "eta_pred": eta_pred, "ratio": ratio if drifting else None,
         "periods": _median(periods), "periods_range": [min(periods), max(periods)] if periods else [None, None],
         "T_obs_periods": _median([observation_periods(r.sigma_D, r.delta) for r in runs]),
+        **_fit_free_json(ps, ratio_measured if drifting else None),
         # every run's own state, so that a reader can pair runs across studies on the same packings
         "runs": [{"replica": r.replica, "state": r.state.state, "why": r.state.why,
                   "gamma_dot_inf": finite_or_none(float(r.gamma_dot_inf)),
@@ -87,10 +89,23 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
                                             float(r.state.excess.hi)])} for r in runs],
         "units": {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
                   "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
-                  "periods": "1", "T_obs_periods": "1", "runs.gamma_dot_inf": "1/s", "runs.excess": "1/s"},
+                  "periods": "1", "T_obs_periods": "1", "runs.gamma_dot_inf": "1/s", "runs.excess": "1/s",
+                  "elastic_drift": "1", "elastic_drift_letter": "1", "eta_pred_measured": "Pa s",
+                  "ratio_measured": "1"},
     }
     if not drifting:
         out["reason"] = ps.reason
+    return out
+
+
+def _fit_free_json(ps: PointStats, ratio: float | None) -> dict[str, Any]:
+    """A point's drift in the letter's units and its prediction without a fit (medians over drifting replicas)."""
+    out: dict[str, Any] = {}
+    for k in ("elastic_drift", "elastic_drift_letter", "eta_pred_measured"):
+        iv = getattr(ps, k)
+        out[k] = None if iv is None else iv.estimate
+        out[f"{k}_ci"] = [None, None] if iv is None else [iv.lo, iv.hi]
+    out["ratio_measured"] = ratio
     return out
 
 
@@ -121,6 +136,8 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
     for o in agg.replicas:
         reps.append({"index": o.index, "seed": o.seed, "folder": f"replicas/r{o.index:02d}",
                      "sigma_Y": None if o.results is None else o.results.threshold.sigma_Y.value,
+                     "sigma_D_measured": None if o.results is None or o.results.flow_threshold is None
+                     else o.results.flow_threshold.value,
                      "G_inphase": o.G_inphase, "reason": o.reason})
     points = [point_json(agg, ps) for ps in agg.points]
     summary = {
@@ -128,6 +145,8 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
         "scene": sc.name,
         "units_system": "SI", "replicas": len(agg.replicas), "replica_list": reps,
         **{k: interval_json(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
+        "sigma_D_measured": interval_json(agg.sigma_D_measured, "Pa", "each replica's flow threshold by bisection on "
+                                                                     "holds (no fit), median over replicas"),
         "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
                                                         "replica's runs, then over replicas"),
         "fit_fixed_G": {"a": interval_json(agg.fixed_a, "1"), "sigma_D": interval_json(agg.fixed_sigma_D, "Pa"),
@@ -190,14 +209,27 @@ def _replicas_line(need: dict, have: int) -> str:
             f"`{need['point']}`; this study has {have}).  A plan from this study's scatter, itself uncertain.")
 
 
-def replicated_report(summary: dict, *, figure: bool = False) -> str:
+def _measured(summary: dict) -> str:
+    """sigma_D measured without a fit, over replicas, and the drift in the letter's units where there is one."""
+    m = summary.get("sigma_D_measured")
+    if not m or m["n_replicas"] == 0:
+        return "sigma_D measured: none (`study.sigma_D_probes` = 0)."
+    bound = sum(r.get("sigma_D_measured") is None and r["reason"] is None for r in summary["replica_list"])
+    note = f"; {bound} more replicas gave only a bound (their reports say which)" if bound else ""
+    return (f"sigma_D measured (bisection on holds, no fit) = {_cell(m['value'])} Pa, CI [{_cell(m['ci'][0])}, "
+            f"{_cell(m['ci'][1])}] ({m['n_replicas']} replicas{note}); eta_pred without a fit takes it.  Per point below, "
+            "`elastic_drift` (strain per cycle over delta / G) against the letter's value of it is in summary.json "
+            "and `fig_elastic_drift`.")
+
+
+def replicated_report(summary: dict, *, figure: bool = False, elastic: bool = False) -> str:
     """report.md of a study over replicas: the verdict first, then the points (and ``fig_replicas``), the replicas."""
     L = [f"# vane_dem study over {summary['replicas']} replicas: scene `{summary['scene']}`", ""]
     L += verdict_markdown(summary["verdict"])
     gi = summary["G_inphase"]
     L += [f"In-phase modulus G' = {_cell(gi['value'])} Pa, CI [{_cell(gi['ci'][0])}, {_cell(gi['ci'][1])}] "
           f"({gi['n_replicas']} replicas). sigma_Y = {_cell(summary['sigma_Y']['value'])} Pa, CI "
-          f"[{_cell(summary['sigma_Y']['ci'][0])}, {_cell(summary['sigma_Y']['ci'][1])}].", "",
+          f"[{_cell(summary['sigma_Y']['ci'][0])}, {_cell(summary['sigma_Y']['ci'][1])}]. {_measured(summary)}", "",
           *_fit_comparison_lines(summary), "",
           "## Points over replicas", "",
           "Drift statistics over the drifting replicas only; the fraction drifting is over decided runs "
@@ -224,6 +256,11 @@ def replicated_report(summary: dict, *, figure: bool = False) -> str:
               "against omega at fixed delta / sigma0 (thin: one replica each, drifting runs only; dots: the median; "
               "dashed: slope 1, the letter); the fraction drifting per point with its Wilson interval; "
               "eta_DEM / eta_pred of each drifting run."]
+    if elastic:
+        L += ["", "![elastic drift](fig_elastic_drift.png)", "",
+              "Each drifting run's strain per cycle over its elastic strain amplitude delta / G (G its replica's "
+              "lock-in modulus) against s / sqrt(1 - s^2), s = sigma0 / sigma_D measured on the same replica; "
+              "dashed: the letter's (sigma_dot_rms / (f delta)) s / sqrt(1 - s^2)."]
     L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | G' (Pa) | report |", "|---|---|---|---|---|"]
     for r in summary["replica_list"]:
         rep = f"[report]({r['folder']}/report.md)" if r["reason"] is None else r["reason"]
@@ -276,14 +313,18 @@ def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *,
     storage.write_csv(out / "points.csv", {"name": [p.name for p in summary.points], **point_columns(summary)},
                       POINT_COLUMNS)
     storage.write_json(out / "summary.json", data)
-    figure = False
+    figure = elastic = False
     if figure_formats:
         from .products import save_figure
-        from .replica_figures import replica_figure
+        from .replica_figures import elastic_drift_figure, replica_figure
 
         fig = replica_figure(agg)
         if fig is not None:
             save_figure(fig, out, "fig_replicas", 120, figure_formats)
             figure = True
-    storage.write_text(out / "report.md", replicated_report(data, figure=figure))
+        fig = elastic_drift_figure(agg)
+        if fig is not None:
+            save_figure(fig, out, "fig_elastic_drift", 120, figure_formats)
+            elastic = True
+    storage.write_text(out / "report.md", replicated_report(data, figure=figure, elastic=elastic))
     return summary

@@ -51,12 +51,25 @@ def _parameters(res: StudyResults) -> list[str]:
     return ["## Parameters (value ± standard error)", "",
             f"σ_Y (static threshold) = {fmt_value(sy, 4)} ({sy.method or ''}).  Lock-in at the modulation "
             f"frequency, median over the runs [interval]: G' = {iv(gi)} Pa, |G*|²/G' = {iv(gm)} Pa (the Maxwell "
-            "modulus the fixed-G fit holds G at; G' alone is low by (f/ω)²).", "",
+            "modulus the fixed-G fit holds G at; G' alone is low by (f/ω)²).", "", _measured_line(res), "",
             "| parameter | free fit | fit with G fixed to the lock-in |G*|²/G' (predicts η) |", "|---|---|---|",
             f"| G | {both('G')} |", f"| a | {both('a')} |", f"| r | {both('r')} |",
             f"| σ_D = G sqrt(a/r) | {both('sigma_D')} |",
             f"| reduced χ² | {fmt(fs.result.chi2_red) if fs.result else '-'} | "
             f"{fmt(ff.result.chi2_red) if fixed else '-'} |", ""] + _fixed_lines(res)
+
+
+def _measured_line(res: StudyResults) -> str:
+    """The flow threshold measured without a fit, beside σ_Y, and what it predicts."""
+    ft = res.flow_threshold
+    if ft is None:
+        return "σ_D measured: none (`study.sigma_D_probes` = 0): η_pred comes from the fit alone."
+    probes = ", ".join(f"{p.sigma:.4g} Pa {p.state}" for p in ft.probes)
+    head = (f"σ_D measured (no fit) = {fmt(ft.value, 4)} Pa, between {fmt(ft.lo, 4)} and {fmt(ft.hi, 4)} Pa"
+            if math.isfinite(ft.value) else f"σ_D measured: undetermined ({ft.reason})")
+    return (f"{head}, beside σ_Y = {fmt(res.threshold.sigma_Y.value, 4)} Pa: bisection on holds as long as the "
+            f"creep holds ({probes}). η_pred without a fit (`eta_pred_measured`) takes it, with |G*|²/G' and each "
+            "run's recorded RMS stress rate.")
 
 
 def _fixed_lines(res: StudyResults) -> list[str]:

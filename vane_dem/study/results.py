@@ -207,6 +207,40 @@ class PointPrediction:
 
 
 @dataclass(frozen=True)
+class FitFreePoint:
+    """The secular-drift prediction for one modulated run without a fit, and the drift in the letter's units.
+
+    From the packing's own lock-in modulus G (Pa), its measured flow
+    threshold sigma_D (Pa, :mod:`vane_dem.measure.flow_threshold`) and the
+    run's recorded RMS stress rate (Pa/s).
+
+    Attributes
+    ----------
+    name : str
+    eta_pred : float or None
+        G / f*, Pa s (None where sigma0 >= sigma_D or an input is missing:
+        ``reason``).
+    ratio : float or None
+        eta_dem / eta_pred (a drifting run's only).
+    elastic_drift : float or None
+        The run's strain per cycle over its elastic strain amplitude delta / G.
+    elastic_drift_letter : float or None
+        The letter's value of it, (sigma_dot_rms / (f delta)) s / sqrt(1 - s^2).
+    s_factor : float or None
+        s / sqrt(1 - s^2), s = sigma0 / sigma_D: the letter's stress dependence.
+    reason : str or None
+    """
+
+    name: str
+    eta_pred: float | None
+    ratio: float | None
+    elastic_drift: float | None
+    elastic_drift_letter: float | None
+    s_factor: float | None
+    reason: str | None = None
+
+
+@dataclass(frozen=True)
 class FitStartInfo:
     """Where the fluidity fit started and why there.
 
@@ -420,6 +454,12 @@ class StudyResults:
     predictions_free : tuple of PointPrediction
         The predictions of the free fit, for comparison (:attr:`predictions`
         come from :attr:`predicting_fit`).
+    flow_threshold : FlowThreshold or None
+        The packing's measured sigma_D (Pa; :mod:`vane_dem.measure.flow_threshold`),
+        None when the study measures none.
+    fit_free : tuple of FitFreePoint
+        Per modulated point, the prediction from :attr:`lockin_modulus` and
+        :attr:`flow_threshold` (empty without a flow threshold).
     """
 
     scene: scene_mod.Scene
@@ -440,6 +480,8 @@ class StudyResults:
     fit_fixed: FitSummary | None = None
     profile: SigmaDProfile | None = None
     predictions_free: tuple[PointPrediction, ...] = ()
+    flow_threshold: Any = None
+    fit_free: tuple[FitFreePoint, ...] = ()
 
     def free_over_fixed(self, name: str) -> float | None:
         """Parameter ``name`` (``G``, ``a``, ``sigma_D``) of the free fit over the fixed-G fit's; None without both."""

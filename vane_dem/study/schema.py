@@ -203,6 +203,15 @@ class ReplicaPoint(ResultNode):
     eta_star: Num = None
     eta_pred_free: Num = None
     ratio_free: Num = None
+    #: without a fit: G / f* from the packing's lock-in modulus and measured sigma_D, Pa s
+    eta_pred_measured: Num = None
+    ratio_measured: Num = None
+    #: the strain per cycle over delta / G, and the letter's value of it
+    elastic_drift: Num = None
+    elastic_drift_letter: Num = None
+    #: s / sqrt(1 - s^2), s = sigma0 / sigma_D measured
+    s_factor: Num = None
+    fit_free_reason: str | None = None
     creep_baseline: CreepRate | None = None
     note: str | None = None
     reason: str | None = None
@@ -214,6 +223,28 @@ class ReplicaPoint(ResultNode):
     def complete(self) -> bool:
         """True when the run's record was complete and its drift measured."""
         return self.status == "complete"
+
+
+class ThresholdProbe(ResultNode):
+    """One constant load (Pa) held to measure the flow threshold, and whether it ``flows`` or ``arrests``."""
+
+    sigma: float
+    state: str
+
+
+class MeasuredThreshold(ResultNode):
+    """A packing's flow threshold (the model's sigma_D) measured by bisection on holds, no fit (Pa).
+
+    ``value`` is the midpoint of ``ci``, the highest load that arrested and
+    the lowest that flowed; ``reason`` where either was never reached.
+    """
+
+    value: Num
+    ci: Pair
+    units: str
+    method: str
+    probes: list[ThresholdProbe]
+    reason: str | None
 
 
 class CreepHold(ResultNode):
@@ -381,6 +412,7 @@ class ReplicaSummary(_Summary):
     G: Quantity
     a: Quantity
     r: Quantity
+    sigma_D_measured: MeasuredThreshold | None = None
     points: list[ReplicaPoint]
     creep: list[CreepHold] = []
     fig3_lines: dict[str, Fig3Line] = {}
@@ -425,6 +457,7 @@ class ReplicaEntry(ResultNode):
     seed: int
     folder: str
     sigma_Y: Num
+    sigma_D_measured: Num = None
     G_inphase: Num
     reason: str | None
 
@@ -482,6 +515,15 @@ class StudyPoint(ResultNode):
     periods: Num = None
     periods_range: Pair | None = None
     T_obs_periods: Num = None
+    #: medians over the drifting replicas: strain per cycle over delta / G, the letter's value of it (with
+    #: order-statistic intervals), eta_pred without a fit (Pa s), eta_DEM over it
+    elastic_drift: Num = None
+    elastic_drift_ci: Pair | None = None
+    elastic_drift_letter: Num = None
+    elastic_drift_letter_ci: Pair | None = None
+    eta_pred_measured: Num = None
+    eta_pred_measured_ci: Pair | None = None
+    ratio_measured: Num = None
     runs: list[PointRun] = []
     units: dict[str, str]
     reason: str | None = None
@@ -541,6 +583,7 @@ class StudySummary(_Summary):
     G: Interval
     a: Interval
     r: Interval
+    sigma_D_measured: Interval | None = None
     G_inphase: Interval
     fit_fixed_G: FixedFitOverReplicas
     fit_comparison: FitComparisonOverReplicas

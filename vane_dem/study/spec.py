@@ -27,6 +27,18 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
     exponent_tolerance = 0.3     # an exponent agrees within +-0.3 of the letter's value
     ratio_tolerance = 2.0        # a ratio agrees within a factor 2 of 1
     max_periods = 32             # lengthen undecided runs, modulation_time at a time, up to 32 periods
+    sigma_D_probes = 4           # measure each replica's flow threshold sigma_D by 4 bisection holds
+    sigma_D_bracket = [0.25, 4.0] # ... between these fractions of its own sigma_Y (halved in log stress)
+    sigma_D_flow_strain = 2.0    # a probe past this strain has flowed (its run stops there)
+
+With ``sigma_D_probes`` > 0 each replica's flow threshold (the model's
+sigma_D, the load above which a constant stress flows) is measured on its
+own packing, without a fit (:mod:`vane_dem.measure.flow_threshold`): holds
+as long as the study's creep holds, at loads bisecting ``sigma_D_bracket``
+x sigma_Y (the study's own holds count where they fall inside), each of
+which either arrests (its strain rate decays) or flows (it does not, or the
+strain passes ``sigma_D_flow_strain``).  The fit-free prediction eta_pred = G / f* then takes
+it, with the replica's lock-in G and each run's recorded RMS stress rate.
 
 With ``sigma0_fraction`` the threshold ramp runs first on every replica,
 and each replica's holds and modulated runs are planned from its own
@@ -53,7 +65,8 @@ from ..errors import InputError, require_int, require_positive
 STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
               "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "events_threshold", "events_tail", "events_lag", "replicas",
               "sigma0_fraction",
-              "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods")
+              "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
+              "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain")
 MAX_REPLICAS = 256
 #: ``events_threshold`` taken from each level's unmodulated hold
 HOLD = "hold"
@@ -114,6 +127,12 @@ class StudySpec:
     max_periods : float
         Cap on the periods of a lengthened run (0: every run lasts
         :attr:`modulation_time`, nothing is extended).
+    sigma_D_probes : int
+        Bisection holds measuring each replica's flow threshold (0: none).
+    sigma_D_bracket : tuple of float
+        The bisection's starting bracket, fractions of the replica's sigma_Y.
+    sigma_D_flow_strain : float
+        A probe whose strain passes it has flowed (its run stops there).
     """
 
     sigma0: tuple[float, ...]
@@ -136,6 +155,9 @@ class StudySpec:
     fit_samples: int = 0
     fit_evaluations: int = 400
     events_tail: float = 1e-3
+    sigma_D_probes: int = 0
+    sigma_D_bracket: tuple[float, float] = (0.25, 4.0)
+    sigma_D_flow_strain: float = 2.0
 
     @property
     def segmented(self) -> bool:
@@ -157,6 +179,7 @@ class StudySpec:
         d["sigma0"] = list(self.sigma0)
         d["points"] = [list(p) for p in self.points]
         d["sigma0_fraction"] = None if self.sigma0_fraction is None else list(self.sigma0_fraction)
+        d["sigma_D_bracket"] = list(self.sigma_D_bracket)
         return d
 
 
@@ -241,7 +264,15 @@ def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
     tol = require_positive("study.ratio_tolerance", raw.get("ratio_tolerance", 2.0))
     if tol <= 1:
         raise InputError("study.ratio_tolerance", tol, "must be a factor > 1")
+    bracket = raw.get("sigma_D_bracket", [0.25, 4.0])
+    if (not isinstance(bracket, (list, tuple)) or len(bracket) != 2
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in bracket)
+            or not 0 < bracket[0] < bracket[1] < 100):
+        raise InputError("study.sigma_D_bracket", bracket, "must be [lo, hi], fractions of sigma_Y with 0 < lo < hi")
     return {"replicas": require_int("study.replicas", raw.get("replicas", 1), lo=1, hi=MAX_REPLICAS),
+            "sigma_D_probes": require_int("study.sigma_D_probes", raw.get("sigma_D_probes", 0), lo=0, hi=16),
+            "sigma_D_bracket": (float(bracket[0]), float(bracket[1])),
+            "sigma_D_flow_strain": require_positive("study.sigma_D_flow_strain", raw.get("sigma_D_flow_strain", 2.0)),
             "delta_fraction": dfrac, "ratio_tolerance": tol,
             "max_periods": require_positive("study.max_periods", raw.get("max_periods", 0.0), allow_zero=True),
             "target_ci": require_positive("study.target_ci", raw.get("target_ci", 0.3)),

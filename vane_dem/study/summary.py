@@ -21,6 +21,7 @@ from .plan import tag
 from .results import (
     ratio_or_none,
     CreepHold,
+    FitFreePoint,
     FitSummary,
     ModulatedPoint,
     PointPrediction,
@@ -31,6 +32,9 @@ from .results import (
 
 POINT_UNITS = {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
                "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1", "sigma_dot_rms": "Pa/s"}
+#: units of the fit-free keys, added to a point's ``units`` where they are given
+FIT_FREE_UNITS = {"eta_pred_measured": "Pa s", "ratio_measured": "1", "elastic_drift": "1",
+                  "elastic_drift_letter": "1", "s_factor": "1"}
 REARRANGEMENT_UNITS = {"times": "s", "rate": "1/(m^3 s)", "f": "1/s", "k": "m^3"}
 FIT_METHOD = ("scipy least_squares (trf, x_scale='jac', analytic-structure Jacobian: central differences "
               "with the history sampled once per record and all initial fluidities of a record sharing one "
@@ -95,7 +99,8 @@ def _prediction_json(q: PointPrediction) -> dict:
     return out
 
 
-def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | None = None) -> dict:
+def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | None = None,
+               ff: FitFreePoint | None = None) -> dict:
     """One modulated point of summary.json: what was measured, what the model predicts, the units."""
     out: dict[str, Any] = {"name": p.name, "sigma0": p.sigma0, "delta": p.delta, "freq": p.freq,
                            "waveform": p.waveform, "R_sigma": p.R_sigma, "status": p.status}
@@ -106,6 +111,11 @@ def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | 
     out.update(_prediction_json(q))
     if q_free is not None:  # the free fit's prediction beside the fixed-G fit's
         out.update(eta_pred_free=q_free.eta_pred, ratio_free=q_free.ratio)
+    if ff is not None:  # without a fit: the measured G and sigma_D
+        out.update(eta_pred_measured=ff.eta_pred, ratio_measured=ff.ratio, elastic_drift=ff.elastic_drift,
+                   elastic_drift_letter=ff.elastic_drift_letter, s_factor=ff.s_factor)
+        if ff.reason is not None:
+            out["fit_free_reason"] = ff.reason
     if p.complete:
         base = p.creep_baseline
         out["creep_baseline"] = None if base is None else {"gamma_dot": base.gamma_dot_inf, "ci": list(base.ci)}
@@ -114,7 +124,7 @@ def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | 
         out["reason"] = p.reason
     if p.complete:
         out["drift"] = p.drift.as_dict()
-    out["units"] = dict(POINT_UNITS)
+    out["units"] = dict(POINT_UNITS, **(FIT_FREE_UNITS if ff is not None else {}))
     return out
 
 
@@ -209,8 +219,9 @@ def summary_json(res: StudyResults) -> schema.ReplicaSummary:
         "scene": res.scene.name, "units_system": "SI",
         "sigma_Y": value_json(res.threshold.sigma_Y), "sigma_D": value_json(fs.sigma_D), "G": value_json(fs.G),
         "a": value_json(fs.a), "r": value_json(fs.r),
-        "points": [point_json(p, q, qf) for (p, q), qf in zip(res.compared(), res.predictions_free or
-                                                                 (None,) * len(res.points))],
+        "sigma_D_measured": None if res.flow_threshold is None else res.flow_threshold.as_dict(),
+        "points": [point_json(p, q, qf, ff) for (p, q), qf, ff in zip(
+            res.compared(), res.predictions_free or (None,) * len(res.points), res.fit_free or (None,) * len(res.points))],
         "creep": [creep_json(c) for c in res.creep],
         "fig3_lines": {tag(ln.sigma0): {"sigma0": ln.sigma0, "slope": ln.slope, "slope_stderr": ln.slope_stderr,
                                         "intercept": ln.intercept, "intercept_stderr": ln.intercept_stderr,

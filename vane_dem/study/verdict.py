@@ -20,7 +20,15 @@ exponents are within-replica slopes, pooled over replicas):
   sigma_D^2), compared between the highest and the lowest sigma0 level of
   each replica (their ratio; the letter: 1).
 * ``eta_ratio``: eta_DEM / eta_pred, geometric mean per replica then over
-  replicas; the letter: 1.
+  replicas, eta_pred = G / f* without a fit: the replica's lock-in modulus
+  and its measured flow threshold (:mod:`vane_dem.measure.flow_threshold`);
+  the letter: 1.
+* ``eta_ratio_fit``: the same with eta_pred from the replica's fit (G fixed
+  to the lock-in modulus): a cross-check, as good as the fit.
+* ``sigma0_dependence``: d ln(elastic drift) / d ln(s / sqrt(1 - s^2)) across
+  sigma0 levels at fixed delta / sigma0 and frequency, s = sigma0 / sigma_D
+  measured, the elastic drift the strain per cycle over delta / G; the
+  letter: 1.
 * ``no_threshold``: the fraction drifting among decided runs at the smallest
   delta (:func:`vane_dem.measure.replicas.judge_no_threshold`).
 
@@ -42,7 +50,8 @@ import numpy as np
 from ..measure import replicas as rp
 
 #: claim names, in the order of the report's table
-CLAIMS = ("linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse", "eta_ratio", "no_threshold")
+CLAIMS = ("linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse", "eta_ratio", "no_threshold",
+          "eta_ratio_fit", "sigma0_dependence")
 
 
 @dataclass(frozen=True)
@@ -75,6 +84,12 @@ class ReplicaPoint:
         This replica's fitted threshold, Pa.
     periods : float
         Modulation periods the run held (a lengthened run more than the first segment).
+    eta_pred_measured : float or None
+        The prediction without a fit (lock-in G, measured sigma_D), Pa s.
+    elastic_drift, elastic_drift_letter : float or None
+        The run's strain per cycle over delta / G, and the letter's value of it.
+    s_factor : float or None
+        s / sqrt(1 - s^2), s = sigma0 / measured sigma_D.
     """
 
     replica: int
@@ -89,6 +104,10 @@ class ReplicaPoint:
     eta_pred: float | None = None
     sigma_D: float | None = None
     periods: float = math.nan
+    eta_pred_measured: float | None = None
+    elastic_drift: float | None = None
+    elastic_drift_letter: float | None = None
+    s_factor: float | None = None
 
     @property
     def drifting(self) -> bool:
@@ -122,6 +141,10 @@ class PointStats:
     reason: str | None
     #: drifting replicas the strain per cycle's geometric-mean interval needs for +-``target`` (None: < 3 drift)
     drifting_replicas_needed: int | None = None
+    #: over the drifting replicas: the strain per cycle over delta / G, the letter's value of it, eta_pred unfitted
+    elastic_drift: rp.Interval | None = None
+    elastic_drift_letter: rp.Interval | None = None
+    eta_pred_measured: rp.Interval | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -149,7 +172,9 @@ def point_stats(runs: Iterable[ReplicaPoint], *, target: float = 0.3) -> list[Po
         out.append(PointStats(level, dk, f, len(rs), states, rp.fraction_ci(states["drifting"], decided),
                               rp.replica_median(spc), rp.geometric_mean(spc),
                               rp.replica_median(eta), rp.geometric_mean(eta), reason,
-                              rp.replicas_for_width(spc, target)))
+                              rp.replicas_for_width(spc, target),
+                              *(rp.replica_median([v for r in drifting if (v := getattr(r, k)) is not None])
+                                for k in ("elastic_drift", "elastic_drift_letter", "eta_pred_measured"))))
     return out
 
 
@@ -187,11 +212,12 @@ def _eta_star_ratio(runs: list[ReplicaPoint]) -> tuple[rp.Interval, int]:
     return rp.geometric_mean(ratios), used
 
 
-def _eta_ratio(runs: list[ReplicaPoint]) -> tuple[rp.Interval, int]:
+def _eta_ratio(runs: list[ReplicaPoint], pred=lambda r: r.eta_pred_measured) -> tuple[rp.Interval, int]:
+    """eta_DEM / ``pred(run)``: geometric mean per replica, then over replicas."""
     per: dict[int, list[float]] = defaultdict(list)
     for r in runs:
-        if r.drifting and r.eta_pred and r.eta_pred > 0:
-            per[r.replica].append(math.log(r.eta / r.eta_pred))
+        if r.drifting and pred(r) and pred(r) > 0:
+            per[r.replica].append(math.log(r.eta / pred(r)))
     return rp.geometric_mean([math.exp(np.mean(v)) for v in per.values()]), sum(map(len, per.values()))
 
 
@@ -216,6 +242,10 @@ def claims(runs: Iterable[ReplicaPoint], *, exponent_tolerance: float = 0.3, rat
     lin, nl = _exponent(runs, lambda r: (r.level,), lambda r: r.R_sigma, lambda r: r.gamma_dot_inf)
     star, ns = _eta_star_ratio(runs)
     ratio, nr = _eta_ratio(runs)
+    ratio_fit, nrf = _eta_ratio(runs, lambda r: r.eta_pred)
+    letter_runs = [r for r in runs if r.s_factor and r.elastic_drift]
+    s_dep, nsd = _exponent(letter_runs, lambda r: (r.delta_key, r.freq), lambda r: r.s_factor,
+                           lambda r: r.elastic_drift)
     decided = [r for r in runs if r.state.state in ("drifting", "arrested")]
     smallest = min((r.delta_key for r in decided), default=math.nan)
     at_small = [r for r in decided if r.delta_key == smallest]
@@ -228,6 +258,11 @@ def claims(runs: Iterable[ReplicaPoint], *, exponent_tolerance: float = 0.3, rat
         rp.judge("omega_exponent", p, 1.0, tolerance=exponent_tolerance, n_runs=np_, what="p"),
         rp.judge("eta_star_collapse", star, 1.0, tolerance=lt, n_runs=ns, log=True,
                  what="eta* R_sigma, highest over lowest sigma0"),
-        rp.judge("eta_ratio", ratio, 1.0, tolerance=lt, n_runs=nr, log=True, what="eta_DEM / eta_pred"),
+        rp.judge("eta_ratio", ratio, 1.0, tolerance=lt, n_runs=nr, log=True,
+                 what="eta_DEM / eta_pred (measured G and sigma_D, no fit)"),
         rp.judge_no_threshold(frac, d_pa),
+        rp.judge("eta_ratio_fit", ratio_fit, 1.0, tolerance=lt, n_runs=nrf, log=True,
+                 what="eta_DEM / eta_pred of the fit"),
+        rp.judge("sigma0_dependence", s_dep, 1.0, tolerance=exponent_tolerance, n_runs=nsd,
+                 what="d ln(elastic drift) / d ln(s / sqrt(1 - s^2))"),
     ]
