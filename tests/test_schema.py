@@ -42,10 +42,16 @@ def test_there_are_kept_studies_of_both_kinds_and_of_every_older_layout():
     assert {("replica", "1.0"), ("study", "1.1"), ("study", "1.2"), ("study", "1.3")} <= kinds
 
 
+@pytest.fixture(scope="module")
+def validator():
+    """The shipped schema, compiled once (it is checked against the classes above)."""
+    return jsonschema.Draft202012Validator(json.loads(schema.SCHEMA_FILE.read_text()))
+
+
 @pytest.mark.parametrize("path", KEPT, ids=[str(p.relative_to(ROOT / "analysis")) for p in KEPT])
-def test_every_kept_summary_validates_and_reads_back_to_the_same_data(path):
+def test_every_kept_summary_validates_and_reads_back_to_the_same_data(path, validator):
     raw = json.loads(path.read_text())
-    jsonschema.validate(raw, json.loads(schema.SCHEMA_FILE.read_text()))
+    validator.validate(raw)
     s = vane_dem.read_study(path.parent)
     assert s.path == path.parent
     assert s.kind == ("study" if "replica_list" in raw else "replica")
@@ -133,3 +139,11 @@ def test_docs_name_every_key_of_both_kinds():
     missing = [k for cls in (schema.StudySummary, schema.ReplicaSummary) for k in cls.model_fields
                if f"`{k}`" not in section]
     assert missing == []
+
+
+def test_the_schema_refuses_what_the_classes_refuse(validator):
+    raw = json.loads((ROOT / "analysis" / "letter_rescale" / "summary.json").read_text())
+    assert validator.is_valid(raw)
+    assert not validator.is_valid({**raw, "bogus": 1})
+    assert not validator.is_valid({**raw, "replicas": "eight"})
+    assert not validator.is_valid({k: v for k, v in raw.items() if k != "points"})

@@ -176,10 +176,13 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     folders = [replica_folder(out, k) for k in range(spec.replicas)]
     ramps = [ramp_run(s, spec) for s in scenes]
     info: dict[str, RunInfo] = {}
+
+    def run_jobs(js):
+        return execute_jobs(js, runner, workers=workers, scheduler=scheduler, progress=progress)
+
     bare = [_bare(k, scenes[k], ramps[k], folders[k], packings[k]) for k in range(spec.replicas)]
     if spec.relative:  # each replica's stresses come from its own ramp: the ramps first
-        info.update(execute_jobs([p.job(p.runs[0]) for p in bare], runner, workers=workers, scheduler=scheduler,
-                                 progress=progress))
+        info.update(run_jobs([p.job(p.runs[0]) for p in bare]))
     plans = [_plan_replica(p, spec) for p in bare]
     for p in plans:
         if p.spec is None and progress:  # said now, not only in the report: the replica's other runs will not start
@@ -187,12 +190,8 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     if spec.segmented:  # a rerun continues every record from the length it reached
         plans = [replace(p, runs=lengths.adopt_lengths(p.runs, p.spec, p.run_dir)) if p.spec is not None
                  else p for p in plans]
-    jobs = [p.job(r) for p in plans for r in p.runs if not (spec.relative and r.name == ramps[p.index].name)]
-
-    def run_jobs(js):
-        return execute_jobs(js, runner, workers=workers, scheduler=scheduler, progress=progress)
-
-    info.update(run_jobs(jobs))
+    info.update(run_jobs([p.job(r) for p in plans for r in p.runs
+                          if not (spec.relative and r.name == ramps[p.index].name)]))
     thresholds = measure_flow_thresholds(plans, spec, run_jobs, info, log=_say if progress else None)
     if spec.segmented:
         done = lengths.lengthen_until_decided([p for p in plans if p.spec is not None], run_jobs, info,

@@ -274,7 +274,8 @@ POINT_COLUMNS = {"sigma0_level": "1", "delta_level": "1", "sigma0": "Pa", "delta
                  "undecided": "1", "fraction_drifting": "1", "fraction_drifting_lo": "1", "fraction_drifting_hi": "1",
                  "gamma_dot_inf": "1/s", "strain_per_cycle": "1", "strain_per_cycle_lo": "1",
                  "strain_per_cycle_hi": "1", "eta_dem": "Pa s", "eta_dem_lo": "Pa s", "eta_dem_hi": "Pa s",
-                 "eta_pred": "Pa s", "ratio": "1", "periods": "1", "T_obs_periods": "1"}
+                 "eta_pred": "Pa s", "ratio": "1", "periods": "1", "T_obs_periods": "1", "eta_pred_measured": "Pa s",
+                 "ratio_measured": "1", "elastic_drift": "1", "elastic_drift_letter": "1"}
 
 
 def point_columns(summary: schema.StudySummary) -> dict[str, np.ndarray]:
@@ -288,7 +289,8 @@ def point_columns(summary: schema.StudySummary) -> dict[str, np.ndarray]:
         rows.append([p.sigma0_level, p.delta_level, p.sigma0, p.delta, p.freq, p.R_sigma, p.n_replicas, st.drifting,
                      st.arrested, st.flowing, st.undecided, p.fraction_drifting, *p.fraction_drifting_ci,
                      p.gamma_dot_inf, p.strain_per_cycle, *p.strain_per_cycle_ci, p.eta_dem, *p.eta_dem_ci,
-                     p.eta_pred, p.ratio, p.periods, p.T_obs_periods])
+                     p.eta_pred, p.ratio, p.periods, p.T_obs_periods, p.eta_pred_measured, p.ratio_measured,
+                     p.elastic_drift, p.elastic_drift_letter])
     return {k: np.array([num(r[i]) for r in rows], dtype=float) for i, k in enumerate(POINT_COLUMNS)}
 
 
