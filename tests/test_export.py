@@ -60,3 +60,20 @@ def test_export_refuses_what_is_not_a_dem_run(tmp_path, capsys):
     assert "fluidity_simulation" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()
     (tmp_path / "junk.h5").write_bytes(b"not hdf5")
     assert cli.main(["export", str(tmp_path / "junk.h5"), "--out", str(tmp_path / "x.csv")]) == 2
+
+
+def test_export_never_destroys_a_file(tmp_path, capsys):
+    sc = scene.load_scene("tiny", {"protocol.t_w": 0.01})
+    _record(tmp_path / "run.h5", sc)
+    _record(tmp_path / "other.h5", sc)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    for out, why in ((tmp_path / "run.h5", "is the record itself"), (tmp_path / "." / "run.h5", "is the record itself"),
+                     (tmp_path / "other.h5", "exists; pass --overwrite")):
+        assert cli.main(["export", str(tmp_path / "run.h5"), "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert why in err and "--out" in err and len(err.splitlines()) == 1
+    assert cli.main(["export", str(tmp_path / "run.h5"), "--out", str(tmp_path / "run.h5"), "--overwrite"]) == 2
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # nothing touched
+    assert cli.main(["export", str(tmp_path / "run.h5"), "--out", str(tmp_path / "t.csv")]) == 0
+    assert cli.main(["export", str(tmp_path / "run.h5"), "--out", str(tmp_path / "t.csv")]) == 2  # now it exists
+    assert cli.main(["export", str(tmp_path / "run.h5"), "--out", str(tmp_path / "t.csv"), "--overwrite"]) == 0

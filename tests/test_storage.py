@@ -1,7 +1,9 @@
 """The one place that writes files: whole-or-nothing products and kill-proof records."""
 
 import json
+import os
 import signal
+import stat
 import subprocess
 import sys
 import textwrap
@@ -83,3 +85,16 @@ def test_records_carry_their_start_and_end_times(tmp_path):
     w.set_status("complete")
     w.close()
     assert storage.read_record(path).finished
+
+
+@pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_atomic_files_keep_the_users_umask(tmp_path, mask, mode):
+    old = os.umask(mask)
+    try:
+        paths = [storage.write_json(tmp_path / "s.json", {"a": 1}), storage.write_text(tmp_path / "r.md", "x"),
+                 storage.write_csv(tmp_path / "p.csv", {"a": np.arange(3.0)}, {"a": "Pa"}),
+                 storage.write_tree(tmp_path / "study.h5", {"x": (np.arange(3.0), "s")})]
+    finally:
+        os.umask(old)
+    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in paths} == {p.name: mode for p in paths}
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)  # no temporary left

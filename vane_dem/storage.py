@@ -84,17 +84,30 @@ _STATUS_DTYPE = h5py.string_dtype("utf-8", 512)
 # whole-or-nothing files
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back: there is no other portable way)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; move it onto ``path`` on success.
 
     On any exception the temporary file is removed and ``path`` is left as it
-    was (absent, or its previous complete content).
+    was (absent, or its previous complete content).  The published file has
+    the mode the user's umask gives a new file.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
+    try:
+        # mkstemp makes the file 0600 whatever the umask; the published file gets the mode any new file of
+        # the user's would (0644 under umask 022), so that other users and workers can read the results
+        os.fchmod(fd, 0o666 & ~_umask())
+    finally:
+        os.close(fd)
     tmp_path = Path(tmp)
     try:
         yield tmp_path
