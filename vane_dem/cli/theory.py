@@ -9,12 +9,35 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from pathlib import Path
 
 from .. import provenance, storage
-from ..errors import InputError, require_finite, require_int, require_positive
+from ..errors import InputError, RunError, require_finite, require_int, require_positive
+
+# Every dimensional input (Pa, Hz, s, 1/s; a and r) must lie within [SCALE_LO, SCALE_HI] in magnitude: the engine
+# multiplies and squares products of several of them (k sigma_dot^2 h = r omega^2 delta^2 h / G^2 is already of
+# degree 8) before it normalises, and 1e+-100 keeps such products well inside a double's 1e+-308 while covering
+# every physical packing by many decades.
+SCALE_LO, SCALE_HI = 1e-100, 1e100
+_EPS = 2.0**-52  # double precision's unit roundoff x 2
+# the model's own scales (sigma_D, k = r/G^2, sigma_dot/sigma_D, ...) get the same room once more
+DERIVED_LO, DERIVED_HI = 1e-200, 1e200
+# the general model raises fluidities spanning 1e-10..1e3 1/s to these powers: beyond 10 they leave double range
+EXPONENT_MAX = 10.0
+# relative uncertainty of the steady state's fixed point allowed before it is refused: the module's own
+# "converged" (periods_to_converge is counted to 1e-6 of the fixed point, meaningless beyond it)
+FIXED_POINT_RTOL = 1e-6
+# simulate's memory ceiling: a fixed 2 GiB (the chunked integrator needs ~100 MB for ordinary runs, so more
+# means a request it is not built for), lowered to a quarter of the physical RAM on a small machine so that a
+# refused run never starts swapping a shared host
+MEMORY_LIMIT = 2 * 1024**3
+NODE_BYTES = 400  # measured peak ~300 B per integration node (Magnus steps, prefix products, temporaries)
+# integration nodes a simulation may take in all: at the ~4e5 nodes/s measured on the project's 2-core
+# machine 1e10 is about 7 hours; more is a run that would not end in a working day, refused up front
+MAX_NODES = 1e10
 
 
 def _checked(parse, check, allowed: str):
@@ -105,6 +128,126 @@ def _modulation(args):
                       seed=getattr(args, "seed", 0), n_modes=getattr(args, "n_modes", 64))
 
 
+def _memory_limit() -> int:
+    """Bytes a simulation may hold: :data:`MEMORY_LIMIT`, or a quarter of the physical RAM if that is less."""
+    try:
+        ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        return MEMORY_LIMIT
+    return min(MEMORY_LIMIT, ram // 4) if ram > 0 else MEMORY_LIMIT
+
+
+_FLAGS = {"G": "--G", "a": "--a", "r": "--r", "sigma_d": "--sigma-d", "sigma0": "--sigma0", "delta": "--delta",
+          "freq": "--freq", "f0": "--f0", "ramp_rate": "--ramp-rate", "t_w": "--t-w"}
+
+
+def _check_scales(args) -> None:
+    """Refuse any dimensional input whose magnitude leaves [SCALE_LO, SCALE_HI] (0 stays allowed where it was)."""
+    for name, flag in _FLAGS.items():
+        x = getattr(args, name, None)
+        if x is None or x == 0 or math.isinf(x):
+            continue  # 0 and inf were admitted (or refused) by the argument's own type
+        if not SCALE_LO <= abs(x) <= SCALE_HI:
+            raise InputError(flag, x, f"magnitude must be 0 or within [{SCALE_LO:g}, {SCALE_HI:g}] (SI): beyond it "
+                                      "the model's products over- or underflow a double")
+    for name, _ in _EXPONENTS:
+        x = getattr(args, name, None)
+        if x is not None and x > EXPONENT_MAX:
+            raise InputError(f"--{name}", x, f"must be within [0, {EXPONENT_MAX:g}]: fluidities raised to a higher "
+                                              "power leave double range")
+    if getattr(args, "model", "simple") == "general" and args.lam == args.nu == 0:
+        raise InputError("--nu", args.nu, "must be > 0 when --lam is 0: nu = lambda = 0 makes df/dt vanish "
+                                          "identically (no steady state to find, every fluidity stays put)")
+
+
+def _derived(quantity: str, x: float, inputs: dict) -> float:
+    """Refuse unless the derived ``quantity`` (value ``x``) is finite within [DERIVED_LO, DERIVED_HI] (or 0).
+
+    The refusal names the input of ``inputs`` (flag -> value) farthest from 1
+    in magnitude, the one that pushed ``quantity`` out of range.
+    """
+    if math.isfinite(x) and (x == 0 or DERIVED_LO <= abs(x) <= DERIVED_HI):
+        return x
+    flag = max(inputs, key=lambda k: abs(math.log10(abs(inputs[k]))) if inputs[k] else 0.0)
+    others = ", ".join(f"{k} {v:g}" for k, v in inputs.items() if k != flag)
+    raise InputError(flag, inputs[flag], f"with {others} gives {quantity} = {x:.3g}, outside "
+                                         f"[{DERIVED_LO:g}, {DERIVED_HI:g}] where double arithmetic is safe; "
+                                         f"allowed: inputs that keep {quantity} in that range")
+
+
+def _ratio(x: float, y: float) -> float:
+    """x / y, inf where the quotient overflows a double (Python raises instead)."""
+    try:
+        return x / y
+    except (OverflowError, ZeroDivisionError):
+        return math.inf
+
+
+def _model_scales(args) -> tuple[float, float]:
+    """Check the model's own scales in the engine's arithmetic; return (sigma_D in Pa, k = r/G^2 in 1/Pa^2)."""
+    G, a, r = args.G, args.a, args.r
+    inputs = {"--G": G, "--a": a, "--r": r}
+    _derived("G^2 (Pa^2)", G * G, {"--G": G})
+    k = _derived("k = r/G^2 (1/Pa^2)", _ratio(r, G * G), inputs)
+    sigma_D = _derived("sigma_D = G sqrt(a/r) (Pa)", G * math.sqrt(_ratio(a, r)), inputs)
+    return sigma_D, k
+
+
+def _modulation_scales(args, mod, sigma_D: float, extra: dict | None = None) -> float:
+    """Check the modulation against the threshold; return its RMS stress rate, Pa/s."""
+    from ..fluidity import stress
+
+    inputs = {"--delta": args.delta, "--freq": args.freq, **(extra or {})}
+    sigma_dot = _derived("the RMS stress rate (Pa/s)", stress.rms_rate(mod), inputs)
+    _derived("the period (s)", mod.period, {"--freq": args.freq})
+    _derived("delta/sigma_D", _ratio(args.delta, sigma_D), {"--delta": args.delta, **(extra or {})})
+    _derived("sigma0/sigma_D", _ratio(args.sigma0, sigma_D), {"--sigma0": args.sigma0, **(extra or {})})
+    _derived("sigma_dot/sigma_D (1/s)", _ratio(sigma_dot, sigma_D), {**inputs, "--sigma0": args.sigma0})
+    return sigma_dot
+
+
+def _probe(args, model, mod, steps: int, ramp: tuple | None = None) -> None:
+    """Run the simple model's Magnus steps over one modulation period (and the ramp); refuse non-finite ones.
+
+    The cheapest faithful test of "does the arithmetic over- or underflow":
+    the very products the run will form, on ``steps`` steps.  The refusal
+    names the model or modulation input farthest from 1 in magnitude.
+    """
+    import numpy as np
+
+    from ..fluidity.models import as_simple
+    from ..fluidity.riccati import magnus_steps, prefix_products
+
+    simple = as_simple(model)
+    if simple is None:
+        return  # LSODA in ln f has no fixed-size products to probe; its failures are RunErrors
+    pieces = [(mod, np.linspace(0.0, mod.period, steps + 1))]
+    if ramp is not None:
+        pieces.append((ramp[0], np.linspace(0.0, ramp[1], 17)))
+    try:
+        # an overflow in a branch np.where then discards is harmless: judge the propagators, not the warnings
+        with np.errstate(all="ignore"):
+            for hist, nodes in pieces:
+                P = prefix_products(magnus_steps(simple, hist, nodes))
+                if not np.all(np.isfinite(P)):
+                    raise FloatingPointError("non-finite step propagator")
+    except (FloatingPointError, OverflowError, ZeroDivisionError) as exc:
+        inputs = {f: getattr(args, n) for n, f in _FLAGS.items() if n in ("G", "a", "r", "sigma0", "delta", "freq")}
+        if ramp is not None:
+            inputs["--ramp-rate"] = args.ramp_rate
+        flag = max(inputs, key=lambda k: abs(math.log10(abs(inputs[k]))) if inputs[k] else 0.0)
+        raise InputError(flag, inputs[flag], f"makes the model's step propagators over- or underflow ({exc}); "
+                                             "allowed: inputs whose products stay within double range (bring the "
+                                             "farthest from 1 closer to it)") from None
+
+
+def _peak_stress(mod) -> float:
+    """Largest |sigma| of the modulation over a period, Pa (an upper bound for band noise)."""
+    from ..fluidity.steady import peak_stress
+
+    return peak_stress(mod)
+
+
 def _emit(args, payload: dict) -> None:
     if args.json:
         sys.stdout.write(storage.to_json(payload) + "\n")
@@ -114,35 +257,135 @@ def _emit(args, payload: dict) -> None:
 
 
 def _predict(args) -> int:
-    from ..fluidity import stress, theory
+    from ..fluidity import theory
 
     if args.sigma_d <= 0:
         raise InputError("--sigma-d", args.sigma_d, "must be > 0")
-    pred = theory.predict(args.G, args.sigma_d, args.sigma0, stress.rms_rate(_modulation(args)))
+    _check_scales(args)
+    mod = _modulation(args)
+    sigma_dot = _modulation_scales(args, mod, args.sigma_d, {"--sigma-d": args.sigma_d})
+    pred = theory.predict(args.G, args.sigma_d, args.sigma0, sigma_dot)
+    inputs = {"--G": args.G, "--sigma-d": args.sigma_d, "--delta": args.delta, "--freq": args.freq}
+    for name in ("f_star", "eta", "gamma_dot_inf"):
+        x = getattr(pred, name)
+        if x is not None:
+            _derived(name, x, inputs if name != "gamma_dot_inf" else {**inputs, "--sigma0": args.sigma0})
     _emit(args, pred.as_dict())
     return 0
 
 
 def _steady(args) -> int:
-    from ..fluidity.steady import steady_state
+    import numpy as np
 
+    from ..fluidity.steady import contraction_estimate, fixed_point_uncertainty, steady_state
+
+    _check_scales(args)
+    model = _model(args)
+    sigma_D, _ = _model_scales(args)
+    mod = _modulation(args)
+    sigma_dot = _modulation_scales(args, mod, sigma_D, {"--G": args.G, "--a": args.a, "--r": args.r})
+    if args.model == "simple" and abs(args.sigma0) < sigma_D:
+        # refused before any work where the leading order already says the fixed point is lost to rounding;
+        # steady_state checks the exact multiplier again (RunError) for what this estimate misses
+        est = contraction_estimate(args.a, sigma_D, args.sigma0, sigma_dot, mod.period)
+        rounding = fixed_point_uncertainty(est)
+        if rounding > FIXED_POINT_RTOL:
+            raise InputError("--delta", args.delta,
+                             f"with --sigma0 {args.sigma0:g} (sigma0/sigma_D = {args.sigma0 / sigma_D:.6g}) the period "
+                             f"map contracts by only ~{est:.3g} a period, so its fixed point is lost to rounding "
+                             f"(uncertain by {rounding:.2g}); allowed: delta, sigma0 and a for which it contracts by "
+                             f">= {math.sqrt(_EPS / FIXED_POINT_RTOL):.2g} (a larger delta, sigma0 farther from "
+                             "sigma_D)")
+    _probe(args, model, mod, 64)
     t0 = time.perf_counter()
-    st = steady_state(_model(args), _modulation(args), f0=args.f0, tol=args.tol)
+    # float warnings would break the one-line contract; what they warn of is checked on the results below
+    with np.errstate(all="ignore"):
+        st = steady_state(model, mod, f0=args.f0, tol=args.tol)
     out = st.as_dict()
+    for name in ("f_mean", "gamma_dot_mean", "eta", "f_period_start"):
+        if out[name] is not None and not math.isfinite(out[name]):
+            raise RunError(f"the steady state's {name} came out non-finite ({out[name]})")
     out["wall_time_s"] = time.perf_counter() - t0
     _emit(args, out)
     return 0
 
 
+_NAMES = {"time": "time", "sigma": "stress", "f": "fluidity", "gamma": "strain", "gamma_dot": "strain rate"}
+
+
+def _first_non_finite(rows: dict) -> tuple[int, str] | None:
+    """(index, column) of the first sample with a non-finite value, or None; strain is named first at a tie."""
+    import numpy as np
+
+    first = None
+    for col in ("gamma", "gamma_dot", "f", "sigma", "time"):
+        bad = np.flatnonzero(~np.isfinite(np.asarray(rows[col], dtype=float)))
+        if bad.size and (first is None or bad[0] < first[0]):
+            first = (int(bad[0]), col)
+    return first
+
+
+def _simulation_plan(args, mod, hist, t_end: float, columns: int) -> None:
+    """Refuse a simulation whose integration nodes or memory exceed the limits, before anything is allocated.
+
+    Memory: the output times (8 B a sample, plus a 1 B mask and an 8 B copy
+    while a chunk is cut), one chunk's trajectory (``columns`` x 8 B a sample,
+    twice: the integrator's arrays and the writer's copies) and one chunk's
+    integration nodes (:data:`NODE_BYTES` each).  A chunk holds
+    :data:`~vane_dem.fluidity.simulate.CHUNK_NODES` nodes, or the nodes between
+    two output samples where those are farther apart, plus its samples.
+    """
+    from ..fluidity.simulate import CHUNK_NODES, _shortest_period
+
+    period = _shortest_period(hist)
+    max_step = period / args.steps_per_period
+    n_samples = args.samples
+    total_nodes = t_end / max_step + n_samples
+    gap_nodes = (t_end / (n_samples - 1)) / max_step
+    span = CHUNK_NODES * max_step
+    chunk_samples = min(n_samples, n_samples * span / t_end + 1)
+    chunk_nodes = min(total_nodes, max(CHUNK_NODES, gap_nodes) + chunk_samples)
+    need = n_samples * 17 + chunk_samples * columns * 8 * 2 + chunk_nodes * NODE_BYTES
+    limit = _memory_limit()
+    if need > limit:
+        flag, value = ("--samples", n_samples) if n_samples * 17 + chunk_samples * columns * 16 > limit / 2 else \
+            ("--periods", args.periods)
+        raise InputError(flag, value, f"would need about {need / 1024**3:.3g} GiB ({n_samples} samples x {columns} "
+                                      f"columns x 8 B, and {chunk_nodes:.3g} integration nodes x {NODE_BYTES} B in "
+                                      f"one chunk); allowed: at most {limit / 1024**3:.3g} GiB (fewer --samples, "
+                                      "fewer --periods, or more samples between far-apart ones)")
+    if not total_nodes <= MAX_NODES:
+        raise InputError("--periods", args.periods,
+                         f"with --t-w {args.t_w:g}, --ramp-rate {args.ramp_rate:g} and --steps-per-period "
+                         f"{args.steps_per_period} needs {total_nodes:.3g} integration nodes; allowed: at most "
+                         f"{MAX_NODES:.0e} (about 7 hours of integration)")
+
+
 def _simulate(args) -> int:
+    import numpy as np
+
     from ..fluidity import stress
     from ..fluidity.simulate import simulate
 
+    _check_scales(args)
     model = _model(args)
+    sigma_D, k = _model_scales(args)
     mod = _modulation(args)
+    _modulation_scales(args, mod, sigma_D, {"--G": args.G, "--a": args.a, "--r": args.r})
     hist = stress.letter_protocol(args.ramp_rate, args.sigma0, args.t_w, mod)
     t_mod = args.periods * mod.period
     t_end = float(hist.starts[-1]) + t_mod
+    _derived("t_end (s)", t_end, {"--periods": args.periods, "--freq": args.freq, "--t-w": args.t_w or 1.0,
+                                   "--ramp-rate": args.ramp_rate if math.isfinite(args.ramp_rate) else 1.0})
+    # the fluidity the model reaches: the start value, and what a fast ramp pumps in (r rate |sigma0| / G^2)
+    _derived("f0 x period", args.f0 * mod.period, {"--f0": args.f0, "--freq": args.freq})
+    if math.isfinite(args.ramp_rate) and args.sigma0 != 0:
+        _derived("the ramp's fluidity k rate |sigma0| (1/s)", k * args.ramp_rate * abs(args.sigma0),
+                 {"--ramp-rate": args.ramp_rate, "--sigma0": args.sigma0, "--G": args.G, "--r": args.r})
+    columns = {"time": "s", "sigma": "Pa", "f": "1/s", "gamma": "1", "gamma_dot": "1/s"}
+    _simulation_plan(args, mod, hist, t_end, len(columns))
+    ramp = hist.pieces[0] if len(hist.pieces) > 1 and isinstance(hist.pieces[0][0], stress.Ramp) else None
+    _probe(args, model, mod, args.steps_per_period, ramp)
     overwrite = args.overwrite or _failed_record(args.out)
     if Path(args.out).exists() and not overwrite:
         raise InputError("--out", args.out, "exists already; pass --overwrite or choose another path")
@@ -150,7 +393,6 @@ def _simulate(args) -> int:
         storage.check_writable(args.out)
     except OSError as exc:
         raise InputError("--out", args.out, f"cannot be written ({exc})") from None
-    columns = {"time": "s", "sigma": "Pa", "f": "1/s", "gamma": "1", "gamma_dot": "1/s"}
     meta = {
         "model": model.params(),
         "protocol": {"ramp_rate": args.ramp_rate if math.isfinite(args.ramp_rate) else "inf", "sigma0": args.sigma0,
@@ -159,11 +401,28 @@ def _simulate(args) -> int:
         "units": columns,
         "provenance": provenance.collect(),
     }
+    # the fluidity cannot diverge while |sigma| < sigma_D (both models age there): a divergence reported
+    # under such a protocol is the arithmetic failing, not the material flowing
+    bounded = _peak_stress(mod) < sigma_D
     blowup = None
-    with storage.RecordWriter(args.out, kind="fluidity_simulation", columns=columns, meta=meta, overwrite=overwrite) as w:
+    with storage.RecordWriter(args.out, kind="fluidity_simulation", columns=columns, meta=meta,
+                              overwrite=overwrite) as w, np.errstate(all="ignore"):
+        # float warnings would break the one-line contract; every chunk is checked for non-finite values instead
         for tr in simulate(model, hist, t_end, args.f0, samples=args.samples, steps_per_period=args.steps_per_period):
-            w.append({"time": tr.t, "sigma": tr.sigma, "f": tr.f, "gamma": tr.gamma, "gamma_dot": tr.gamma_dot})
+            rows = {"time": tr.t, "sigma": tr.sigma, "f": tr.f, "gamma": tr.gamma, "gamma_dot": tr.gamma_dot}
+            bad = _first_non_finite(rows)
+            if bad is not None:
+                i, col = bad
+                w.append({c: v[:i] for c, v in rows.items()})
+                # leaving the block on this error marks the record "failed: <this message>"
+                raise RunError(f"non-finite {_NAMES[col]} at t = {float(tr.t[i]):.6g} s (the model's arithmetic "
+                               f"overflowed); {w.n} finite samples kept in {args.out}")
+            w.append(rows)
             blowup = tr.blowup_time
+            if blowup is not None and bounded:
+                raise RunError(f"the integrator reported a divergence at t = {blowup:.6g} s although |sigma| stays "
+                               f"below sigma_D = {sigma_D:.6g} Pa, where the fluidity cannot diverge: the model's "
+                               f"arithmetic over- or underflowed; {w.n} samples kept in {args.out}")
         status = "complete" if blowup is None else f"complete: fluidity diverged at t = {blowup:.6g} s"
         w.set_status(status)
     if args.json:
