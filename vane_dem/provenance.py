@@ -6,12 +6,19 @@ command that made it, the exact scene text, the commit of the code and the
 versions of everything it ran on.  The CLI notes its command line and
 ``--set`` overrides once (:func:`note_invocation`); a Python caller gets
 ``sys.argv`` and no overrides.
+
+JSON has no infinity: :func:`collect` writes an infinite float (``--set
+protocol.ramp_rate=inf``) as the string ``"inf"`` (``"-inf"``, and ``"nan"``),
+as :meth:`vane_dem.scene.Scene.to_dict` does (:func:`json_safe`); such an
+override loads again as it was (:func:`vane_dem.scene.load_scene` reads
+``"inf"`` in a float field as infinity).
 """
 
 from __future__ import annotations
 
 import functools
 import importlib.metadata
+import math
 import os
 import platform
 import socket
@@ -27,6 +34,22 @@ DEPENDENCIES = ("lammps", "mpich", "numpy", "scipy", "h5py", "MDAnalysis", "matp
                 "distributed")
 
 _INVOCATION: dict[str, Any] = {}
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with every non-finite float written as the string ``"inf"``, ``"-inf"`` or ``"nan"``.
+
+    Dicts, lists and tuples are copied with their items converted (tuples as
+    lists); anything else is returned as it is.  What JSON writes with
+    ``allow_nan=False`` (:func:`vane_dem.storage.to_json`) without refusing it.
+    """
+    if isinstance(obj, float) and not math.isfinite(obj):  # numpy's float64 is a float too
+        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
 
 
 def note_invocation(argv: list[str], overrides: Mapping[str, Any] | None = None) -> None:
@@ -70,7 +93,7 @@ def git_commit() -> str | None:
 
 def collect(*, scene: Any = None, lammps_version: int | None = None, mpi_ranks: int = 1,
             started: str | None = None) -> dict[str, Any]:
-    """Everything that traces a result to its origin (JSON-ready).
+    """Everything that traces a result to its origin (JSON-ready: non-finite floats as strings, :func:`json_safe`).
 
     Parameters
     ----------
@@ -100,4 +123,4 @@ def collect(*, scene: Any = None, lammps_version: int | None = None, mpi_ranks: 
     }
     if scene is not None:
         out["scene"] = {"name": scene.name, "origin": scene.origin, "text": scene.source}
-    return out
+    return json_safe(out)

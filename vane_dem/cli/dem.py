@@ -17,6 +17,11 @@ run (see :mod:`vane_dem.dem.checkpoint`).  A run made with
 LAMMPS writes no log unless ``--lammps-log PATH`` asks for one (``run``,
 ``prepare``); the log changes nothing in the run.
 
+``run`` refuses a run estimated to cost more than ``--max-core-hours``
+(default 24; :func:`vane_dem.scene.check_run_cost`), and ``run`` and
+``prepare`` refuse a ``study.*`` override, which only ``vane-dem study``
+reads.
+
 Several cores: ``mpiexec -n 2 vane-dem run SCENE --out run.h5`` with the
 ``mpiexec`` of the venv (MPICH from ``lammps[mpi]``); rank 0 writes.
 """
@@ -29,11 +34,18 @@ import sys
 from .. import scene as scene_mod
 from .. import storage
 from ..errors import InputError
+from ..provenance import json_safe
 
 
-def _load(args: argparse.Namespace) -> scene_mod.Scene:
+def _load(args: argparse.Namespace, *, study_ok: bool = True) -> scene_mod.Scene:
     # bare words that are not TOML (e.g. 9d) arrive as strings, as lengths in d want
     overrides = dict(scene_mod.parse_override(s) for s in (args.set or []))
+    if not study_ok:
+        for key, value in overrides.items():
+            if key.split(".")[0] == "study":
+                # the scene ignores its [study] table: taken silently, the override would change nothing
+                raise InputError(key, value, f"a [study] field does nothing in `vane-dem {args.command}`, which "
+                                             f"runs the scene alone; give it to `vane-dem study`")
     return scene_mod.load_scene(args.scene, overrides)
 
 
@@ -76,7 +88,7 @@ def _show(args: argparse.Namespace) -> int:
         out = dict(sc.to_dict())
         out.update(der)
         out["derived"] = der
-        sys.stdout.write(storage.to_json(out) + "\n")
+        sys.stdout.write(storage.to_json(json_safe(out)) + "\n")
         return 0
     for name, sec in sc.to_dict().items():
         if isinstance(sec, dict):
@@ -97,7 +109,7 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _prepare(args: argparse.Namespace) -> int:
-    sc = _load(args)
+    sc = _load(args, study_ok=False)
     from .. import dem
 
     cached = not args.force and dem.cached_packing(sc) is not None
@@ -111,7 +123,9 @@ def _prepare(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    sc = _load(args)
+    sc = _load(args, study_ok=False)
+    # before the output is looked at or a packing prepared: a run nobody can afford is refused first
+    scene_mod.check_run_cost(sc, args.max_core_hours)
     try:
         storage.check_writable(args.out)
     except OSError as exc:
@@ -131,7 +145,8 @@ def _run(args: argparse.Namespace) -> int:
             sys.stderr.write(f"vane-dem: resuming {args.out} from sample {state['n_samples']} (t = {state['time']:.6g} s)\n"
                              if state else f"vane-dem: {args.out}: no checkpoint to resume from; starting from t = 0\n")
     path = dem.run(sc, args.out, progress=not args.quiet, overwrite=args.overwrite, resume=args.resume,
-                   lammps_log=args.lammps_log, keep_checkpoint=args.keep_checkpoint)
+                   lammps_log=args.lammps_log, keep_checkpoint=args.keep_checkpoint,
+                   max_core_hours=args.max_core_hours)
     if root:
         sys.stderr.write(f"vane-dem: record written to {path}\n")
     return 0
@@ -167,5 +182,9 @@ def register(subparsers) -> None:
     p_run.add_argument("--keep-checkpoint", action="store_true",
                        help="checkpoint after the last sample too and keep it, so that --resume can extend the run")
     p_run.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_run.add_argument("--max-core-hours", type=float, default=scene_mod.DEFAULT_MAX_CORE_HOURS, metavar="H",
+                       help=f"refuse, before LAMMPS starts, a run estimated to cost more core-hours (steps x atoms "
+                            f"x {scene_mod.COST_PER_ATOM_STEP * 1e9:.0f} ns, measured; default "
+                            f"{scene_mod.DEFAULT_MAX_CORE_HOURS:g}; inf: no bound)")
     _add_log_arg(p_run, "the run (replaced; appended to by --resume, after the preparation's if it prepares)")
     p_run.set_defaults(func=_run)

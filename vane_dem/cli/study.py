@@ -9,6 +9,11 @@ scheduler must answer within a few seconds, before anything runs).
 Rerunning into the same DIR reuses every run that had finished.
 Figures are PNG; ``--format svg`` (or ``pdf``, or ``svg,pdf``) writes each
 also as a vector file beside it.
+
+Exit codes: 0 when the study measured its points; 1 when a run failed, or
+when it could measure nothing it was asked (no replica has a plan, e.g. no
+threshold below ``study.threshold_sigma_max``, so no point): the reason is
+one line on stderr, and the summary files are written all the same.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import sys
 
 from .. import scene as scene_mod
 from .. import storage
+from ..provenance import json_safe
 
 
 def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
@@ -68,12 +74,39 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
     brief["points"] = [{k: p.get(k) for k in ("name", "gamma_dot_inf", "gamma_dot_inf_ci", "eta_dem", "eta_pred", "ratio")}
                        for p in summary["points"]]
     brief["verdict"] = {k: v["status"] for k, v in (summary.get("verdict") or {}).items()}
-    sys.stdout.write(storage.to_json(brief) + "\n")
+    sys.stdout.write(storage.to_json(json_safe(brief)) + "\n")
+    nothing = unmeasured(summary)
+    if nothing:
+        sys.stderr.write(f"vane-dem study: nothing measured: {nothing} (summary in {args.out})\n")
+        return 1
     failed = [k for k, v in summary["runs"].items() if not v.get("ok")]
     if failed:
         sys.stderr.write(f"vane-dem study: runs failed: {', '.join(failed)} (see report.md)\n")
         return 1
     return 0
+
+
+def unmeasured(summary: dict) -> str | None:
+    """Why a study's summary (``summary.json`` data) holds no measured point, or None where it holds some.
+
+    Every replica without a plan (its threshold ramp gave no sigma_Y, or its
+    points could not be driven) means no run measured anything, and no point
+    is in the summary; the reasons are the replicas' own, said once each.
+    """
+    if summary.get("points"):
+        return None
+    entries = summary.get("replica_list") or []
+    reasons: dict[str, list[str]] = {}
+    for e in entries:
+        if e.get("reason"):
+            reasons.setdefault(" ".join(str(e["reason"]).split()), []).append(f"r{e['index']:02d}")
+    if not reasons:
+        return "no point in the summary"
+    said = "; ".join(f"{', '.join(names)}: {why}" for why, names in reasons.items())
+    hint = ("; raise study.threshold_sigma_max" if any(why.startswith("no sigma_Y") for why in reasons) else "")
+    planned = len(entries) - sum(len(v) for v in reasons.values())
+    head = "no replica prepared a plan" if planned == 0 else f"no point within reach ({planned} replicas planned)"
+    return f"{head} ({said}){hint}"
 
 
 def _study(args: argparse.Namespace) -> int:

@@ -61,8 +61,12 @@ prints.
 """
 
 from .derived import (
+    COST_PER_ATOM_STEP,
+    DEFAULT_MAX_CORE_HOURS,
+    MAX_RUN_STEPS,
     Derived,
     HertzLinearisation,
+    check_run_cost,
     derive,
     dt_fraction,
     hertz_history_coeffs,
@@ -72,6 +76,8 @@ from .derived import (
     mean_grain_volume,
     packing_key,
     rayleigh_time,
+    run_core_hours,
+    run_steps,
     same_packing,
     sample_count,
     sample_steps,
@@ -109,10 +115,11 @@ from .schema import (
 )
 
 __all__ = [
-    "Atwood", "BUNDLED", "Cell", "Derived", "Grains", "Gravity", "HertzLinearisation", "Numerics", "Protocol",
-    "RunContact", "SECTIONS", "Sampling", "Scene", "SceneSource", "TANGENTIAL", "Vane", "apply_override",
-    "build_scene", "derive", "differences", "dt_fraction", "from_dict", "hertz_history_coeffs",
-    "hertz_linearisation", "inertia_eff", "lithostatic_pressure", "load_scene", "mean_grain_volume", "packing_key",
-    "parse_override", "rayleigh_time", "read_raw", "read_toml", "same_packing", "sample_count", "sample_steps",
-    "scene_path", "timestep", "vane_mass_inertia", "vane_spheres", "with_overrides",
+    "Atwood", "BUNDLED", "COST_PER_ATOM_STEP", "Cell", "DEFAULT_MAX_CORE_HOURS", "Derived", "Grains", "Gravity",
+    "HertzLinearisation", "MAX_RUN_STEPS", "Numerics", "Protocol", "RunContact", "SECTIONS", "Sampling", "Scene",
+    "SceneSource", "TANGENTIAL", "Vane", "apply_override", "build_scene", "check_run_cost", "derive", "differences",
+    "dt_fraction", "from_dict", "hertz_history_coeffs", "hertz_linearisation", "inertia_eff", "lithostatic_pressure",
+    "load_scene", "mean_grain_volume", "packing_key", "parse_override", "rayleigh_time", "read_raw", "read_toml",
+    "run_core_hours", "run_steps", "same_packing", "sample_count", "sample_steps", "scene_path", "timestep",
+    "vane_mass_inertia", "vane_spheres", "with_overrides",
 ]

@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from ..errors import InputError, require_positive
+
 if TYPE_CHECKING:  # the schema imports nothing from here; only type hints point back
     from .schema import Scene
 
@@ -59,6 +61,81 @@ def sample_count(sc: Scene, duration: float | None = None) -> int:
     """Samples a driven run of ``duration`` (s; default the scene's) records: whole samples covering it (>= 1)."""
     d = sc.duration if duration is None else duration
     return max(1, int(math.ceil(d / (sample_steps(sc) * timestep(sc, run=True)) - 1e-9)))
+
+
+#: wall time of one atom-step of a driven run on this project's 2-core machine, s: 386 ns, measured over the
+#: ``letter`` study's 120 modulated runs (460 grains + 68 vane spheres, both cores busy; docs/benchmarks.md "The
+#: cost of a study", docs/study.md, analysis/letter/).  The highest of the measured values (270 ns at 2,800 atoms
+#: alone, 312 ns at 20,000 grains on two ranks), so that a run let through costs no more than its estimate.
+COST_PER_ATOM_STEP = 386e-9
+
+#: most DEM steps a run may take, whatever its cost bound: 1e10 steps of the bundled scenes' 1.8 us are 5 hours of
+#: simulated time, 600 core-hours in the tiny cell and 73 with no grains at all (the vane's 68 spheres alone)
+MAX_RUN_STEPS = 10**10
+
+#: the cost a run may have unless told otherwise (``vane-dem run --max-core-hours``, ``dem.run(max_core_hours=)``)
+DEFAULT_MAX_CORE_HOURS = 24.0
+
+
+def run_steps(sc: Scene) -> int:
+    """DEM steps of a whole run of ``sc``: :func:`sample_count` samples of :func:`sample_steps` steps.
+
+    An upper bound where ``protocol.stop_strain`` may stop the run sooner, or
+    where a resume starts it from a checkpoint.
+    """
+    return sample_count(sc) * sample_steps(sc)
+
+
+def run_core_hours(sc: Scene) -> float:
+    """Estimated cost of a whole run of ``sc``, core-hours: steps x atoms x :data:`COST_PER_ATOM_STEP`.
+
+    The atoms are the grains poured and the vane's spheres: an upper bound,
+    since placing the vane deletes the grains it overlaps.
+    """
+    return run_steps(sc) * (sc.n_grains_inserted + len(vane_spheres(sc))) * COST_PER_ATOM_STEP / 3600.0
+
+
+def duration_field(sc: Scene) -> tuple[str, float]:
+    """The protocol field behind the longest phase of the run, and its value (what to change to shorten it)."""
+    p = sc.protocol
+    phases = (("protocol.ramp_rate", sc.ramp_time, p.ramp_rate), ("protocol.t_w", p.t_w, p.t_w),
+              ("protocol.modulation_time", p.modulation_time, p.modulation_time))
+    name, _, value = max(phases, key=lambda ph: ph[1])
+    return name, value
+
+
+def check_run_cost(sc: Scene, max_core_hours: float = DEFAULT_MAX_CORE_HOURS) -> float:
+    """Refuse a run of ``sc`` estimated to cost more than ``max_core_hours``; the estimate otherwise (core-hours).
+
+    Parameters
+    ----------
+    sc : Scene
+    max_core_hours : float
+        Bound on :func:`run_core_hours`, core-hours (> 0; ``inf``: no bound).
+
+    Returns
+    -------
+    float
+        The estimate, core-hours.
+
+    Raises
+    ------
+    InputError
+        One line with the estimate, naming the grain count where the atoms
+        outnumber the steps and the longest phase's protocol field otherwise.
+    """
+    limit = require_positive("--max-core-hours", max_core_hours, allow_inf=True)
+    steps = run_steps(sc)
+    atoms = sc.n_grains_inserted + len(vane_spheres(sc))
+    hours = run_core_hours(sc)
+    if hours > limit:
+        # the larger factor is the one out of scale: a run is 1e4-1e6 steps of 1e2-1e5 atoms
+        field, value = ("grains.count", sc.grains.count) if atoms > steps else duration_field(sc)
+        raise InputError(field, value, f"the run would cost about {hours:.3g} core-hours ({steps:.3g} steps x "
+                                       f"{atoms} atoms x {COST_PER_ATOM_STEP * 1e9:.0f} ns per atom-step, as "
+                                       f"measured here), beyond --max-core-hours = {limit:g}: shorten the "
+                                       f"protocol, use fewer grains, or raise --max-core-hours")
+    return hours
 
 
 def vane_spheres(sc: Scene) -> list[tuple[float, float, float]]:

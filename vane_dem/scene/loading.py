@@ -21,11 +21,20 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import InputError, require_choice, require_int, require_number, require_positive
-from .derived import mean_grain_volume
+from .derived import MAX_RUN_STEPS, duration_field, mean_grain_volume, timestep, vane_mass_inertia
 from .schema import SECTIONS, Scene, _jsonable
 
 BUNDLED = ("default", "tiny", "demo", "letter")
 _LENGTH_RE = re.compile(r"^\s*([-+0-9.eE]+)\s*d\s*$")
+#: the strings that stand for an infinite float field (as :meth:`Scene.to_dict` and the provenance write it)
+_INF_TEXT = ("inf", "+inf", "-inf")
+
+#: densest packing fraction a pour can reach (random close packing of spheres, ~0.64): more grains do not fit
+PHI_MAX = 0.64
+
+#: fewest samples per modulation period: the study's bound (vane_dem.study.spec), so that a run is refused where a
+#: study point would be; fewer and the recorded signal aliases
+MIN_SAMPLES_PER_PERIOD = 4
 
 
 def scene_path(name_or_path: str | os.PathLike) -> Path:
@@ -170,6 +179,9 @@ def _convert(fieldname: str, kind: str, v: Any, d: float | None, choices) -> Any
         if d is None:
             raise InputError(fieldname, v, "grain-diameter lengths need grains.diameter")
         x *= d
+    elif base == "float" and isinstance(v, str) and v.strip().lower() in _INF_TEXT:
+        # how JSON data (a record's provenance, Scene.to_dict) spells infinity: its overrides load again
+        x = float(v.strip().lower())
     else:
         x = require_number(fieldname, v)
     return x
@@ -363,6 +375,7 @@ def _validate_scene(sc: Scene) -> None:
                                                           f"measured threshold (protocol.below_threshold = true)")
     if sc.sampling.interval > sc.duration:
         raise InputError("sampling.interval", sc.sampling.interval, f"must be <= the run duration {sc.duration:.6g} s")
+    _validate_cost_bounds(sc)
     if sc.sampling.sliding and sc.grains.pair_style == "granular":
         # measured: pair granular's single(), which compute pair/local calls, writes into the contacts' tangential
         # history in this LAMMPS (22 Jul 2025): it clears the history-update flag of models[i][j], i and j being
@@ -373,6 +386,49 @@ def _validate_scene(sc: Scene) -> None:
                                                      "forces come through a LAMMPS routine that changes the contacts' "
                                                      "tangential springs (the observed run is not the run); allowed "
                                                      "with pair_style gran/hertz/history, or set it false")
+
+
+def _validate_cost_bounds(sc: Scene) -> None:
+    """Refuse what would run without end, without output, or record something other than what it says.
+
+    Each refusal names the field to change; all of them come before any
+    LAMMPS instance exists (the cost of a run as such is bounded by
+    :func:`vane_dem.scene.derived.check_run_cost`, where the run starts).
+    """
+    c, g, n, s, a, p = sc.cell, sc.grains, sc.numerics, sc.sampling, sc.atwood, sc.protocol
+    dt = timestep(sc, run=True)
+    steps = sc.duration / dt  # a float: inf or beyond any int a run could count is refused, not computed with
+    if not steps <= MAX_RUN_STEPS:
+        name, value = duration_field(sc)
+        raise InputError(name, value, f"the run would take {steps:.3g} DEM steps of {dt:.3g} s "
+                                      f"({sc.duration:.3g} s simulated); at most {MAX_RUN_STEPS:.0e} steps")
+    if s.interval < dt * (1 - 1e-9):
+        raise InputError("sampling.interval", s.interval, f"is under one run timestep ({dt:.3g} s): a run samples "
+                                                          f"at most once a step; allowed >= {dt:.3g} s")
+    if p.modulation_time > 0 and a.amplitude > 0 and 1.0 / a.frequency < MIN_SAMPLES_PER_PERIOD * s.interval:
+        raise InputError("atwood.frequency", a.frequency, f"period {1 / a.frequency:.3g} s is under "
+                                                          f"{MIN_SAMPLES_PER_PERIOD} samples of sampling.interval = "
+                                                          f"{s.interval:g} s (the record would alias it); at most "
+                                                          f"{1 / (MIN_SAMPLES_PER_PERIOD * s.interval):.6g} Hz, or "
+                                                          f"shorten the interval")
+    # the skin is how far a grain may move between two neighbour-list builds (0.2 d by default; LAMMPS rebuilds
+    # once one moved half of it); beyond half the cell's radius a grain's neighbour sphere (radius d_max + skin)
+    # is wider than the cell's radius, so in these cells of a few grain diameters the lists hold most pairs,
+    # costing N^2 a build (measured: skin 100 d made the tiny scene's settling 100x slower per step, 0.65 s against
+    # 0.0065 s per 272 steps, with no output for minutes)
+    if n.skin > 0.5 * c.R:
+        raise InputError("numerics.skin", n.skin, f"must be <= half the cell radius, {0.5 * c.R:.6g} m "
+                                                  f"({0.5 * c.R / g.diameter:.3g} d): beyond it the neighbour lists "
+                                                  f"hold nearly every pair of grains")
+    if sc.n_grains_inserted > 0:
+        vane_volume = vane_mass_inertia(sc)[0] / sc.vane.density
+        free = math.pi * c.R**2 * c.H - vane_volume
+        grains = sc.n_grains_inserted * mean_grain_volume(g.diameter, g.polydispersity)
+        if grains > PHI_MAX * free:
+            most = int(PHI_MAX * free / mean_grain_volume(g.diameter, g.polydispersity))
+            raise InputError("grains.count", sc.n_grains_inserted,
+                             f"the grains' volume {grains:.3g} m^3 exceeds {PHI_MAX} (random close packing) of the "
+                             f"cell's volume less the vane's, {free:.3g} m^3: at most {most} grains fit")
 
 
 def with_overrides(sc: Scene, overrides: Mapping[str, Any]) -> Scene:
