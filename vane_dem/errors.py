@@ -47,6 +47,50 @@ class InputError(VaneDemError, ValueError):
         super().__init__(f"{field} = {value!r}: {allowed}")
 
 
+class DamagedFileError(VaneDemError, ValueError):
+    """A file of vane_dem's (a record, a checkpoint, a cache entry) is damaged: cut short, corrupt, unreadable.
+
+    One line naming the file and what is wrong with it; exit code 2 (the
+    file is input to the command that refuses it).  Raised within seconds:
+    a damaged file is checked, never waited on.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    why : str
+        What is wrong, e.g. ``"is cut short: 64899 bytes of the 129798 its superblock says"``.
+    """
+
+    exit_code = EXIT_BAD_INPUT
+
+    def __init__(self, path: Any, why: str):
+        self.path = path
+        self.why = why
+        super().__init__(f"{path} {why}")
+
+
+class LockedError(VaneDemError):
+    """Another process is writing the same record or study folder: refused at once, exit code 2.
+
+    Parameters
+    ----------
+    target : path-like
+        The record or study folder.
+    holder : str
+        Who holds its lock (pid, host, since when, command).
+    lock : path-like
+        The lock file.
+    """
+
+    exit_code = EXIT_BAD_INPUT
+
+    def __init__(self, target: Any, holder: str, lock: Any):
+        self.target, self.holder, self.lock = target, holder, lock
+        super().__init__(f"{target} is being written by {holder}; wait for it to end or stop it "
+                         f"(one writer at a time, lock {lock})")
+
+
 class RunError(VaneDemError, RuntimeError):
     """A run failed while it was going (engine failure, runaway vane).
 
@@ -168,3 +212,26 @@ def require_array(field: str, value: Any, *, ndim: int | None = None, length: in
 def _short(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+class DiskFullError(RunError):
+    """The disk filled while a run was writing: its record keeps every sample flushed before, status ``failed: ...``.
+
+    Parameters
+    ----------
+    path : path-like
+        The file whose write failed.
+    """
+
+    def __init__(self, path: Any):
+        self.path = path
+        super().__init__(f"no space left on device writing {path}; every sample flushed before is kept "
+                         f"(free some space, then --resume)")
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """Whether ``exc`` reports a full disk (ENOSPC): an OSError's errno, or HDF5's text (h5py raises RuntimeError)."""
+    import errno
+
+    return (isinstance(exc, DiskFullError) or getattr(exc, "errno", None) == errno.ENOSPC
+            or "errno = 28" in str(exc) or "No space left on device" in str(exc))

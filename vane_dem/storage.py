@@ -73,6 +73,8 @@ from typing import Any, Iterator, Mapping
 import h5py
 import numpy as np
 
+from .errors import DamagedFileError, DiskFullError, LockedError, is_disk_full
+
 LAYOUT_NAME = "vane_dem"
 LAYOUT_VERSION = "1.1"
 STUDY_LAYOUT_NAME = "vane_dem_study"
@@ -197,6 +199,8 @@ def failure_status(exc: BaseException) -> str:
     """
     if isinstance(exc, (KeyboardInterrupt, SystemExit)):
         return "failed: interrupted"
+    if is_disk_full(exc):
+        return "failed: no space left on device"
     text = str(exc).strip() or type(exc).__name__
     return f"failed: {text}"[:500]
 
@@ -226,7 +230,17 @@ class RecordWriter:
     -----
     Use as a context manager; leaving the block with an exception marks the
     record ``failed: <message>`` but keeps every appended sample.
+
+    A full disk: the writer holds :data:`RESERVE_BYTES` of disk in a hidden
+    file beside the record while it is open (``.<name>.reserve``).  When a
+    write fails for want of space it gives them back and raises
+    :class:`~vane_dem.errors.DiskFullError`, so that the rows in memory, the
+    status ``failed: no space left on device`` and the file's closing still
+    find room: the record stays readable with every sample.
     """
+
+    #: disk held back for the last writes after a full disk (two chunks of every column and the metadata), bytes
+    RESERVE_BYTES = 512 * 1024
 
     def __init__(
         self,
@@ -244,7 +258,16 @@ class RecordWriter:
             raise FileExistsError(f"{self.path} exists; pass overwrite=True or choose another path")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.columns = dict(columns)
-        self._f = h5py.File(self.path, "w", libver="latest")
+        self._reserve = _hold_space(self.path, self.RESERVE_BYTES)
+        try:
+            self._create(kind, meta, static, chunk)
+        except BaseException:
+            self._release()
+            raise
+
+    def _create(self, kind: str, meta: Mapping[str, Any] | None, static: Mapping[str, tuple[np.ndarray, str]] | None,
+                chunk: int) -> None:
+        self._f = self._guard(lambda: h5py.File(self.path, "w", libver="latest"))
         f = self._f
         f.attrs["layout"] = LAYOUT_NAME
         f.attrs["layout_version"] = LAYOUT_VERSION
@@ -295,13 +318,32 @@ class RecordWriter:
         m = lengths.pop()
         if m == 0:
             return
-        for k, a in arrays.items():
-            d = self._ds[k]
-            d.resize((self.n + m,))
-            d[self.n :] = a
+
+        def write() -> None:
+            for k, a in arrays.items():
+                d = self._ds[k]
+                d.resize((self.n + m,))
+                d[self.n :] = a
+            for d in self._ds.values():
+                d.flush()
+
+        self._guard(write)  # a second try after a full disk writes the same rows to the same places
         self.n += m
-        for d in self._ds.values():
-            d.flush()
+
+    def _guard(self, write):
+        """``write()``; on a full disk, the reserve given back and :class:`~vane_dem.errors.DiskFullError`."""
+        try:
+            return write()
+        except (OSError, RuntimeError) as exc:
+            if not is_disk_full(exc):
+                raise
+            self._release()
+            raise DiskFullError(self.path) from None
+
+    def _release(self) -> None:
+        reserve, self._reserve = getattr(self, "_reserve", None), None
+        if reserve is not None:
+            remove_file(reserve)
 
     def truncate(self, n: int) -> None:
         """Drop samples past the first ``n`` (used when resuming from a checkpoint)."""
@@ -314,16 +356,22 @@ class RecordWriter:
 
     def set_status(self, status: str) -> None:
         """Set the record's status string (``running``, ``complete``, ``failed: ...``)."""
-        self._status[()] = status
-        self._status.flush()
-        self._finished[()] = "" if status == "running" else now()
-        self._finished.flush()
+        def write() -> None:
+            self._status[()] = status
+            self._status.flush()
+            self._finished[()] = "" if status == "running" else now()
+            self._finished.flush()
+
+        self._guard(write)
 
     def close(self) -> None:
         """Close the file; the status is left as last set."""
-        if self._f.id.valid:
-            self._f.flush()
-            self._f.close()
+        try:
+            if self._f.id.valid:
+                self._guard(self._f.flush)
+                self._f.close()
+        finally:
+            self._release()
 
     @classmethod
     def reopen(cls, path: str | os.PathLike, *, meta: Mapping[str, Any] | None = None) -> "RecordWriter":
@@ -334,6 +382,15 @@ class RecordWriter:
         """
         self = cls.__new__(cls)
         self.path = Path(path)
+        self._reserve = _hold_space(self.path, self.RESERVE_BYTES)
+        try:
+            self._open_existing(meta)
+        except BaseException:
+            self._release()
+            raise
+        return self
+
+    def _open_existing(self, meta: Mapping[str, Any] | None) -> None:
         try:
             self._f = h5py.File(self.path, "r+", libver="latest")
         except OSError:
@@ -361,12 +418,28 @@ class RecordWriter:
         self._finished[()] = ""
         self._f.swmr_mode = True
         self._f.flush()
-        return self
+
+
+def _hold_space(path: Path, nbytes: int) -> Path:
+    """A hidden file of ``nbytes`` allocated on disk beside ``path`` (:attr:`RecordWriter.RESERVE_BYTES`)."""
+    reserve = path.parent / f".{path.name}.reserve"
+    try:
+        fd = os.open(reserve, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        try:
+            os.posix_fallocate(fd, 0, nbytes)
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        remove_file(reserve)
+        if is_disk_full(exc):
+            raise DiskFullError(path) from None
+        raise
+    return reserve
 
 
 def _rewrite_record(path: Path) -> None:
     """Copy a record (read in SWMR mode: flushed samples only) to a fresh file in its place."""
-    with h5py.File(path, "r", libver="latest", swmr=True) as src, atomic_path(path) as tmp:
+    with _swmr_reader(check_hdf5_file(path)) as src, atomic_path(path) as tmp:
         with h5py.File(tmp, "w", libver="latest") as dst:
             for k, v in src.attrs.items():
                 dst.attrs[k] = v
@@ -375,6 +448,8 @@ def _rewrite_record(path: Path) -> None:
                 g.attrs[k] = v
             src.copy(src["static"], dst, name="static")
             ts_src = src["timeseries"]
+            for k in ts_src:
+                _check_chunks(ts_src[k], path, path.stat().st_size)
             n = min((ts_src[k].shape[0] for k in ts_src), default=0)
             ts = dst.create_group("timeseries")
             for k in ts_src:
@@ -411,23 +486,124 @@ class Record:
         return min((len(v) for v in self.timeseries.values()), default=0)
 
 
-def read_record(path: str | os.PathLike) -> Record:
-    """Read a record written by :class:`RecordWriter` (complete, failed or still running).
+#: HDF5's file signature (format specification, section II.A)
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+#: metadata read attempts of a SWMR reader.  HDF5 retries a read whose checksum fails (a concurrent writer
+#: may be mid-write) with a back-off that doubles from 1 ns: its default of 100 attempts waits for ~2^100 ns,
+#: i.e. forever, on a file whose metadata is damaged for good (a copy with its tail lost).  26 attempts wait
+#: ~0.1 s in all, some thousand times longer than a writer's flush needs.
+SWMR_READ_ATTEMPTS = 26
+
+
+def _hdf5_library() -> Any:
+    """The HDF5 C library h5py runs on (ctypes), or None where it cannot be found.
+
+    Written by hand because h5py does not expose ``H5Pset_metadata_read_attempts``; the library is
+    the one already mapped into this process (Linux: ``/proc/self/maps``), so its handles are h5py's.
+    """
+    import ctypes
+
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as maps:
+            paths = {line.split()[-1] for line in maps if "libhdf5" in line and "_hl" not in line.split("/")[-1]}
+    except OSError:
+        return None
+    for lib_path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(lib_path)
+            fn = lib.H5Pset_metadata_read_attempts
+        except (OSError, AttributeError):
+            continue
+        fn.argtypes, fn.restype = [ctypes.c_int64, ctypes.c_uint], ctypes.c_int
+        return lib
+    return None
+
+
+_LIB: list[Any] = []
+
+
+def _swmr_reader(path: Path) -> h5py.File:
+    """Open ``path`` read-only in SWMR mode, with :data:`SWMR_READ_ATTEMPTS` metadata read attempts."""
+    if not _LIB:
+        _LIB.append(_hdf5_library())
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_libver_bounds(h5py.h5f.LIBVER_LATEST, h5py.h5f.LIBVER_LATEST)
+    if _LIB[0] is not None:
+        _LIB[0].H5Pset_metadata_read_attempts(fapl.id, SWMR_READ_ATTEMPTS)
+    fid = h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDONLY | h5py.h5f.ACC_SWMR_READ, fapl=fapl)
+    return h5py.File(fid)
+
+
+def check_hdf5_file(path: str | os.PathLike) -> Path:
+    """Refuse, at once, a file that cannot be a whole HDF5 file; return its path.
+
+    Reads only the superblock (48 bytes): the signature, and for superblock
+    versions 2 and 3 (every record of vane_dem) the end-of-file address,
+    which a file cut short (a copy whose tail was lost, a full disk) no
+    longer reaches.  A record whose SWMR writer was killed keeps the address
+    written when SWMR started and has grown past it, so it passes: its
+    flushed samples are readable.
 
     Raises
     ------
+    DamagedFileError
+        Missing, empty, not HDF5, or shorter than its superblock says.
+    """
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(48)
+    except OSError as exc:
+        raise DamagedFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+    if size == 0:
+        raise DamagedFileError(path, "is empty")
+    if head[:8] != _HDF5_SIGNATURE:
+        raise DamagedFileError(path, "is not an HDF5 file (no HDF5 signature at its start)")
+    if len(head) < 48:
+        raise DamagedFileError(path, f"is cut short: {size} bytes, less than an HDF5 superblock")
+    if head[8] in (2, 3):
+        eof = int.from_bytes(head[28:36], "little")
+        if size < eof:
+            raise DamagedFileError(path, f"is cut short: {size} bytes of the {eof} its superblock says")
+    return path
+
+
+def read_record(path: str | os.PathLike) -> Record:
+    """Read a record written by :class:`RecordWriter` (complete, failed or still running).
+
+    The file is checked first (:func:`check_hdf5_file`) and read with a
+    bounded number of metadata read attempts, so a damaged file is refused
+    within a second, never waited on.
+
+    Raises
+    ------
+    DamagedFileError
+        The file is cut short, not HDF5, or its metadata or data cannot be
+        read (a ``ValueError``: exit code 2 at the command line).
     ValueError
         If the file is not a vane_dem record or its major layout version is
         not the one this version reads.
     """
-    path = Path(path)
-    with h5py.File(path, "r", libver="latest", swmr=True) as f:
+    path = check_hdf5_file(path)
+    try:
+        return _read_record(path)
+    except (OSError, KeyError, TypeError) as exc:  # HDF5's own complaints about a damaged file
+        raise DamagedFileError(path, f"cannot be read: {' '.join(str(exc).split())}") from None
+
+
+def _read_record(path: Path) -> Record:
+    with _swmr_reader(path) as f:
         if f.attrs.get("layout") != LAYOUT_NAME:
             raise ValueError(f"{path} is not a vane_dem record")
         version = str(f.attrs["layout_version"])
         if version.split(".")[0] != LAYOUT_VERSION.split(".")[0]:
             raise ValueError(f"{path}: layout version {version}, this vane_dem reads {LAYOUT_VERSION}")
         ts = f["timeseries"]
+        size = path.stat().st_size
+        for k in ts:
+            _check_chunks(ts[k], path, size)
         series = {k: ts[k][()] for k in ts}
         n = min((len(v) for v in series.values()), default=0)
         series = {k: v[:n] for k, v in series.items()}
@@ -437,6 +613,30 @@ def read_record(path: str | os.PathLike) -> Record:
         status, finished = (_text(f[k][()]) if k in f else "" for k in ("status", "finished"))
         return Record(path, str(f.attrs["kind"]), version, status, meta, series, units, static,
                       created=str(f.attrs.get("created", "")), finished=finished)
+
+
+def _check_chunks(d: h5py.Dataset, path: Path, size: int) -> None:
+    """Refuse a dataset whose chunks lie past the end of the file: HDF5 would read them as zeros, silently.
+
+    A killed writer's record cut short can keep its chunk index whole (it was
+    written before SWMR's flushes moved the end of the file) while the data
+    it points to is gone.
+    """
+    if d.chunks is None:
+        return
+    end = 0
+
+    def see(info) -> None:
+        nonlocal end
+        end = max(end, info.byte_offset + info.size)
+
+    try:
+        d.id.chunk_iter(see)
+    except AttributeError:  # HDF5 < 1.12.3: one call per chunk
+        for i in range(d.id.get_num_chunks()):
+            see(d.id.get_chunk_info(i))
+    if end > size:
+        raise DamagedFileError(path, f"is cut short: its dataset {d.name} reaches byte {end}, the file ends at {size}")
 
 
 def _text(v: Any) -> str:
@@ -504,6 +704,77 @@ def check_writable(path: str | os.PathLike) -> Path:
     if path.exists() and not os.access(path, os.W_OK):
         raise PermissionError(f"{path} is not writable")
     return path
+
+
+# --------------------------------------------------------------------------
+# one writer at a time
+
+
+def lock_path(target: str | os.PathLike) -> Path:
+    """The lock file of a writer of ``target``: ``DIR/.vane-dem.lock`` in a folder, ``<target>.lock`` beside a file."""
+    target = Path(target)
+    return target / ".vane-dem.lock" if target.is_dir() else target.parent / f"{target.name}.lock"
+
+
+def _holder(fd: int) -> str:
+    """Who holds a lock, as its file says (pid, host, since when, command)."""
+    try:
+        info = json.loads(os.pread(fd, 4096, 0).decode("utf-8", "replace") or "{}")
+    except ValueError:
+        info = {}
+    if not isinstance(info, dict) or "pid" not in info:
+        return "another process"
+    return (f"pid {info['pid']} on {info.get('host', '?')} since {info.get('since', '?')}"
+            + (f" ({info['command']})" if info.get("command") else ""))
+
+
+@contextlib.contextmanager
+def writer_lock(target: str | os.PathLike) -> Iterator[Path]:
+    """Be the one writer of ``target`` (a record, a study folder) for the block, or refuse at once.
+
+    An OS lock (``flock``) on :func:`lock_path`, held for the block; the
+    file names the holder (pid, host, start, command) and is removed at the
+    end.  The OS releases the lock of a process that dies, so a lock file
+    left by a killed writer is taken over (said in one line on stderr).
+
+    Raises
+    ------
+    LockedError
+        Another process holds the lock (exit code 2); the message names it.
+    """
+    import fcntl
+    import socket
+    import sys
+
+    lock = lock_path(target)
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            who = _holder(fd)
+            os.close(fd)
+            raise LockedError(Path(target), who, lock) from None
+        try:  # the previous holder may have removed the file between our open and our lock: lock the new one
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    stale = _holder(fd)
+    if stale != "another process":
+        sys.stderr.write(f"vane-dem: {lock}: taking over the lock left by {stale}, which is no longer running\n")
+    info = {"pid": os.getpid(), "host": socket.gethostname(), "since": now(), "command": " ".join(sys.argv)[:500]}
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, json.dumps(info).encode(), 0)
+    try:
+        yield lock
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(lock)  # before the lock goes: a process waiting on this file then sees it gone
+        os.close(fd)
 
 
 # --------------------------------------------------------------------------

@@ -1,7 +1,8 @@
 """Command-line entry point ``vane-dem``.
 
 Exit codes (signac-style, plain): 0 success, 1 a run failed, 2 input refused
-before any work started.  Sub-commands live in small modules, each with a
+before any work started; 130 after Ctrl-C, 143 after SIGTERM and 129 after
+SIGHUP (each handled as Ctrl-C: :mod:`vane_dem.signals`).  Sub-commands live in small modules, each with a
 ``register(subparsers)`` function:
 
 * :mod:`vane_dem.cli.theory` -- ``vane-dem theory predict|steady|simulate``
@@ -16,7 +17,7 @@ import argparse
 import sys
 
 from ..errors import EXIT_BAD_INPUT, VaneDemError
-from .. import provenance
+from .. import provenance, signals
 from ..scene import parse_override
 from . import dem, export, study, theory
 
@@ -55,15 +56,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    signals.install()
     try:
         provenance.note_invocation(argv, dict(parse_override(s) for s in (getattr(args, "set", None) or [])))
         return int(args.func(args) or 0)
     except VaneDemError as exc:
         sys.stderr.write(f"vane-dem: error: {exc}\n")
         return exc.exit_code
-    except KeyboardInterrupt:
-        sys.stderr.write("vane-dem: interrupted; what was recorded so far is on disk\n")
-        return 130
+    except KeyboardInterrupt as exc:
+        how = f" by {exc.args[0].split()[-1]}" if isinstance(exc, signals.Interrupted) else ""
+        sys.stderr.write(f"vane-dem: interrupted{how}; what was recorded so far is on disk (--resume continues a run)\n")
+        return exc.exit_code if isinstance(exc, signals.Interrupted) else 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -16,14 +16,20 @@ none) the run writes a checkpoint into ``<out>.ckpt/`` beside the record:
 * ``state.json``: the Python side: samples done, step, time, the unwrapped
   angle alpha and the last raw angle, wall time, tip atom and its squared
   lever arm (the drive's, to 17 digits, for a resume bit for bit), names of the two
-  files, byte length of the trajectory dump.
+  files with their byte lengths and SHA-256, byte length of the trajectory
+  dump, and under ``previous`` the same of the checkpoint before it.
 
-Atomicity
----------
+Atomicity and damage
+--------------------
 The two LAMMPS files get new names; ``state.json`` is replaced atomically
-(temp + rename) once both are complete; only then are the previous
-checkpoint's files deleted.  A kill at any moment leaves one complete
-checkpoint that ``state.json`` points to.
+(temp + rename) once both are complete and their checksums taken; only
+then are the files of the checkpoint before the previous one deleted: two
+checkpoints are kept.  A kill at any moment leaves at least one complete
+checkpoint that ``state.json`` points to.  Before LAMMPS reads a
+checkpoint its files are checked against their sizes and checksums (LAMMPS
+``read_restart`` spins on a damaged file); a damaged latest checkpoint
+falls back to the previous one, said in one line on stderr, and a record
+with no whole checkpoint is run again from t = 0.
 
 Resume
 ------
@@ -50,6 +56,7 @@ is still going.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -60,7 +67,7 @@ from typing import Any, Mapping
 from .. import storage
 from ..errors import InputError, RunError
 from ..scene import Scene, differences, packing_key, same_packing
-from .profile import Lammps
+from .profile import Lammps, lammps_path, say_once
 from .templates import RIGID
 
 
@@ -70,23 +77,66 @@ def checkpoint_dir(out_path: str | os.PathLike) -> Path:
     return out.parent / f"{out.name}.ckpt"
 
 
-def read_checkpoint(out_path: str | os.PathLike) -> dict[str, Any] | None:
-    """The committed checkpoint state of a record (``<out>.ckpt/state.json``), or None.
+def file_digest(path: str | os.PathLike) -> str:
+    """The SHA-256 of a file's bytes, hex."""
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
 
-    None also when ``state.json`` is unreadable or names a file that is not
-    there (a checkpoint is usable only whole).
+
+def _damage(ck: Path, state: Mapping[str, Any]) -> str | None:
+    """Why the checkpoint ``state`` describes is unusable (a file missing, of another size or checksum), or None."""
+    sums = state.get("sha256") or {}
+    sizes = state.get("bytes") or {}
+    for k in ("restart", "rigid"):
+        f = ck / str(state.get(k, ""))
+        if not state.get(k) or not f.is_file():
+            return f"its {k} file {f.name or '?'} is missing"
+        if k in sizes and f.stat().st_size != int(sizes[k]):
+            return f"{f.name} holds {f.stat().st_size} bytes, not the {sizes[k]} written"
+        if k in sums and file_digest(f) != sums[k]:
+            return f"{f.name} differs from the checksum written with it"
+    return None
+
+
+def read_checkpoint(out_path: str | os.PathLike, *, say=None) -> dict[str, Any] | None:
+    """The newest whole checkpoint of a record (``<out>.ckpt/state.json``), or None.
+
+    A checkpoint is used only whole: both LAMMPS files present with the
+    size and SHA-256 written beside them (checked before LAMMPS reads a
+    byte of them: LAMMPS ``read_restart`` spins on a damaged file).  The
+    latest is tried first, then the one before it (two are kept); falling
+    back is said through ``say`` (one line).  None when none is whole, or
+    ``state.json`` is unreadable.
+
+    Parameters
+    ----------
+    out_path : path-like
+        The record.
+    say : callable, optional
+        Receives one line when a damaged checkpoint is passed over.
     """
     path = checkpoint_dir(out_path) / "state.json"
     if not path.is_file():
         return None
     try:
-        state = json.loads(path.read_text())
+        latest = json.loads(path.read_text())
     except (OSError, ValueError):
+        if say is not None:
+            say(f"{path} is unreadable: no checkpoint to resume from")
+        return None
+    if not isinstance(latest, dict):
         return None
     ck = checkpoint_dir(out_path)
-    if not all((ck / state.get(k, "")).is_file() for k in ("restart", "rigid")):
-        return None
-    return state
+    candidates = [latest] + ([latest["previous"]] if isinstance(latest.get("previous"), dict) else [])
+    for i, state in enumerate(candidates):
+        why = _damage(ck, state)
+        if why is None:
+            return {k: v for k, v in state.items() if k != "previous"}
+        if say is not None:
+            then = (f"resuming from the one before it (sample {candidates[i + 1].get('n_samples')})"
+                    if i + 1 < len(candidates) else "no whole checkpoint is left")
+            say(f"checkpoint at sample {state.get('n_samples')} in {ck} is damaged ({why}); {then}")
+    return None
 
 
 #: the fields an extension may lengthen (see "Extension" above)
@@ -162,7 +212,7 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
         return _extension_plan(out, rec)
     if rec.status.startswith("complete"):
         return "complete", None
-    state = read_checkpoint(out)
+    state = read_checkpoint(out, say=say_once)
     if state is None:
         return "fresh", None
     if len(rec) < state["n_samples"]:
@@ -268,16 +318,27 @@ def write_checkpoint(lmp: Lammps, ckdir: Path, dump_path: Path | None, state: di
     name = f"ckpt-{state['n_samples']:09d}.restart"
     if lmp.root:
         ckdir.mkdir(parents=True, exist_ok=True)
-    lmp.command(f"write_restart \"{ckdir / name}\"")  # fix rigid (infile) adds <name>.rigid
+    lmp.command(f"write_restart {lammps_path(ckdir / name)}")  # fix rigid (infile) adds <name>.rigid
     state = {**state, "restart": name, "rigid": f"{name}.rigid", "written": storage.now(),
              "dump_bytes": dump_path.stat().st_size if (dump_path is not None and lmp.root and dump_path.exists())
              else None}
-    RIGID.run(lmp, {"bodyfile": str(ckdir / state["rigid"])})
+    RIGID.run(lmp, {"bodyfile": lammps_path(ckdir / state["rigid"])})
     if lmp.root:
-        if not (ckdir / state["rigid"]).is_file():
-            raise RunError(f"checkpoint: LAMMPS wrote no rigid-body file {ckdir / state['rigid']}")
+        files = {k: ckdir / state[k] for k in ("restart", "rigid")}
+        for k, f in files.items():
+            if not f.is_file() or f.stat().st_size == 0:  # LAMMPS does not report a write that failed (full disk)
+                raise RunError(f"checkpoint: LAMMPS wrote no {k} file {f} (is the disk full?)")
+        state["bytes"] = {k: f.stat().st_size for k, f in files.items()}
+        state["sha256"] = {k: file_digest(f) for k, f in files.items()}
+        previous = read_checkpoint(ckdir.parent / ckdir.name[: -len(".ckpt")])
+        if previous is not None:  # kept whole beside the new one: a damaged latest falls back to it
+            state["previous"] = previous
         storage.write_json(ckdir / "state.json", state)
         keep = {"state.json", state["restart"], state["rigid"]}
+        if previous is not None:
+            keep |= {previous["restart"], previous["rigid"]}
         for p in ckdir.iterdir():
             if p.name not in keep:
                 storage.remove_file(p)
+
+

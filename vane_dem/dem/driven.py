@@ -23,9 +23,12 @@ must be shorter than half a turn (``numerics.max_omega`` guards it).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
+import shutil
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -33,13 +36,13 @@ from pathlib import Path
 import numpy as np
 
 from .. import storage
-from ..errors import InputError, RunError
-from ..scene import Scene, sample_count, sample_steps, timestep, vane_mass_inertia
+from ..errors import DiskFullError, InputError, LockedError, RunError, is_disk_full
+from ..scene import DEFAULT_MAX_CORE_HOURS, Scene, check_run_cost, sample_count, sample_steps, timestep, vane_mass_inertia
 from . import drive, observers
 from .checkpoint import Start, checkpoint_dir, resume_plan
 from .contact import SLIDING_COMPUTE, contact_variables, run_friction, sliding_fraction
 from .packing import Packing, cache_dir, cached_packing, prepare
-from .profile import Lammps, check_log_path, mpi_rank, mpi_size
+from .profile import Lammps, check_log_path, lammps_path, mpi_rank, mpi_size
 from .templates import RECORD, RESUME, RUN, STAGE, Formula
 
 
@@ -142,10 +145,10 @@ class VaneRun:
         contact = contact_variables(sc, sc.cell.H, run=True)
         omp = {"omp": contact.pop("omp")}
         if start.resumed:
-            RESUME.run(lmp, {**omp, "restartfile": str(start.restart)})
+            RESUME.run(lmp, {**omp, "restartfile": lammps_path(start.restart)})
             body = start.rigid
         else:
-            RUN.run(lmp, {**omp, "datafile": str(self.packing.data_file)})
+            RUN.run(lmp, {**omp, "datafile": lammps_path(self.packing.data_file)})
             body = body_file(sc, self.packing, lmp.root)
         x, _, t = lmp.gather()
         vane = np.flatnonzero(t == 2)
@@ -164,7 +167,7 @@ class VaneRun:
             xt, yt = (float(v) for v in x[tip - 1, :2])
             start = replace(start, tip=tip, prev_raw=math.atan2(yt, xt), lever2=xt * xt + yt * yt)
         self.piece = self._piece(start.step)
-        STAGE.run(lmp, {**contact, **self._drive_force(self.piece, start), "tip": start.tip, "bodyfile": str(body)})
+        STAGE.run(lmp, {**contact, **self._drive_force(self.piece, start), "tip": start.tip, "bodyfile": lammps_path(body)})
         return start
 
     def _piece(self, step: int) -> str:
@@ -190,7 +193,7 @@ class VaneRun:
         path = self.out.with_suffix(".dump")
         every = max(1, int(round(sc.sampling.dump_interval / self.dt)))
         # LAMMPS commands are collective: every rank defines the dump, LAMMPS writes it from rank 0
-        for line in dump_command(group="grains", every=every, path=path, dump_id="traj").splitlines():
+        for line in dump_command(group="grains", every=every, path=lammps_path(path), dump_id="traj").splitlines():
             lmp.command(line)
         if start.resumed:
             # drop frames written after the checkpoint; the checkpoint's own frame is already there
@@ -252,8 +255,12 @@ class VaneRun:
         try:
             status = self._loop()
         except BaseException as exc:
+            if _disk_full(exc, self.out):  # a checkpoint's files, LAMMPS's dump or restart: one line, not a traceback
+                exc = DiskFullError(getattr(exc, "filename", None) or self.out.parent)
             for obs in self.observers:
                 obs.fail(exc)
+            if isinstance(exc, DiskFullError):
+                raise exc from None
             raise
         for obs in self.observers:
             obs.finish(status)
@@ -288,7 +295,7 @@ def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
 
 def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overwrite: bool = False,
         packing: Packing | None = None, resume: bool = False, lammps_log: str | os.PathLike | None = None,
-        keep_checkpoint: bool = False) -> Path:
+        keep_checkpoint: bool = False, max_core_hours: float = DEFAULT_MAX_CORE_HOURS) -> Path:
     """Run the Atwood-driven vane in the prepared packing; record to HDF5.
 
     Parameters
@@ -316,6 +323,9 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
     keep_checkpoint : bool
         Also checkpoint after the last sample and keep it, so that the
         record can later be extended (a few restart files beside it).
+    max_core_hours : float
+        Refuse, before LAMMPS starts, a run estimated to cost more, core-hours
+        (:func:`vane_dem.scene.check_run_cost`; ``inf``: no bound).
 
     Returns
     -------
@@ -325,11 +335,12 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
     Raises
     ------
     InputError
-        Unwritable or existing output, before LAMMPS starts.
+        Unwritable or existing output, or a run beyond ``max_core_hours``, before LAMMPS starts.
     RunError
         LAMMPS failure or runaway vane; the record keeps every sample so far
         and its status says ``failed: ...``.
     """
+    check_run_cost(sc, max_core_hours)
     out = Path(out_path)
     if sc.sampling.sliding and mpi_size() > 1:
         raise InputError("sampling.sliding", "true", f"needs one MPI rank (each rank holds its own contacts; "
@@ -338,23 +349,51 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         storage.check_writable(out)
     except OSError as exc:
         raise InputError("--out", str(out), f"cannot write the record there ({exc})") from None
-    start = Start()
-    if resume:
-        action, state = resume_plan(sc, out)
-        if action == "complete":
-            return out
-        overwrite = True  # "fresh" rewrites an unfinished record of the same scene
-        if state is not None:
-            start = Start.from_checkpoint(out, state)
-    elif out.exists() and not overwrite:  # every rank refuses, or the others would wait forever
-        raise InputError("--out", str(out), "exists; choose another path, pass overwrite, or resume it")
-    log = None if lammps_log is None else check_log_path(lammps_log)
-    prepared_here = packing is None and cached_packing(sc) is None
-    packing = packing or prepare(sc, progress=progress, lammps_log=log)
-    if not start.resumed and mpi_rank() == 0:
-        storage.remove_tree(checkpoint_dir(out))
-    with Lammps(sc, log=log, append=start.resumed or prepared_here) as lmp:
-        vr = VaneRun(lmp, sc, out, packing, start)
-        vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress, keep_checkpoint=keep_checkpoint)
-        vr.execute()
-    return out
+    with contextlib.ExitStack() as held:
+        if mpi_rank() == 0:  # the one writer of the record, for the whole run (preparation and resume included)
+            _lock_record(held, out)
+        start = Start()
+        if resume:
+            action, state = resume_plan(sc, out)
+            if action == "complete":
+                return out
+            overwrite = True  # "fresh" rewrites an unfinished record of the same scene
+            if state is not None:
+                start = Start.from_checkpoint(out, state)
+        elif out.exists() and not overwrite:  # every rank refuses, or the others would wait forever
+            raise InputError("--out", str(out), "exists; choose another path, pass overwrite, or resume it")
+        log = None if lammps_log is None else check_log_path(lammps_log)
+        prepared_here = packing is None and cached_packing(sc) is None
+        packing = packing or prepare(sc, progress=progress, lammps_log=log)
+        if not start.resumed and mpi_rank() == 0:
+            storage.remove_tree(checkpoint_dir(out))
+        with Lammps(sc, log=log, append=start.resumed or prepared_here) as lmp:
+            vr = VaneRun(lmp, sc, out, packing, start)
+            vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress, keep_checkpoint=keep_checkpoint)
+            vr.execute()
+        return out
+
+
+def _disk_full(exc: BaseException, out: Path) -> bool:
+    """Whether a run's failure is a full disk: said so (ENOSPC), or a LAMMPS write error with the disk (nearly) full."""
+    if isinstance(exc, DiskFullError) or (isinstance(exc, OSError) and is_disk_full(exc)):
+        return True
+    if isinstance(exc, RunError) and ("No space left on device" in str(exc) or "I/O error" in str(exc)):
+        # LAMMPS's write_restart says only "I/O error"
+        try:
+            return shutil.disk_usage(out.parent).free < 2 * storage.RecordWriter.RESERVE_BYTES
+        except OSError:
+            return False
+    return False
+
+
+def _lock_record(held: contextlib.ExitStack, out: Path) -> None:
+    """Hold :func:`vane_dem.storage.writer_lock` of the record in ``held``; under MPI a refusal ends every rank."""
+    try:
+        held.enter_context(storage.writer_lock(out))
+    except LockedError as exc:
+        if mpi_size() > 1:  # the other ranks would wait in LAMMPS for rank 0, and cannot be told: the launcher ends them
+            sys.stderr.write(f"vane-dem: error: {exc}\n")
+            sys.stderr.flush()
+            os._exit(exc.exit_code)
+        raise

@@ -195,10 +195,14 @@ class Recorder(Observer):
             self.writer.close()
 
     def fail(self, exc: BaseException) -> None:
-        if self.writer is not None:
-            self.flush()
-            self.writer.set_status(storage.failure_status(exc))
-            self.writer.close()
+        if self.writer is None:
+            return
+        # each step on its own: after a full disk one may fail where the next still succeeds
+        for step in (self.flush, lambda: self.writer.set_status(storage.failure_status(exc)), self.writer.close):
+            try:
+                step()
+            except (OSError, RuntimeError):
+                pass
 
 
 class Guards(Observer):

@@ -21,16 +21,21 @@ at depth ``h`` below that surface; grains overlapping them are deleted
 (``lammps_inputs/vane.in``) and the rest resettle around the still vane.
 The packing is written with ``write_data`` to ``$VANE_DEM_CACHE`` (default
 ``~/.cache/vane_dem/packings``) as ``<key>.data`` plus ``<key>.json``
-(statistics), ``key`` = :func:`vane_dem.scene.packing_key`, so a sweep over
-protocol parameters prepares once.  ``write_data`` keeps no contact history:
+(statistics, with the data file's size and SHA-256), ``key`` =
+:func:`vane_dem.scene.packing_key`, so a sweep over protocol parameters
+prepares once.  The data file is published only once it is whole (atom
+count, sections); an entry is checked against its checksum on each use and
+prepared again when damaged.  ``write_data`` keeps no contact history:
 the run starts with fresh tangential springs, the ramp rebuilds them.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +48,7 @@ from ..errors import InputError, RunError
 from ..progress import progress as progress_bar
 from ..scene import Scene, mean_grain_volume, packing_key, timestep, vane_spheres
 from .contact import contact_variables
-from .profile import Lammps, check_log_path
+from .profile import Lammps, check_log_path, lammps_path, say_once
 from .templates import COORDINATION, PACK, TOPUP, VANE, VANE_SPHERE
 
 #: the poured bed, before the vane goes in, counts as settled at this multiple of
@@ -113,12 +118,75 @@ def cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "vane_dem" / "packings"
 
 
+def data_file_damage(path: str | os.PathLike) -> str | None:
+    """Why a data file of ``write_data`` is not whole (cut short: LAMMPS ignores a full disk), or None.
+
+    Whole means: an atom count in its header, as many lines in its
+    ``Atoms`` and ``Velocities`` sections, and a last line that ends.
+    """
+    try:
+        text = Path(path).read_text(encoding="ascii")
+    except (OSError, UnicodeDecodeError) as exc:
+        return f"unreadable ({exc})"
+    m = re.search(r"^\s*(\d+)\s+atoms\s*$", text, re.M)
+    if m is None:
+        return "no atom count in its header"
+    if not text.endswith("\n"):
+        return "its last line is cut"
+    counts: dict[str, int] = {}
+    section = None
+    for line in text.splitlines():
+        word = line.split("#")[0].strip()
+        if word in ("Atoms", "Velocities"):
+            section = word
+            counts[section] = 0
+        elif word and section is not None:
+            if word[0].isalpha():
+                section = None  # a section this check does not count
+            else:
+                counts[section] += 1
+    n = int(m.group(1))
+    for name in ("Atoms", "Velocities") if n else ():
+        if counts.get(name, 0) != n:
+            return f"{counts.get(name, 0)} lines under {name}, not its {n} atoms"
+    return None
+
+
+def _entry_damage(data: Path, stats: Any) -> str | None:
+    """Why a cache entry is not whole, or None: its data file against the size and checksum written with it."""
+    if not isinstance(stats, dict):
+        return "its statistics file holds no statistics"
+    if "data_sha256" not in stats:  # an entry of vane_dem < 0.2 carries no checksum: check its structure
+        return data_file_damage(data)
+    size = data.stat().st_size
+    if size != stats.get("data_bytes"):
+        return f"{data.name} holds {size} bytes, not the {stats.get('data_bytes')} written"
+    with open(data, "rb") as fh:
+        if hashlib.file_digest(fh, "sha256").hexdigest() != stats["data_sha256"]:
+            return f"{data.name} differs from the checksum written with it"
+    return None
+
+
 def cached_packing(sc: Scene) -> Packing | None:
-    """The cached packing of this scene, or None."""
+    """The cached packing of this scene, or None (also when the entry is damaged: it is then prepared again).
+
+    An entry is checked on every use against the size and SHA-256 written
+    with it; a damaged or partial one is reported in one line on stderr
+    (rank 0) and treated as absent, so that :func:`prepare` heals it.
+    """
     key = packing_key(sc)
     data, js = cache_dir() / f"{key}.data", cache_dir() / f"{key}.json"
-    if data.is_file() and js.is_file():
-        return Packing(key, data, json.loads(js.read_text()))
+    if not (data.is_file() and js.is_file()):
+        return None
+    try:
+        stats = json.loads(js.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        why = f"its statistics file {js.name} is unreadable ({type(exc).__name__})"
+    else:
+        why = _entry_damage(data, stats)
+    if why is None:
+        return Packing(key, data, stats)
+    say_once(f"packing cache entry {key} in {cache_dir()} is damaged ({why}); it is prepared again")
     return None
 
 
@@ -187,7 +255,15 @@ def _prepare(lmp: Lammps, sc: Scene, progress: bool) -> Packing:
     key = packing_key(sc)
     data = cache_dir() / f"{key}.data"
     with storage.lammps_output(data, root=lmp.root) as tmp:
-        lmp.command(f"write_data {tmp} nocoeff")
+        lmp.command(f"write_data {lammps_path(tmp)} nocoeff")
+        if lmp.root:  # published only whole: write_data reports no failed write
+            why = data_file_damage(tmp)
+            if why is not None:
+                raise RunError(f"LAMMPS wrote an incomplete packing file to {cache_dir()} ({why}): is the disk "
+                               f"full? Nothing was cached")
+            stats["data_bytes"] = tmp.stat().st_size
+            with open(tmp, "rb") as fh:
+                stats["data_sha256"] = hashlib.file_digest(fh, "sha256").hexdigest()
     if lmp.root:
         storage.write_json(cache_dir() / f"{key}.json", stats)
     return Packing(key, data, stats)

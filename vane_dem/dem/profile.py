@@ -21,14 +21,20 @@ what a stage of the rheometer needs (that is :mod:`~vane_dem.dem.templates`).
 
 from __future__ import annotations
 
+import atexit
 import ctypes
+import hashlib
 import importlib.metadata
 import os
+import re
+import shutil
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from .. import storage
+from .. import signals, storage
 from ..errors import InputError, RunError
 from ..scene import Scene
 
@@ -65,12 +71,10 @@ def check_log_path(path: str | os.PathLike) -> Path:
     Raises
     ------
     InputError
-        The path cannot be written, or holds a double quote (LAMMPS reads
-        the path as a quoted word).
+        The path cannot be written (any name works: LAMMPS gets it through
+        :func:`lammps_path`).
     """
     path = Path(path)
-    if '"' in str(path):
-        raise InputError("--lammps-log", str(path), "must not contain a double quote")
     try:
         storage.check_writable(path)
     except OSError as exc:
@@ -78,6 +82,52 @@ def check_log_path(path: str | os.PathLike) -> Path:
     if mpi_rank() == 0:
         path.parent.mkdir(parents=True, exist_ok=True)
     return path
+
+
+#: what LAMMPS reads as one plain word in any command (after variable substitution)
+_PLAIN_PATH = re.compile(r"[A-Za-z0-9_./+=,:@%-]{1,200}")
+_ALIASES: list[Path] = []
+
+
+def _alias_dir() -> Path:
+    """This process's folder of aliases (symbolic links with plain names), removed at exit."""
+    if not _ALIASES:
+        base = tempfile.gettempdir()
+        if not _PLAIN_PATH.fullmatch(base):
+            base = "/tmp"
+        _ALIASES.append(Path(tempfile.mkdtemp(prefix="vane-dem-paths-", dir=base)))
+        atexit.register(shutil.rmtree, _ALIASES[0], True)
+    return _ALIASES[0]
+
+
+def lammps_path(path: str | os.PathLike) -> str:
+    """``path`` spelled so that LAMMPS reads it as one word: itself, or a plain-named alias of it.
+
+    LAMMPS splits a command at white space after substituting variables, and
+    its messages are decoded as UTF-8 (a name cut mid-character fails): a
+    path with a space, a quote, non-ASCII characters or over 200 characters
+    (``--out``, the cache folder, the install folder) would fail late, after
+    LAMMPS started.  Such a path goes to LAMMPS through a symbolic link with a
+    plain name in a folder of this process's own (removed at exit): a link to
+    its folder when its own name is plain (so the files LAMMPS adds beside it,
+    such as fix rigid's ``<restart>.rigid``, land in the real folder), a link
+    to the file otherwise (LAMMPS opening a dangling link creates the file it
+    names).
+    """
+    text = os.fspath(path)
+    if _PLAIN_PATH.fullmatch(text):
+        return text
+    real = Path(os.path.abspath(text))
+    tag = hashlib.sha256(os.fsencode(real)).hexdigest()[:16]
+    if _PLAIN_PATH.fullmatch(real.name) and len(real.name) <= 100:
+        link, name = _alias_dir() / tag, real.name
+        target = real.parent
+    else:
+        link, name = _alias_dir() / f"{tag}{''.join(c for c in real.suffix if c.isalnum() or c == '.')}", ""
+        target = real
+    if not link.is_symlink():
+        link.symlink_to(target)
+    return str(link / name) if name else str(link)
 
 
 def _launcher(name: str, serial: int) -> int:
@@ -96,6 +146,16 @@ def mpi_rank() -> int:
 def mpi_size() -> int:
     """The number of MPI ranks, known before LAMMPS starts (1 when serial)."""
     return _launcher("SIZE", 1)
+
+
+_SAID: set[str] = set()
+
+
+def say_once(line: str) -> None:
+    """Write ``vane-dem: <line>`` to stderr on rank 0, once per process (a check made twice says it once)."""
+    if mpi_rank() == 0 and line not in _SAID:
+        _SAID.add(line)
+        sys.stderr.write(f"vane-dem: {line}\n")
 
 
 def explain(msg: str, sc: Scene) -> str:
@@ -148,13 +208,14 @@ class Lammps:
     def __init__(self, sc: Scene, *, log: str | os.PathLike | None = None, append: bool = False):
         self.sc = sc
         self.lmp = new_lammps()
+        signals.reinstall()
         self.rank = self.lmp.extract_setting("world_rank")
         self.nprocs = self.lmp.extract_setting("world_size")
         self.defined: set[str] = set()
         self.thermo_columns: tuple[str, ...] = ()
         if log is not None:
             try:
-                self.command(f'log "{log}"' + (" append" if append else ""))
+                self.command(f"log {lammps_path(log)}" + (" append" if append else ""))
             except RunError:
                 self.close()
                 raise

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import RunError
-from .profile import Lammps
+from .profile import Lammps, lammps_path
 
 
 def _inputs_dir() -> Path:
@@ -132,7 +132,7 @@ class Stage:
         """
         values = dict(values or {})
         if "inputs" in self.reads and "inputs" not in lmp.defined and "inputs" not in values:
-            values = {"inputs": str(INPUTS), **values}
+            values = {"inputs": lammps_path(INPUTS), **values}
         self._check(lmp, values, params)
         for name, value in values.items():
             if isinstance(value, Formula):

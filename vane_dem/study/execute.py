@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .. import scene as scene_mod
-from .. import storage
+from .. import signals, storage
 from ..errors import InputError
 from ..progress import progress as progress_bar
 from .plan import RunSpec
@@ -198,13 +198,16 @@ def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> No
 def exit_with_parent(parent: int, every: float = 0.5) -> None:
     """Worker initializer: end this process (within ``every`` s) once the process that started it is gone.
 
-    A study killed by a signal it cannot handle (SIGKILL; SIGTERM, whose
-    default ends the process without cleanup) would leave its pool's
-    processes running LAMMPS to the end of their runs, on cores the user
-    believes free.  A run cut short is resumable, like one killed with its
-    study, so the workers stop.  A thread, because a LAMMPS run holds the
-    main thread (and releases the GIL while in C++).
+    A study killed by a signal it cannot handle (SIGKILL) would leave its
+    pool's processes running LAMMPS to the end of their runs, on cores the
+    user believes free.  A run cut short is resumable, like one killed with
+    its study, so the workers stop.  A thread, because a LAMMPS run holds the
+    main thread (and releases the GIL while in C++).  SIGTERM and SIGHUP,
+    which the study passes on to its workers, end a worker's run as Ctrl-C
+    does (:mod:`vane_dem.signals`): its record says ``failed: interrupted``.
     """
+    signals.install()
+
     def watch() -> None:
         while os.getppid() == parent:
             time.sleep(every)

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from .. import scene as scene_mod
+from .. import storage
 from .execute import check_scheduler
 from .replicated import check_out, run_replicated
 from .runner import LammpsRunner, Runner
@@ -62,6 +63,8 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
     InputError
         If ``out_dir`` cannot be written, or a point is impossible
         (before anything runs).
+    LockedError
+        Another study is writing ``out_dir`` (its lock ``.vane-dem.lock``).
     """
     runner = runner if runner is not None else LammpsRunner()
     out = Path(out_dir)
@@ -69,8 +72,10 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
     if scheduler is not None:  # before any packing: a wrong address must not cost a pour first
         scheduler = check_scheduler(scheduler)
     t0 = time.perf_counter()
-    summary = run_replicated(sc, spec, out, runner, workers=workers, scheduler=scheduler, progress=progress,
-                             figure_formats=figure_formats)
+    out.mkdir(parents=True, exist_ok=True)
+    with storage.writer_lock(out):  # one study per folder: two would mix their runs and their summaries
+        summary = run_replicated(sc, spec, out, runner, workers=workers, scheduler=scheduler, progress=progress,
+                                 figure_formats=figure_formats)
     summary._folder = out
     if progress:
         sys.stderr.write(f"vane-dem study: wrote {out / 'report.md'} ({time.perf_counter() - t0:.0f} s)\n")

@@ -98,7 +98,7 @@ def adopt_one_packing_folder(out: Path, *, progress: bool = True) -> bool:
     dest = replica_folder(out, 0)
     dest.mkdir(parents=True)
     for p in sorted(out.iterdir()):
-        if p.name != REPLICA_DIR:
+        if p.name != REPLICA_DIR and p != storage.lock_path(out):  # the lock stays with the folder it guards
             os.replace(p, dest / p.name)
     if progress:
         _say(f"{out} had the one-packing layout of vane_dem < 0.2: its files are now in {dest} (records reused)")
