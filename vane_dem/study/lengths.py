@@ -1,6 +1,8 @@
 """Run length set by the state: lengthen undecided runs a segment at a time (``[study] max_periods`` > 0).
 
-Every modulated run first modulates ``modulation_time`` (one segment).  After
+Every modulated run first modulates one segment
+(:meth:`~vane_dem.study.spec.StudySpec.segment`: ``modulation_time``, or
+``segment_periods`` periods of its own frequency).  After
 each wave its state is read against its replica's hold over the same window
 (:func:`vane_dem.study.aggregate.classify`): ``arrested``, ``drifting``
 (a steady linear creep whose excess over the hold is known to
@@ -124,7 +126,6 @@ def to_lengthen(rep: Replica, info: dict[str, RunInfo]) -> list[RunSpec]:
         Lengthened copies of the runs to extend (holds included), in plan order.
     """
     spec = rep.spec
-    seg = spec.modulation_time
     recs = read_records(rep.runs, rep.run_dir)
     mine = {r.name: info[rep.prefix + r.name] for r in rep.runs if rep.prefix + r.name in info}
     points = {p.name: p for p in measure_points(rep.scene, spec, rep.runs, recs, mine)}
@@ -133,7 +134,7 @@ def to_lengthen(rep: Replica, info: dict[str, RunInfo]) -> list[RunSpec]:
         p = points.get(run.name)
         if p is None or p.drift is None or classify(spec, p).state != "undecided":
             continue  # decided, or failed: a failed run is not made longer
-        new = run_length(run, spec) + seg
+        new = run_length(run, spec) + spec.segment(run.freq)
         if run.freq * new <= spec.max_periods * (1 + _SLACK):
             longer[run.name] = lengthen(run, spec, new)
     # each hold as long as the longest modulated run at its sigma0, lengthened or not

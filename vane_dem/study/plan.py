@@ -3,7 +3,9 @@
 * ``ramp``: a stress ramp up to ``threshold_sigma_max`` stopped at
   ``threshold_strain`` -> sigma_Y (:func:`vane_dem.measure.threshold.threshold_stress`);
 * ``creep_s<sigma0>``: load as the scene's protocol says, then hold for
-  ``t_w + modulation_time`` (the same length as the modulated runs);
+  ``t_w`` plus the longest first segment of the points
+  (:meth:`~vane_dem.study.spec.StudySpec.first_hold`: as long as the
+  longest modulated run);
 * ``mod_s<sigma0>_d<delta>_f<freq>``: load, hold ``t_w``, modulate.  The
   tank amplitude is derived from delta (:func:`vane_dem.dem.drive.tank_amplitude`);
 * ``probe_s<sigma>``: with ``sigma_D_probes``, a hold as long as the creep
@@ -11,8 +13,10 @@
   (:mod:`vane_dem.measure.flow_threshold`)?  Planned one wave at a time, from
   the probes before it.
 
-A segmented study (``max_periods`` > 0) plans the first segment; a run is
-lengthened by :func:`lengthen`.  Its holds and modulated runs then
+Every modulated run is planned for one segment
+(:meth:`~vane_dem.study.spec.StudySpec.segment`: ``modulation_time``, or
+``segment_periods`` of its own periods); in a segmented study
+(``max_periods`` > 0) a run is lengthened by :func:`lengthen`.  Its holds and modulated runs then
 checkpoint every :func:`segment_checkpoint_interval`, so that every
 segment's end is a checkpoint: an extended record is the uninterrupted
 longer run bit for bit (:mod:`vane_dem.dem.checkpoint`).
@@ -93,24 +97,28 @@ def ramp_run(sc: scene_mod.Scene, spec: StudySpec) -> RunSpec:
 def probe_run(sc: scene_mod.Scene, spec: StudySpec, sigma: float) -> RunSpec:
     """A flow-threshold probe: load to ``sigma`` (Pa) as the holds are loaded, hold as long, stop once it flows."""
     return RunSpec(f"probe_s{tag(sigma)}", PROBE, sigma, 0.0, 0.0, scene_mod.with_overrides(sc, {
-        "protocol.sigma0": sigma, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
+        "protocol.sigma0": sigma, "protocol.t_w": spec.t_w + spec.first_hold(), "protocol.modulation_time": 0.0,
         "protocol.stop_strain": spec.sigma_D_flow_strain, "atwood.amplitude": 0.0}))
 
 
 def segment_checkpoint_interval(sc: scene_mod.Scene, spec: StudySpec) -> float | None:
     """A checkpoint interval (s) whose checkpoints fall on every segment's end, or None where none is reasonable.
 
-    Segment ``k`` ends after ``sample_count`` of ``ramp + t_w + k x
-    modulation_time``; checkpoints every g samples hit all of them when g
-    divides the first end and the segment's length.  None when that g is
-    under 1/64 of a segment (checkpoints would cost more than they save):
-    the scene's own interval stays, and extensions agree with an
-    uninterrupted run only statistically.
+    At frequency f, segment ``k`` ends after ``sample_count`` of ``ramp +
+    t_w + k x segment(f)``, and a hold ends where the longest modulated
+    run of its level does, so at one of those; checkpoints every g samples
+    hit all of them when g divides every frequency's first end and its
+    segment's length (with ``modulation_time`` segments: one frequency's
+    alone).  None when that g is under 1/64 of the longest segment
+    (checkpoints would cost more than they save): the scene's own interval
+    stays, and extensions agree with an uninterrupted run only statistically.
     """
-    first = scene_mod.sample_count(sc, sc.ramp_time + spec.t_w + spec.modulation_time)
-    step = scene_mod.sample_count(sc, sc.ramp_time + spec.t_w + 2 * spec.modulation_time) - first
-    g = math.gcd(first, step)
-    return g * sc.sampling.interval if 64 * g >= step else None
+    g, longest = 0, 0
+    for seg in sorted({spec.segment(f) for _, f in spec.points}):
+        first = scene_mod.sample_count(sc, sc.ramp_time + spec.t_w + seg)
+        step = scene_mod.sample_count(sc, sc.ramp_time + spec.t_w + 2 * seg) - first
+        g, longest = math.gcd(g, first, step), max(longest, step)
+    return g * sc.sampling.interval if 64 * g >= longest else None
 
 
 def lengthen(run: RunSpec, spec: StudySpec, modulation_time: float) -> RunSpec:
@@ -165,14 +173,14 @@ def _level_runs(sc: scene_mod.Scene, spec: StudySpec, s0: float, level: float) -
         if (ci := segment_checkpoint_interval(at, spec)) is not None:
             sc = scene_mod.with_overrides(sc, {"numerics.checkpoint_interval": ci})
     runs = [RunSpec(creep_name(s0), CREEP, s0, 0.0, 0.0, scene_mod.with_overrides(sc, {
-        "protocol.sigma0": s0, "protocol.t_w": spec.t_w + spec.modulation_time, "protocol.modulation_time": 0.0,
+        "protocol.sigma0": s0, "protocol.t_w": spec.t_w + spec.first_hold(), "protocol.modulation_time": 0.0,
         "protocol.stop_strain": 0.0, "atwood.amplitude": 0.0}), level=level)]
     check_amplitudes(sc, spec, s0)
     for dk, f in spec.points:
         d = dk * s0 if spec.delta_fraction else dk
         amp = dem.drive.tank_amplitude(sc, d)
         runs.append(RunSpec(f"mod_s{tag(s0)}_d{tag(d)}_f{tag(f)}", MODULATED, s0, d, f, scene_mod.with_overrides(sc, {
-            "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": spec.modulation_time,
+            "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": spec.segment(f),
             "protocol.stop_strain": 0.0, "atwood.amplitude": amp, "atwood.frequency": f}), level=level,
             delta_key=dk))
     return runs

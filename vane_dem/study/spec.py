@@ -26,7 +26,8 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
                                  # how many replicas would give each drifting point +-30 %
     exponent_tolerance = 0.3     # an exponent agrees within +-0.3 of the letter's value
     ratio_tolerance = 2.0        # a ratio agrees within a factor 2 of 1
-    max_periods = 32             # lengthen undecided runs, modulation_time at a time, up to 32 periods
+    max_periods = 32             # lengthen undecided runs, a segment at a time, up to 32 periods
+    segment_periods = 8          # a segment is 8 periods at every frequency (instead of modulation_time)
     sigma_D_probes = 4           # measure each replica's flow threshold sigma_D by 4 bisection holds
     sigma_D_bracket = [0.25, 4.0] # ... between these fractions of its own sigma_Y (halved in log stress)
     sigma_D_flow_strain = 2.0    # a probe past this strain has flowed (its run stops there)
@@ -45,11 +46,19 @@ and each replica's holds and modulated runs are planned from its own
 sigma_Y; ``threshold_sigma_max`` must then be given.
 
 With ``max_periods`` > 0 the run length is set by the state, not fixed:
-every modulated run first lasts ``modulation_time`` (one segment); a run
-whose state is still undecided is extended by one more segment from its
-final checkpoint, as long as it then holds at most ``max_periods`` periods,
-and its replica's hold at the same sigma0 is extended alike
-(:mod:`vane_dem.study.lengths`).
+every modulated run first lasts one segment; a run whose state is still
+undecided is extended by one more segment from its final checkpoint, as
+long as it then holds at most ``max_periods`` periods, and its replica's
+hold at the same sigma0 is extended alike (:mod:`vane_dem.study.lengths`).
+
+A segment is ``segment_periods`` periods of the run's own frequency when
+that is given (> 0), else ``modulation_time`` seconds at every frequency;
+``segment_periods`` wins when both are given (``modulation_time`` then sets
+no run's length).  In seconds, a segment of the fastest point already
+holds the most periods, so that point is the first to reach the cap; in
+periods every frequency starts alike and can be lengthened up to
+``max_periods``.  The holds first last the longest first segment of the
+points (:meth:`StudySpec.first_hold`).
 """
 
 from __future__ import annotations
@@ -66,7 +75,7 @@ STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate
               "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "events_threshold", "events_tail", "events_lag", "replicas",
               "sigma0_fraction",
               "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
-              "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain")
+              "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain")
 MAX_REPLICAS = 256
 #: ``events_threshold`` taken from each level's unmodulated hold
 HOLD = "hold"
@@ -85,7 +94,8 @@ class StudySpec:
     t_w : float
         Hold before the modulation starts, s.
     modulation_time : float
-        Length of the modulation, s.
+        Length of the modulation (one segment), s, at every frequency;
+        unused where :attr:`segment_periods` is given.
     threshold_ramp_rate : float
         Stress rate of the threshold ramp, Pa/s.
     threshold_sigma_max : float
@@ -125,8 +135,12 @@ class StudySpec:
         How close an exponent (absolute) or a ratio (factor) must be to the
         letter's value for the verdict ``agrees``.
     max_periods : float
-        Cap on the periods of a lengthened run (0: every run lasts
-        :attr:`modulation_time`, nothing is extended).
+        Cap on the periods of a lengthened run (0: every run lasts one
+        segment, nothing is extended).
+    segment_periods : float
+        A segment (a run's first length and each lengthening) in periods of
+        the run's own frequency; 0 (the default): :attr:`modulation_time`
+        seconds instead.  It wins over :attr:`modulation_time`.
     sigma_D_probes : int
         Bisection holds measuring each replica's flow threshold (0: none).
     sigma_D_bracket : tuple of float
@@ -158,11 +172,20 @@ class StudySpec:
     sigma_D_probes: int = 0
     sigma_D_bracket: tuple[float, float] = (0.25, 4.0)
     sigma_D_flow_strain: float = 2.0
+    segment_periods: float = 0.0
 
     @property
     def segmented(self) -> bool:
-        """Undecided runs are lengthened, :attr:`modulation_time` at a time, up to :attr:`max_periods`."""
+        """Undecided runs are lengthened, a segment (:meth:`segment`) at a time, up to :attr:`max_periods`."""
         return self.max_periods > 0
+
+    def segment(self, freq: float) -> float:
+        """One segment of a run modulated at ``freq`` (Hz), s: its first length and each lengthening."""
+        return self.segment_periods / freq if self.segment_periods > 0 else self.modulation_time
+
+    def first_hold(self) -> float:
+        """How long the holds (and probes) first hold past ``t_w``, s: the longest first segment of the points."""
+        return max(self.segment(f) for _, f in self.points)
 
     @property
     def relative(self) -> bool:
@@ -224,15 +247,19 @@ def _points(raw: Mapping[str, Any]) -> tuple[tuple[float, float], ...]:
     return points
 
 
-def _check_points(sc: scene_mod.Scene, sigma0: tuple[float, ...], points, tm: float, delta_fraction: bool) -> None:
+def _check_points(sc: scene_mod.Scene, sigma0: tuple[float, ...], points, tm: float, delta_fraction: bool,
+                  segment_periods: float = 0.0) -> None:
     """Refuse a point the drift estimate or the sampling cannot resolve, or whose delta reaches sigma0."""
+    if 0 < segment_periods < 8:
+        raise InputError("study.segment_periods", segment_periods, "the drift estimate needs >= 8 whole periods "
+                                                                   "a segment (0: modulation_time instead)")
     for d, f in points:
         if delta_fraction:
             if d >= 1:
                 raise InputError("study.points", [d, f], "delta / sigma0 must be < 1 (delta_fraction = true)")
         elif sigma0 and d >= min(sigma0):
             raise InputError("study.points", [d, f], f"delta must stay below every sigma0 (min {min(sigma0):g} Pa)")
-        if tm * f < 8:
+        if not segment_periods and tm * f < 8:
             raise InputError("study.modulation_time", tm, f"holds {tm * f:.3g} periods at {f:g} Hz; the drift estimate "
                                                           f"needs >= 8 whole periods (lengthen it or raise the frequency)")
         if 1.0 / f < 4 * sc.sampling.interval:
@@ -275,6 +302,8 @@ def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
             "sigma_D_flow_strain": require_positive("study.sigma_D_flow_strain", raw.get("sigma_D_flow_strain", 2.0)),
             "delta_fraction": dfrac, "ratio_tolerance": tol,
             "max_periods": require_positive("study.max_periods", raw.get("max_periods", 0.0), allow_zero=True),
+            "segment_periods": require_positive("study.segment_periods", raw.get("segment_periods", 0.0),
+                                                allow_zero=True),
             "target_ci": require_positive("study.target_ci", raw.get("target_ci", 0.3)),
             "exponent_tolerance": require_positive("study.exponent_tolerance", raw.get("exponent_tolerance", 0.3))}
 
@@ -314,14 +343,19 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
     smax = require_positive("study.threshold_sigma_max", raw.get("threshold_sigma_max", 10.0 * max(sigma0 or (1.0,))))
     strain = require_positive("study.threshold_strain", raw.get("threshold_strain", 0.01))
     skip = require_positive("study.fit_skip", raw.get("fit_skip", 0.25 * t_w), allow_zero=True)
-    if skip >= t_w + 0.5 * tm:
-        raise InputError("study.fit_skip", skip, f"must be shorter than t_w + modulation_time / 2 = {t_w + 0.5 * tm:g} s "
+    nseg = opts["segment_periods"]
+    # the shortest first segment: the fastest point's, when segments are in periods
+    first = nseg / max(f for _, f in points) if nseg else tm
+    seg_name = "segment_periods / (highest frequency)" if nseg else "modulation_time"
+    if skip >= t_w + 0.5 * first:
+        raise InputError("study.fit_skip", skip, f"must be shorter than t_w + {seg_name} / 2 = {t_w + 0.5 * first:g} s "
                                                  "(the fit needs the modulated part of the records)")
-    _check_points(sc, sigma0, points, tm, opts["delta_fraction"])
-    if opts["max_periods"] and opts["max_periods"] < min(tm * f for _, f in points):
+    _check_points(sc, sigma0, points, tm, opts["delta_fraction"], nseg)
+    start = nseg if nseg else min(tm * f for _, f in points)
+    if opts["max_periods"] and opts["max_periods"] < start:
+        how = "segment_periods" if nseg else "modulation_time x frequency"
         raise InputError("study.max_periods", opts["max_periods"], f"is below the periods every run starts with "
-                                                                   f"(modulation_time x frequency >= "
-                                                                   f"{min(tm * f for _, f in points):g}); "
+                                                                   f"({how} >= {start:g}); "
                                                                    f"0 switches lengthening off")
     if sigma0 and smax <= max(sigma0):
         raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
