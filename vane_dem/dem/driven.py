@@ -288,7 +288,7 @@ def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
     text = ("# vane_dem rigid body: vane mass, centre, inertia (I_zz includes m r_p^2)\n"
             "1\n" f"1 {line} 0 0 0\n")
     path = cache_dir() / f"{packing.key}.body-{hashlib.sha256(text.encode()).hexdigest()[:12]}.txt"
-    if root and not path.exists():
+    if root and not (path.is_file() and path.read_text() == text):  # named by its content: a damaged one is rewritten
         storage.write_text(path, text)
     return path
 

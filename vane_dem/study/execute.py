@@ -168,6 +168,10 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any) -> RunI
         return RunInfo(False, True, time.perf_counter() - t0, None)
     except Exception as exc:  # the record says "failed: ..." and the study goes on
         return RunInfo(False, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
+    except KeyboardInterrupt as exc:
+        if _POOL_WORKER:  # the study is ending (Ctrl-C, or the signal it passed on): take no further run
+            os._exit(exc.exit_code if isinstance(exc, signals.Interrupted) else 130)
+        raise
 
 
 @dataclass(frozen=True)
@@ -195,6 +199,10 @@ def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> No
             done(futs[fut], fut.result())
 
 
+#: non-empty in a worker process of :func:`local_pool`
+_POOL_WORKER: list[bool] = []
+
+
 def exit_with_parent(parent: int, every: float = 0.5) -> None:
     """Worker initializer: end this process (within ``every`` s) once the process that started it is gone.
 
@@ -207,6 +215,7 @@ def exit_with_parent(parent: int, every: float = 0.5) -> None:
     does (:mod:`vane_dem.signals`): its record says ``failed: interrupted``.
     """
     signals.install()
+    _POOL_WORKER.append(True)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -229,8 +238,12 @@ def _local(todo: list[Job], runner: Runner, workers: int | None, done: Callable)
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     with local_pool(n, fresh=fresh_process(runner)) as ex:
         futs = {ex.submit(run_one, runner, j.run.scene, str(j.path), j.packing): j.key for j in todo}
-        for fut in as_completed(futs):
-            done(futs[fut], fut.result())
+        try:
+            for fut in as_completed(futs):
+                done(futs[fut], fut.result())
+        except BaseException:
+            ex.shutdown(wait=False, cancel_futures=True)  # runs not started stay so; the pool's exit waits for the rest
+            raise
 
 
 def execute_jobs(jobs: list[Job], runner: Runner, *, workers: int | None = None, scheduler: str | None = None,
