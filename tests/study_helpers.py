@@ -15,7 +15,7 @@ TINY = ["--set", "study.sigma0=[2.0]", "--set", "study.points=[[0.2, 400.0]]", "
         "--set", "study.threshold_ramp_rate=2000.0"]
 
 #: summary keys that are wall times: they differ between any two executions
-TIMING_KEYS = {"wall_s", "runs_wall_s", "fit_wall_s", "analysis_fit_wall_s", "wall_s_all_starts"}
+TIMING_KEYS = {"wall_s", "runs_wall_s", "fit_wall_s", "analysis_fit_wall_s", "wall_s_all_starts", "analysis_wall_s"}
 
 _LOCAL: dict[str, Path] = {}
 

@@ -212,3 +212,43 @@ class ScatteredRunner(SyntheticRunner):
                 w.set_status("complete")
             return
         self.for_seed(scene.seed).run(scene, out_path, packing)
+
+
+@dataclass(frozen=True)
+class TimedRunner(ScatteredRunner):
+    """A :class:`ScatteredRunner` whose records carry known wall times, as the DEM's records do.
+
+    Each record gets a ``wall_time`` column (s) that grows by the role's
+    ``wall_per_sample`` a sample (roles ``ramp``, ``creep``, ``modulated``,
+    ``probe``; cumulative from the first sample, as the DEM's is over its
+    segments), so its last value -- what the study reads as the record's
+    cost -- is known in advance from its length; ``meta["provenance"]["mpi_ranks"]``
+    is :attr:`mpi_ranks` and ``meta["packing"]["wall_s"]["total"]`` is
+    :attr:`packing_wall_s` (s).
+    """
+
+    wall_per_sample: tuple[tuple[str, float], ...] = (("ramp", 1e-3), ("creep", 2e-3), ("modulated", 5e-3),
+                                                      ("probe", 3e-3))
+    mpi_ranks: int = 1
+    packing_wall_s: float = 0.0
+
+    @staticmethod
+    def role(scene: Scene) -> str:
+        """The study's role of the run ``scene`` describes (as :mod:`vane_dem.study.plan` builds them)."""
+        p = scene.protocol
+        if p.stop_strain > 0:
+            return "probe" if p.t_w > 0 else "ramp"
+        return "modulated" if p.modulation_time > 0 and scene.delta_torque > 0 else "creep"
+
+    def run(self, scene: Scene, out_path: str | os.PathLike, packing) -> None:
+        super().run(scene, out_path, packing)
+        rec = storage.read_record(out_path)
+        step = dict(self.wall_per_sample)[self.role(scene)]
+        n = len(rec["time"])
+        meta = {**rec.meta, "provenance": {"mpi_ranks": self.mpi_ranks},
+                "packing": {"wall_s": {"total": self.packing_wall_s}}}
+        cols = dict(rec.timeseries, wall_time=step * np.arange(1, n + 1))
+        units = {**COLUMNS, "wall_time": "s"}
+        with storage.RecordWriter(out_path, kind="dem_run", columns=units, meta=meta, overwrite=True) as w:
+            w.append({k: cols[k] for k in units})
+            w.set_status(rec.status)

@@ -37,7 +37,7 @@ from typing import Any
 from .. import scene as scene_mod
 from .. import storage
 from ..errors import InputError
-from . import lengths
+from . import cost, lengths
 from .lengths import Replica
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from ..measure.flow_threshold import Bracket, FlowThreshold, Probe, probe_state
@@ -199,15 +199,28 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
         for rep in done:
             plans[rep.index] = rep
     wall = time.perf_counter() - t0
+    costs = [replica_cost(p, info) for p in plans]
+    t_analysis = time.perf_counter()
     tasks = {p.index: AnalysisTask(p.scene, p.spec, p.runs, folders[p.index],
                                    {r.name: info[p.prefix + r.name] for r in p.runs}, wall, figure_formats,
                                    thresholds.get(p.index)) for p in plans if p.spec is not None}
     results = _analyse_all(tasks, workers=1 if scheduler else workers, progress=progress)
+    analysis_wall = time.perf_counter() - t_analysis
     outcomes = [ReplicaOutcome(p.index, seeds[p.index], None, float("nan"), p.why) if p.spec is None
                 else ReplicaOutcome(p.index, seeds[p.index], results[p.index], inphase_modulus(results[p.index]))
                 for p in plans]
     agg = aggregate(spec, outcomes)
-    return write_replicated(sc, agg, info, out, wall_s=wall, figure_formats=figure_formats)
+    # on a cluster the workers are the scheduler's, not ours to count
+    timing = {"wall_s": time.perf_counter() - t0, "analysis_wall_s": analysis_wall,
+              "workers": None if scheduler else max(1, workers or os.cpu_count() or 1)}
+    return write_replicated(sc, agg, info, out, wall_s=wall, figure_formats=figure_formats, costs=costs,
+                            timing=timing)
+
+
+def replica_cost(rep: Replica, info: dict[str, RunInfo]) -> cost.ReplicaCost:
+    """The cost of every record this study ran (or reused) in one replica, probes included, from the records."""
+    names = [k[len(rep.prefix):] for k in info if k.startswith(rep.prefix)]
+    return cost.replica_cost(rep.index, rep.runs, names, rep.run_dir, planned=rep.spec is not None)
 
 
 @dataclass(frozen=True)

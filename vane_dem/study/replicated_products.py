@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__, provenance, storage
-from . import schema
+from . import cost, schema
 from ..measure import replicas as rp
 from ..fluidity import theory
 from .aggregate import Aggregate
@@ -55,8 +55,8 @@ def _median(vals: list[float]) -> float | None:
     return float(np.median(vals)) if vals else None
 
 
-def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
-    """One point over replicas: the single-packing keys at replica level, and the replica statistics."""
+def point_json(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None) -> dict[str, Any]:
+    """One point over replicas: the single-packing keys at replica level, the replica statistics, its cost (``pc``)."""
     runs = [r for r in agg.runs if (r.level, r.delta_key, r.freq) == (ps.level, ps.delta_key, ps.freq)]
     drifting = [r for r in runs if r.drifting]
     gdot = _median([r.gamma_dot_inf for r in drifting])
@@ -82,6 +82,7 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
         "periods": _median(periods), "periods_range": [min(periods), max(periods)] if periods else [None, None],
         "T_obs_periods": _median([observation_periods(r.sigma_D, r.delta) for r in runs]),
         **_fit_free_json(ps, ratio_measured if drifting else None),
+        **_cost_json(ps, pc, agg.spec.target_ci),
         # every run's own state, so that a reader can pair runs across studies on the same packings
         "runs": [{"replica": r.replica, "state": r.state.state, "why": r.state.why,
                   "gamma_dot_inf": finite_or_none(float(r.gamma_dot_inf)),
@@ -91,10 +92,26 @@ def point_json(agg: Aggregate, ps: PointStats) -> dict[str, Any]:
                   "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
                   "periods": "1", "T_obs_periods": "1", "runs.gamma_dot_inf": "1/s", "runs.excess": "1/s",
                   "elastic_drift": "1", "elastic_drift_letter": "1", "eta_pred_measured": "Pa s",
-                  "ratio_measured": "1"},
+                  "ratio_measured": "1", "core_seconds": "s", "core_seconds_parts": "s"},
     }
     if not drifting:
         out["reason"] = ps.reason
+    return out
+
+
+def _cost_json(ps: PointStats, pc: cost.PointCost | None, target: float) -> dict[str, Any]:
+    """Whether the point is decided, on how many replicas, and what it cost (core-s, from the records)."""
+    gm = ps.strain_per_cycle_gmean
+    out: dict[str, Any] = {
+        "decided_replicas": ps.n_replicas - ps.states.get("undecided", 0),
+        "decided": cost.point_decided(ps.states, ps.n_replicas, finite_or_none(float(gm.estimate)),
+                                      finite_or_none([float(gm.lo), float(gm.hi)]), target)}
+    if pc is None:
+        out.update(core_seconds=None, core_seconds_reason="not costed")
+        return out
+    out.update(core_seconds=pc.core_s, core_seconds_parts=dict(pc.parts))
+    if pc.reason is not None:
+        out["core_seconds_reason"] = pc.reason
     return out
 
 
@@ -130,8 +147,16 @@ def replicas_for_target(points: list[dict], target: float) -> dict[str, Any]:
                       "log-scatter, over the share of the point's replicas that drift; largest over the points"}
 
 
-def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: float) -> schema.StudySummary:
-    """The top-level summary.json of a study over replicas, built and validated."""
+def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: float, *,
+                       costs: list[cost.ReplicaCost] | None = None,
+                       timing: dict[str, Any] | None = None) -> schema.StudySummary:
+    """The top-level summary.json of a study over replicas, built and validated.
+
+    ``wall_s`` is the wall time until the analysis started (s); ``costs``
+    every replica's records costed (:func:`vane_dem.study.cost.replica_cost`;
+    None: no point is costed); ``timing`` the rest of ``timing``
+    (``wall_s``, ``analysis_wall_s``, ``workers``).
+    """
     reps = []
     for o in agg.replicas:
         reps.append({"index": o.index, "seed": o.seed, "folder": f"replicas/r{o.index:02d}",
@@ -139,7 +164,9 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
                      "sigma_D_measured": None if o.results is None or o.results.flow_threshold is None
                      else o.results.flow_threshold.value,
                      "G_inphase": o.G_inphase, "reason": o.reason})
-    points = [point_json(agg, ps) for ps in agg.points]
+    pcs = cost.point_costs(costs) if costs is not None else {}
+    points = [point_json(agg, ps, pcs.get((ps.level, ps.delta_key, ps.freq)) if costs is not None else None)
+              for ps in agg.points]
     summary = {
         "layout": schema.LAYOUT, "layout_version": schema.LAYOUT_VERSION, "kind": "study", "vane_dem": __version__,
         "scene": sc.name,
@@ -162,11 +189,22 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
         "fit_error": "one fit per replica: see replicas/rNN/summary.json (medians above)",
         "study": agg.spec.as_dict(),
         "runs": {k: {"reused": v.reused, "ok": v.ok, "wall_s": v.wall_s, "error": v.error} for k, v in info.items()},
-        "timing": {"runs_wall_s": wall_s}, "rearrangements": [],
+        "timing": _timing_json(wall_s, costs, timing), "rearrangements": [],
         "unresolved_points": sum(1 for p in points if p["status"] != "complete"),
         "provenance": provenance.collect(scene=sc),
     }
     return schema.build(finite_or_none(summary))
+
+
+def _timing_json(runs_wall_s: float, costs: list[cost.ReplicaCost] | None, timing: dict | None) -> dict[str, Any]:
+    """``timing``: wall times of the invocation (s) and, where costed, every record's and packing's core-s."""
+    out: dict[str, Any] = {"runs_wall_s": runs_wall_s, **(timing or {})}
+    if costs is not None:
+        runs = [c.runs_core_s for c in costs]
+        packs = [c.packing_core_s for c in costs]
+        out["runs_core_s"] = None if any(v is None for v in runs) else float(sum(runs))
+        out["packings_core_s"] = None if any(v is None for v in packs) else float(sum(packs))
+    return out
 
 
 def _cell(x: Any, fmt: str = ".3g") -> str:
@@ -261,11 +299,50 @@ def replicated_report(summary: dict, *, figure: bool = False, elastic: bool = Fa
               "Each drifting run's strain per cycle over its elastic strain amplitude delta / G (G its replica's "
               "lock-in modulus) against s / sqrt(1 - s^2), s = sigma0 / sigma_D measured on the same replica; "
               "dashed: the letter's (sigma_dot_rms / (f delta)) s / sqrt(1 - s^2)."]
+    L += ["", *cost_markdown(summary)]
     L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | G' (Pa) | report |", "|---|---|---|---|---|"]
     for r in summary["replica_list"]:
         rep = f"[report]({r['folder']}/report.md)" if r["reason"] is None else r["reason"]
         L.append(f"| {r['index']} | {r['seed']} | {_cell(r['sigma_Y'])} | {_cell(r['G_inphase'])} | {rep} |")
     return "\n".join(L) + "\n"
+
+
+def cost_markdown(summary: dict) -> list[str]:
+    """The report's cost section: first the median and worst core-seconds per decided point, then every point."""
+    pts = summary["points"]
+    decided = [p for p in pts if p.get("decided") and p.get("core_seconds") is not None]
+    L = ["## What each point cost", ""]
+    if decided:
+        worst = max(decided, key=lambda p: p["core_seconds"])
+        med = float(np.median([p["core_seconds"] for p in decided]))
+        L.append(f"Core-seconds per decided point: median {med:.4g} core-s, worst {worst['core_seconds']:.4g} core-s "
+                 f"(`{worst['name']}`); {len(decided)} of {len(pts)} points decided (every replica drifting, "
+                 f"arrested or flowing, the drift's geometric mean within +-{summary['study']['target_ci']:.0%}).")
+    else:
+        n = sum(bool(p.get("decided")) for p in pts)
+        L.append(f"Core-seconds per decided point: none to give ({n} of {len(pts)} points decided"
+                 + (", without wall times in their records" if n else "") + ").")
+    L += ["", "A point's cost is its replicas' modulated runs plus its share of their holds (a hold divided among "
+          "its level's points) and of their ramps, sigma_D probes and packings (divided among all their modulated "
+          "runs), each from the record's own wall time times its cores.", "",
+          "| point | decided replicas | decided | core-s | runs | holds | ramps | probes | packings | periods run |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for p in pts:
+        parts = p.get("core_seconds_parts") or {}
+        total = _cell(p.get("core_seconds"), ".4g") if p.get("core_seconds") is not None else \
+            f"- ({p.get('core_seconds_reason') or 'not costed'})"
+        L.append(f"| `{p['name']}` | {_cell(p.get('decided_replicas'), 'd')} / {p['n_replicas']} | "
+                 f"{'yes' if p.get('decided') else 'no'} | {total} | "
+                 + " | ".join(_cell(parts.get(k), ".4g") for k in cost.PARTS) + f" | {_cell(p['periods'], '.0f')} |")
+    tm = summary["timing"]
+    n = tm.get("workers")
+    on = "a Dask cluster's workers" if n is None else f"{n} local worker{'' if n == 1 else 's'}"
+    L += ["", f"The invocation: {_cell(tm.get('wall_s'), '.4g')} s of wall time ({_cell(tm['runs_wall_s'], '.4g')} s "
+          f"until the analysis, {_cell(tm.get('analysis_wall_s'), '.4g')} s of analysis) on "
+          f"{on}; its records cost {_cell(tm.get('runs_core_s'), '.4g')} "
+          f"core-s and its packings {_cell(tm.get('packings_core_s'), '.4g')} core-s (reused records count what they "
+          "cost when they ran)."]
+    return L
 
 
 #: the columns of points.csv and of study.h5's /points (a point over replicas), and their units
@@ -307,9 +384,13 @@ def study_file_tree(sc, agg: Aggregate, summary: schema.StudySummary) -> dict[st
 
 
 def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *, wall_s: float,
-                     figure_formats: tuple[str, ...] = ("png",)) -> schema.StudySummary:
-    """Write the study's summary.json, study.h5, points.csv, report.md and (with figures) ``fig_replicas``."""
-    summary = replicated_summary(sc, agg, info, wall_s)
+                     figure_formats: tuple[str, ...] = ("png",), costs: list[cost.ReplicaCost] | None = None,
+                     timing: dict[str, Any] | None = None) -> schema.StudySummary:
+    """Write the study's summary.json, study.h5, points.csv, report.md and (with figures) ``fig_replicas``.
+
+    ``costs`` and ``timing`` as :func:`replicated_summary` takes them.
+    """
+    summary = replicated_summary(sc, agg, info, wall_s, costs=costs, timing=timing)
     data = summary.as_json()
     storage.write_tree(out / "study.h5", study_file_tree(sc, agg, summary))
     storage.write_csv(out / "points.csv", {"name": [p.name for p in summary.points], **point_columns(summary)},

@@ -131,9 +131,23 @@ class RunOutcome(ResultNode):
 
 
 class Timing(ResultNode):
-    """Wall times of the study's invocation (s)."""
+    """Wall times of the study's invocation (s) and, at the top of a study, what its records cost (core-s).
+
+    ``runs_wall_s``: wall time until the analysis started; at the top also
+    ``wall_s`` (the invocation until its top-level products),
+    ``analysis_wall_s`` (the replicas' analyses and products),
+    ``runs_core_s`` (every record's own wall time x its cores, reused records
+    included; null when a record has none), ``packings_core_s`` (the
+    replicas' packings' preparation) and ``workers`` (local worker
+    processes; null on a Dask cluster).
+    """
 
     runs_wall_s: Num
+    wall_s: Num = None
+    analysis_wall_s: Num = None
+    runs_core_s: Num = None
+    packings_core_s: Num = None
+    workers: int | None = None
 
 
 class VerdictClaim(ResultNode):
@@ -524,6 +538,14 @@ class StudyPoint(ResultNode):
     eta_pred_measured: Num = None
     eta_pred_measured_ci: Pair | None = None
     ratio_measured: Num = None
+    #: replicas whose run here is decided (drifting, arrested or flowing)
+    decided_replicas: int | None = None
+    #: every replica decided and the drift's geometric mean within +-target_ci (:func:`vane_dem.study.cost.point_decided`)
+    decided: bool | None = None
+    #: what the point cost over its replicas (core-s, from the records' wall times), its parts, or why unknown
+    core_seconds: Num = None
+    core_seconds_parts: dict[str, Num] | None = None
+    core_seconds_reason: str | None = None
     runs: list[PointRun] = []
     units: dict[str, str]
     reason: str | None = None
