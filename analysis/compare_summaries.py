@@ -26,7 +26,8 @@ from pathlib import Path
 
 #: keys that are not results: when, how fast, on which machine, which layout
 NOT_RESULTS = {"wall_s", "runs_wall_s", "fit_wall_s", "analysis_fit_wall_s", "wall_s_all_starts", "provenance",
-               "layout_version"}
+               "layout_version", "analysis_wall_s", "runs_core_s", "packings_core_s", "core_seconds",
+               "core_seconds_parts"}
 
 
 def differences(old, new, path: str = "$") -> list[str]:
