@@ -134,3 +134,17 @@ def test_a_study_rerun_replaces_a_damaged_record(tmp_path):
     assert again.status == whole.status and again.status.startswith("complete")
     np.testing.assert_array_equal(again["gamma"], whole["gamma"])
     assert os.path.getsize(victim) > 0
+
+
+@pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o002, 0o664)])
+def test_a_record_reopened_after_a_kill_keeps_the_users_umask(tmp_path, mask, mode):
+    import stat
+
+    path = _record(tmp_path / "k.h5", n=70, killed=True)  # reopening copies it to a fresh file (the SWMR flag)
+    old = os.umask(mask)
+    try:
+        storage.RecordWriter.reopen(path).close()
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == mode
+    assert len(storage.read_record(path)) == 70
