@@ -130,8 +130,8 @@ def test_stress_ramp_finds_threshold(tmp_path):
 # after, and a 2-rank run without checkpoints stayed as close (<= 6e-13).  Early samples: within 1e-8
 # (that bound with a 2e3 margin for other builds and compilers).  The final strain (30 ms), set by the
 # chaotic transient, scattered with sigma = 4.1 % of its value over those 11 runs (max deviation 7.4 %):
-# within 4 sqrt(2) sigma = 23 % (two independent draws, 4 sigma).  Without checkpoints: with them, a
-# 2-rank run leaves the serial one far beyond these bounds (the xfail test below).
+# within 4 sqrt(2) sigma = 23 % (two independent draws, 4 sigma).  With checkpoints the early samples obey
+# the same bound (the second test below).
 EARLY_SAMPLES, EARLY_REL, FINAL_REL = 4, 1e-8, 0.23
 
 
@@ -165,16 +165,14 @@ def test_two_mpi_ranks_same_physics(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="under MPI, write_restart (each checkpoint) changes the state: omega moves by ~3e-3 "
-                          "at the next sample (serial: bit for bit unchanged)")
 def test_two_mpi_ranks_with_checkpoints_same_physics(tmp_path):
-    """Known defect, kept visible: a 2-rank run with checkpoints leaves the serial one at the first checkpoint.
+    """A 2-rank run with a checkpoint after every sample stays with the serial one (round-off only).
 
-    Measured: 2e-3 relative in alpha at sample 2 (checkpoint after sample 1), the
-    round-off bound being 5e-12; ``write_restart`` alone, with no other part of a
-    checkpoint, does it.  Over 30 ms it ends 4 sigma away in final strain and 9 sigma
-    in kinetic energy.  When fixed, this XPASSes (strict): drop the marker.
+    Until the checkpoint set the system up and wrote its restart ``noinit``
+    (:func:`vane_dem.dem.checkpoint.write_checkpoint`), ``write_restart``'s own init
+    under MPI misfiled the contact history: 2e-3 relative in alpha at sample 2, the
+    round-off bound being 5e-12; with the fix, alpha and omega within 1.1e-13 over the
+    first 4 samples (measured 2026-12-19).
     """
     serial, par = _serial_and_two_ranks(tmp_path, **{"protocol.t_w": 0.003, "numerics.checkpoint_interval": 0.0005})
     _assert_early_samples_agree(serial, par)

@@ -44,7 +44,12 @@ continues with the saved alpha.  So that the resumed run is the
 uninterrupted run *bit for bit*, the uninterrupted run does at each
 checkpoint what a resume does: it re-reads the ``.rigid`` file (fix rigid
 redefined in place, ``reinit no``) and sets the next chunk up (``pre yes``:
-neighbour lists rebuilt, atoms sorted).  Consequence: runs of one scene with
+neighbour lists rebuilt, atoms sorted).  The restart itself is written right
+after a setup (``run 0``) and without ``write_restart``'s own init
+(``noinit``): under MPI that init moves atoms between ranks after the last
+neighbour list was built, and fix neigh/history then files the contact
+history of the wrong pairs, in the file and in the running instance alike
+(a 2-rank run left the serial one by 2e-3 one sample after a checkpoint).  Consequence: runs of one scene with
 different checkpoint intervals agree only statistically (round-off at each
 checkpoint, amplified by the chaotic dynamics), runs with the same interval
 agree exactly.  A completed run deletes its checkpoint; a failed run keeps
@@ -318,7 +323,14 @@ def write_checkpoint(lmp: Lammps, ckdir: Path, dump_path: Path | None, state: di
     name = f"ckpt-{state['n_samples']:09d}.restart"
     if lmp.root:
         ckdir.mkdir(parents=True, exist_ok=True)
-    lmp.command(f"write_restart {lammps_path(ckdir / name)}")  # fix rigid (infile) adds <name>.rigid
+    # Under MPI, write_restart's own init moves atoms between ranks and rebuilds the ghosts, then has fix
+    # neigh/history copy the contact history out of the neighbour list built before that move: partners are
+    # looked up at stale indices and the history lands on the wrong pairs (2e-3 in alpha one sample later
+    # on 2 ranks; serial moves nothing).  So: set up here (atoms exchanged and sorted, list rebuilt, history
+    # restored), then write without that init: the history comes from a list that matches the atoms, and
+    # each rank's chunk of the file is its atoms in the order a resumed run reads them back.
+    lmp.run(0, post=False)
+    lmp.command(f"write_restart {lammps_path(ckdir / name)} noinit")  # fix rigid (infile) adds <name>.rigid
     state = {**state, "restart": name, "rigid": f"{name}.rigid", "written": storage.now(),
              "dump_bytes": dump_path.stat().st_size if (dump_path is not None and lmp.root and dump_path.exists())
              else None}
