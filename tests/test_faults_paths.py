@@ -17,7 +17,7 @@ from vane_dem.dem.profile import lammps_path
 
 pytestmark = pytest.mark.lammps
 
-NAMES = ["with space", "ünïcödé é", "quote's \"double\"", "dollar $x {brace} #hash", "l" * 200]
+NAMES = ["with space", "ünïcödé é", "quote's \"double\"", "dollar $x {brace} #hash", "l" * 200, "per%cent*star"]
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -84,8 +84,9 @@ def check_log_path(path: str | os.PathLike) -> Path:
     return path
 
 
-#: what LAMMPS reads as one plain word in any command (after variable substitution)
-_PLAIN_PATH = re.compile(r"[A-Za-z0-9_./+=,:@%-]{1,200}")
+#: what LAMMPS reads as one plain word in any command, after variable substitution (not "%" nor "*": in the
+#: file name of a dump or restart they mean one file per rank or per step)
+_PLAIN_PATH = re.compile(r"[A-Za-z0-9_./+:-]{1,200}")
 _ALIASES: list[Path] = []
 
 
