@@ -40,7 +40,9 @@ from vane_dem import dem, storage
 from vane_dem.errors import RunError
 from vane_dem.fluidity import riccati, stress
 from vane_dem.fluidity.models import SimpleModel
+from vane_dem.dem.observers import stopped
 from vane_dem.scene import Scene
+from vane_dem.study.early_stop import first_stop
 
 COLUMNS = {"time": "s", "torque_applied": "N m", "alpha": "rad", "omega": "rad/s", "sigma": "Pa", "gamma": "1",
            "gamma_dot": "1/s"}
@@ -71,6 +73,7 @@ class SyntheticRunner:
     # records of a formula: no LAMMPS to initialise, nothing to pour
     fresh_process = False
     costly_prepare = False
+    stops_early = True  # a stop rule cuts the record where the DEM's observer would have stopped
 
     G: float = 2.0e4
     a: float = 10.0
@@ -87,7 +90,11 @@ class SyntheticRunner:
     def prepare(self, scene: Scene, *, progress: bool = False) -> None:
         return None
 
-    def run(self, scene: Scene, out_path: str | os.PathLike, packing) -> None:
+    def run(self, scene: Scene, out_path: str | os.PathLike, packing, *, stop=None) -> None:
+        self._write(scene, out_path)
+        apply_stop(out_path, stop)
+
+    def _write(self, scene: Scene, out_path: str | os.PathLike) -> None:
         modulated = scene.protocol.modulation_time > 0 and scene.delta_torque > 0
         if self.fail_freq is not None and modulated and scene.atwood.frequency == self.fail_freq:
             raise RunError(f"synthetic failure at {self.fail_freq:g} Hz")
@@ -171,6 +178,22 @@ class SyntheticRunner:
         return {"time": t, "sigma": sigma, "gamma": tr.gamma + self._noise(scene, len(t)), "gamma_dot": tr.gamma_dot}
 
 
+def apply_stop(out_path: str | os.PathLike, stop) -> None:
+    """Cut a complete record where a run under the stop rule ``stop`` would have stopped (the first decided check)."""
+    if stop is None:
+        return
+    rec = storage.read_record(out_path)
+    if rec.status != "complete":
+        return
+    at = first_stop(stop, rec.timeseries)
+    if at is None:
+        return
+    n, why = at
+    with storage.RecordWriter(out_path, kind="dem_run", columns=rec.units, meta=rec.meta, overwrite=True) as w:
+        w.append({k: rec[k][:n] for k in rec.units})
+        w.set_status(stopped(why, float(rec["time"][n - 1])))
+
+
 @dataclass(frozen=True)
 class ScatteredRunner(SyntheticRunner):
     """A :class:`SyntheticRunner` whose packings differ: each seed scales G, sigma_D and sigma_Y alike.
@@ -194,7 +217,11 @@ class ScatteredRunner(SyntheticRunner):
         return SyntheticRunner(G=self.G * k, a=self.a, sigma_D=self.sigma_D * k, sigma_Y=self.sigma_Y * k,
                                f_init=self.f_init, noise=self.noise, fail_freq=self.fail_freq)
 
-    def run(self, scene: Scene, out_path: str | os.PathLike, packing) -> None:
+    def run(self, scene: Scene, out_path: str | os.PathLike, packing, *, stop=None) -> None:
+        self._scattered(scene, out_path, packing)
+        apply_stop(out_path, stop)
+
+    def _scattered(self, scene: Scene, out_path: str | os.PathLike, packing) -> None:
         if scene.seed in self.arrested_seeds and scene.protocol.modulation_time > 0:
             # an arrested packing: the tank moves, the strain is the hold's (the modulation does nothing)
             from vane_dem import scene as scene_mod
@@ -240,8 +267,8 @@ class TimedRunner(ScatteredRunner):
             return "probe" if p.t_w > 0 else "ramp"
         return "modulated" if p.modulation_time > 0 and scene.delta_torque > 0 else "creep"
 
-    def run(self, scene: Scene, out_path: str | os.PathLike, packing) -> None:
-        super().run(scene, out_path, packing)
+    def run(self, scene: Scene, out_path: str | os.PathLike, packing, *, stop=None) -> None:
+        super().run(scene, out_path, packing, stop=stop)
         rec = storage.read_record(out_path)
         step = dict(self.wall_per_sample)[self.role(scene)]
         n = len(rec["time"])

@@ -161,6 +161,7 @@ def test_comparison_table_and_defaults_synthetic():
         acc.comparison_table([_row("x", "a", 1, 1, 1, 1)])
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_comparison_table_on_real_runs(tmp_path, demo):
     """Two short demo-scene runs (base, and gran/hertz/history with 1 OpenMP thread) through the table."""
     probe = acc.Probe(sigma0=6.0, t_w=0.01, delta=1.0, modulation_time=0.035, creep_from=0.001)

@@ -83,7 +83,10 @@ def test_emulator_cost_accounts_for_its_span_and_records_what_run_records(tmp_pa
     assert len(rec) == n
     # the timed span: from the end of the first sample to the end; the bare ran one chunk after every sample
     assert emu.steps == (n - 1) * nsample and b.steps == n * nsample
-    assert emu.sections["steps"] == emu.steps and emu.sections["runs"] == n - 1
+    # one LAMMPS run per sample, and a setup (run 0, no steps) before each checkpoint's write_restart
+    checkpoints = sum(1 for k in range(2, n) if k % sc.checkpoint_samples == 0)
+    assert checkpoints >= 1
+    assert emu.sections["steps"] == emu.steps and emu.sections["runs"] == n - 1 + checkpoints
     assert b.sections["steps"] == b.steps and b.seconds == pytest.approx(b.sections["loop"])
     assert emu.atoms == b.atoms == packing.stats["n_grains"] + packing.stats["vane_spheres"]
     assert {"setup", "thermo", "row", "Recorder", "Guards", "Checkpointer", "unaccounted"} <= set(emu.parts)

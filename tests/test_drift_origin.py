@@ -24,6 +24,7 @@ EXTRA = {"study.replicas": 3, "study.points": [[0.02, 40.0], [0.04, 40.0], [0.04
          "study.modulation_time": 0.2, "study.t_w": 0.1}
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_models_sweep_table_and_resume(tmp_path):
     variants = drift_origin.select(["models"], ["mindlin", "linear_history"])
     assert [v.name for v in variants] == ["mindlin", "linear_history"]
@@ -73,6 +74,7 @@ def test_models_sweep_table_and_resume(tmp_path):
     assert drift_origin.write_table(tmp_path, variants) == rows
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_stiffness_trend_reads_the_models_reference_and_fits_across_kappa(tmp_path):
     # the synthetic DEM ignores E: the same packings drift alike at every stiffness, so b = 0 exactly
     extra = EXTRA | {"study.points": [[0.24, 40.0]]}

@@ -123,6 +123,7 @@ def test_the_fit_free_prediction_is_the_models_own(probed):
     assert "](fig_elastic_drift.png)" in (out / "report.md").read_text()
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_a_rerun_reuses_every_probe(probed, capsys):
     spec, out, s = probed
     sc, _ = study.load_study("demo", OVERRIDES)

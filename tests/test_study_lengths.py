@@ -62,6 +62,7 @@ def test_undecided_runs_are_lengthened_until_decided_or_capped(lengthened):
         assert p["T_obs_periods"] == pytest.approx(s["sigma_D"]["value"] / p["delta"], rel=0.5)
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_a_rerun_continues_from_the_lengths_reached(lengthened):
     sc, spec, out, s = lengthened
     before = {k: len(r) for k, r in _records(out).items()}

@@ -101,6 +101,7 @@ def test_rerun_reuses_every_record_and_gives_the_same_study(synthetic):
     assert summary_differences(s, s2) == []
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_a_folder_of_the_old_one_packing_layout_is_moved_and_its_records_reused(synthetic, tmp_path, capsys):
     sc, spec, runner, out, s = synthetic
     old = tmp_path / "old"

@@ -6,6 +6,7 @@ derived quantities) is what is poured; ``n_grains`` (packing statistics,
 the bundled scenes' comments) is what every run simulates.
 """
 
+import hashlib
 import json
 import re
 
@@ -45,9 +46,11 @@ def test_show_reads_the_count_after_placement_from_the_cached_packing(tmp_path, 
     monkeypatch.setenv("VANE_DEM_CACHE", str(tmp_path))
     sc = scene.load_scene("tiny")
     key = scene.packing_key(sc)
-    (tmp_path / f"{key}.data").write_text("fake\n")
+    data = b"fake\n"  # whole by its checksum: the cache serves only entries that match what was written with them
+    (tmp_path / f"{key}.data").write_bytes(data)
     (tmp_path / f"{key}.json").write_text(json.dumps({"n_grains": 123, "n_requested": sc.n_grains_inserted,
-                                                      "n_deleted": sc.n_grains_inserted - 123}))
+                                                      "n_deleted": sc.n_grains_inserted - 123, "data_bytes": len(data),
+                                                      "data_sha256": hashlib.sha256(data).hexdigest()}))
     d = _show(capsys, "tiny")
     assert d["n_grains"] == d["derived"]["n_grains"] == 123 and key in d["n_grains_note"]
     assert cli.main(["scene", "show", "tiny"]) == 0

@@ -295,7 +295,8 @@ def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
 
 def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overwrite: bool = False,
         packing: Packing | None = None, resume: bool = False, lammps_log: str | os.PathLike | None = None,
-        keep_checkpoint: bool = False, max_core_hours: float = DEFAULT_MAX_CORE_HOURS) -> Path:
+        keep_checkpoint: bool = False, max_core_hours: float = DEFAULT_MAX_CORE_HOURS,
+        stop: observers.StopRule | None = None) -> Path:
     """Run the Atwood-driven vane in the prepared packing; record to HDF5.
 
     Parameters
@@ -326,6 +327,12 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
     max_core_hours : float
         Refuse, before LAMMPS starts, a run estimated to cost more, core-hours
         (:func:`vane_dem.scene.check_run_cost`; ``inf``: no bound).
+    stop : StopRule, optional
+        Ends the run early, complete (``complete (stopped: <why> ...)``), at
+        the first check at which it gives a reason
+        (:class:`vane_dem.dem.observers.StopWhen`; a study's modulated run
+        that is decided, :class:`vane_dem.study.early_stop.DecidedRule`).  A
+        run stopped so keeps no final checkpoint: it cannot be extended.
 
     Returns
     -------
@@ -367,11 +374,22 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         packing = packing or prepare(sc, progress=progress, lammps_log=log)
         if not start.resumed and mpi_rank() == 0:
             storage.remove_tree(checkpoint_dir(out))
+        # every rank reads the rows before the checkpoint now: once LAMMPS runs, rank 0 holds the record open
+        stopper = None if stop is None else observers.StopWhen(stop, _rows_before(out, start, stop.columns))
         with Lammps(sc, log=log, append=start.resumed or prepared_here) as lmp:
             vr = VaneRun(lmp, sc, out, packing, start)
-            vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress, keep_checkpoint=keep_checkpoint)
+            vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress, keep_checkpoint=keep_checkpoint,
+                                              stop=stopper)
             vr.execute()
         return out
+
+
+def _rows_before(out: Path, start: Start, names) -> dict[str, np.ndarray] | None:
+    """The record's columns ``names`` up to the checkpoint a resumed run starts from (None for a fresh run)."""
+    if not start.resumed:
+        return None
+    rec = storage.read_record(out)
+    return {k: np.asarray(rec[k][:start.samples]) for k in names}
 
 
 def _disk_full(exc: BaseException, out: Path) -> bool:

@@ -15,6 +15,9 @@ standard set (:func:`standard`), in this order:
 * :class:`Progress`: the tqdm bar (simulated time, steps/s), every sample;
 * :class:`StopCondition`: ``protocol.stop_strain`` reached ends the run as
   complete, every sample when set;
+* :class:`StopWhen`: a caller's stop rule (a study's modulated run that is
+  decided, :mod:`vane_dem.study.early_stop`) ends the run as complete, at
+  the checks the rule asks for, when given;
 * :class:`Checkpointer`: every ``Scene.checkpoint_samples`` samples but not
   after the last (see :mod:`vane_dem.dem.checkpoint`).
 
@@ -29,7 +32,9 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Mapping, Protocol, Sequence
+
+import numpy as np
 
 from .. import provenance, storage
 from ..errors import RunError
@@ -252,8 +257,57 @@ class StopCondition(Observer):
 
     def act(self, run: VaneRun, sample: Sample) -> str | None:
         if abs(sample.row["gamma"]) > self.stop_strain:
-            return f"complete (stopped: gamma > protocol.stop_strain = {self.stop_strain} at t = {sample.time:.6g} s)"
+            return stopped(f"gamma > protocol.stop_strain = {self.stop_strain}", sample.time)
         return None
+
+
+def stopped(why: str, t: float) -> str:
+    """The status of a run ended early, complete: ``complete (stopped: <why> at t = <t> s)``."""
+    return f"complete (stopped: {why} at t = {t:.6g} s)"
+
+
+class StopRule(Protocol):
+    """What :class:`StopWhen` asks: which check a sample time falls in, and whether the record so far may stop."""
+
+    columns: Sequence[str]
+
+    def check_index(self, t: float) -> int:
+        """Checks due by time ``t`` (s); the rule is asked when this grows."""
+
+    def __call__(self, cols: Mapping[str, np.ndarray]) -> str | None:
+        """Why the run may stop now, given its record so far (``columns`` as arrays), or None."""
+
+
+class StopWhen(Observer):
+    """End the run, complete, once ``rule`` says why; asked each time :meth:`StopRule.check_index` grows.
+
+    Every rank keeps the rule's columns and asks it alike (the rows are
+    global thermo values), so all ranks stop at the same sample.
+
+    Parameters
+    ----------
+    rule : StopRule
+    before : mapping, optional
+        At a resume: the rule's columns as the record holds them up to the
+        checkpoint (read before LAMMPS starts, :func:`vane_dem.dem.driven.run`);
+        the check of the checkpoint's sample was made before it was written.
+    """
+
+    def __init__(self, rule: StopRule, before: Mapping[str, np.ndarray] | None = None):
+        self.rule = rule
+        self.cols: dict[str, list[float]] = {k: [float(x) for x in (before or {}).get(k, ())] for k in rule.columns}
+        t = self.cols["time"]
+        self.last = rule.check_index(t[-1]) if t else 0
+
+    def act(self, run: VaneRun, sample: Sample) -> str | None:
+        for k, v in self.cols.items():
+            v.append(sample.row[k])
+        k = self.rule.check_index(sample.time)
+        if k <= self.last:
+            return None
+        self.last = k
+        why = self.rule({name: np.asarray(v) for name, v in self.cols.items()})
+        return stopped(why, sample.time) if why else None
 
 
 class Checkpointer(Observer):
@@ -282,8 +336,10 @@ class Checkpointer(Observer):
             storage.remove_tree(self.ckdir)  # the record is complete: the checkpoint has served
 
 
-def standard(run: VaneRun, *, overwrite: bool, progress: bool, keep_checkpoint: bool = False) -> list[Observer]:
-    """The observers of a recorded run, in the order they act (see the module docstring)."""
+def standard(run: VaneRun, *, overwrite: bool, progress: bool, keep_checkpoint: bool = False,
+             stop: StopWhen | None = None) -> list[Observer]:
+    """The observers of a recorded run, in the order they act (see the module docstring); ``stop`` where given."""
     every = run.sc.checkpoint_samples
     return [Recorder(run, overwrite=overwrite, flush_every=every), Guards(), Progress(run, enabled=progress),
-            StopCondition(run.sc.protocol.stop_strain), Checkpointer(run, every, keep=keep_checkpoint)]
+            StopCondition(run.sc.protocol.stop_strain), *([stop] if stop is not None else []),
+            Checkpointer(run, every, keep=keep_checkpoint)]

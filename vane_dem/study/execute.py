@@ -35,7 +35,7 @@ from ..errors import InputError
 from ..progress import progress as progress_bar
 from .plan import RunSpec
 from .results import RunInfo
-from .runner import Runner, costly_prepare, fresh_process
+from .runner import Runner, costly_prepare, fresh_process, stops_early
 
 
 #: seconds :func:`check_scheduler` waits for a scheduler to answer
@@ -160,11 +160,17 @@ def reusable(path: Path, sc: scene_mod.Scene) -> bool:
             and scene_mod.same_packing(sc, rec.meta))
 
 
-def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any) -> RunInfo:
-    """Worker body: one run in this process.  Never raises: a failure is the returned error."""
+def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: Any = None) -> RunInfo:
+    """Worker body: one run in this process (``stop``: its stop rule, where the runner takes one).
+
+    Never raises: a failure is the returned error.
+    """
     t0 = time.perf_counter()
     try:
-        runner.run(sc, out, packing)
+        if stop is not None and stops_early(runner):
+            runner.run(sc, out, packing, stop=stop)
+        else:
+            runner.run(sc, out, packing)
         return RunInfo(False, True, time.perf_counter() - t0, None)
     except Exception as exc:  # the record says "failed: ..." and the study goes on
         return RunInfo(False, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
@@ -176,12 +182,13 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any) -> RunI
 
 @dataclass(frozen=True)
 class Job:
-    """One run to do: its key (``<replica folder>/<name>`` or the name), plan entry, record path and packing."""
+    """One run to do: its key (``<replica folder>/<name>`` or the name), plan entry, record path, packing, stop rule."""
 
     key: str
     run: RunSpec
     path: Path
     packing: Any
+    stop: Any = None
 
 
 def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> None:
@@ -192,7 +199,7 @@ def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> No
                                                    "pip install 'vane_dem[dask]'") from None
 
     with Client(scheduler) as client:
-        futs = {client.submit(run_one, runner, j.run.scene, str(j.path), j.packing, pure=False,
+        futs = {client.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop, pure=False,
                               key=f"vane-dem-{j.key.replace('/', '-')}-{os.getpid()}-{time.time_ns()}"): j.key
                 for j in todo}
         for fut in dask_completed(futs):
@@ -237,7 +244,7 @@ def local_pool(n: int, *, fresh: bool) -> ProcessPoolExecutor:
 def _local(todo: list[Job], runner: Runner, workers: int | None, done: Callable) -> None:
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     with local_pool(n, fresh=fresh_process(runner)) as ex:
-        futs = {ex.submit(run_one, runner, j.run.scene, str(j.path), j.packing): j.key for j in todo}
+        futs = {ex.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop): j.key for j in todo}
         try:
             for fut in as_completed(futs):
                 done(futs[fut], fut.result())

@@ -10,6 +10,9 @@ each wave its state is read against its replica's hold over the same window
 segment keeps it within ``max_periods`` periods is lengthened by one segment
 (:func:`vane_dem.study.plan.lengthen`); the runner extends its record from
 the kept final checkpoint, so the earlier segments are never run again.
+Where runs stop once decided (``decide_every``), a lengthening wave runs
+the holds first, then the runs (:func:`waves`): a run may stop within its
+new segment, judged against its hold's new length.
 The replica's hold at the same sigma0 is lengthened to the longest of its
 modulated runs, so that every run is still compared with the hold over its
 own window.  The loop ends when nothing is left to lengthen.
@@ -32,7 +35,8 @@ from .. import storage
 from .aggregate import classify
 from .analyse import measure_points, read_records
 from .execute import Job, record_path
-from .plan import CREEP, MODULATED, RunSpec, lengthen, run_length
+from .early_stop import DecidedRule
+from .plan import CREEP, MODULATED, RunSpec, creep_name, lengthen, run_length
 from .results import RunInfo
 from .spec import StudySpec
 
@@ -74,8 +78,26 @@ class Replica:
     why: str | None = None
 
     def job(self, run: RunSpec) -> Job:
-        """The execution job of one of its runs."""
-        return Job(self.prefix + run.name, run, record_path(self.run_dir, run), self.packing)
+        """The execution job of one of its runs; a modulated run gets its stop rule where runs stop once decided."""
+        stop = None
+        if run.role == MODULATED and self.spec is not None and self.spec.stops_early:
+            hold = self.run_dir / f"{creep_name(run.sigma0)}.h5"
+            stop = DecidedRule(run, self.spec, str(hold), self.scene.atwood.waveform)
+        return Job(self.prefix + run.name, run, record_path(self.run_dir, run), self.packing, stop)
+
+
+def waves(pairs: list[tuple[Replica, RunSpec]]) -> list[list[Job]]:
+    """The jobs of ``(replica, run)`` pairs in the waves they run in.
+
+    Where modulated runs stop once decided, every other run (holds, ramps)
+    goes a wave before them, so that each run's stop rule reads its hold's
+    complete record; otherwise all in one wave.
+    """
+    jobs = [rep.job(run) for rep, run in pairs]
+    if not any(j.stop is not None for j in jobs):
+        return [jobs] if jobs else []
+    first = [j for j in jobs if j.stop is None]
+    return [w for w in (first, [j for j in jobs if j.stop is not None]) if w]
 
 
 def periods(run: RunSpec) -> float:
@@ -180,7 +202,8 @@ def lengthen_until_decided(replicas: list[Replica], execute: Callable[[list[Job]
         if log is not None:
             n_mod = sum(run.role == MODULATED for _, run in todo)
             log(f"lengthening {n_mod} undecided runs and {len(todo) - n_mod} holds by a segment (wave {wave})")
-        info.update(execute([rep.job(run) for rep, run in todo]))
+        for jobs in waves(todo):  # holds first where runs stop once decided
+            info.update(execute(jobs))
         by_rep: dict[int, dict[str, RunSpec]] = {}
         for rep, run in todo:
             by_rep.setdefault(id(rep), {})[run.name] = run

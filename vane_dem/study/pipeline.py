@@ -10,13 +10,14 @@ from __future__ import annotations
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from .. import scene as scene_mod
 from .. import storage
 from .execute import check_scheduler
 from .replicated import check_out, run_replicated
-from .runner import LammpsRunner, Runner
+from .runner import LammpsRunner, Runner, stops_early
 from .schema import StudySummary
 from .spec import StudySpec
 
@@ -67,6 +68,11 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
         Another study is writing ``out_dir`` (its lock ``.vane-dem.lock``).
     """
     runner = runner if runner is not None else LammpsRunner()
+    if spec.stops_early and not stops_early(runner):
+        # said, and the spec the summary keeps is what ran: every segment to its end
+        sys.stderr.write(f"vane-dem study: the runner {type(runner).__name__} cannot end a run once decided: "
+                         f"study.decide_every = {spec.decide_every} does nothing, runs last their segments\n")
+        spec = replace(spec, decide_every=0)
     out = Path(out_dir)
     check_out(out)
     if scheduler is not None:  # before any packing: a wrong address must not cost a pour first

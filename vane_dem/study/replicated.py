@@ -10,7 +10,9 @@ every replica at once (local pool or Dask):
    replica's holds and modulated runs are planned from its own sigma_Y
    (:func:`vane_dem.study.spec.resolve`: sigma0 = fraction x sigma_Y); at
    absolute stresses the ramp joins the next wave;
-3. every hold and modulated run;
+3. every hold and modulated run (with ``decide_every``, the holds a wave
+   before the modulated runs, which then end once decided:
+   :mod:`vane_dem.study.early_stop`);
 4. with ``sigma_D_probes``, waves of flow-threshold probes, one per replica
    each (:func:`measure_flow_thresholds`);
 5. with ``max_periods`` (a segmented study), waves that lengthen the
@@ -190,8 +192,9 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     if spec.segmented:  # a rerun continues every record from the length it reached
         plans = [replace(p, runs=lengths.adopt_lengths(p.runs, p.spec, p.run_dir)) if p.spec is not None
                  else p for p in plans]
-    info.update(run_jobs([p.job(r) for p in plans for r in p.runs
-                          if not (spec.relative and r.name == ramps[p.index].name)]))
+    for jobs in lengths.waves([(p, r) for p in plans for r in p.runs
+                               if not (spec.relative and r.name == ramps[p.index].name)]):
+        info.update(run_jobs(jobs))  # where runs stop once decided, the holds go a wave first
     thresholds = measure_flow_thresholds(plans, spec, run_jobs, info, log=_say if progress else None)
     if spec.segmented:
         done = lengths.lengthen_until_decided([p for p in plans if p.spec is not None], run_jobs, info,

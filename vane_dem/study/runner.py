@@ -7,7 +7,12 @@ A runner has two methods:
   :class:`vane_dem.dem.Packing` for LAMMPS) or None;
 * ``run(scene, out_path, packing)`` -- writes a *complete* record of
   ``scene`` to ``out_path`` (layout of :class:`vane_dem.storage.RecordWriter`,
-  kind ``dem_run``, ``meta["scene"] = scene.to_dict()``) or raises.
+  kind ``dem_run``, ``meta["scene"] = scene.to_dict()``) or raises.  A
+  runner whose ``stops_early`` is True also takes ``stop=``: a stop rule
+  (:class:`vane_dem.study.early_stop.DecidedRule`) that ends a modulated run
+  once it is decided, its status then ``complete (stopped: ...)``; the
+  study gives one where ``[study] decide_every`` > 0 (a runner without it
+  runs every segment to its end).
 
 Runs execute in other processes (spawned workers, Dask workers), so a runner
 must be picklable: an instance of a module-level class whose fields pickle.
@@ -53,6 +58,11 @@ def fresh_process(runner: Runner) -> bool:
     return bool(getattr(runner, "fresh_process", True))
 
 
+def stops_early(runner: Runner) -> bool:
+    """Whether the runner's ``run`` takes ``stop=`` (a run ended once decided; default: no)."""
+    return bool(getattr(runner, "stops_early", False))
+
+
 def costly_prepare(runner: Runner) -> bool:
     """Whether preparing goes to the workers, in parallel (the default: yes)."""
     return bool(getattr(runner, "costly_prepare", True))
@@ -67,22 +77,25 @@ class LammpsRunner:
     # 2-4 s of start-up each (analysis/bench_throughput/letter.txt, pool against Dask at 1 worker)
     fresh_process = False
     costly_prepare = True  # pouring and settling a packing takes as long as a run
+    stops_early = True
 
     def prepare(self, scene: scene_mod.Scene, *, progress: bool = False):
         """Pour, settle and place the vane (cached by content and seed); the :class:`vane_dem.dem.Packing`."""
         return dem.prepare(scene, progress=progress)
 
-    def run(self, scene: scene_mod.Scene, out_path: str | os.PathLike, packing) -> None:
+    def run(self, scene: scene_mod.Scene, out_path: str | os.PathLike, packing, *, stop=None) -> None:
         """One LAMMPS run recorded to ``out_path``; raises on failure.
 
         What is there is continued where it can be -- an interrupted run of
         ``scene`` from its checkpoint, a complete shorter run of it (a study
         lengthening an undecided run) from its final checkpoint -- and
         replaced otherwise.  The final checkpoint is kept, so that the study
-        can lengthen the run later.
+        can lengthen the run later.  ``stop`` (a
+        :class:`vane_dem.dem.observers.StopRule`) ends it once decided; such a
+        record keeps no final checkpoint (it is not lengthened: it is decided).
         """
         try:
             resume = dem.resume_plan(scene, out_path)[0] == "resume"
         except InputError:  # another scene, or a shorter run that cannot be extended: start again
             resume = False
-        dem.run(scene, out_path, overwrite=not resume, resume=resume, packing=packing, keep_checkpoint=True)
+        dem.run(scene, out_path, overwrite=not resume, resume=resume, packing=packing, keep_checkpoint=True, stop=stop)

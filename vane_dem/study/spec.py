@@ -28,6 +28,7 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
     ratio_tolerance = 2.0        # a ratio agrees within a factor 2 of 1
     max_periods = 32             # lengthen undecided runs, a segment at a time, up to 32 periods
     segment_periods = 8          # a segment is 8 periods at every frequency (instead of modulation_time)
+    decide_every = 1             # judge each modulated run every whole period and end it once decided
     sigma_D_probes = 4           # measure each replica's flow threshold sigma_D by 4 bisection holds
     sigma_D_bracket = [0.25, 4.0] # ... between these fractions of its own sigma_Y (halved in log stress)
     sigma_D_flow_strain = 2.0    # a probe past this strain has flowed (its run stops there)
@@ -59,6 +60,15 @@ holds the most periods, so that point is the first to reach the cap; in
 periods every frequency starts alike and can be lengthened up to
 ``max_periods``.  The holds first last the longest first segment of the
 points (:meth:`StudySpec.first_hold`).
+
+With ``decide_every`` = k > 0 a modulated run is judged while it runs,
+every k whole periods of its modulation, by the same rule the study judges
+it with afterwards (:mod:`vane_dem.study.early_stop`), and it ends as soon
+as it is decided (arrested, drifting to ``target_ci``, or flowing) instead
+of at the end of its segment.  Its replica's hold at the same sigma0 then
+runs a wave before it, so that the run is compared with the hold over its
+own window; past the hold's end a run is not judged until its segment
+ends (it is never decided against a shorter hold).
 """
 
 from __future__ import annotations
@@ -75,7 +85,7 @@ STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate
               "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "events_threshold", "events_tail", "events_lag", "replicas",
               "sigma0_fraction",
               "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
-              "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain")
+              "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain", "decide_every")
 MAX_REPLICAS = 256
 #: ``events_threshold`` taken from each level's unmodulated hold
 HOLD = "hold"
@@ -147,6 +157,10 @@ class StudySpec:
         The bisection's starting bracket, fractions of the replica's sigma_Y.
     sigma_D_flow_strain : float
         A probe whose strain passes it has flowed (its run stops there).
+    decide_every : int
+        Judge each modulated run every ``decide_every`` whole periods while it
+        runs and end it once decided (0, the default: a run lasts its whole
+        segment and is judged after it).
     """
 
     sigma0: tuple[float, ...]
@@ -173,6 +187,7 @@ class StudySpec:
     sigma_D_bracket: tuple[float, float] = (0.25, 4.0)
     sigma_D_flow_strain: float = 2.0
     segment_periods: float = 0.0
+    decide_every: int = 0
 
     @property
     def segmented(self) -> bool:
@@ -186,6 +201,11 @@ class StudySpec:
     def first_hold(self) -> float:
         """How long the holds (and probes) first hold past ``t_w``, s: the longest first segment of the points."""
         return max(self.segment(f) for _, f in self.points)
+
+    @property
+    def stops_early(self) -> bool:
+        """Modulated runs are judged while they run and end once decided (:attr:`decide_every` > 0)."""
+        return self.decide_every > 0
 
     @property
     def relative(self) -> bool:
@@ -305,6 +325,7 @@ def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
             "segment_periods": require_positive("study.segment_periods", raw.get("segment_periods", 0.0),
                                                 allow_zero=True),
             "target_ci": require_positive("study.target_ci", raw.get("target_ci", 0.3)),
+            "decide_every": require_int("study.decide_every", raw.get("decide_every", 0), lo=0, hi=10_000),
             "exponent_tolerance": require_positive("study.exponent_tolerance", raw.get("exponent_tolerance", 0.3))}
 
 
