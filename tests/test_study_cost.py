@@ -102,6 +102,7 @@ def test_the_report_opens_its_cost_section_with_the_median_and_worst_decided_poi
     assert f"`{worst['name']}`" in first and f"{len(decided)} of {len(s['points'])} points decided" in first
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_a_rerun_reads_the_same_cost_from_the_records(timed):
     sc, spec, out, s = timed
     again = study.run_study(sc, spec, out, runner=RUNNER, workers=1, progress=False, figure_formats=()).as_json()

@@ -14,7 +14,9 @@ stops at the same sample as one that was not.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -237,3 +239,19 @@ def test_an_interrupted_run_resumed_stops_at_the_same_sample(tmp_path):
     for c in ref.units:
         if c != "wall_time":  # the clock's, not the run's
             np.testing.assert_array_equal(rec[c], ref[c], err_msg=c)
+
+
+def test_the_benchmark_reads_the_two_studies_side_by_side(full, stopped):
+    """analysis/bench_early_stop.py's comparison, on the synthetic pair: its sums are the records'."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
+    import bench_early_stop
+
+    res = bench_early_stop.compare(full[2], stopped[2], EVERY)
+    recs_full, recs_stop = _records(full[2]), _records(stopped[2])
+    assert res["modulated_runs"] == len(recs_full)
+    assert res["samples"] == {"baseline": sum(len(r["time"]) for r in recs_full.values()),
+                              "stopped": sum(len(r["time"]) for r in recs_stop.values())}
+    assert res["runs_stopped"] == sum("stopped: decided" in r.status for r in recs_stop.values())
+    same = sum(a == b for a, b in res["states"].values())
+    assert res["states_agree"] == [same, len(recs_full)]
+    assert "| modulated samples |" in bench_early_stop.table(res)

@@ -148,6 +148,7 @@ def test_the_letter_scene_is_the_issue_s_design():
         assert abs(quarter - round(quarter)) < 1e-9
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_a_one_packing_study_says_unresolved_and_carries_its_provenance(tmp_path):
     over = {"study.replicas": 1, "study.points": POINTS[:2]}
     _, _, out, s, _ = _run(tmp_path, ScatteredRunner(), **over)
