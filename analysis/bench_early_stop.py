@@ -47,6 +47,11 @@ def states_of(summary: dict) -> dict[tuple[int, str], str]:
     return {(r["replica"], p["name"]): r["state"] for p in summary["points"] for r in p["runs"]}
 
 
+def drifts_of(summary: dict) -> dict[tuple[int, str], float | None]:
+    """Each modulated run's drift gamma_dot_inf (1/s), keyed by (replica, point name)."""
+    return {(r["replica"], p["name"]): r.get("gamma_dot_inf") for p in summary["points"] for r in p["runs"]}
+
+
 def decided_point_core_s(summary: dict) -> list[float]:
     """core_seconds of every point decided on all its replicas."""
     return [p["core_seconds"] for p in summary["points"] if p.get("decided") and p.get("core_seconds") is not None]
@@ -82,12 +87,14 @@ def compare(base: Path, stop: Path, every: int) -> dict:
         "runs_stopped": sum("stopped: decided" in r["status"] for r in rs.values()),
         "states_agree": [agree, len(pairs)],
         "states": {f"r{k[0]:02d}/{k[1]}": [stb[k], sts.get(k)] for k in pairs},
+        # the paired drift of each run: over its whole length, and where it stopped
+        "gamma_dot_inf": {f"r{k[0]:02d}/{k[1]}": [drifts_of(sb)[k], drifts_of(ss).get(k)] for k in pairs},
         "decided_runs": {"baseline": sum(v != "undecided" for v in stb.values()),
                          "stopped": sum(v != "undecided" for v in sts.values())},
         "decided_point_core_s_median": {"baseline": median(dec_b) if dec_b else None,
                                         "stopped": median(dec_s) if dec_s else None},
         "timing": {"baseline": sb.get("timing"), "stopped": ss.get("timing")},
-        "units": {"core_s": "s", "samples": "1", "decided_point_core_s_median": "s"},
+        "units": {"core_s": "s", "samples": "1", "decided_point_core_s_median": "s", "gamma_dot_inf": "1/s"},
     }
 
 
@@ -95,11 +102,15 @@ def _g(x: float | None) -> str:
     return "-" if x is None else f"{x:.3f}"
 
 
+def _e(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3g}"
+
+
 def table(res: dict) -> str:
     """The results as a Markdown table."""
     c, n = res["core_s"], res["samples"]
     tb, ts = res["timing"]["baseline"] or {}, res["timing"]["stopped"] or {}
-    lines = [f"decide_every = {res['decide_every']}, grains.tangential = {res['tangential']}, "
+    lines = [f"decide_every = {res['decide_every']}, tangential law of the runs = {res['tangential']}, "
              f"{res['modulated_runs']} modulated runs", "",
              "| | baseline (decide_every = 0) | stopped once decided | ratio |", "|---|---|---|---|",
              f"| modulated runs' core-s | {c['baseline']:.1f} | {c['stopped']:.1f} | {_g(c['ratio'])} |",
@@ -108,8 +119,11 @@ def table(res: dict) -> str:
              f"| decided runs | {res['decided_runs']['baseline']} | {res['decided_runs']['stopped']} | |",
              f"| runs stopped early | | {res['runs_stopped']} | |",
              f"| runs in the same state | {res['states_agree'][0]} of {res['states_agree'][1]} | | |", "",
-             "| run | state, baseline | state, stopped |", "|---|---|---|"]
-    lines += [f"| {k} | {a} | {b} |" for k, (a, b) in res["states"].items()]
+             "| run | state, baseline | state, stopped | drift 1/s, baseline | drift 1/s, stopped |",
+             "|---|---|---|---|---|"]
+    for k, (a, b) in res["states"].items():
+        ga, gb = res["gamma_dot_inf"][k]
+        lines.append(f"| {k} | {a} | {b} | {_e(ga)} | {_e(gb)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -121,18 +135,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--dest", type=Path, default=HERE)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed on to both studies")
+    p.add_argument("--no-run", action="store_true", help="only compare two finished studies in --out")
     args = p.parse_args(argv)
     from vane_dem import cli
 
     sets = [x for kv in args.set for x in ("--set", kv)]
     folders = {0: args.out / "every_0", args.every: args.out / f"every_{args.every}"}
-    for every, folder in folders.items():
+    for every, folder in folders.items() if not args.no_run else ():
         rc = cli.main(["study", args.scene, "--out", str(folder), "--workers", str(args.workers), "--quiet",
                        *sets, "--set", f"study.decide_every={every}"])
         if rc:
             return rc
     res = compare(folders[0], folders[args.every], args.every)
-    res["command"] = " ".join(["python analysis/bench_early_stop.py", *sys.argv[1:]]) if argv is None else argv
+    # the command that ran the studies (a --no-run rereads them)
+    given = [a for a in (sys.argv[1:] if argv is None else argv) if a != "--no-run"]
+    res["command"] = " ".join(["python analysis/bench_early_stop.py",
+                               *(args.out.name if a == str(args.out) else a for a in given)])
     args.dest.mkdir(parents=True, exist_ok=True)
     (args.dest / "results.json").write_text(json.dumps(res, indent=1) + "\n")
     (args.dest / "table.md").write_text(table(res))
