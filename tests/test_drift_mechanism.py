@@ -32,6 +32,7 @@ def _add_sliding(path: Path, level: float | None) -> None:
         w.set_status(rec.status)
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_sliding_excess_over_the_hold_is_measured_run_by_run(tmp_path):
     (v,) = drift_origin.select(["models"], ["mindlin"])
     drift_origin.sweep([v], tmp_path, extra=EXTRA, runner=SyntheticRunner(), workers=2, progress=False)

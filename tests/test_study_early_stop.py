@@ -255,3 +255,19 @@ def test_the_benchmark_reads_the_two_studies_side_by_side(full, stopped):
     same = sum(a == b for a, b in res["states"].values())
     assert res["states_agree"] == [same, len(recs_full)]
     assert "| modulated samples |" in bench_early_stop.table(res)
+
+
+def test_the_periods_a_point_reports_are_those_its_runs_held(stopped):
+    """A run stopped once decided held the periods it ran, not its planned segment's."""
+    _, _, out, summary, _ = stopped
+    held: dict[float, list[float]] = {}
+    short = 0
+    for key, rec in _records(out).items():
+        run = _modulated(rec, key.split("/")[1])
+        planned = run.freq * run.scene.protocol.modulation_time
+        ran = math.floor((rec["time"][-1] - dem.drive.modulation_start(run.scene)) * run.freq + 1e-9)
+        short += ran < planned
+        held.setdefault(run.freq, []).append(float(ran) if ran < planned else planned)
+    assert short >= 1  # some run stopped short of its plan
+    for p in summary["points"]:
+        assert p["periods_range"] == [min(held[p["freq"]]), max(held[p["freq"]])], p["freq"]

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 
 
 from ..measure import replicas as rp
+from .plan import RunSpec
 from .results import ModulatedPoint, PointPrediction, StudyResults
 from .spec import StudySpec
 from .verdict import PointStats, ReplicaPoint, claims, point_stats
@@ -115,10 +116,15 @@ def replica_points(index: int, res: StudyResults) -> list[ReplicaPoint]:
         # exponents at finite times (at small delta the hold's rate is a larger share of the drift)
         gdot = p.drift.gamma_dot_inf if p.drift is not None else float("nan")
         out.append(ReplicaPoint(index, run.level, p.sigma0, run.delta_key, p.delta, p.freq, state, gdot, p.R_sigma,
-                                _eta_pred(q), sigma_D, run.freq * run.scene.protocol.modulation_time,
+                                _eta_pred(q), sigma_D, periods_held(run, p),
                                 *((None,) * 4 if ff is None else
                                   (ff.eta_pred, ff.elastic_drift, ff.elastic_drift_letter, ff.s_factor))))
     return out
+
+
+def periods_held(run: RunSpec, p: ModulatedPoint) -> float:
+    """Modulation periods a run held: as planned, or the whole periods it ran where it stopped once decided."""
+    return p.stopped_periods if p.stopped_periods is not None else run.freq * run.scene.protocol.modulation_time
 
 
 def _eta_pred(q: PointPrediction) -> float | None:

@@ -127,10 +127,12 @@ def measure_point(run: RunSpec, rec: storage.Record, creep_rec: storage.Record |
     n_per = int(math.floor((min(t_end, t[-1]) - t_m) * run.freq + 1e-9))
     sdot = rms_rate(t, s, t_m, t_m + n_per / run.freq)
     sel = (t >= t_m) & (t <= t_end)
+    # a complete record reaches its planned end to within a sample; one stopped once decided ends a period short
+    stopped = float(n_per) if t[-1] < t_end - 2.0 * run.scene.sampling.interval else None
     common = dict(name=run.name, sigma0=run.sigma0, delta=run.delta, freq=run.freq, waveform=waveform,
                   R_sigma=theory.r_sigma(run.delta, run.freq), drift=de, sigma_dot_rms=sdot,
                   delta_recorded=float(0.5 * np.ptp(s[sel])) if sel.any() else None,
-                  creep_baseline=_baseline(run, creep_rec, de))
+                  creep_baseline=_baseline(run, creep_rec, de), stopped_periods=stopped)
     if de.resolved:
         eta = run.sigma0 / de.gamma_dot_inf
         return ModulatedPoint(**common, eta_dem=eta, eta_dem_stderr=eta * de.stderr / de.gamma_dot_inf,

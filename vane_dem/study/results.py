@@ -145,6 +145,9 @@ class ModulatedPoint:
         An unresolved drift's viscosity bound sigma0 / (upper end of its interval), Pa s.
     eta_dem_reason : str or None
         Why there is no eta_dem (the drift's verdict).
+    stopped_periods : float or None
+        The whole periods a run ended once decided ran (``decide_every``);
+        None for a run that ran its planned length.
     """
 
     name: str
@@ -163,6 +166,7 @@ class ModulatedPoint:
     eta_dem_ci: tuple[float, float] | None = None
     eta_dem_lower_bound: float | None = None
     eta_dem_reason: str | None = None
+    stopped_periods: float | None = None
 
     @property
     def complete(self) -> bool:

@@ -83,7 +83,8 @@ class ReplicaPoint:
     sigma_D : float or None
         This replica's fitted threshold, Pa.
     periods : float
-        Modulation periods the run held (a lengthened run more than the first segment).
+        Modulation periods the run held (a lengthened run more than the first
+        segment, a run stopped once decided the whole periods it ran).
     eta_pred_measured : float or None
         The prediction without a fit (lock-in G, measured sigma_D), Pa s.
     elastic_drift, elastic_drift_letter : float or None
