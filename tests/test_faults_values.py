@@ -39,6 +39,7 @@ REFUSED = {
     "period_2_steps": ([f"sampling.interval={DT!r}", f"atwood.frequency={1 / (2 * DT)!r}",
                         "protocol.modulation_time=0.01"], "atwood.frequency"),
     "interval_1e-12": (["sampling.interval=1e-12"], "sampling.interval"),
+    "dump_interval_1e-12": (["sampling.dump_interval=1e-12"], "sampling.dump_interval"),
     "study_override": (["study.sigma0=[1.0]"], "study.sigma0"),
     # a thousand simulated seconds: 5e8 steps, ~33 core-hours by the measured cost
     "cost_t_w_1000": (["protocol.t_w=1000.0"], "protocol.t_w"),

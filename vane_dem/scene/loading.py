@@ -405,6 +405,10 @@ def _validate_cost_bounds(sc: Scene) -> None:
     if s.interval < dt * (1 - 1e-9):
         raise InputError("sampling.interval", s.interval, f"is under one run timestep ({dt:.3g} s): a run samples "
                                                           f"at most once a step; allowed >= {dt:.3g} s")
+    if 0 < s.dump_interval < dt * (1 - 1e-9):  # it would dump every step while the metadata says otherwise
+        raise InputError("sampling.dump_interval", s.dump_interval, f"is under one run timestep ({dt:.3g} s): a "
+                                                                    f"run dumps at most once a step; allowed 0 (no "
+                                                                    f"dumps) or >= {dt:.3g} s")
     if p.modulation_time > 0 and a.amplitude > 0 and 1.0 / a.frequency < MIN_SAMPLES_PER_PERIOD * s.interval:
         raise InputError("atwood.frequency", a.frequency, f"period {1 / a.frequency:.3g} s is under "
                                                           f"{MIN_SAMPLES_PER_PERIOD} samples of sampling.interval = "
