@@ -269,7 +269,7 @@ def stopped(why: str, t: float) -> str:
 class StopRule(Protocol):
     """What :class:`StopWhen` asks: which check a sample time falls in, and whether the record so far may stop."""
 
-    columns: Sequence[str]
+    columns: Sequence[str]  # the record's columns it reads, ``time`` among them
 
     def check_index(self, t: float) -> int:
         """Checks due by time ``t`` (s); the rule is asked when this grows."""
@@ -300,14 +300,18 @@ class StopWhen(Observer):
         self.last = rule.check_index(t[-1]) if t else 0
 
     def act(self, run: VaneRun, sample: Sample) -> str | None:
+        why = self.offer(sample.time, sample.row)
+        return stopped(why, sample.time) if why else None
+
+    def offer(self, t: float, row: Mapping[str, float]) -> str | None:
+        """Take one more sample (time ``t`` s, its row); why the run stops there, where a check is due and says so."""
         for k, v in self.cols.items():
-            v.append(sample.row[k])
-        k = self.rule.check_index(sample.time)
+            v.append(row[k])
+        k = self.rule.check_index(t)
         if k <= self.last:
             return None
         self.last = k
-        why = self.rule({name: np.asarray(v) for name, v in self.cols.items()})
-        return stopped(why, sample.time) if why else None
+        return self.rule({name: np.asarray(v) for name, v in self.cols.items()})
 
 
 class Checkpointer(Observer):

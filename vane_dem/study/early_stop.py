@@ -33,6 +33,7 @@ from typing import Mapping
 import numpy as np
 
 from .. import dem, storage
+from ..dem.observers import StopWhen
 from ..errors import InputError
 from .aggregate import classify
 from .analyse import measure_point
@@ -69,10 +70,13 @@ class DecidedRule:
         """Start of the run's modulation, s."""
         return dem.drive.modulation_start(self.run.scene)
 
+    def periods(self, t: float) -> int:
+        """Whole periods of modulation by time ``t`` (s); negative before the modulation starts."""
+        return math.floor((t - self.t_start) * self.run.freq + 1e-9)
+
     def check_index(self, t: float) -> int:
         """Checks due by time ``t`` (s): whole periods of modulation over ``decide_every`` (0 before the first)."""
-        periods = math.floor((t - self.t_start) * self.run.freq + 1e-9)
-        return max(periods, 0) // max(self.spec.decide_every, 1)
+        return max(self.periods(t), 0) // max(self.spec.decide_every, 1)
 
     @cached_property
     def hold_record(self) -> storage.Record | None:
@@ -96,23 +100,20 @@ class DecidedRule:
         state = classify(self.spec, point)
         if state.state == "undecided":
             return None
-        periods = math.floor((t[-1] - self.t_start) * self.run.freq + 1e-9)
-        return f"decided {state.state} after {periods} periods"
+        return f"decided {state.state} after {self.periods(t[-1])} periods"
 
 
 def first_stop(rule: DecidedRule, cols: Mapping[str, np.ndarray]) -> tuple[int, str] | None:
     """Where a run with the whole record ``cols`` would have stopped under ``rule``: (samples kept, why), or None.
 
-    What :class:`vane_dem.dem.observers.StopWhen` does sample by sample, for a
-    runner that computes a record at once (and for tests).
+    The run's own observer (:class:`vane_dem.dem.observers.StopWhen`) fed the
+    record sample by sample, for a runner that computes a record at once (and
+    for tests).
     """
+    observer = StopWhen(rule)
     t = np.asarray(cols["time"], dtype=float)
-    last = 0
     for i in range(len(t)):
-        k = rule.check_index(t[i])
-        if k > last:
-            last = k
-            why = rule({name: np.asarray(cols[name])[:i + 1] for name in rule.columns})
-            if why:
-                return i + 1, why
+        why = observer.offer(float(t[i]), {name: cols[name][i] for name in rule.columns})
+        if why:
+            return i + 1, why
     return None

@@ -94,8 +94,6 @@ def waves(pairs: list[tuple[Replica, RunSpec]]) -> list[list[Job]]:
     complete record; otherwise all in one wave.
     """
     jobs = [rep.job(run) for rep, run in pairs]
-    if not any(j.stop is not None for j in jobs):
-        return [jobs] if jobs else []
     first = [j for j in jobs if j.stop is None]
     return [w for w in (first, [j for j in jobs if j.stop is not None]) if w]
 
