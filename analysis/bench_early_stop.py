@@ -57,6 +57,16 @@ def decided_point_core_s(summary: dict) -> list[float]:
     return [p["core_seconds"] for p in summary["points"] if p.get("decided") and p.get("core_seconds") is not None]
 
 
+def _by_replica(base: dict[str, dict], stop: dict[str, dict]) -> dict[str, float | None]:
+    """Per replica (``rNN``): its stopped modulated runs' core-s over its baseline runs'."""
+    out = {}
+    for rep in sorted({k.split("/")[0] for k in base}):
+        b = sum(r["core_s"] or 0.0 for k, r in base.items() if k.startswith(rep + "/"))
+        s = sum(r["core_s"] or 0.0 for k, r in stop.items() if k.startswith(rep + "/"))
+        out[rep] = s / b if b else None
+    return out
+
+
 def _tangential(out: Path) -> str | None:
     """The contact law the study's runs used (``run_contact.tangential``, else ``grains.tangential``)."""
     from vane_dem import storage
@@ -72,6 +82,7 @@ def compare(base: Path, stop: Path, every: int) -> dict:
     sb, ss = (json.loads((d / "summary.json").read_text()) for d in (base, stop))
     rb, rs = runs_of(base), runs_of(stop)
     stb, sts = states_of(sb), states_of(ss)
+    gb, gs = drifts_of(sb), drifts_of(ss)
     core_b = sum(r["core_s"] or 0.0 for r in rb.values())
     core_s = sum(r["core_s"] or 0.0 for r in rs.values())
     pairs = sorted(stb)
@@ -88,7 +99,9 @@ def compare(base: Path, stop: Path, every: int) -> dict:
         "states_agree": [agree, len(pairs)],
         "states": {f"r{k[0]:02d}/{k[1]}": [stb[k], sts.get(k)] for k in pairs},
         # the paired drift of each run: over its whole length, and where it stopped
-        "gamma_dot_inf": {f"r{k[0]:02d}/{k[1]}": [drifts_of(sb)[k], drifts_of(ss).get(k)] for k in pairs},
+        "gamma_dot_inf": {f"r{k[0]:02d}/{k[1]}": [gb[k], gs.get(k)] for k in pairs},
+        # each packing's own ratio: the scatter between packings, which a pooled ratio hides
+        "core_s_ratio_by_replica": _by_replica(rb, rs),
         "decided_runs": {"baseline": sum(v != "undecided" for v in stb.values()),
                          "stopped": sum(v != "undecided" for v in sts.values())},
         "decided_point_core_s_median": {"baseline": median(dec_b) if dec_b else None,
@@ -114,6 +127,8 @@ def table(res: dict) -> str:
              f"{res['modulated_runs']} modulated runs", "",
              "| | baseline (decide_every = 0) | stopped once decided | ratio |", "|---|---|---|---|",
              f"| modulated runs' core-s | {c['baseline']:.1f} | {c['stopped']:.1f} | {_g(c['ratio'])} |",
+             "| the same, per packing | | | " + ", ".join(f"{k}: {_g(v)}" for k, v in
+                                                       res["core_s_ratio_by_replica"].items()) + " |",
              f"| modulated samples | {n['baseline']} | {n['stopped']} | {n['stopped'] / n['baseline']:.3f} |",
              f"| study wall s | {tb.get('wall_s', float('nan')):.1f} | {ts.get('wall_s', float('nan')):.1f} | |",
              f"| decided runs | {res['decided_runs']['baseline']} | {res['decided_runs']['stopped']} | |",
