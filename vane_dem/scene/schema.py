@@ -45,10 +45,12 @@ class Grains:
     poisson_ratio: float = _f("float", 0.3)
     friction: float = _f("float", 0.5)
     restitution: float = _f("float", 0.5)
-    tangential: str = _f("str", "mindlin", choices=TANGENTIAL,
-                         doc="tangential model of pair_style granular: mindlin (the default), its variants "
-                             "mindlin/force, mindlin_rescale, mindlin_rescale/force (k_t from the normal model), "
-                             "or linear_history (Mindlin's no-slip k_t at the vane-depth load)")
+    tangential: str = _f("str", "mindlin_rescale/force", choices=TANGENTIAL,
+                         doc="tangential model of pair_style granular: mindlin_rescale/force (the default: the "
+                             "tangential force rescaled by the contact radius as a contact unloads, Mindlin-"
+                             "Deresiewicz without Walton's spurious energy), mindlin, mindlin/force, "
+                             "mindlin_rescale (k_t from the normal model), or linear_history (Mindlin's no-slip "
+                             "k_t at the vane-depth load); gran/hertz/history takes only mindlin")
     pair_style: str = _f("str", "granular", choices=("granular", "gran/hertz/history"),
                          doc="contact formulation: LAMMPS pair_style granular (hertz/material, grains.tangential, "
                              "velocity-independent restitution) or the classic gran/hertz/history (Hertz + "
