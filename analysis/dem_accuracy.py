@@ -52,10 +52,11 @@ def variants(base: scene.Scene) -> list[acc.Variant]:
         V("seed", f"seed {base.seed}", base.seed, {}, "own", reference=True, base=True),
         V("seed", "seed 1001", 1001, {"seed": 1001}, "own"),
         V("seed", "seed 1002", 1002, {"seed": 1002}, "own"),
-        V("tangential", "mindlin", 0, {}, "base", reference=True, base=True),
-        V("tangential", "linear_history", 1, {"grains.tangential": "linear_history"}, "base"),
-        V("contact", "granular (hertz/material + mindlin)", 0, {}, "base", reference=True, base=True),
-        V("contact", "gran/hertz/history", 1, {"grains.pair_style": "gran/hertz/history"}, "base"),
+        V("tangential", base.grains.tangential, 0, {}, "base", reference=True, base=True),
+        *[V("tangential", law, i, {"grains.tangential": law}, "base")
+          for i, law in enumerate((x for x in ("mindlin", "linear_history") if x != base.grains.tangential), 1)],
+        V("contact", f"granular (hertz/material + {base.grains.tangential})", 0, {}, "base", reference=True, base=True),
+        V("contact", "gran/hertz/history", 1, {"grains.pair_style": "gran/hertz/history", "grains.tangential": "mindlin"}, "base"),
         V("period", f"{1 / (f0 * ti):.2g} t_i ({f0:g} Hz)", 1 / (f0 * ti), {}, "base", base=True),
         V("period", f"{1 / (2 * f0 * ti):.2g} t_i ({2 * f0:g} Hz)", 1 / (2 * f0 * ti), {"atwood.frequency": 2 * f0}, "base"),
         V("period", f"{2 / (f0 * ti):.2g} t_i ({f0 / 2:g} Hz)", 2 / (f0 * ti), {"atwood.frequency": f0 / 2}, "base",
@@ -79,7 +80,7 @@ def variants(base: scene.Scene) -> list[acc.Variant]:
           reference=True),
         V("stiffness", "kappa = 3e4", 3e4, {"grains.youngs_modulus": acc.youngs_for_stiffness(base, 3e4)}, "own"),
     ]
-    hh = {"grains.pair_style": "gran/hertz/history"}
+    hh = {"grains.pair_style": "gran/hertz/history", "grains.tangential": "mindlin"}
     out += [
         V("parallel", "granular, 1 rank", 0, {}, "base", cost_only=True),
         V("parallel", "granular, 2 MPI ranks", 1, {}, "base", ranks=2, cost_only=True),

@@ -78,8 +78,11 @@ from vane_dem.scene import parse_override
 
 HERE = Path(__file__).resolve().parent
 POINTS = [[0.03, 40.0], [0.06, 40.0], [0.12, 40.0], [0.24, 40.0], [0.06, 20.0], [0.06, 80.0]]
+#: the sweep as it was run (analysis/drift_origin/): packings under mindlin, the default law until the letter
+#: scene switched to mindlin_rescale/force, segments of 0.4 s judged at their ends, no sigma_D probes
 BASE = {"study.sigma0_fraction": [0.45], "study.points": POINTS, "study.delta_fraction": True,
-        "study.fit_evaluations": 20, "study.fit_samples": 100}
+        "study.fit_evaluations": 20, "study.fit_samples": 100, "grains.tangential": "mindlin",
+        "study.segment_periods": 0, "study.decide_every": 0, "study.sigma_D_probes": 0}
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,9 @@ from vane_dem.errors import InputError
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
 import accuracy as acc  # noqa: E402
 
+#: gran/hertz/history takes one tangential law, mindlin (the bundled scenes name mindlin_rescale/force)
+HERTZ = {"grains.pair_style": "gran/hertz/history", "grains.tangential": "mindlin"}
+
 
 @pytest.fixture(scope="module")
 def demo():
@@ -103,7 +106,7 @@ def test_vane_spacing_option(demo):
     ({"vane.spacing": 1.5}, "vane.spacing"),
     ({"grains.pair_style": "gran/hooke"}, "grains.pair_style"),
     ({"numerics.omp_threads": 2}, "numerics.omp_threads"),  # granular has no /omp
-    ({"numerics.omp_threads": -1, "grains.pair_style": "gran/hertz/history"}, "numerics.omp_threads"),
+    ({"numerics.omp_threads": -1, **HERTZ}, "numerics.omp_threads"),
 ])
 def test_new_options_validated(demo, over, field):
     with pytest.raises(InputError) as exc:
@@ -112,18 +115,18 @@ def test_new_options_validated(demo, over, field):
 
 
 def test_omp_accepted_with_hertz_history(demo):
-    sc = scene.with_overrides(demo, {"grains.pair_style": "gran/hertz/history", "numerics.omp_threads": 2})
+    sc = scene.with_overrides(demo, {**HERTZ, "numerics.omp_threads": 2})
     assert sc.numerics.omp_threads == 2
     # threads do not shape the packing
-    assert scene.packing_key(sc) == scene.packing_key(scene.with_overrides(demo, {"grains.pair_style": "gran/hertz/history"}))
+    assert scene.packing_key(sc) == scene.packing_key(scene.with_overrides(demo, HERTZ))
 
 
 def test_contact_vars_strings(demo):
     v = dem.contact_variables(demo, 1e-2)
     assert v["pairstyle"] == "granular" and v["omp"] == 0
-    assert v["paircoeff"].startswith("* * hertz/material 10000000.0 0.5 0.3 tangential mindlin NULL 1.0 0.5")
+    assert v["paircoeff"].startswith("* * hertz/material 10000000.0 0.5 0.3 tangential mindlin_rescale/force NULL 1.0 0.5")
     assert v["wallmodel"] == "granular " + v["paircoeff"][4:]
-    hh = dem.contact_variables(scene.with_overrides(demo, {"grains.pair_style": "gran/hertz/history"}), 1e-2)
+    hh = dem.contact_variables(scene.with_overrides(demo, HERTZ), 1e-2)
     assert hh["pairstyle"].startswith("gran/hertz/history ") and hh["paircoeff"] == "* *"
     assert hh["wallmodel"].startswith("hertz/history ") and hh["wallmodel"].endswith(" 0.5 1")
 
@@ -168,8 +171,7 @@ def test_comparison_table_on_real_runs(tmp_path, demo):
     base = scene.with_overrides(demo, {"atwood.frequency": 200.0})
     pk = dem.prepare(base)
     variants = [acc.Variant("contact", "granular", 0, {}, "base", reference=True),
-                acc.Variant("contact", "hertz/omp1", 1, {"grains.pair_style": "gran/hertz/history",
-                                                         "numerics.omp_threads": 1}, "base")]
+                acc.Variant("contact", "hertz/omp1", 1, {**HERTZ, "numerics.omp_threads": 1}, "base")]
     results = []
     for v in variants:
         res = acc.measure(acc.variant_scene(base, v), pk, tmp_path, probe, tag=v.name)

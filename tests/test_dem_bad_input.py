@@ -173,7 +173,7 @@ def test_resume_of_a_file_that_is_not_a_record(capsys, no_lammps, tmp_path):
     _check(capsys, ["run", "tiny", "--out", str(out), "--resume"], "--out", no_lammps)
 
 
-HERTZ = ["--set", "grains.pair_style=gran/hertz/history"]
+HERTZ = ["--set", "grains.pair_style=gran/hertz/history", "--set", "grains.tangential=mindlin"]
 
 
 @pytest.mark.parametrize("setting,field,value", [

@@ -92,7 +92,7 @@ def test_run_contact_changes_the_runs_law_not_the_packing():
     assert scene.packing_key(other) == scene.packing_key(base)  # one packing for both
     prep, run = (dem.contact_variables(other, 1e-2, run=r)["paircoeff"] for r in (False, True))
     assert prep == dem.contact_variables(base, 1e-2, run=True)["paircoeff"]  # the preparation keeps [grains]
-    assert "tangential mindlin NULL 1.0 0.5 " in prep and f"{base.grains.youngs_modulus!r} 0.5 0.3 " in prep
+    assert "tangential mindlin_rescale/force NULL 1.0 0.5 " in prep and f"{base.grains.youngs_modulus!r} 0.5 0.3 " in prep
     assert "tangential linear_history " in run and " 1.0 100.0 damping" in run
     assert f"{base.grains.youngs_modulus!r} 0.9 0.3 " in run  # hertz/material E e nu: the run's restitution
     # a record written before [run_contact] existed is of the scene with its defaults

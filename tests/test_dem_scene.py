@@ -102,7 +102,12 @@ def test_stored_data_of_an_older_layout_takes_the_defaults():
     data.pop("run_contact")
     del data["grains"]["tangential"]
     back = scene.from_dict(data)
-    assert back.run_contact.restitution is None and back.grains.tangential == "mindlin"
+    # a record without grains.tangential was written when mindlin was the default: read as what it ran under
+    assert back.run_contact.restitution is None and back.grains.tangential == "mindlin" == scene.LEGACY_TANGENTIAL
+    # a scene file that names no law gets today's default, mindlin_rescale/force (what the bundled scenes name)
+    raw, _ = scene.read_raw("tiny")
+    del raw["grains"]["tangential"]
+    assert scene.build_scene(raw).grains.tangential == "mindlin_rescale/force" == scene.load_scene("tiny").grains.tangential
     with pytest.raises(Exception, match="run_contact.restitution"):
         scene.from_dict(data, {"run_contact.restitution": 0.0})
 
@@ -125,8 +130,13 @@ def test_gran_hertz_history_takes_only_its_own_tangential_model():
         scene.load_scene("tiny", {**hertz, "run_contact.tangential": "linear_history"})
     assert (exc.value.field, exc.value.value) == ("run_contact.tangential", "linear_history")
     assert "\n" not in str(exc.value)
-    # what it honours: mindlin (the bundled scenes name it), the runs' tangential unset or mindlin, and the
-    # runs' friction and restitution (they enter its coefficients)
+    # the bundled scenes name mindlin_rescale/force: gran/hertz/history alone is refused, naming the law to give
+    with pytest.raises(InputError, match="allowed mindlin") as exc:
+        scene.load_scene("tiny", hertz)
+    assert (exc.value.field, exc.value.value) == ("grains.tangential", "mindlin_rescale/force")
+    # what it honours: mindlin, the runs' tangential unset or mindlin, and the runs' friction and restitution
+    # (they enter its coefficients)
+    hertz = {**hertz, "grains.tangential": "mindlin"}
     sc = scene.load_scene("tiny", hertz)
     assert sc.grains.tangential == "mindlin" and sc.run_contact.tangential is None
     scene.load_scene("tiny", {**hertz, "run_contact.tangential": "mindlin", "run_contact.friction": 1000.0,

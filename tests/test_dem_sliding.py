@@ -20,7 +20,8 @@ def test_sliding_fraction_counts_loaded_contacts_on_the_limit():
 
 
 #: the pair style whose per-contact forces LAMMPS reads without writing (see the refusal below)
-HERTZ = {"grains.pair_style": "gran/hertz/history"}
+#: gran/hertz/history takes one tangential law, mindlin (the bundled scenes name mindlin_rescale/force)
+HERTZ = {"grains.pair_style": "gran/hertz/history", "grains.tangential": "mindlin"}
 
 
 def _run(tmp_path, name, **over):

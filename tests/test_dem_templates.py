@@ -59,7 +59,7 @@ def test_needs_line_names_every_variable_the_file_reads(name):
     assert _own_reads(name) <= _needs_block(name), f"{name}: '# Needs:' lacks {sorted(_own_reads(name) - _needs_block(name))}"
 
 
-@pytest.mark.parametrize("over", [{}, {"grains.tangential": "linear_history"}, {"grains.pair_style": "gran/hertz/history"}])
+@pytest.mark.parametrize("over", [{}, {"grains.tangential": "linear_history"}, {"grains.pair_style": "gran/hertz/history", "grains.tangential": "mindlin"}])
 def test_python_sets_only_variables_the_contact_files_read(over):
     sc = scene.load_scene("tiny", over)
     read = templates.file_contract("common.in")[0] | templates.file_contract("contact.in")[0]

@@ -116,9 +116,9 @@ def test_reopening_a_damaged_record_is_refused(sources, tmp_path):
 
 def test_a_study_rerun_replaces_a_damaged_record(tmp_path):
     from vane_dem import study
-    from synthetic_runner import SyntheticRunner
+    from synthetic_runner import DEMO_PLAIN, SyntheticRunner
 
-    over = {"study.sigma0": [4.0], "study.points": [[0.5, 100.0]], "study.replicas": 1,
+    over = {**DEMO_PLAIN, "study.sigma0": [4.0], "study.points": [[0.5, 100.0]], "study.replicas": 1,
             "study.delta_fraction": False}
     sc, spec = study.load_study("demo", over)
     out = tmp_path / "study"

@@ -54,12 +54,12 @@ def test_a_second_run_into_a_record_being_written_is_refused(tmp_path, holder, c
 
 
 def test_a_second_study_into_one_folder_is_refused(tmp_path, holder, capsys):
-    from synthetic_runner import SyntheticRunner
+    from synthetic_runner import DEMO_PLAIN, SyntheticRunner
 
     out = tmp_path / "study"
     out.mkdir()
     p = holder(out)
-    sc, spec = study.load_study("demo", {"study.sigma0": [4.0], "study.points": [[0.5, 100.0]],
+    sc, spec = study.load_study("demo", {**DEMO_PLAIN, "study.sigma0": [4.0], "study.points": [[0.5, 100.0]],
                                          "study.delta_fraction": False})
     with pytest.raises(LockedError, match=f"pid {p.pid}"):
         study.run_study(sc, spec, out, runner=SyntheticRunner(), workers=1, progress=False)

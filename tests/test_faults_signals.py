@@ -66,8 +66,9 @@ STUDY = textwrap.dedent("""
     import sys
     from vane_dem import signals, study
     from slow_runner import SlowRunner
+    from synthetic_runner import DEMO_PLAIN
     signals.install()
-    sc, spec = study.load_study("demo", {"study.sigma0": [4.0], "study.points": [[0.5, 100.0]],
+    sc, spec = study.load_study("demo", {**DEMO_PLAIN, "study.sigma0": [4.0], "study.points": [[0.5, 100.0]],
                                          "study.delta_fraction": False})
     try:
         study.run_study(sc, spec, sys.argv[1], runner=SlowRunner(), workers=2, progress=False)

@@ -14,10 +14,10 @@ import pytest
 import vane_dem.study
 from vane_dem import cli
 from vane_dem.cli.study import unmeasured
-from synthetic_runner import ScatteredRunner
+from synthetic_runner import DEMO_PLAIN_SET, ScatteredRunner
 
 # relative stresses: each replica's plan waits for its own ramp
-BASE = ["--set", "study.sigma0_fraction=[0.4]", "--set", "study.points=[[0.04, 100.0]]",
+BASE = [*DEMO_PLAIN_SET, "--set", "study.sigma0_fraction=[0.4]", "--set", "study.points=[[0.04, 100.0]]",
         "--set", "study.delta_fraction=true", "--set", "study.replicas=2", "--set", "study.sigma_D_probes=0",
         "--workers", "1", "--quiet"]
 

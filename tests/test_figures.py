@@ -23,12 +23,12 @@ from vane_dem.errors import InputError
 from vane_dem.study import figures, products, report, run_figures
 from vane_dem.study.analyse import analyse
 from vane_dem.study.results import RunInfo
-from synthetic_runner import SyntheticRunner
+from synthetic_runner import DEMO_PLAIN, DEMO_PLAIN_SET, SyntheticRunner
 
 # one packing at absolute stresses (the demo's own [study] is two replicas at relative ones)
-OVERRIDES = {"study.sigma0": [4.0, 6.0], "study.points": [[0.5, 100.0], [1.0, 250.0]], "study.replicas": 1,
+OVERRIDES = {**DEMO_PLAIN, "study.sigma0": [4.0, 6.0], "study.points": [[0.5, 100.0], [1.0, 250.0]], "study.replicas": 1,
              "study.delta_fraction": False}
-SET = ["--set", "study.sigma0=[4.0, 6.0]", "--set", "study.points=[[0.5, 100.0], [1.0, 250.0]]",
+SET = [*DEMO_PLAIN_SET, "--set", "study.sigma0=[4.0, 6.0]", "--set", "study.points=[[0.5, 100.0], [1.0, 250.0]]",
        "--set", "study.replicas=1", "--set", "study.delta_fraction=false"]
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -17,7 +17,7 @@ import vane_dem
 from vane_dem import study
 from vane_dem.fluidity import theory
 from vane_dem.measure import flow_threshold as ft
-from synthetic_runner import ScatteredRunner
+from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 
 
 def test_bisection_finds_a_known_edge_to_its_resolution():
@@ -70,7 +70,7 @@ def test_the_letters_elastic_drift(s):
 
 # the letter-style synthetic study of test_study_replicas, with five probes per replica and DEM-like noise
 LEVELS = [0.25, 0.4]
-OVERRIDES = {"study.sigma0_fraction": LEVELS, "study.points": [[0.01, 100.0], [0.04, 100.0], [0.04, 250.0]],
+OVERRIDES = {**DEMO_PLAIN, "study.sigma0_fraction": LEVELS, "study.points": [[0.01, 100.0], [0.04, 100.0], [0.04, 250.0]],
              "study.delta_fraction": True, "study.replicas": 3, "study.threshold_sigma_max": 40.0, "study.t_w": 0.2,
              "study.sigma_D_probes": 5}
 RUNNER = ScatteredRunner(noise=2e-5)

@@ -15,10 +15,10 @@ import pytest
 from vane_dem import storage, study
 from vane_dem.study import cost
 from vane_dem.study.plan import CREEP, MODULATED, RAMP
-from synthetic_runner import SyntheticRunner, TimedRunner
+from synthetic_runner import DEMO_PLAIN, SyntheticRunner, TimedRunner
 
 FREQS = (50.0, 100.0)
-OVER = {"study.sigma0_fraction": [0.25], "study.points": [[0.04, FREQS[0]], [0.04, FREQS[1]]],
+OVER = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.04, FREQS[0]], [0.04, FREQS[1]]],
         "study.delta_fraction": True, "study.replicas": 3, "study.threshold_sigma_max": 40.0, "study.t_w": 0.2,
         "study.segment_periods": 8.0, "study.max_periods": 16.0, "study.sigma_D_probes": 1}
 WALL = {"ramp": 1.0e-3, "creep": 2.0e-3, "modulated": 5.0e-3, "probe": 3.0e-3}  # s of wall time a sample
@@ -142,3 +142,40 @@ def test_point_decided_needs_every_replica_and_the_target():
     assert cost.point_decided({"drifting": 0, "arrested": 2, "flowing": 1, "undecided": 0}, 3, None, None, 0.3)
     assert not cost.point_decided(st, 0, None, None, 0.3)
     assert math.isclose(cost.relative_half_width(2.0, [1.0, 3.0]), 0.5)
+
+
+def test_the_cost_table_projects_from_the_measured_study(timed):
+    """analysis/cost_table.py: measured numbers as the summary gives them, projections by its stated model."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
+    import cost_table
+
+    _, _, out, s = timed
+    row = cost_table.study_row("synthetic", out)
+    tm = s["timing"]
+    assert row["replicas"] == 3 and row["points"] == 2 and row["tangential"] == "mindlin_rescale/force"
+    decided = [p["core_seconds"] for p in s["points"] if p["decided"]]
+    assert row["points_decided"] == len(decided)
+    assert row["decided_point_core_s_median"] == (statistics.median(decided) if decided else None)
+    # the critical path, from the known wall times: packing, ramp, then probes or (hold, then its longest run)
+    chains = []
+    for rep in sorted((out / "replicas").iterdir()):
+        recs = {f.stem: storage.read_record(f) for f in (rep / "runs").glob("*.h5")}
+        core = {n: len(r["time"]) * WALL[_role(n)] * RANKS for n, r in recs.items()}
+        probes = sum(v for n, v in core.items() if n.startswith("probe_"))
+        hold_mod = max(v + max(core[m] for m in core if m.startswith("mod_")) for n, v in core.items()
+                       if n.startswith("creep_"))  # one level here
+        chains.append(PACKING * RANKS + core["ramp"] + max(probes, hold_mod))
+    assert row["critical_path"]["core_s"] == pytest.approx(max(chains), rel=1e-12)
+    work = tm["runs_core_s"] + tm["packings_core_s"]
+    occ = min(1.0, work / (tm["workers"] * tm["runs_wall_s"]))
+    assert row["occupancy"] == pytest.approx(occ, rel=1e-12)
+    analysis = tm["analysis_wall_s"] * tm["workers"]
+    assert row["projected_core_s"] == pytest.approx(64 / 3 * (work + analysis), rel=1e-12)
+    for cores in (2, 64):
+        spread = 64 / 3 * (work / occ + analysis) / cores
+        assert row[f"projected_wall_s_{cores}_cores"] == pytest.approx(max(spread, max(chains) + analysis / 3),
+                                                                       rel=1e-12)
+    md = cost_table.markdown([row])
+    assert md.count("\n") == 3 and "`demo` (mindlin_rescale/force) | 3 |" in md

@@ -27,11 +27,11 @@ from vane_dem.study import aggregate, analyse
 from vane_dem.study import plan as plan_mod
 from vane_dem.study.early_stop import DecidedRule
 from vane_dem.study.replicated import replica_seed
-from synthetic_runner import ScatteredRunner
+from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 from study_helpers import summary_differences
 
 EVERY = 2  # whole periods between checks
-OVER = {"study.sigma0_fraction": [0.25], "study.points": [[0.02, 50.0], [0.005, 200.0]],
+OVER = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.02, 50.0], [0.005, 200.0]],
         "study.delta_fraction": True, "study.replicas": 2, "study.threshold_sigma_max": 40.0, "study.t_w": 0.2,
         "study.segment_periods": 12.0, "study.max_periods": 24.0}
 

@@ -14,11 +14,11 @@ import pytest
 from vane_dem import storage, study
 from vane_dem.study import lengths
 from vane_dem.study import plan as plan_mod
-from synthetic_runner import ScatteredRunner
+from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 from study_helpers import summary_differences
 
 SEGMENT, CAP = 0.08, 24.0  # s, periods: at 100 Hz, 8 periods a segment and at most three segments
-OVER = {"study.sigma0_fraction": [0.25], "study.points": [[0.01, 100.0], [0.04, 100.0]], "study.delta_fraction": True,
+OVER = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.01, 100.0], [0.04, 100.0]], "study.delta_fraction": True,
         "study.replicas": 2, "study.threshold_sigma_max": 40.0, "study.t_w": 0.2,
         "study.modulation_time": SEGMENT, "study.max_periods": CAP}
 RUNNER = ScatteredRunner(noise=2e-5)

@@ -16,12 +16,12 @@ from vane_dem.errors import InputError
 from vane_dem.study import lengths
 from vane_dem.study import plan as plan_mod
 from vane_dem.study.spec import resolve
-from synthetic_runner import ScatteredRunner
+from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 from study_helpers import summary_differences
 
 NSEG, CAP = 8.0, 24.0  # periods a segment, periods at most
 FREQS = (50.0, 200.0)  # Hz
-OVER = {"study.sigma0_fraction": [0.25], "study.points": [[0.02, FREQS[0]], [0.02, FREQS[1]]],
+OVER = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.02, FREQS[0]], [0.02, FREQS[1]]],
         "study.delta_fraction": True, "study.replicas": 2, "study.threshold_sigma_max": 40.0, "study.t_w": 0.2,
         "study.segment_periods": NSEG, "study.max_periods": CAP}
 RUNNER = ScatteredRunner(noise=2e-5)
@@ -64,6 +64,8 @@ def test_the_plan_gives_every_frequency_one_segment_of_periods():
 def test_without_segment_periods_every_bundled_study_plans_as_before(name):
     over = {"study.sigma0": [2.0], "study.points": [[0.2, 400.0]], "study.t_w": 0.005,
             "study.modulation_time": 0.03, "study.threshold_sigma_max": 40.0} if name == "tiny" else {}
+    if name != "tiny":
+        over["study.segment_periods"] = 0  # the scenes that set it (letter), as they would plan without it
     try:
         sc, spec = study.load_study(name, over)
     except InputError:  # a scene without a [study] table

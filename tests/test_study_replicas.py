@@ -16,13 +16,13 @@ from vane_dem import study
 from vane_dem.measure import replicas as rp
 from vane_dem.study import replicated
 from vane_dem.study import verdict as vd
-from synthetic_runner import ScatteredRunner
+from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 
 # small modulations, where the letter's leading order holds: the exact model's own drift exponent in delta is
 # 1.05 at delta/sigma0 = 0.05..0.2 and s = 0.43, 1.13 at s = 0.61, but 1.002 at 0.01..0.02 (steady_state)
 LEVELS = [0.25, 0.4]
 POINTS = [[0.01, 100.0], [0.04, 100.0], [0.04, 250.0]]  # delta / sigma0, Hz
-OVERRIDES = {"study.sigma0_fraction": LEVELS, "study.points": POINTS, "study.delta_fraction": True,
+OVERRIDES = {**DEMO_PLAIN, "study.sigma0_fraction": LEVELS, "study.points": POINTS, "study.delta_fraction": True,
              "study.replicas": 3, "study.threshold_sigma_max": 40.0,
              # a long hold first: its log-creep rate, the noise floor, has decayed when the modulation starts
              "study.t_w": 0.2,

@@ -16,10 +16,10 @@ import pytest
 from vane_dem import storage, study
 from vane_dem.fluidity import steady, stress, theory
 from study_helpers import summary_differences
-from synthetic_runner import SyntheticRunner
+from synthetic_runner import DEMO_PLAIN, SyntheticRunner
 
 # two mean stresses, two points whose triangle corners fall on the samples (quarter periods of 2.5 ms and 1 ms)
-OVERRIDES = {"study.sigma0": [4.0, 6.0], "study.points": [[0.5, 100.0], [1.0, 250.0]], "study.replicas": 1,
+OVERRIDES = {**DEMO_PLAIN, "study.sigma0": [4.0, 6.0], "study.points": [[0.5, 100.0], [1.0, 250.0]], "study.replicas": 1,
              "study.delta_fraction": False}
 
 

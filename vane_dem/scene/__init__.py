@@ -87,6 +87,7 @@ from .derived import (
 )
 from .loading import (
     BUNDLED,
+    LEGACY_TANGENTIAL,
     SceneSource,
     apply_override,
     build_scene,
@@ -116,7 +117,7 @@ from .schema import (
 
 __all__ = [
     "Atwood", "BUNDLED", "COST_PER_ATOM_STEP", "Cell", "DEFAULT_MAX_CORE_HOURS", "Derived", "Grains", "Gravity",
-    "HertzLinearisation", "MAX_RUN_STEPS", "Numerics", "Protocol", "RunContact", "SECTIONS", "Sampling", "Scene",
+    "HertzLinearisation", "LEGACY_TANGENTIAL", "MAX_RUN_STEPS", "Numerics", "Protocol", "RunContact", "SECTIONS", "Sampling", "Scene",
     "SceneSource", "TANGENTIAL", "Vane", "apply_override", "build_scene", "check_run_cost", "derive", "differences",
     "dt_fraction", "from_dict", "hertz_history_coeffs", "hertz_linearisation", "inertia_eff", "lithostatic_pressure",
     "load_scene", "mean_grain_volume", "packing_key", "parse_override", "rayleigh_time", "read_raw", "read_toml",

@@ -65,7 +65,7 @@ def sample_count(sc: Scene, duration: float | None = None) -> int:
 
 #: wall time of one atom-step of a driven run on this project's 2-core machine, s: 386 ns, measured over the
 #: ``letter`` study's 120 modulated runs (460 grains + 68 vane spheres, both cores busy; docs/benchmarks.md "The
-#: cost of a study", docs/study.md, analysis/letter/).  The highest of the measured values (270 ns at 2,800 atoms
+#: cost of a study", docs/study.md, analysis/letter_mindlin/).  The highest of the measured values (270 ns at 2,800 atoms
 #: alone, 312 ns at 20,000 grains on two ranks), so that a run let through costs no more than its estimate.
 COST_PER_ATOM_STEP = 386e-9
 

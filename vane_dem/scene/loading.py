@@ -440,6 +440,10 @@ def with_overrides(sc: Scene, overrides: Mapping[str, Any]) -> Scene:
     return from_dict(sc.to_dict(), overrides, name=sc.name, origin=sc.origin, source=sc.source)
 
 
+#: the tangential law of records written before ``grains.tangential`` was stored (the default until then)
+LEGACY_TANGENTIAL = "mindlin"
+
+
 def from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = None, *, name: str = "scene",
               origin: str = "", source: str = "") -> Scene:
     """A :class:`Scene` again from :meth:`Scene.to_dict` data, e.g. a record's ``meta["scene"]`` (SI).
@@ -447,7 +451,9 @@ def from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = Non
     ``"inf"`` strings become floats again; the hanging mass is derived again
     from sigma0 and the fill height from the grain count (both are resolved
     in the data), unless ``overrides`` set them.  A field the data lacks (a
-    record written before it existed) takes its default.
+    record written before it existed) takes its default, except the grains'
+    tangential law: data without one was written when ``mindlin`` was the
+    default (:data:`LEGACY_TANGENTIAL`), and is read as what it ran under.
     """
     overrides = dict(overrides or {})
     raw = json.loads(json.dumps(dict(data)))  # a deep copy of plain data: the caller's stays as it was
@@ -458,6 +464,8 @@ def from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = Non
                     sec[k] = float(val)
     if "atwood.mass" not in overrides and isinstance(raw.get("atwood"), dict):
         raw["atwood"]["mass"] = None  # derived again from the (new) sigma0
+    if isinstance(raw.get("grains"), dict):
+        raw["grains"].setdefault("tangential", LEGACY_TANGENTIAL)
     for k, val in overrides.items():
         apply_override(raw, k, val)
     # count and fill_height are both resolved in to_dict(); keep the count unless overridden

@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections import defaultdict
 
 import numpy as np
+from matplotlib.ticker import NullFormatter
 from matplotlib.figure import Figure
 
 from .aggregate import Aggregate
@@ -144,6 +145,8 @@ def elastic_drift_figure(agg: Aggregate, ax=None) -> Figure | None:
         ax.text(0.5, 0.5, "no drifting run", ha="center", va="center", transform=ax.transAxes)
     ax.set(xscale="log", yscale="log", xlabel="s/√(1−s²), s = σ0/σ_D measured [dimensionless]",
            ylabel="strain per cycle / (δ/G) [dimensionless]")
+    # the x range spans about one decade: labelled minor ticks would overlap
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.legend(fontsize=6)
     return fig
 

@@ -300,10 +300,15 @@ def replicated_report(summary: dict, *, figure: bool = False, elastic: bool = Fa
               "lock-in modulus) against s / sqrt(1 - s^2), s = sigma0 / sigma_D measured on the same replica; "
               "dashed: the letter's (sigma_dot_rms / (f delta)) s / sqrt(1 - s^2)."]
     L += ["", *cost_markdown(summary)]
-    L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | G' (Pa) | report |", "|---|---|---|---|---|"]
+    # sigma_D measured beside sigma_Y, replica by replica: the model's threshold against the ramp's
+    L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | sigma_D measured (Pa) | sigma_D / sigma_Y | "
+          "G' (Pa) | report |", "|---|---|---|---|---|---|---|"]
     for r in summary["replica_list"]:
         rep = f"[report]({r['folder']}/report.md)" if r["reason"] is None else r["reason"]
-        L.append(f"| {r['index']} | {r['seed']} | {_cell(r['sigma_Y'])} | {_cell(r['G_inphase'])} | {rep} |")
+        sy, sd = r.get("sigma_Y"), r.get("sigma_D_measured")
+        ratio = sd / sy if sd is not None and sy else None
+        L.append(f"| {r['index']} | {r['seed']} | {_cell(sy)} | {_cell(sd)} | {_cell(ratio, '.2f')} | "
+                 f"{_cell(r['G_inphase'])} | {rep} |")
     return "\n".join(L) + "\n"
 
 
