@@ -23,11 +23,13 @@ the work scales with their number):
   measured study reached (its core-seconds of records over workers x
   wall time of its runs: the cores idle at the tail of each wave), and no
   less than the critical path -- the longest replica's chain of records
-  that must run one after another: packing, ramp, then the longer of its
-  probes (one per wave) and its longest hold followed by that level's
-  longest modulated run, each record's own cost with every lengthening
-  (:func:`vane_dem.study.cost.record_cost`), plus its analysis.  On 2 cores
-  the first term rules, on a 64-core cluster it may be the second.
+  that run one after another: packing, ramp, its longest hold followed by
+  that level's longest modulated run, and its probes (one per wave, run
+  between the first segment and the lengthenings, so they add to the
+  chain), each record's own cost with every lengthening
+  (:func:`vane_dem.study.cost.record_cost`; one core per record, as the
+  bundled studies run), plus its analysis.  On 2 cores the first term
+  rules, on a 64-core cluster it may be the second.
 
 Units: s (core-s and wall s), SI throughout.
 """
@@ -76,7 +78,7 @@ def critical_path(study_dir: Path) -> dict[str, Any]:
         pack = max((c.packing_core_s or 0.0) for c in recs.values())
         hold_then_mod = max((h + max((m for n, m in by["mod"].items() if _level(n) == _level(hn)), default=0.0)
                              for hn, h in by["creep"].items()), default=0.0)
-        chains[rep.name] = pack + sum(by["ramp"].values()) + max(sum(by["probe"].values()), hold_then_mod)
+        chains[rep.name] = pack + sum(by["ramp"].values()) + sum(by["probe"].values()) + hold_then_mod
     if not chains:
         return {"core_s": None, "replica": None, "reason": "no costed records under replicas/rNN/runs"}
     worst = max(chains, key=chains.get)
@@ -90,7 +92,9 @@ def study_row(label: str, study_dir: Path) -> dict[str, Any]:
     pts = s.get("points") or []
     n_rep = int(s.get("replicas") or 0)
     decided = [p["core_seconds"] for p in pts if p.get("decided") and p.get("core_seconds") is not None]
-    on_all = [p for p in pts if p.get("decided_replicas") == p.get("n_replicas")]
+    on_all = [p["core_seconds"] for p in pts
+              if p.get("decided_replicas") == p.get("n_replicas") and p.get("core_seconds") is not None]
+    every = [p["core_seconds"] for p in pts if p.get("core_seconds") is not None]
     runs, packs = tm.get("runs_core_s"), tm.get("packings_core_s")
     workers, runs_wall, analysis_wall = tm.get("workers"), tm.get("runs_wall_s"), tm.get("analysis_wall_s")
     row: dict[str, Any] = {
@@ -98,6 +102,9 @@ def study_row(label: str, study_dir: Path) -> dict[str, Any]:
         "points_decided": len(decided), "points_decided_on_all_replicas": len(on_all),
         "decided_point_core_s_median": statistics.median(decided) if decided else None,
         "decided_point_core_s_worst": max(decided) if decided else None,
+        "point_decided_on_all_core_s_median": statistics.median(on_all) if on_all else None,
+        "point_decided_on_all_core_s_worst": max(on_all) if on_all else None,
+        "point_core_s_median": statistics.median(every) if every else None,
         "runs_core_s": runs, "packings_core_s": packs, "analysis_wall_s": analysis_wall,
         "runs_wall_s": runs_wall, "wall_s": tm.get("wall_s"), "workers": workers,
     }
@@ -135,16 +142,18 @@ def _fmt(x: float | None, unit: str = "") -> str:
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The table (core-s: one core's seconds; walls measured on the machine the study ran on)."""
-    out = ["| scene (law) | replicas | points decided on all replicas | core-s per decided point, median (worst) "
-           f"| study wall, measured (workers) | {TARGET_REPLICAS} replicas: core-hours "
+    out = ["| scene (law) | replicas | points decided on every replica | core-s per such point, median (worst) "
+           "| points also within +-30 % | study wall, measured (workers) "
+           f"| {TARGET_REPLICAS} replicas: core-hours "
            + "".join(f"| {TARGET_REPLICAS} replicas on {c} cores, wall " for c in PROJECTED_CORES) + "|",
-           "|---" * (6 + len(PROJECTED_CORES)) + "|"]
+           "|---" * (7 + len(PROJECTED_CORES)) + "|"]
     for r in rows:
-        med, worst = r["decided_point_core_s_median"], r["decided_point_core_s_worst"]
+        med, worst = r["point_decided_on_all_core_s_median"], r["point_decided_on_all_core_s_worst"]
+        core_h = r.get("projected_core_s")
         out.append(
             f"| `{r['scene']}` ({r['tangential'] or '-'}) | {r['replicas']} | {r['points_decided_on_all_replicas']} "
-            f"of {r['points']} | {_fmt(med)} ({_fmt(worst)}) | {_fmt(r['wall_s'], 'h')} ({r['workers']}) | "
-            f"{_fmt((r.get('projected_core_s') or math.nan) / 3600) if r.get('projected_core_s') else '-'} "
+            f"of {r['points']} | {_fmt(med)} ({_fmt(worst)}) | {r['points_decided']} | "
+            f"{_fmt(r['wall_s'], 'h')} ({r['workers']}) | {f'{core_h / 3600:.2g}' if core_h else '-'} "
             + "".join(f"| {_fmt(r.get(f'projected_wall_s_{c}_cores'), 'h')} " for c in PROJECTED_CORES) + "|")
     return "\n".join(out) + "\n"
 

@@ -105,7 +105,8 @@ def test_run_contact_changes_the_runs_law_not_the_packing():
 @pytest.mark.parametrize("model", ["mindlin/force", "mindlin_rescale", "mindlin_rescale/force", "linear_history"])
 def test_every_tangential_model_runs_on_the_shared_packing(tmp_path, model):
     over = {"protocol.sigma0": 10.0, "protocol.t_w": 0.005}
-    base = scene.load_scene("tiny", over)
+    # the runs of the base under mindlin, on the scene's own mindlin_rescale/force packing
+    base = scene.load_scene("tiny", {**over, "run_contact.tangential": "mindlin"})
     other = scene.load_scene("tiny", {**over, "run_contact.tangential": model})
     a = storage.read_record(dem.run(base, tmp_path / "a.h5"))
     b = storage.read_record(dem.run(other, tmp_path / "b.h5"))

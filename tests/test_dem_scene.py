@@ -127,7 +127,7 @@ def test_gran_hertz_history_takes_only_its_own_tangential_model():
         scene.load_scene("tiny", {**hertz, "grains.tangential": "mindlin_rescale"})
     assert (exc.value.field, exc.value.value) == ("grains.tangential", "mindlin_rescale")
     with pytest.raises(InputError, match="gran/hertz/history") as exc:
-        scene.load_scene("tiny", {**hertz, "run_contact.tangential": "linear_history"})
+        scene.load_scene("tiny", {**hertz, "grains.tangential": "mindlin", "run_contact.tangential": "linear_history"})
     assert (exc.value.field, exc.value.value) == ("run_contact.tangential", "linear_history")
     assert "\n" not in str(exc.value)
     # the bundled scenes name mindlin_rescale/force: gran/hertz/history alone is refused, naming the law to give

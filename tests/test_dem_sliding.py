@@ -63,8 +63,8 @@ def test_a_record_from_before_a_field_existed_is_the_same_scene():
     old = sc.to_dict()
     del old["sampling"]["sliding"]
     assert scene.differences(sc, old) == []
-    assert scene.differences(scene.load_scene("tiny", {"sampling.sliding": True, **HERTZ}), old) == ["grains.pair_style",
-                                                                                               "sampling.sliding"]
+    assert scene.differences(scene.load_scene("tiny", {"sampling.sliding": True, **HERTZ}), old) == [
+        "grains.pair_style", "grains.tangential", "sampling.sliding"]
 
 
 def test_sliding_with_pair_granular_is_refused_at_load():

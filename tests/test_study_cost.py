@@ -158,7 +158,10 @@ def test_the_cost_table_projects_from_the_measured_study(timed):
     decided = [p["core_seconds"] for p in s["points"] if p["decided"]]
     assert row["points_decided"] == len(decided)
     assert row["decided_point_core_s_median"] == (statistics.median(decided) if decided else None)
-    # the critical path, from the known wall times: packing, ramp, then probes or (hold, then its longest run)
+    on_all = [p["core_seconds"] for p in s["points"] if p["decided_replicas"] == p["n_replicas"]]
+    assert row["points_decided_on_all_replicas"] == len(on_all)
+    assert row["point_decided_on_all_core_s_median"] == (statistics.median(on_all) if on_all else None)
+    # the critical path, from the known wall times: packing, ramp, probes, and a hold followed by its longest run
     chains = []
     for rep in sorted((out / "replicas").iterdir()):
         recs = {f.stem: storage.read_record(f) for f in (rep / "runs").glob("*.h5")}
@@ -166,7 +169,7 @@ def test_the_cost_table_projects_from_the_measured_study(timed):
         probes = sum(v for n, v in core.items() if n.startswith("probe_"))
         hold_mod = max(v + max(core[m] for m in core if m.startswith("mod_")) for n, v in core.items()
                        if n.startswith("creep_"))  # one level here
-        chains.append(PACKING * RANKS + core["ramp"] + max(probes, hold_mod))
+        chains.append(PACKING * RANKS + core["ramp"] + probes + hold_mod)
     assert row["critical_path"]["core_s"] == pytest.approx(max(chains), rel=1e-12)
     work = tm["runs_core_s"] + tm["packings_core_s"]
     occ = min(1.0, work / (tm["workers"] * tm["runs_wall_s"]))

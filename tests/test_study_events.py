@@ -46,7 +46,8 @@ def test_engine_dump_is_grains_only_and_readable(tmp_path):
     assert cli.main(["run", "tiny", "--set", "sampling.dump_interval=0.001", "--out", str(out), "--quiet"]) == 0
     dump = out.with_suffix(".dump")
     lines = dump.read_text().splitlines()
-    assert lines[lines.index("ITEM: NUMBER OF ATOMS") + 1] == "460"  # the grains, no vane spheres
+    n_grains = storage.read_record(out).meta["packing"]["n_grains"]
+    assert lines[lines.index("ITEM: NUMBER OF ATOMS") + 1] == str(n_grains)  # the grains, no vane spheres
     header = next(line for line in lines if line.startswith("ITEM: ATOMS"))
     assert header == "ITEM: ATOMS id type x y z"
     rec = storage.read_record(out)

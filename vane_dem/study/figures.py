@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from .plan import CREEP, RAMP
 from .results import StudyResults
@@ -74,6 +75,21 @@ def panels(n: int, *, fig: Figure | None = None, cols: int = 3, size: tuple[floa
     for ax in axes[n:]:
         fig.delaxes(ax)
     return fig, axes[:n]
+
+
+def tidy_log_ticks(fig: Figure) -> Figure:
+    """Label a log axis that spans under a decade with short numbers (0.12, 600), not crowded powers of ten.
+
+    Matplotlib labels every minor tick of such an axis as ``1.2 x 10^-1``,
+    and the labels run into each other; ``%g`` keeps them apart.
+    """
+    for ax in fig.axes:
+        for axis, scale, lim in ((ax.xaxis, ax.get_xscale(), ax.get_xlim()),
+                                 (ax.yaxis, ax.get_yscale(), ax.get_ylim())):
+            if scale == "log" and min(lim) > 0 and math.log10(max(lim) / min(lim)) < 1.0:
+                axis.set_minor_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+                axis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    return fig
 
 
 def one_panel(ax=None, size: tuple[float, float] = (5.0, 3.6)):

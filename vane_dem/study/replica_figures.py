@@ -23,11 +23,10 @@ from __future__ import annotations
 from collections import defaultdict
 
 import numpy as np
-from matplotlib.ticker import NullFormatter
 from matplotlib.figure import Figure
 
 from .aggregate import Aggregate
-from .figures import panels
+from .figures import panels, tidy_log_ticks
 
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
@@ -112,7 +111,7 @@ def replica_figure(agg: Aggregate, fig: Figure | None = None) -> Figure | None:
         ax.text(0.5, 0.5, "no drifting run", ha="center", va="center", transform=ax.transAxes)
     ax.set(xscale="log", yscale="log", xlabel="R_σ = 2ωδ/π [Pa/s]", ylabel="η_DEM / η_pred [dimensionless]")
     fig.suptitle("over replicas: thin lines one replica each, dots the median", fontsize=8)
-    return fig
+    return tidy_log_ticks(fig)
 
 
 def elastic_drift_figure(agg: Aggregate, ax=None) -> Figure | None:
@@ -145,10 +144,8 @@ def elastic_drift_figure(agg: Aggregate, ax=None) -> Figure | None:
         ax.text(0.5, 0.5, "no drifting run", ha="center", va="center", transform=ax.transAxes)
     ax.set(xscale="log", yscale="log", xlabel="s/√(1−s²), s = σ0/σ_D measured [dimensionless]",
            ylabel="strain per cycle / (δ/G) [dimensionless]")
-    # the x range spans about one decade: labelled minor ticks would overlap
-    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.legend(fontsize=6)
-    return fig
+    return tidy_log_ticks(fig)
 
 
 def _only(agg: Aggregate, keep) -> Aggregate:
