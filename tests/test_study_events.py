@@ -97,6 +97,7 @@ def test_tiny_study_with_dumps_reports_rearrangements(tiny_events):
         assert f"fig_events_{name}.png" in text
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_the_default_threshold_is_each_levels_hold_tail(tiny_events, tmp_path, capsys):
     """``events_threshold = "hold"``: the D2min the hold exceeds in a share events_tail of its windows after the load."""
     from vane_dem.measure.d2min import tail_threshold

@@ -112,6 +112,7 @@ def test_each_replica_fits_with_G_fixed_to_its_own_in_phase_modulus(letter):
     assert s["fit_fixed_G"]["sigma_D"]["value"] > 0
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_arrested_replicas_are_counted_not_averaged(tmp_path):
     sc, _ = study.load_study("demo", OVERRIDES)
     arrested = (replicated.replica_seed(sc.seed, 1),)
