@@ -172,9 +172,11 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(study_row(label, Path(folder)))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     units = {"core_s": "s", "wall_s": "s", "occupancy": "1"}
+    # the command with each study folder by its own name only: where it lay on the machine is nobody's business
+    studies = [f"--study {lab}={Path(folder).name}" for lab, _, folder in (x.partition("=") for x in args.study)]
     args.out.with_suffix(".json").write_text(json.dumps({"rows": rows, "units": units,
                                                          "command": " ".join(["python analysis/cost_table.py",
-                                                                              *sys.argv[1:]])}, indent=1) + "\n")
+                                                                              *studies])}, indent=1) + "\n")
     args.out.with_suffix(".md").write_text(markdown(rows))
     sys.stdout.write(markdown(rows))
     return 0
