@@ -38,7 +38,6 @@ import numpy as np
 
 from vane_dem import dem, storage
 from vane_dem.errors import RunError
-
 from vane_dem.fluidity import riccati, stress
 from vane_dem.fluidity.models import SimpleModel
 from vane_dem.dem.observers import stopped

@@ -9,6 +9,8 @@ here from those numbers and the records' lengths alone.
 
 import math
 import statistics
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -16,6 +18,9 @@ from vane_dem import storage, study
 from vane_dem.study import cost
 from vane_dem.study.plan import CREEP, MODULATED, RAMP
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner, TimedRunner
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
+import cost_table  # noqa: E402
 
 FREQS = (50.0, 100.0)
 OVER = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.04, FREQS[0]], [0.04, FREQS[1]]],
@@ -146,11 +151,6 @@ def test_point_decided_needs_every_replica_and_the_target():
 
 def test_the_cost_table_projects_from_the_measured_study(timed):
     """analysis/cost_table.py: measured numbers as the summary gives them, projections by its stated model."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-    import cost_table
-
     _, _, out, s = timed
     row = cost_table.study_row("synthetic", out)
     tm = s["timing"]
