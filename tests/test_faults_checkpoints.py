@@ -85,7 +85,13 @@ def test_checkpoints_carry_checksums_and_the_previous_one(tmp_path):
             assert (ck / st[k]).stat().st_size == st["bytes"][k]
             assert file_digest(ck / st[k]) == st["sha256"][k]
     assert state["previous"]["n_samples"] == state["n_samples"] - 4
-    assert len(list(ck.glob("*.restart"))) == 2  # older ones removed
+    # Older ones are removed.  The kill may land inside one checkpoint's write, leaving one more file: the
+    # next checkpoint's restart before state.json names it, or the one before ``previous`` not yet deleted.
+    # Without the clean-up the first 20 samples would leave all five.
+    kept = {state["restart"], state["previous"]["restart"]}
+    stale = [int(p.name[5:14]) for p in ck.glob("*.restart") if p.name not in kept]
+    assert len(stale) <= 1
+    assert set(stale) <= {state["previous"]["n_samples"] - 4, state["n_samples"] + 4}
 
 
 @pytest.mark.parametrize("damage", ["flip restart", "truncate rigid", "delete restart"])
