@@ -44,12 +44,12 @@ from vane_dem.dem.observers import stopped
 from vane_dem.scene import Scene
 from vane_dem.study.early_stop import first_stop
 
-#: the ``demo`` scene's [study] without its run-length and sigma_D settings (segments of 16 periods, judged
-#: every 2, 2 probes in [1, 4] sigma_Y): the synthetic studies of the tests are designed on the demo's table as it was before
+#: the ``demo`` scene's [study] without its run-length, sigma_D and fit-target settings (segments of 16 periods,
+#: judged every 2, 2 probes in [1, 4] sigma_Y, period means fitted): the synthetic studies of the tests are designed on the demo's table as it was before
 #: it set them (segments of ``modulation_time`` judged at their ends, no lengthening, no probes); a test
 #: that wants one of them sets it after these
 DEMO_PLAIN = {"study.segment_periods": 0.0, "study.max_periods": 0.0, "study.decide_every": 0,
-              "study.sigma_D_probes": 0, "study.sigma_D_bracket": [0.25, 4.0]}
+              "study.sigma_D_probes": 0, "study.sigma_D_bracket": [0.25, 4.0], "study.fit_target": "samples"}
 #: the same as ``--set`` arguments of the command line
 DEMO_PLAIN_SET = [a for k, v in DEMO_PLAIN.items() for a in ("--set", f"{k}={v!r}")]
 

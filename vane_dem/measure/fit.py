@@ -64,7 +64,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..errors import InputError
-from .fit_data import FitRecord, RecordData, prepare_records
+from .fit_data import FitRecord, RecordData, hold_and_period_bins, prepare_records
 from .fit_problem import FixedModulus, JacobianError, Problem, model_of
 from .fit_propagators import Prepared, model_strain
 from .fit_result import FitResult, FitStart, LocalMinimum
@@ -72,7 +72,8 @@ from .fit_starts import a_candidates, choose_start, elastic_modulus_guess
 from .fit_uncertainty import Uncertainty, residual_correlation, uncertainty
 
 __all__ = ["FitRecord", "FitResult", "FitStart", "FixedModulus", "JacobianError", "LocalMinimum", "Prepared",
-           "cost_profile", "elastic_modulus_guess", "fit_multistart", "fit_records", "fitted_curve", "model_strain"]
+           "cost_profile", "elastic_modulus_guess", "fit_multistart", "fit_records", "fitted_curve",
+           "hold_and_period_bins", "model_strain"]
 
 #: a start that ends here failed; the others of fit_multistart carry on
 _START_FAILURES = (ValueError, np.linalg.LinAlgError, FloatingPointError, JacobianError)
@@ -81,7 +82,7 @@ _START_FAILURES = (ValueError, np.linalg.LinAlgError, FloatingPointError, Jacobi
 def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: float | None = None,
                 a_grid=(0.03, 0.3, 3.0), max_step: float | None = None, max_nfev: int = 400,
                 max_samples: int | None = None, creep_slopes: dict | None = None,
-                fix_G: bool = False) -> FitResult:
+                fix_G: bool = False, tol: float = 1e-10, x_start: np.ndarray | None = None) -> FitResult:
     """Least-squares fit of (G, a, r) and one initial fluidity per record (or per ``f0_group``).
 
     Parameters
@@ -110,6 +111,15 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
         fluidities only (:class:`~vane_dem.measure.fit_problem.FixedModulus`):
         the elastic response can then not trade against the drift.
         ``stderr["G"]`` is 0 and :attr:`FitResult.fixed` names G.
+    tol : float
+        The convergence criterion, scipy's ``ftol``, ``xtol`` and ``gtol``
+        alike: the fit has converged when a step lowers the cost by less
+        than ``tol`` of it, or moves the (logarithmic) parameters by less
+        than ``tol`` relative, or the scaled gradient falls below ``tol``.
+    x_start : array, optional
+        Start here instead: ``(ln G, ln a, ln sigma_D, ln f0 per group)``,
+        e.g. where an earlier fit stopped (:func:`fit_multistart`'s
+        screening); ``G0`` is still the held modulus with ``fix_G``.
 
     Returns
     -------
@@ -127,10 +137,10 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
     full = Problem(*prepare_records(records, max_step, max_samples))
     problem = FixedModulus(full, G0) if fix_G else full
     candidates = a_candidates(a0, a_grid, creep_slopes, G0, sigma_D0)
-    x0, costs = choose_start(full, G0, sigma_D0, candidates)
+    x0, costs = choose_start(full, G0, sigma_D0, candidates) if x_start is None else (np.asarray(x_start, float), [])
     with np.errstate(over="ignore", invalid="ignore"):  # trial steps of the optimiser may overflow the cost
         sol = least_squares(problem.residuals, problem.reduce(x0), jac=problem.jacobian, method="trf",
-                            x_scale="jac", max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
+                            x_scale="jac", max_nfev=max_nfev, ftol=tol, xtol=tol, gtol=tol)
     x = problem.full(sol.x)
     model = model_of(x[:3])
     dof = max(problem.n_samples - problem.n_params, 1)
@@ -147,9 +157,10 @@ def _per_record(data: tuple[RecordData, ...], model, f0g: np.ndarray) -> tuple[d
     for d in data:
         f0[d.name] = float(f0g[d.group])
         gm, _, _ = d.prepared.solve(model, [f0[d.name]])
-        off = float(np.mean(d.gamma - gm[0]))
+        want, got = d.observed(), d.observe(gm)[0]
+        off = float(np.mean(want - got))
         offsets[d.name] = off
-        rms[d.name] = float(np.sqrt(np.mean((gm[0] + off - d.gamma) ** 2)))
+        rms[d.name] = float(np.sqrt(np.mean((got + off - want) ** 2)))
     return f0, offsets, rms
 
 
@@ -229,7 +240,8 @@ def cost_profile(records: list[FitRecord], *, G: float, sigma_Ds, sigma_D: float
     return cost
 
 
-def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,), **kw) -> FitResult:
+def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,), screen: int | None = None,
+                   x_starts=(), **kw) -> FitResult:
     """:func:`fit_records` from several starting thresholds; the lowest-cost optimum, with every optimum found.
 
     Every pair of ``sigma_D0s`` and ``a0s`` is a start.  The cost of a real
@@ -240,18 +252,44 @@ def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,
     first.  A start that fails (no finite optimum, or a Jacobian column that
     cannot be computed on the way) is left out; :class:`InputError` when
     every start failed.
+
+    With ``screen`` (evaluations) every start first runs that many
+    evaluations only, and the lowest-cost one alone goes on from where it
+    stopped, with the full budget (``max_nfev`` of ``kw``): a start in a
+    basin of far higher cost no longer spends the whole budget crawling to
+    its floor.  The screened optima are listed among the local minima
+    (``converged`` False where the screen stopped them).
+
+    ``x_starts`` are further starts, full vectors as :func:`fit_records`
+    takes them (e.g. the optimum of the same fit with G held: the free fit
+    can then not end above it).
     """
     results = []
+    first = {**kw, "max_nfev": min(screen, kw.get("max_nfev", 400))} if screen else kw
     for sD in sigma_D0s:
         for a0 in a0s:  # None: the best of fit_records' own start candidates
             try:
-                results.append(fit_records(records, G0=G0, sigma_D0=float(sD), a0=a0, **kw))
+                results.append(fit_records(records, G0=G0, sigma_D0=float(sD), a0=a0, **first))
             except _START_FAILURES:
                 continue
+    for x in x_starts:
+        try:
+            results.append(fit_records(records, G0=G0, sigma_D0=float(np.exp(x[2])), x_start=x, **first))
+        except _START_FAILURES:
+            continue
     if not results:
         raise InputError("records", len(records), "no start of the fluidity fit gave a finite optimum")
     results.sort(key=lambda r: r.cost)
-    return replace(results[0], local_minima=_distinct_minima(results), n_starts=len(results),
+    best = results[0]
+    if screen and not best.success:
+        try:
+            x = np.log([best.G, best.a, best.sigma_D] + list(best.f0_groups.values()))
+            cont = fit_records(records, G0=G0, sigma_D0=best.sigma_D, x_start=x, **kw)
+            best = replace(cont, start=best.start, nfev=best.nfev + cont.nfev, wall_s=best.wall_s + cont.wall_s)
+            results = sorted([best] + results[1:], key=lambda r: r.cost)
+        except _START_FAILURES:
+            pass  # the screened optimum stands, marked not converged
+    return replace(best, local_minima=_distinct_minima(results), n_starts=len(results),
                    wall_s_all_starts=float(sum(r.wall_s for r in results)),
                    nfev_all_starts=int(sum(r.nfev for r in results)))
 

@@ -134,7 +134,7 @@ class Problem:
         """Centred, scaled residuals of record ``k`` for each initial fluidity (rows); may be non-finite."""
         d = self.data[k]
         gm, _, _ = d.prepared.solve(model, f0s)
-        r = (gm - d.gamma) / d.noise
+        r = (d.observe(gm) - d.observed()) / d.noise
         return r - r.mean(axis=1, keepdims=True)
 
     def residuals(self, x: np.ndarray) -> np.ndarray:

@@ -48,7 +48,7 @@ from .results import (
     Threshold,
     Value,
 )
-from .spec import StudySpec
+from .spec import PERIOD_MEAN, StudySpec
 
 Records = dict[str, storage.Record]
 
@@ -180,6 +180,17 @@ def fine_stress(sc: Scene, t: np.ndarray, sigma: np.ndarray, per_sample: int = 2
     return t, sigma
 
 
+def fit_bins(r: RunSpec, t0: float, t1: float) -> np.ndarray:
+    """Edges (s) of the bins a ``period_mean`` fit averages run ``r``'s strain over, from ``t0`` to ``t1`` (s).
+
+    :func:`vane_dem.measure.fit_data.hold_and_period_bins` from the run's load
+    and, for a modulated run, its modulation's start and frequency.
+    """
+    mod = r.role == MODULATED and r.freq > 0
+    return fit.hold_and_period_bins(r.scene.ramp_time, t0, t1, dem.drive.modulation_start(r.scene) if mod else t1,
+                                    r.freq if mod else 0.0)
+
+
 def fit_inputs(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records) -> tuple[list[fit.FitRecord], list[float]]:
     """The fit windows of the creep and modulated records, and the elastic moduli of the modulated ones (Pa).
 
@@ -201,7 +212,9 @@ def fit_inputs(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records) -
         if sel.sum() < 8:
             continue
         ts, ss = fine_stress(r.scene, t[sel], s[sel])
-        frecs.append(fit.FitRecord(r.name, t[sel], s[sel], g[sel], 0.0, r.role, ts, ss, f0_group=f0_group(r.sigma0)))
+        bins = fit_bins(r, float(t[sel][0]), float(t[-1])) if spec.fit_target == PERIOD_MEAN else None
+        frecs.append(fit.FitRecord(r.name, t[sel], s[sel], g[sel], 0.0, r.role, ts, ss, f0_group=f0_group(r.sigma0),
+                                   bins=bins))
         if r.role == MODULATED:
             moduli.append(fit.elastic_modulus_guess(t, s, g, dem.drive.modulation_start(r.scene), 1.0 / r.freq))
     return frecs, [x for x in moduli if math.isfinite(x) and x > 0]
@@ -242,12 +255,43 @@ def measure_inphase(runs: list[RunSpec], recs: Records) -> tuple[rp.Interval, rp
             replace(b, method=f"lock-in |G*|^2 / G' (the Maxwell modulus), {b.method} (over runs)"))
 
 
+def _optimum(fs: FitSummary | None) -> tuple[np.ndarray, ...]:
+    """The full parameter vector where fit ``fs`` ended, as a start for another fit (none without one)."""
+    f = fs.result if fs is not None else None
+    if f is None:
+        return ()
+    return (np.log([f.G, f.a, f.sigma_D] + list(f.f0_groups.values())),)
+
+
+#: evaluations each start of a period-mean fit gets before the lowest-cost one is continued
+SCREEN_EVALUATIONS = 15
+
+
+def fit_tolerance(spec: StudySpec) -> float:
+    """The fit's convergence criterion (scipy's ftol = xtol = gtol) for the study's fit target.
+
+    On every sample, 1e-10, as the fit always had.  On period means, 1e-6:
+    the cost is then a sum over a few hundred means whose scatter is the
+    DEM's own, and a relative change of 1e-6 in it moves the reduced chi^2
+    by less than its fourth digit -- a tighter test only walks a flat valley
+    until the budget runs out.
+    """
+    return 1e-6 if spec.fit_target == PERIOD_MEAN else 1e-10
+
+
 def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records, thr: Threshold,
-                 creeps: tuple[CreepHold, ...], G_fixed: float | None = None) -> FitSummary:
+                 creeps: tuple[CreepHold, ...], G_fixed: float | None = None,
+                 sigma_D_measured: float | None = None, seed: FitSummary | None = None) -> FitSummary:
     """The fluidity fit (G, a, r and one initial fluidity per sigma0) over creep and modulated records.
 
     With ``G_fixed`` (Pa, the lock-in modulus of :func:`measure_inphase`) G is held there and a,
     sigma_D and the initial fluidities are fitted (:func:`vane_dem.measure.fit.fit_records`, ``fix_G``).
+    ``sigma_D_measured`` (Pa, the packing's probed flow threshold) is one more start: the fit is
+    then a cross-check of the measurement, and it says whether the records want another threshold.
+    On period means (``study.fit_target``) every start is screened for :data:`SCREEN_EVALUATIONS`
+    evaluations and the lowest-cost one alone continued to convergence
+    (:func:`vane_dem.measure.fit.fit_multistart`, ``screen``).  ``seed``, a fit of the same records
+    (the one with G held), is one more start: this fit then ends no higher than it.
     """
     frecs, moduli = fit_inputs(sc, spec, runs, recs)
     G0 = _start_modulus(moduli, spec, creeps) if G_fixed is None else G_fixed
@@ -260,10 +304,13 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
     if frecs:
         try:
             # starting thresholds: just above the largest held stress, sigma_Y, and well above it
-            starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0})
+            starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0}
+                            | ({sigma_D_measured} if sigma_D_measured and sigma_D_measured > max(spec.sigma0) else set()))
+            screen = SCREEN_EVALUATIONS if spec.fit_target == PERIOD_MEAN else None
             fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=(None, 3.0), max_nfev=spec.fit_evaluations,
+                                      screen=screen, x_starts=_optimum(seed),
                                       creep_slopes=slopes, fix_G=G_fixed is not None,
-                                      max_samples=spec.fit_samples or None)
+                                      max_samples=spec.fit_samples or None, tol=fit_tolerance(spec))
         except (InputError, RunError, np.linalg.LinAlgError, ValueError) as exc:
             error = str(exc)
     wall = time.perf_counter() - t0
@@ -271,7 +318,11 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
         G0, sD0, fres.start.a if fres else None,
         ("held fixed: the lock-in |G*|^2 / G' of the modulated runs (median over runs)" if G_fixed is not None else
          "in-phase elastic response to the modulation (median over runs)" if moduli else "sigma0 / creep strain"),
-        "multistart: 1.15 max sigma0, max(sigma_Y, 1.5 max sigma0) and 3x that, each with a0 = auto and 3",
+        "multistart: 1.15 max sigma0, max(sigma_Y, 1.5 max sigma0) and 3x that"
+        + (", and the measured sigma_D" if sigma_D_measured and sigma_D_measured > max(spec.sigma0) else "")
+        + ", each with a0 = auto and 3"
+        + (f"; each start screened for {SCREEN_EVALUATIONS} evaluations, the lowest-cost one continued"
+           if spec.fit_target == PERIOD_MEAN else ""),
         "lowest start cost of a grid and of the creep log-slopes (gamma ~ s gamma_c / (a (1 - s^2)) ln t)",
         spec.fit_skip)
     if fres is None:
@@ -282,7 +333,7 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
         G, a, r = (Value.of(getattr(fres, k), fres.stderr[k], u) for k, u in (("G", "Pa"), ("a", "1"), ("r", "1")))
         sD = Value.of(fres.sigma_D, fres.stderr["sigma_D"], "Pa", method="G sqrt(a/r) of the fit")
         curves = {fr.name: fit.fitted_curve(fres, fr) for fr in frecs}
-    return FitSummary(fres, tuple(frecs), curves, start, error, wall, G, a, r, sD)
+    return FitSummary(fres, tuple(frecs), curves, start, error, wall, G, a, r, sD, spec.fit_target, fit_tolerance(spec))
 
 
 #: the profile's grid: this many thresholds, log-spaced over these factors of the fixed-G optimum
@@ -447,9 +498,12 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
     thr = measure_threshold(sc, spec, recs)
     creeps = measure_creep(spec, runs, recs)
     points = measure_points(sc, spec, runs, recs, info)
-    fs = fit_fluidity(sc, spec, runs, recs, thr, creeps)
+    sD_m = flow_threshold.value if flow_threshold is not None else None
     gi, gmax = measure_inphase(runs, recs)
-    fixed = fit_fluidity(sc, spec, runs, recs, thr, creeps, G_fixed=gmax.estimate) if gmax.estimate > 0 else None
+    fixed = (fit_fluidity(sc, spec, runs, recs, thr, creeps, G_fixed=gmax.estimate, sigma_D_measured=sD_m)
+             if gmax.estimate > 0 else None)
+    # the free fit also starts where the fixed-G one ended: free, it can then not fit worse
+    fs = fit_fluidity(sc, spec, runs, recs, thr, creeps, sigma_D_measured=sD_m, seed=fixed)
     use = fixed if fixed is not None and fixed.result is not None else fs
     return StudyResults(
         scene=sc, spec=spec, runs=tuple(runs), records=recs, run_info=dict(info), threshold=thr, creep=creeps,

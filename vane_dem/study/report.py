@@ -161,9 +161,52 @@ def _adequacy(fs: FitSummary) -> list[str]:
         verdict = ("the model describes the records to within their noise" if chi2 < 2 else
                    "the model does **not** describe the DEM records to within their noise (a systematic mismatch, "
                    "not noise)")
+        unit = "bin-mean noise" if fs.target == "period_mean" else "sample noise"
         L += [f"**Adequacy.** Reduced χ² = {chi2:.3g}: {verdict}. RMS residual per record in units of its "
-              f"sample noise: {per}.", ""]
+              f"{unit}: {per}.", ""]
+    L += _late_increments(fs)
     return L
+
+
+def late_increment_ratio(t, gamma, gm) -> float | None:
+    """DEM over model of the strain gained over the second half of a fit window (None if the model gains none).
+
+    Each end is the mean over a tenth of the window (the noise of one sample
+    does not decide it).  Below 1 on a hold: the DEM arrests faster than the
+    model's logarithmic creep; on a modulated run, its drift slows faster.
+    """
+    t, gamma, gm = (np.asarray(x, dtype=float) for x in (t, gamma, gm))
+    tm, span = 0.5 * (t[0] + t[-1]), 0.1 * (t[-1] - t[0])
+    mid, end = np.abs(t - tm) <= span / 2, t >= t[-1] - span
+    if not (mid.any() and end.any()):
+        return None
+    dm = float(np.mean(gm[end]) - np.mean(gm[mid]))
+    if not (math.isfinite(dm) and abs(dm) > 0):
+        return None
+    return float(np.mean(gamma[end]) - np.mean(gamma[mid])) / dm
+
+
+def _late_increments(fs: FitSummary) -> list[str]:
+    """What the model misses late in the records: the strain gained over each window's second half, DEM / model."""
+    rows = []
+    for fr in fs.records:
+        if fr.name in fs.curves:
+            ratio = late_increment_ratio(fr.t, fr.gamma, fs.curves[fr.name][1])
+            if ratio is not None:
+                rows.append((fr.kind, fr.name, ratio))
+    if not rows:
+        return []
+    def said(kind):
+        xs = [x for k, _, x in rows if k == kind]
+        return f"{kind} median {np.median(xs):.2g} ({min(xs):.2g}-{max(xs):.2g}, {len(xs)} records)" if xs else None
+    parts = [x for x in (said("creep"), said("modulated")) if x]
+    fast = [n for k, n, x in rows if k == "creep" and x < 0.5]
+    L = [f"**Late strain, DEM / model** (the strain gained over the second half of each fitted window): "
+         f"{'; '.join(parts)}."]
+    if fast:
+        L[-1] += (f" The holds {', '.join(fast)} arrest faster than the model's logarithmic creep "
+                  "(under half its late strain).")
+    return L + [""]
 
 
 def _fit_section(fs: FitSummary) -> list[str]:

@@ -288,6 +288,10 @@ class FitSummary:
         Wall time of the fit, s.
     G, a, r, sigma_D : Value
         The parameters (Pa, 1, 1, Pa), null with the reason without a fit.
+    target : str
+        What was fitted (``study.fit_target``: ``"samples"`` or ``"period_mean"``).
+    tol : float
+        The convergence criterion (scipy's ftol = xtol = gtol).
     """
 
     result: fit.FitResult | None
@@ -300,6 +304,15 @@ class FitSummary:
     a: Value
     r: Value
     sigma_D: Value
+    target: str = "samples"
+    tol: float = 1e-10
+
+    @property
+    def criterion(self) -> str:
+        """The convergence criterion in words."""
+        return (f"scipy least_squares ftol = xtol = gtol = {self.tol:g}: a step lowers the cost by less than "
+                f"{self.tol:g} of it, or moves the log-parameters by less than {self.tol:g} relative, or the "
+                f"scaled gradient is below {self.tol:g}; otherwise the budget ran out (not converged)")
 
     @property
     def reason(self) -> str:

@@ -313,6 +313,8 @@ class FreeFit(ResultNode):
     cond_corr: dict[str, Any] | None = None
     local_minima: list[dict[str, Any]] | None = None
     uncertainty: Any = None
+    target: str | None = None
+    criterion: str | None = None
 
 
 class SigmaDProfile(ResultNode):
@@ -347,6 +349,11 @@ class FixedFit(ResultNode):
     analysis_fit_wall_s: Num = None
     note: str | None = None
     sigma_D_profile: SigmaDProfile | None = None
+    target: str | None = None
+    criterion: str | None = None
+    message: str | None = None
+    nfev: int | None = None
+    nfev_all_starts: int | None = None
 
 
 class FitComparison(ResultNode):

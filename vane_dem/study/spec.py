@@ -13,6 +13,7 @@
     fit_skip = 0.01                      # s after the load left out of the fluidity fit (default t_w / 4)
     fit_samples = 0                      # thin each fitted record to at most this many samples (0: all)
     fit_evaluations = 400                # evaluation budget of each start of the fit
+    fit_target = "samples"               # what the fit compares: every sample, or "period_mean" (bin means)
     events_threshold = "hold"            # D2min event threshold: "hold", or d^2 (only with sampling.dump_interval > 0)
     events_tail = 1e-3                   # with "hold": the share of the hold's D2min values above the threshold
     events_lag = 2                       # D2min window, dump frames
@@ -82,11 +83,14 @@ from ..errors import InputError, require_int, require_positive
 
 #: the fields a ``[study]`` table may hold
 STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
-              "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "events_threshold", "events_tail", "events_lag", "replicas",
+              "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "fit_target", "events_threshold", "events_tail", "events_lag", "replicas",
               "sigma0_fraction",
               "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
               "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain", "decide_every")
 MAX_REPLICAS = 256
+#: what the fluidity fit compares: every sample, or the mean strain per modulation period (and per log bin of a hold)
+SAMPLES, PERIOD_MEAN = "samples", "period_mean"
+FIT_TARGETS = (SAMPLES, PERIOD_MEAN)
 #: ``events_threshold`` taken from each level's unmodulated hold
 HOLD = "hold"
 
@@ -120,6 +124,12 @@ class StudySpec:
     fit_evaluations : int
         Evaluation budget of each start of the fit (a start that runs out
         is reported as not converged).
+    fit_target : str
+        What the fluidity fit compares, model against record: ``"samples"``
+        (every sample of the fit window) or ``"period_mean"`` (the mean
+        strain of each modulation period, and of log-spaced bins of each
+        hold: the secular drift and the creep the model claims to describe,
+        not the within-period response; :func:`vane_dem.study.analyse.fit_bins`).
     events_threshold : float or str
         D2min event threshold: in squared grain diameters, or ``"hold"``
         (the default): per sigma0, the value that the level's unmodulated
@@ -182,6 +192,7 @@ class StudySpec:
     max_periods: float = 0.0
     fit_samples: int = 0
     fit_evaluations: int = 400
+    fit_target: str = "samples"
     events_tail: float = 1e-3
     sigma_D_probes: int = 0
     sigma_D_bracket: tuple[float, float] = (0.25, 4.0)
@@ -384,6 +395,9 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
     if 0 < opts["fit_samples"] < 16:
         raise InputError("study.fit_samples", opts["fit_samples"], "must be 0 (every sample) or >= 16")
     opts["fit_evaluations"] = require_int("study.fit_evaluations", raw.get("fit_evaluations", 400), lo=10)
+    opts["fit_target"] = raw.get("fit_target", SAMPLES)
+    if opts["fit_target"] not in FIT_TARGETS:
+        raise InputError("study.fit_target", opts["fit_target"], f"one of {', '.join(map(repr, FIT_TARGETS))}")
     ev_thr = raw.get("events_threshold", HOLD)
     if ev_thr != HOLD:
         if isinstance(ev_thr, str):

@@ -42,6 +42,11 @@ FIT_METHOD = ("scipy least_squares (trf, x_scale='jac', analytic-structure Jacob
               "per record projected out; model driven by the applied stress (drive law on a grid 2x finer "
               "than the record, checked equal to the recorded sigma at the samples); the first fit_skip after "
               "the load (inertial ringing, outside the model) left out; several starts, lowest cost kept")
+#: what the fit compares under ``study.fit_target = "period_mean"``
+PERIOD_MEAN_METHOD = ("; fitted: the mean strain of each modulation period and of log-spaced bins (16 a decade) of "
+                      "each hold, model (10 outputs a bin, stress nodes at its breakpoints only) against record "
+                      "(every sample); every start screened for a few evaluations, the lowest-cost one continued; "
+                      "the free fit also starts at the fixed-G optimum")
 
 
 def finite_or_none(obj: Any) -> Any:
@@ -139,7 +144,7 @@ def fit_json(fs: FitSummary) -> dict | None:
     if f is None:
         return None
     return {
-        "method": FIT_METHOD, "success": f.success, "converged": f.success, "message": f.message, "nfev": f.nfev,
+        "method": FIT_METHOD + (PERIOD_MEAN_METHOD if fs.target == PERIOD_MEAN else ""), "success": f.success, "converged": f.success, "message": f.message, "nfev": f.nfev,
         "njev": f.njev, "wall_s": f.wall_s, "n_starts": f.n_starts, "nfev_all_starts": f.nfev_all_starts,
         "wall_s_all_starts": f.wall_s_all_starts, "analysis_fit_wall_s": fs.wall_s,
         "n_samples": f.n_samples, "dof": f.dof, "chi2_red": f.chi2_red,
@@ -151,7 +156,7 @@ def fit_json(fs: FitSummary) -> dict | None:
         "corr_ln_G_a_sigmaD": np.asarray(f.corr_G_a_sigmaD).tolist(),
         "cond_corr": f.cond_corr,
         "local_minima": [m.as_dict() for m in f.local_minima],
-        "uncertainty": f.uncertainty,
+        "uncertainty": f.uncertainty, "target": fs.target, "criterion": fs.criterion,
     }
 
 
@@ -172,7 +177,9 @@ def fixed_fit_json(res: StudyResults) -> dict:
     block.update(fixed=list(f.fixed), chi2_red=f.chi2_red, cost=f.cost, dof=f.dof, success=f.success,
                  n_starts=f.n_starts, uncertainty=f.uncertainty, start=asdict(ff.start),
                  local_minima=[m.as_dict() for m in f.local_minima], analysis_fit_wall_s=ff.wall_s,
-                 note="G held at G_lockin; standard errors given G (its own interval is not propagated)")
+                 note="G held at G_lockin; standard errors given G (its own interval is not propagated)",
+                 target=ff.target, criterion=ff.criterion, message=f.message, nfev=f.nfev,
+                 nfev_all_starts=f.nfev_all_starts)
     pr = res.profile
     if pr is not None:
         block["sigma_D_profile"] = {"G": pr.G, "sigma_D": list(pr.sigma_D), "cost": list(pr.cost),
