@@ -18,6 +18,7 @@ import numpy as np
 from .. import __version__, storage
 from . import schema
 from .plan import tag
+from .spec import PERIOD_MEAN
 from .results import (
     ratio_or_none,
     CreepHold,
@@ -144,7 +145,8 @@ def fit_json(fs: FitSummary) -> dict | None:
     if f is None:
         return None
     return {
-        "method": FIT_METHOD + (PERIOD_MEAN_METHOD if fs.target == PERIOD_MEAN else ""), "success": f.success, "converged": f.success, "message": f.message, "nfev": f.nfev,
+        "method": FIT_METHOD + (PERIOD_MEAN_METHOD if fs.target == PERIOD_MEAN else ""), "success": f.success,
+        "converged": f.success, "message": f.message, "nfev": f.nfev,
         "njev": f.njev, "wall_s": f.wall_s, "n_starts": f.n_starts, "nfev_all_starts": f.nfev_all_starts,
         "wall_s_all_starts": f.wall_s_all_starts, "analysis_fit_wall_s": fs.wall_s,
         "n_samples": f.n_samples, "dof": f.dof, "chi2_red": f.chi2_red,
