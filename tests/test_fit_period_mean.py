@@ -131,3 +131,12 @@ def test_late_increment_ratio_says_a_hold_arrests_faster_than_the_logarithm():
     arrested = 1e-3 * np.log(np.minimum(t, 0.3) / 0.01)  # the DEM stops at 0.3 s
     assert late_increment_ratio(t, arrested, model) < 0.5
     assert late_increment_ratio(t, model, np.zeros_like(t)) is None
+
+
+def test_a_bounded_fit_ends_on_its_bound_and_names_it():
+    m, recs = _records(noise=2e-6)
+    res = fit.fit_records(recs, G0=G, sigma_D0=14.0, a0=3.0, max_nfev=100, fix_G=True, tol=1e-6, sigma_D_max=15.0)
+    assert res.at_bound == ("ln sigma_D",)
+    assert res.sigma_D == pytest.approx(15.0, rel=1e-5)
+    free = fit.fit_records(recs, G0=G, sigma_D0=14.0, a0=3.0, max_nfev=100, fix_G=True, tol=1e-6, sigma_D_max=1e3)
+    assert free.at_bound == () and free.sigma_D == pytest.approx(m.sigma_D, rel=0.05)

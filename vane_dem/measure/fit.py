@@ -73,16 +73,22 @@ from .fit_uncertainty import Uncertainty, residual_correlation, uncertainty
 
 __all__ = ["FitRecord", "FitResult", "FitStart", "FixedModulus", "JacobianError", "LocalMinimum", "Prepared",
            "cost_profile", "elastic_modulus_guess", "fit_multistart", "fit_records", "fitted_curve",
-           "hold_and_period_bins", "model_strain"]
+           "hold_and_period_bins", "model_strain", "optimum_vector"]
 
 #: a start that ends here failed; the others of fit_multistart carry on
 _START_FAILURES = (ValueError, np.linalg.LinAlgError, FloatingPointError, JacobianError)
+#: initial fluidities (1/s) a start may take, and the search range of a bounded fit: an unconstrained f0
+#: may otherwise underflow (or overflow)
+F0_RANGE = (1e-12, 1e12)
+#: the range of ``a`` a bounded fit searches (dimensionless)
+A_RANGE = (1e-6, 1e6)
 
 
 def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: float | None = None,
                 a_grid=(0.03, 0.3, 3.0), max_step: float | None = None, max_nfev: int = 400,
                 max_samples: int | None = None, creep_slopes: dict | None = None,
-                fix_G: bool = False, tol: float = 1e-10, x_start: np.ndarray | None = None) -> FitResult:
+                fix_G: bool = False, tol: float = 1e-10, x_start: np.ndarray | None = None,
+                sigma_D_max: float | None = None) -> FitResult:
     """Least-squares fit of (G, a, r) and one initial fluidity per record (or per ``f0_group``).
 
     Parameters
@@ -120,6 +126,12 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
         Start here instead: ``(ln G, ln a, ln sigma_D, ln f0 per group)``,
         e.g. where an earlier fit stopped (:func:`fit_multistart`'s
         screening); ``G0`` is still the held modulus with ``fix_G``.
+    sigma_D_max : float, optional
+        Bound the search (Pa): sigma_D <= sigma_D_max, and then also a and
+        the initial fluidities within :data:`A_RANGE` and :data:`F0_RANGE`.
+        A cost that keeps falling towards "no drift at all" (a and sigma_D
+        growing together) then ends at the bound, and
+        :attr:`FitResult.at_bound` names the parameters that did.
 
     Returns
     -------
@@ -138,17 +150,36 @@ def fit_records(records: list[FitRecord], *, G0: float, sigma_D0: float, a0: flo
     problem = FixedModulus(full, G0) if fix_G else full
     candidates = a_candidates(a0, a_grid, creep_slopes, G0, sigma_D0)
     x0, costs = choose_start(full, G0, sigma_D0, candidates) if x_start is None else (np.asarray(x_start, float), [])
+    lo, hi = _bounds(problem, sigma_D_max)
+    xr0 = np.clip(problem.reduce(x0), lo + 1e-9 * np.isfinite(lo), hi - 1e-9 * np.isfinite(hi))
     with np.errstate(over="ignore", invalid="ignore"):  # trial steps of the optimiser may overflow the cost
-        sol = least_squares(problem.residuals, problem.reduce(x0), jac=problem.jacobian, method="trf",
+        sol = least_squares(problem.residuals, xr0, jac=problem.jacobian, method="trf", bounds=(lo, hi),
                             x_scale="jac", max_nfev=max_nfev, ftol=tol, xtol=tol, gtol=tol)
     x = problem.full(sol.x)
+    at = np.flatnonzero(np.isclose(sol.x, lo, rtol=0, atol=1e-6) | np.isclose(sol.x, hi, rtol=0, atol=1e-6))
     model = model_of(x[:3])
     dof = max(problem.n_samples - problem.n_params, 1)
     rho, inflation = residual_correlation(sol.fun, problem.rows)
     unc = uncertainty(problem.jacobian_at(sol.x), sol.fun, dof, inflation, model, fixed_G=fix_G)
     start = FitStart(G0, sigma_D0, float(math.exp(x0[1])), tuple(float(a) for a in candidates), tuple(costs))
-    return _result(full, sol, x, model=model, unc=unc, dof=dof, rho=rho, inflation=inflation, start=start,
-                   t_start=t_start, fixed=("G",) if fix_G else ())
+    return replace(_result(full, sol, x, model=model, unc=unc, dof=dof, rho=rho, inflation=inflation, start=start,
+                           t_start=t_start, fixed=("G",) if fix_G else ()),
+                   at_bound=tuple(problem.names[i] for i in at))
+
+
+def _bounds(problem, sigma_D_max: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of the optimiser's vector: none, or ln a, ln sigma_D and ln f0 within their ranges."""
+    lo, hi = np.full(len(problem.names), -np.inf), np.full(len(problem.names), np.inf)
+    if sigma_D_max is None:
+        return lo, hi
+    for i, name in enumerate(problem.names):
+        if name == "ln a":
+            lo[i], hi[i] = np.log(A_RANGE)
+        elif name == "ln sigma_D":
+            hi[i] = math.log(sigma_D_max)
+        elif name.startswith("ln f0"):
+            lo[i], hi[i] = np.log(F0_RANGE)
+    return lo, hi
 
 
 def _per_record(data: tuple[RecordData, ...], model, f0g: np.ndarray) -> tuple[dict, dict, dict]:
@@ -222,7 +253,7 @@ def cost_profile(records: list[FitRecord], *, G: float, sigma_Ds, sigma_D: float
     problem = Problem(*prepare_records(records, None, max_samples))
     sD = np.asarray(sigma_Ds, dtype=float)
     cost = np.full(len(sD), np.nan)
-    start = np.concatenate([np.log([G, a0, 1.0]), np.log([f0_groups[g] for g in problem.groups])])
+    start = np.concatenate([np.log([G, a0, 1.0]), _ln_f0([f0_groups[g] for g in problem.groups])])
     mid = int(np.argmin(np.abs(np.log(sD / sigma_D))))
     for order in (range(mid, len(sD)), range(mid - 1, -1, -1)):
         x = start.copy()
@@ -238,6 +269,16 @@ def cost_profile(records: list[FitRecord], *, G: float, sigma_Ds, sigma_D: float
             cost[i] = float(sol.cost)
             x = held.full(sol.x)
     return cost
+
+
+def _ln_f0(f0) -> np.ndarray:
+    """ln of initial fluidities (1/s) clipped to :data:`F0_RANGE`: a start must be finite."""
+    return np.log(np.clip(np.asarray(f0, dtype=float), *F0_RANGE))
+
+
+def optimum_vector(res: FitResult) -> np.ndarray:
+    """Where fit ``res`` ended as a start vector ``(ln G, ln a, ln sigma_D, ln f0 per group)`` (f0 clipped)."""
+    return np.concatenate([np.log([res.G, res.a, res.sigma_D]), _ln_f0(list(res.f0_groups.values()))])
 
 
 def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,), screen: int | None = None,
@@ -283,7 +324,7 @@ def fit_multistart(records: list[FitRecord], *, G0: float, sigma_D0s, a0s=(None,
     best = results[0]
     if screen and not best.success:
         try:
-            x = np.log([best.G, best.a, best.sigma_D] + list(best.f0_groups.values()))
+            x = optimum_vector(best)
             cont = fit_records(records, G0=G0, sigma_D0=best.sigma_D, x_start=x, **kw)
             best = replace(cont, start=best.start, nfev=best.nfev + cont.nfev, wall_s=best.wall_s + cont.wall_s)
             results = sorted([best] + results[1:], key=lambda r: r.cost)

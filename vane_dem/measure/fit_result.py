@@ -141,6 +141,7 @@ class FitResult:
     nfev_all_starts: int = 0
     wall_s_all_starts: float = 0.0
     fixed: tuple[str, ...] = ()
+    at_bound: tuple[str, ...] = ()
 
     @property
     def model(self) -> SimpleModel:

@@ -260,9 +260,21 @@ def _optimum(fs: FitSummary | None) -> tuple[np.ndarray, ...]:
     f = fs.result if fs is not None else None
     if f is None:
         return ()
-    return (np.log([f.G, f.a, f.sigma_D] + list(f.f0_groups.values())),)
+    return (fit.optimum_vector(f),)
 
 
+def fit_a_starts(spec: StudySpec) -> tuple[float | None, ...]:
+    """The starting ``a`` of each start (None: the best of the grid and the creep slopes).
+
+    On period means the cost has a narrow basin at small a (a slow approach to
+    the secular fluidity) beside a wide one at large a and sigma_D (no drift
+    at all), and which a start falls into depends on its a: a decade grid.
+    """
+    return (None, 0.1, 0.3, 1.0, 3.0) if spec.fit_target == PERIOD_MEAN else (None, 3.0)
+
+
+#: a period-mean fit searches sigma_D up to this many times the threshold ramp's ceiling (the study's stress scale)
+SIGMA_D_MAX = 10.0
 #: evaluations each start of a period-mean fit gets before the lowest-cost one is continued
 SCREEN_EVALUATIONS = 15
 
@@ -270,13 +282,14 @@ SCREEN_EVALUATIONS = 15
 def fit_tolerance(spec: StudySpec) -> float:
     """The fit's convergence criterion (scipy's ftol = xtol = gtol) for the study's fit target.
 
-    On every sample, 1e-10, as the fit always had.  On period means, 1e-6:
+    On every sample, 1e-10, as the fit always had.  On period means, 1e-4:
     the cost is then a sum over a few hundred means whose scatter is the
-    DEM's own, and a relative change of 1e-6 in it moves the reduced chi^2
-    by less than its fourth digit -- a tighter test only walks a flat valley
-    until the budget runs out.
+    DEM's own (reduced chi^2 10-100 in the letter study), and a step that
+    changes it by 1e-4 of itself changes it by well under 1 % of what moves
+    sigma_D across its 95 % profile interval (1.92 chi^2_red inflation^2) --
+    a tighter test only walks a flat valley until the budget runs out.
     """
-    return 1e-6 if spec.fit_target == PERIOD_MEAN else 1e-10
+    return 1e-4 if spec.fit_target == PERIOD_MEAN else 1e-10
 
 
 def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records, thr: Threshold,
@@ -307,8 +320,9 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
             starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0}
                             | ({sigma_D_measured} if sigma_D_measured and sigma_D_measured > max(spec.sigma0) else set()))
             screen = SCREEN_EVALUATIONS if spec.fit_target == PERIOD_MEAN else None
-            fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=(None, 3.0), max_nfev=spec.fit_evaluations,
+            fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=fit_a_starts(spec), max_nfev=spec.fit_evaluations,
                                       screen=screen, x_starts=_optimum(seed),
+                                      sigma_D_max=SIGMA_D_MAX * spec.threshold_sigma_max if screen else None,
                                       creep_slopes=slopes, fix_G=G_fixed is not None,
                                       max_samples=spec.fit_samples or None, tol=fit_tolerance(spec))
         except (InputError, RunError, np.linalg.LinAlgError, ValueError) as exc:

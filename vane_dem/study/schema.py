@@ -315,6 +315,7 @@ class FreeFit(ResultNode):
     uncertainty: Any = None
     target: str | None = None
     criterion: str | None = None
+    at_bound: list[str] | None = None
 
 
 class SigmaDProfile(ResultNode):
@@ -354,6 +355,7 @@ class FixedFit(ResultNode):
     message: str | None = None
     nfev: int | None = None
     nfev_all_starts: int | None = None
+    at_bound: list[str] | None = None
 
 
 class FitComparison(ResultNode):

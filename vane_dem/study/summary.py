@@ -46,8 +46,10 @@ FIT_METHOD = ("scipy least_squares (trf, x_scale='jac', analytic-structure Jacob
 #: what the fit compares under ``study.fit_target = "period_mean"``
 PERIOD_MEAN_METHOD = ("; fitted: the mean strain of each modulation period and of log-spaced bins (16 a decade) of "
                       "each hold, model (10 outputs a bin, stress nodes at its breakpoints only) against record "
-                      "(every sample); every start screened for a few evaluations, the lowest-cost one continued; "
-                      "the free fit also starts at the fixed-G optimum")
+                      "(every sample); starts on a grid of sigma_D and a (a = auto, 0.1, 0.3, 1, 3), each screened "
+                      "for 15 evaluations, the lowest-cost one continued; sigma_D searched up to 10 threshold_sigma_max, "
+                      "a and f0 within fixed ranges (at_bound names a parameter that ended on its bound); the free "
+                      "fit also starts at the fixed-G optimum")
 
 
 def finite_or_none(obj: Any) -> Any:
@@ -159,6 +161,7 @@ def fit_json(fs: FitSummary) -> dict | None:
         "cond_corr": f.cond_corr,
         "local_minima": [m.as_dict() for m in f.local_minima],
         "uncertainty": f.uncertainty, "target": fs.target, "criterion": fs.criterion,
+        "at_bound": list(f.at_bound),
     }
 
 
@@ -181,7 +184,7 @@ def fixed_fit_json(res: StudyResults) -> dict:
                  local_minima=[m.as_dict() for m in f.local_minima], analysis_fit_wall_s=ff.wall_s,
                  note="G held at G_lockin; standard errors given G (its own interval is not propagated)",
                  target=ff.target, criterion=ff.criterion, message=f.message, nfev=f.nfev,
-                 nfev_all_starts=f.nfev_all_starts)
+                 nfev_all_starts=f.nfev_all_starts, at_bound=list(f.at_bound))
     pr = res.profile
     if pr is not None:
         block["sigma_D_profile"] = {"G": pr.G, "sigma_D": list(pr.sigma_D), "cost": list(pr.cost),
