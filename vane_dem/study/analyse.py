@@ -334,9 +334,10 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
          "in-phase elastic response to the modulation (median over runs)" if moduli else "sigma0 / creep strain"),
         "multistart: 1.15 max sigma0, max(sigma_Y, 1.5 max sigma0) and 3x that"
         + (", and the measured sigma_D" if sigma_D_measured and sigma_D_measured > max(spec.sigma0) else "")
-        + ", each with a0 = auto and 3"
+        + ", each with a0 = " + ", ".join("auto" if a is None else f"{a:g}" for a in fit_a_starts(spec))
         + (f"; each start screened for {SCREEN_EVALUATIONS} evaluations, the lowest-cost one continued"
-           if spec.fit_target == PERIOD_MEAN else ""),
+           if spec.fit_target == PERIOD_MEAN else "")
+        + ("; and where the fit with G held ended" if seed is not None and seed.result is not None else ""),
         "lowest start cost of a grid and of the creep log-slopes (gamma ~ s gamma_c / (a (1 - s^2)) ln t)",
         spec.fit_skip)
     if fres is None:

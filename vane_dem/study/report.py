@@ -14,7 +14,7 @@ import numpy as np
 from ..measure import fit
 from .results import FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
 from .run_figures import LISSAJOUS_PERIODS
-from .spec import HOLD
+from .spec import HOLD, PERIOD_MEAN
 
 
 def fmt_value(v: Value, digits: int = 3) -> str:
@@ -161,7 +161,7 @@ def _adequacy(fs: FitSummary) -> list[str]:
         verdict = ("the model describes the records to within their noise" if chi2 < 2 else
                    "the model does **not** describe the DEM records to within their noise (a systematic mismatch, "
                    "not noise)")
-        unit = "bin-mean noise" if fs.target == "period_mean" else "sample noise"
+        unit = "bin-mean noise" if fs.target == PERIOD_MEAN else "sample noise"
         L += [f"**Adequacy.** Reduced χ² = {chi2:.3g}: {verdict}. RMS residual per record in units of its "
               f"{unit}: {per}.", ""]
     L += _late_increments(fs)
@@ -196,6 +196,7 @@ def _late_increments(fs: FitSummary) -> list[str]:
                 rows.append((fr.kind, fr.name, ratio))
     if not rows:
         return []
+
     def said(kind):
         xs = [x for k, _, x in rows if k == kind]
         return f"{kind} median {np.median(xs):.2g} ({min(xs):.2g}-{max(xs):.2g}, {len(xs)} records)" if xs else None
