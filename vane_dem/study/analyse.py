@@ -299,14 +299,17 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
 
     With ``G_fixed`` (Pa, the lock-in modulus of :func:`measure_inphase`) G is held there and a,
     sigma_D and the initial fluidities are fitted (:func:`vane_dem.measure.fit.fit_records`, ``fix_G``).
-    ``sigma_D_measured`` (Pa, the packing's probed flow threshold) is one more start: the fit is
-    then a cross-check of the measurement, and it says whether the records want another threshold.
     On period means (``study.fit_target``) every start is screened for :data:`SCREEN_EVALUATIONS`
     evaluations and the lowest-cost one alone continued to convergence
-    (:func:`vane_dem.measure.fit.fit_multistart`, ``screen``).  ``seed``, a fit of the same records
-    (the one with G held), is one more start: this fit then ends no higher than it.
+    (:func:`vane_dem.measure.fit.fit_multistart`, ``screen``), and there are more starts:
+    ``sigma_D_measured`` (Pa, the packing's probed flow threshold) -- the fit is then a cross-check
+    of the measurement, and it says whether the records want another threshold -- and ``seed``, a
+    fit of the same records (the one with G held): this fit then ends no higher than it.  On every
+    sample both are ignored (each start there costs its whole budget).
     """
     frecs, moduli = fit_inputs(sc, spec, runs, recs)
+    if spec.fit_target != PERIOD_MEAN:  # on every sample a start costs its whole budget: the starts as they were
+        sigma_D_measured, seed = None, None
     G0 = _start_modulus(moduli, spec, creeps) if G_fixed is None else G_fixed
     sy = thr.sigma_Y.value
     sD0 = max(sy if sy is not None else 0.0, 1.5 * max(spec.sigma0))
