@@ -166,6 +166,7 @@ def test_study_h5_holds_the_records_and_the_summary(tiny):
             assert np.all(np.isfinite(f[f"fit/curves/{r}/gamma_model"][()]))
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_resume_reruns_only_the_unfinished_run_and_gives_the_same_summary(tiny, tmp_path):
     top = copy_study(tiny.parents[1], tmp_path / "study")
     out = top / "replicas" / "r00"

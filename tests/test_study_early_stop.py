@@ -142,6 +142,7 @@ def test_a_run_decided_at_a_segment_end_is_decided_when_checked_more_often(full,
                 assert b["state"] != "undecided", (rep_pt_full["freq"], a["replica"])
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_a_rerun_keeps_every_record_and_the_summary(stopped, tmp_path):
     sc, spec, out, summary, runner = stopped
     before = {f: f.read_bytes() for f in sorted(out.glob("replicas/*/runs/*.h5"))}
