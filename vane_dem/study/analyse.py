@@ -308,8 +308,10 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
     sample both are ignored (each start there costs its whole budget).
     """
     frecs, moduli = fit_inputs(sc, spec, runs, recs)
-    if spec.fit_target != PERIOD_MEAN:  # on every sample a start costs its whole budget: the starts as they were
-        sigma_D_measured, seed = None, None
+    period = spec.fit_target == PERIOD_MEAN
+    # on every sample a start costs its whole budget: the starts as they were
+    measured = sigma_D_measured if period and sigma_D_measured and sigma_D_measured > max(spec.sigma0) else None
+    seeds = _optimum(seed) if period else ()
     G0 = _start_modulus(moduli, spec, creeps) if G_fixed is None else G_fixed
     sy = thr.sigma_Y.value
     sD0 = max(sy if sy is not None else 0.0, 1.5 * max(spec.sigma0))
@@ -320,12 +322,10 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
     if frecs:
         try:
             # starting thresholds: just above the largest held stress, sigma_Y, and well above it
-            starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0}
-                            | ({sigma_D_measured} if sigma_D_measured and sigma_D_measured > max(spec.sigma0) else set()))
-            screen = SCREEN_EVALUATIONS if spec.fit_target == PERIOD_MEAN else None
+            starts = sorted({1.15 * max(spec.sigma0), sD0, 3.0 * sD0} | ({measured} if measured else set()))
             fres = fit.fit_multistart(frecs, G0=G0, sigma_D0s=starts, a0s=fit_a_starts(spec), max_nfev=spec.fit_evaluations,
-                                      screen=screen, x_starts=_optimum(seed),
-                                      sigma_D_max=SIGMA_D_MAX * spec.threshold_sigma_max if screen else None,
+                                      screen=SCREEN_EVALUATIONS if period else None, x_starts=seeds,
+                                      sigma_D_max=SIGMA_D_MAX * spec.threshold_sigma_max if period else None,
                                       creep_slopes=slopes, fix_G=G_fixed is not None,
                                       max_samples=spec.fit_samples or None, tol=fit_tolerance(spec))
         except (InputError, RunError, np.linalg.LinAlgError, ValueError) as exc:
@@ -336,11 +336,11 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
         ("held fixed: the lock-in |G*|^2 / G' of the modulated runs (median over runs)" if G_fixed is not None else
          "in-phase elastic response to the modulation (median over runs)" if moduli else "sigma0 / creep strain"),
         "multistart: 1.15 max sigma0, max(sigma_Y, 1.5 max sigma0) and 3x that"
-        + (", and the measured sigma_D" if sigma_D_measured and sigma_D_measured > max(spec.sigma0) else "")
+        + (", and the measured sigma_D" if measured else "")
         + ", each with a0 = " + ", ".join("auto" if a is None else f"{a:g}" for a in fit_a_starts(spec))
         + (f"; each start screened for {SCREEN_EVALUATIONS} evaluations, the lowest-cost one continued"
-           if spec.fit_target == PERIOD_MEAN else "")
-        + ("; and where the fit with G held ended" if seed is not None and seed.result is not None else ""),
+           if period else "")
+        + ("; and where the fit with G held ended" if seeds else ""),
         "lowest start cost of a grid and of the creep log-slopes (gamma ~ s gamma_c / (a (1 - s^2)) ln t)",
         spec.fit_skip)
     if fres is None:

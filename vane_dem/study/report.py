@@ -13,6 +13,7 @@ import numpy as np
 
 from ..measure import fit
 from .results import FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
+from .plan import CREEP, MODULATED
 from .run_figures import LISSAJOUS_PERIODS
 from .spec import HOLD, PERIOD_MEAN
 
@@ -200,8 +201,8 @@ def _late_increments(fs: FitSummary) -> list[str]:
     def said(kind):
         xs = [x for k, _, x in rows if k == kind]
         return f"{kind} median {np.median(xs):.2g} ({min(xs):.2g}-{max(xs):.2g}, {len(xs)} records)" if xs else None
-    parts = [x for x in (said("creep"), said("modulated")) if x]
-    fast = [n for k, n, x in rows if k == "creep" and x < 0.5]
+    parts = [x for x in (said(CREEP), said(MODULATED)) if x]
+    fast = [n for k, n, x in rows if k == CREEP and x < 0.5]
     L = [f"**Late strain, DEM / model** (the strain gained over the second half of each fitted window): "
          f"{'; '.join(parts)}."]
     if fast:
