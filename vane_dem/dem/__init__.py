@@ -19,6 +19,8 @@ Public entry points:
 * :func:`run` -- the Atwood-driven run, recorded to HDF5, resumable;
 * :func:`resume_plan`, :func:`checkpoint_dir`, :func:`read_checkpoint` -- what a resume will do;
   :func:`extends` -- whether a record can be extended to a longer run;
+* :class:`Fork`, :func:`fork_record` -- start a run from another record's kept
+  branch (a study's modulated runs from their hold, :mod:`~vane_dem.dem.fork`);
 * :func:`contact_variables` -- the scene's contact model as LAMMPS variables;
 * :mod:`~vane_dem.dem.drive` -- the Atwood drive law (torque from mass and buoyancy).
 
@@ -31,6 +33,7 @@ Layout, one job per module:
 * :mod:`~vane_dem.dem.contact` -- the contact-model variables;
 * :mod:`~vane_dem.dem.packing` -- preparation and the packing cache;
 * :mod:`~vane_dem.dem.checkpoint` -- checkpoints, resume, where a run starts;
+* :mod:`~vane_dem.dem.fork` -- a run started from another run's kept checkpoint;
 * :mod:`~vane_dem.dem.driven` and :mod:`~vane_dem.dem.observers` -- the driven
   run and what acts after each sample (record, guards, progress, stop,
   checkpoints).
@@ -39,10 +42,11 @@ Layout, one job per module:
 from . import drive
 from .checkpoint import checkpoint_dir, extends, read_checkpoint, resume_plan
 from .contact import contact_variables
+from .fork import Fork, fork_record
 from .observers import COLUMNS
 from .packing import Packing, cache_dir, cached_packing, prepare
 from .profile import mpi_rank
 from .driven import run
 
-__all__ = ["COLUMNS", "Packing", "cache_dir", "cached_packing", "checkpoint_dir", "contact_variables", "drive",
-           "extends", "mpi_rank", "prepare", "read_checkpoint", "resume_plan", "run"]
+__all__ = ["COLUMNS", "Fork", "Packing", "cache_dir", "cached_packing", "checkpoint_dir", "contact_variables", "drive",
+           "extends", "fork_record", "mpi_rank", "prepare", "read_checkpoint", "resume_plan", "run"]

@@ -299,7 +299,7 @@ class Start:
                    rigid=ck / state["rigid"])
 
 
-def write_checkpoint(lmp: Lammps, ckdir: Path, dump_path: Path | None, state: dict[str, Any]) -> None:
+def write_checkpoint(lmp: Lammps, ckdir: Path, dump_path: Path | None, state: dict[str, Any]) -> dict[str, Any]:
     """Write a checkpoint after sample ``state["n_samples"]`` and continue from it.
 
     The restart and body files get new names; ``state.json`` is replaced
@@ -319,6 +319,12 @@ def write_checkpoint(lmp: Lammps, ckdir: Path, dump_path: Path | None, state: di
     state : dict
         ``n_samples``, ``step``, ``time``, ``alpha``, ``prev_raw``,
         ``wall_time``, ``tip``, ``lever2``.
+
+    Returns
+    -------
+    dict
+        The state as ``state.json`` holds it (file names, sizes and
+        checksums added; on ranks other than 0, without sizes and checksums).
     """
     name = f"ckpt-{state['n_samples']:09d}.restart"
     if lmp.root:
@@ -352,5 +358,6 @@ def write_checkpoint(lmp: Lammps, ckdir: Path, dump_path: Path | None, state: di
         for p in ckdir.iterdir():
             if p.name not in keep:
                 storage.remove_file(p)
+    return state
 
 

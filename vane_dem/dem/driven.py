@@ -40,6 +40,7 @@ from ..errors import DiskFullError, InputError, LockedError, RunError, is_disk_f
 from ..scene import DEFAULT_MAX_CORE_HOURS, Scene, check_run_cost, sample_count, sample_steps, timestep, vane_mass_inertia
 from . import drive, observers
 from .checkpoint import Start, checkpoint_dir, resume_plan
+from .fork import branch_dir
 from .contact import SLIDING_COMPUTE, contact_variables, run_friction, sliding_fraction
 from .packing import Packing, cache_dir, cached_packing, prepare
 from .profile import Lammps, check_log_path, lammps_path, mpi_rank, mpi_size
@@ -296,7 +297,7 @@ def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
 def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overwrite: bool = False,
         packing: Packing | None = None, resume: bool = False, lammps_log: str | os.PathLike | None = None,
         keep_checkpoint: bool = False, max_core_hours: float = DEFAULT_MAX_CORE_HOURS,
-        stop: observers.StopRule | None = None) -> Path:
+        stop: observers.StopRule | None = None, branch_at: int = 0) -> Path:
     """Run the Atwood-driven vane in the prepared packing; record to HDF5.
 
     Parameters
@@ -333,6 +334,10 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         (:class:`vane_dem.dem.observers.StopWhen`; a study's modulated run
         that is decided, :class:`vane_dem.study.early_stop.DecidedRule`).  A
         run stopped so keeps no final checkpoint: it cannot be extended.
+    branch_at : int
+        Also checkpoint after this sample (> 0) and keep that checkpoint as
+        the record's branch, ``<out>.branch/``, for other runs to start from
+        (:mod:`vane_dem.dem.fork`; a study's hold, at the modulation's start).
 
     Returns
     -------
@@ -374,12 +379,13 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         packing = packing or prepare(sc, progress=progress, lammps_log=log)
         if not start.resumed and mpi_rank() == 0:
             storage.remove_tree(checkpoint_dir(out))
+            storage.remove_tree(branch_dir(out))  # a branch of the record being replaced
         # every rank reads the rows before the checkpoint now: once LAMMPS runs, rank 0 holds the record open
         stopper = None if stop is None else observers.StopWhen(stop, _rows_before(out, start, stop.columns))
         with Lammps(sc, log=log, append=start.resumed or prepared_here) as lmp:
             vr = VaneRun(lmp, sc, out, packing, start)
             vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress, keep_checkpoint=keep_checkpoint,
-                                              stop=stopper)
+                                              stop=stopper, branch_at=branch_at)
             vr.execute()
         return out
 

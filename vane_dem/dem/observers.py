@@ -41,6 +41,7 @@ from ..errors import RunError
 from ..scene import derive
 from ..progress import progress
 from .checkpoint import checkpoint_dir, write_checkpoint
+from .fork import keep_branch
 
 if TYPE_CHECKING:
     from .driven import Sample, VaneRun
@@ -88,18 +89,20 @@ class Periodic:
     """Fires after every ``period``-th sample, counted from t = 0 (``period`` 0: never).
 
     ``last=False`` keeps it from firing after the run's last sample;
-    ``end=True`` makes it fire there whatever the period.
+    ``end=True`` makes it fire there whatever the period; ``also`` > 0
+    makes it fire after that sample too (before the last).
     """
 
     period: int = 1
     last: bool = True
     end: bool = False
+    also: int = 0
 
     def __call__(self, done: int, total: int) -> bool:
         """Whether to act after sample ``done`` (1-based) of ``total``."""
         if done == total:
             return self.end or (self.last and self.period > 0 and done % self.period == 0)
-        return self.period > 0 and done % self.period == 0
+        return (self.period > 0 and done % self.period == 0) or (self.also > 0 and done == self.also)
 
 
 class Observer:
@@ -320,19 +323,25 @@ class Checkpointer(Observer):
     With ``keep``, also one after the last sample, kept when the run
     completes (not when it stopped early): a later, longer run of the scene
     extends the record from it (:func:`vane_dem.dem.checkpoint.extends`).
+    With ``branch_at`` > 0, also one after that sample, whose copy is kept
+    as the record's branch (:func:`vane_dem.dem.fork.keep_branch`): other
+    runs may start from it.
     """
 
-    def __init__(self, run: VaneRun, every: int, *, keep: bool = False):
-        self.trigger = Periodic(every, last=False, end=keep)
+    def __init__(self, run: VaneRun, every: int, *, keep: bool = False, branch_at: int = 0):
+        self.trigger = Periodic(every, last=False, end=keep, also=branch_at)
         self.keep = keep
+        self.branch_at = branch_at
         self.root = run.lmp.root
         self.ckdir = checkpoint_dir(run.out)
 
     def act(self, run: VaneRun, sample: Sample) -> None:
-        write_checkpoint(run.lmp, self.ckdir, run.dump_path, {
+        state = write_checkpoint(run.lmp, self.ckdir, run.dump_path, {
             "n_samples": sample.done, "step": sample.step, "time": sample.time, "alpha": run.alpha,
             "prev_raw": run.prev_raw, "wall_time": sample.row["wall_time"], "tip": run.start.tip,
             "lever2": run.start.lever2})
+        if self.root and sample.done == self.branch_at:
+            keep_branch(self.ckdir, state, run.out)
         run.setup_next = True  # as after a resume: the redefined fix rigid must be set up
 
     def finish(self, status: str) -> None:
@@ -341,9 +350,9 @@ class Checkpointer(Observer):
 
 
 def standard(run: VaneRun, *, overwrite: bool, progress: bool, keep_checkpoint: bool = False,
-             stop: StopWhen | None = None) -> list[Observer]:
+             stop: StopWhen | None = None, branch_at: int = 0) -> list[Observer]:
     """The observers of a recorded run, in the order they act (see the module docstring); ``stop`` where given."""
     every = run.sc.checkpoint_samples
     return [Recorder(run, overwrite=overwrite, flush_every=every), Guards(), Progress(run, enabled=progress),
             StopCondition(run.sc.protocol.stop_strain), *([stop] if stop is not None else []),
-            Checkpointer(run, every, keep=keep_checkpoint)]
+            Checkpointer(run, every, keep=keep_checkpoint, branch_at=branch_at)]

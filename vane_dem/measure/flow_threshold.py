@@ -36,6 +36,15 @@ import numpy as np
 FLOWS, ARRESTS, UNDECIDED = "flows", "arrests", "undecided"
 
 
+#: what the status of a hold ended at rest says (``complete (stopped: at rest: ...)``, :mod:`vane_dem.study.rest`)
+AT_REST = "at rest"
+
+
+def at_rest(status: str | None) -> bool:
+    """Whether a record's status says that the hold ended because its packing was at rest (it arrested)."""
+    return status is not None and status.startswith("complete (stopped:") and f"stopped: {AT_REST}" in status
+
+
 #: the strain rate's log-log slope in time that separates the fates: arrest -1, the threshold 0
 FLOW_SLOPE = -0.5
 
@@ -85,7 +94,8 @@ def probe_state(status: str | None, t: Any = None, gamma: Any = None, *, t_load:
     Parameters
     ----------
     status : str or None
-        The record's status (None: no record).  A run stopped at its stop
+        The record's status (None: no record).  A hold ended at rest
+        (:func:`at_rest`) arrested.  A run stopped at its stop
         strain (``complete (stopped: ...)``, the flow strain) flowed; one
         that ran away (the runaway guard) flowed too.
     t, gamma : array-like, optional
@@ -96,6 +106,8 @@ def probe_state(status: str | None, t: Any = None, gamma: Any = None, *, t_load:
     """
     if status is None:
         return UNDECIDED
+    if at_rest(status):  # ended at rest (:mod:`vane_dem.study.rest`): nothing moved over a whole window
+        return ARRESTS
     if "stopped" in status or "runaway" in status:
         return FLOWS
     if not status.startswith("complete"):

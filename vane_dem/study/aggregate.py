@@ -97,8 +97,13 @@ def classify(spec: StudySpec, p: ModulatedPoint) -> rp.RunState:
         return rp.RunState("undecided", rp.Interval(math.nan, math.nan, math.nan), p.reason or "no record")
     base = p.creep_baseline
     floor, floor_ci = (0.0, (0.0, 0.0)) if base is None else (base.gamma_dot_inf, base.ci)
-    return rp.classify_run(p.drift.gamma_dot_inf, p.drift.ci, floor, floor_ci, linear=p.drift.linear, flowed=False,
-                           target=spec.target_ci)
+    state = rp.classify_run(p.drift.gamma_dot_inf, p.drift.ci, floor, floor_ci, linear=p.drift.linear, flowed=False,
+                            target=spec.target_ci)
+    if p.baseline_held_to is None:
+        return state
+    # said with the state: the run was judged past its hold's end (the hold at rest, its strain carried on)
+    return replace(state, why=f"{state.why}; judged against its hold at rest from t = {p.baseline_held_to:.4g} s, "
+                              f"carried on")
 
 
 def replica_points(index: int, res: StudyResults) -> list[ReplicaPoint]:

@@ -27,7 +27,7 @@ import numpy as np
 from .. import dem, storage
 from ..measure import creep, fit, threshold
 from ..measure import replicas as rp
-from ..measure.flow_threshold import FlowThreshold
+from ..measure.flow_threshold import FlowThreshold, at_rest
 from ..errors import InputError, RunError
 from ..fluidity import theory
 from ..scene import Scene
@@ -48,6 +48,7 @@ from .results import (
     Threshold,
     Value,
 )
+from .rest import rest_bound
 from .spec import PERIOD_MEAN, StudySpec
 
 Records = dict[str, storage.Record]
@@ -105,15 +106,43 @@ def rms_rate(t: np.ndarray, s: np.ndarray, t0: float, t1: float) -> float:
     return float(np.sqrt(np.sum(w * rate**2) / np.sum(w)))
 
 
-def _baseline(run: RunSpec, cr: storage.Record | None, de: creep.DriftEstimate) -> creep.DriftEstimate | None:
-    """The creep hold's drift over the modulated run's window: what logarithmic creep alone gives there."""
+def baseline(run: RunSpec, cr: storage.Record | None, de: creep.DriftEstimate,
+             spec: StudySpec) -> tuple[creep.DriftEstimate | None, float | None]:
+    """The creep hold's drift over the modulated run's window: what logarithmic creep alone gives there.
+
+    Where the hold ended at rest (:mod:`vane_dem.study.rest`) before the
+    window does, its strain is carried on, constant, from its last sample,
+    and the floor's interval is widened to at least
+    :func:`~vane_dem.study.rest.rest_bound` (1/s) about its rate.
+
+    Returns
+    -------
+    (DriftEstimate or None, float or None)
+        The floor (None without a hold, or too short a window), and the
+        time (s) the hold's record ends at where its strain was carried on
+        (None where the hold covered the window).
+    """
     if cr is None:
-        return None
+        return None, None
+    t, g = np.asarray(cr["time"], dtype=float), np.asarray(cr["gamma"], dtype=float)
+    held_to = None
+    dt = run.scene.sampling.interval
+    if at_rest(cr.status) and len(t) and de.t_end > t[-1] + 0.5 * dt:
+        held_to = float(t[-1])
+        n = int(math.ceil((de.t_end - held_to) / dt - 1e-9))
+        t = np.concatenate([t, held_to + dt * np.arange(1, n + 1)])
+        g = np.concatenate([g, np.full(n, g[-1])])
     try:
-        return creep.drift_rate(cr["time"], cr["gamma"], de.t_start, 1.0 / run.freq, t_end=de.t_end, detect=False,
-                                seed=run.scene.seed)
+        base = creep.drift_rate(t, g, de.t_start, 1.0 / run.freq, t_end=de.t_end, detect=False, seed=run.scene.seed)
     except InputError:
-        return None
+        return None, held_to
+    if held_to is not None:
+        bound = rest_bound(spec)
+        half = max(0.5 * (base.ci[1] - base.ci[0]), bound)
+        base = replace(base, ci=(base.gamma_dot_inf - half, base.gamma_dot_inf + half), resolution=half,
+                       resolved=False, note=f"the hold ended at rest at t = {held_to:.4g} s; its strain carried on, "
+                                            f"its rate known to +-{bound:.2g} 1/s")
+    return base, held_to
 
 
 def measure_point(run: RunSpec, rec: storage.Record, creep_rec: storage.Record | None, spec: StudySpec,
@@ -129,10 +158,11 @@ def measure_point(run: RunSpec, rec: storage.Record, creep_rec: storage.Record |
     sel = (t >= t_m) & (t <= t_end)
     # a complete record reaches its planned end to within a sample; one stopped once decided ends a period short
     stopped = float(n_per) if t[-1] < t_end - 2.0 * run.scene.sampling.interval else None
+    base, held_to = baseline(run, creep_rec, de, spec)
     common = dict(name=run.name, sigma0=run.sigma0, delta=run.delta, freq=run.freq, waveform=waveform,
                   R_sigma=theory.r_sigma(run.delta, run.freq), drift=de, sigma_dot_rms=sdot,
                   delta_recorded=float(0.5 * np.ptp(s[sel])) if sel.any() else None,
-                  creep_baseline=_baseline(run, creep_rec, de), stopped_periods=stopped)
+                  creep_baseline=base, baseline_held_to=held_to, stopped_periods=stopped)
     if de.resolved:
         eta = run.sigma0 / de.gamma_dot_inf
         return ModulatedPoint(**common, eta_dem=eta, eta_dem_stderr=eta * de.stderr / de.gamma_dot_inf,

@@ -15,7 +15,10 @@ Fairness to the hold: the rule reads the hold's *complete* record (the study
 runs the holds a wave before the modulated runs they judge) and never judges
 a run past the hold's last sample; such a run goes on to its segment's end
 and is judged after the wave, against the hold lengthened with it, as
-without early stopping.
+without early stopping.  A hold that ended at rest
+(:mod:`vane_dem.study.rest`) is the exception: it is not lengthened, and a
+run past its end is judged against its strain carried on, the floor's
+interval widened (:func:`vane_dem.study.analyse.baseline`).
 
 A rule is picklable (it travels with the run to a spawned or Dask worker)
 and pure: the run's observer (:class:`vane_dem.dem.observers.StopWhen`) or
@@ -35,6 +38,7 @@ import numpy as np
 from .. import dem, storage
 from ..dem.observers import StopWhen
 from ..errors import InputError
+from ..measure.flow_threshold import at_rest
 from .aggregate import classify
 from .analyse import measure_point
 from .plan import RunSpec
@@ -91,7 +95,7 @@ class DecidedRule:
         """Why the run, recorded so far as ``cols`` (``time`` s, ``sigma`` Pa, ``gamma``), is decided; None if not."""
         hold = self.hold_record
         t = np.asarray(cols["time"], dtype=float)
-        if hold is None or not len(t) or t[-1] > float(hold["time"][-1]) + 1e-12:
+        if hold is None or not len(t) or (t[-1] > float(hold["time"][-1]) + 1e-12 and not at_rest(hold.status)):
             return None  # no hold over this window: judged after the segment, against the hold lengthened with it
         try:
             point = measure_point(self.run, cols, hold, self.spec, self.waveform)

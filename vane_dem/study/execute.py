@@ -35,7 +35,7 @@ from ..errors import InputError
 from ..progress import progress as progress_bar
 from .plan import RunSpec
 from .results import RunInfo
-from .runner import Runner, costly_prepare, fresh_process, stops_early
+from .runner import Runner, costly_prepare, forks, fresh_process, stops_early
 
 
 #: seconds :func:`check_scheduler` waits for a scheduler to answer
@@ -160,17 +160,22 @@ def reusable(path: Path, sc: scene_mod.Scene) -> bool:
             and scene_mod.same_packing(sc, rec.meta))
 
 
-def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: Any = None) -> RunInfo:
-    """Worker body: one run in this process (``stop``: its stop rule, where the runner takes one).
+def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: Any = None,
+            start: Any = None) -> RunInfo:
+    """Worker body: one run in this process.
 
+    ``stop``: its stop rule, where the runner takes one; ``start``: its
+    :class:`Start` (a fork and a branch sample), where the runner forks.
     Never raises: a failure is the returned error.
     """
     t0 = time.perf_counter()
+    kw: dict[str, Any] = {}
+    if stop is not None and stops_early(runner):
+        kw["stop"] = stop
+    if start is not None and forks(runner):
+        kw.update(fork=start.fork, branch_at=start.branch_at)
     try:
-        if stop is not None and stops_early(runner):
-            runner.run(sc, out, packing, stop=stop)
-        else:
-            runner.run(sc, out, packing)
+        runner.run(sc, out, packing, **kw)
         return RunInfo(False, True, time.perf_counter() - t0, None)
     except Exception as exc:  # the record says "failed: ..." and the study goes on
         return RunInfo(False, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
@@ -181,14 +186,31 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: A
 
 
 @dataclass(frozen=True)
+class Start:
+    """Where a job's run may start, and what it keeps for others (``[study] fork``, :mod:`vane_dem.dem.fork`).
+
+    ``fork``: a :class:`vane_dem.dem.Fork` (a modulated run from its hold),
+    or None; ``branch_at``: keep the state after this sample for other runs
+    (a hold; 0: none).
+    """
+
+    fork: Any = None
+    branch_at: int = 0
+
+
+@dataclass(frozen=True)
 class Job:
-    """One run to do: its key (``<replica folder>/<name>`` or the name), plan entry, record path, packing, stop rule."""
+    """One run to do: its key (``<replica folder>/<name>`` or the name), plan entry, record path, packing, stop rule.
+
+    ``start``: where it may start (:class:`Start`), or None: from t = 0.
+    """
 
     key: str
     run: RunSpec
     path: Path
     packing: Any
     stop: Any = None
+    start: Start | None = None
 
 
 def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> None:
@@ -199,7 +221,7 @@ def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> No
                                                    "pip install 'vane_dem[dask]'") from None
 
     with Client(scheduler) as client:
-        futs = {client.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop, pure=False,
+        futs = {client.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop, j.start, pure=False,
                               key=f"vane-dem-{j.key.replace('/', '-')}-{os.getpid()}-{time.time_ns()}"): j.key
                 for j in todo}
         for fut in dask_completed(futs):
@@ -244,7 +266,7 @@ def local_pool(n: int, *, fresh: bool) -> ProcessPoolExecutor:
 def _local(todo: list[Job], runner: Runner, workers: int | None, done: Callable) -> None:
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     with local_pool(n, fresh=fresh_process(runner)) as ex:
-        futs = {ex.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop): j.key for j in todo}
+        futs = {ex.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop, j.start): j.key for j in todo}
         try:
             for fut in as_completed(futs):
                 done(futs[fut], fut.result())
@@ -257,6 +279,8 @@ def execute_jobs(jobs: list[Job], runner: Runner, *, workers: int | None = None,
                  progress: bool = True) -> dict[str, RunInfo]:
     """Run the jobs whose record is not already complete, all in one pool (e.g. every replica's runs at once).
 
+    They start longest first (planned length), the order of ``jobs`` among equals.
+
     Returns ``{job key: RunInfo}`` in the order of ``jobs``; see :func:`execute`.
     """
     info: dict[str, RunInfo] = {}
@@ -267,6 +291,9 @@ def execute_jobs(jobs: list[Job], runner: Runner, *, workers: int | None = None,
         else:
             j.path.parent.mkdir(parents=True, exist_ok=True)
             todo.append(j)
+    # longest first (planned samples; a run that stops early is shorter): the wave's last runs are then its
+    # short ones, and no worker waits long for another's long run at the end of the wave
+    todo.sort(key=lambda j: -scene_mod.sample_count(j.run.scene))
     if progress:
         sys.stderr.write(f"vane-dem study: {len(jobs)} runs, {len(jobs) - len(todo)} reused, {len(todo)} to run\n")
     if todo:

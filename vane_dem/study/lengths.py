@@ -15,7 +15,8 @@ the holds first, then the runs (:func:`waves`): a run may stop within its
 new segment, judged against its hold's new length.
 The replica's hold at the same sigma0 is lengthened to the longest of its
 modulated runs, so that every run is still compared with the hold over its
-own window.  The loop ends when nothing is left to lengthen.
+own window -- unless the hold ended at rest (:mod:`vane_dem.study.rest`):
+its strain is then carried on.  The loop ends when nothing is left to lengthen.
 
 A study that is run again picks every record up at the length it reached
 (:func:`adopt_lengths`) and carries on from there.  Pure decisions (which
@@ -34,9 +35,11 @@ from .. import scene as scene_mod
 from .. import storage
 from .aggregate import classify
 from .analyse import measure_points, read_records
-from .execute import Job, record_path
+from ..dem.fork import Fork
+from .execute import Job, Start, record_path
 from .early_stop import DecidedRule
-from .plan import CREEP, MODULATED, RunSpec, creep_name, lengthen, run_length
+from .plan import CREEP, MODULATED, PROBE, RunSpec, creep_name, fork_sample, lengthen, run_length
+from .rest import RestRule, at_rest
 from .results import RunInfo
 from .spec import StudySpec
 
@@ -78,12 +81,28 @@ class Replica:
     why: str | None = None
 
     def job(self, run: RunSpec) -> Job:
-        """The execution job of one of its runs; a modulated run gets its stop rule where runs stop once decided."""
+        """The execution job of one of its runs, with its stop rule.
+
+        A modulated run gets one where runs stop once decided
+        (:class:`~vane_dem.study.early_stop.DecidedRule`), a hold or a probe
+        where holds end at rest (:class:`~vane_dem.study.rest.RestRule`).
+        """
         stop = None
         if run.role == MODULATED and self.spec is not None and self.spec.stops_early:
             hold = self.run_dir / f"{creep_name(run.sigma0)}.h5"
             stop = DecidedRule(run, self.spec, str(hold), self.scene.atwood.waveform)
-        return Job(self.prefix + run.name, run, record_path(self.run_dir, run), self.packing, stop)
+        elif run.role in (CREEP, PROBE) and self.spec is not None and self.spec.rests:
+            stop = RestRule.of(run, self.spec)
+        return Job(self.prefix + run.name, run, record_path(self.run_dir, run), self.packing, stop, self._start(run))
+
+    def _start(self, run: RunSpec) -> Start | None:
+        """With ``[study] fork``: a hold keeps its state at the modulation's start, a modulated run starts there."""
+        if self.spec is None or not self.spec.fork or run.role not in (CREEP, MODULATED):
+            return None
+        n = fork_sample(run, self.spec)
+        if run.role == CREEP:
+            return Start(branch_at=n)
+        return Start(fork=Fork(str(self.run_dir / f"{creep_name(run.sigma0)}.h5"), n))
 
 
 def waves(pairs: list[tuple[Replica, RunSpec]]) -> list[list[Job]]:
@@ -94,8 +113,9 @@ def waves(pairs: list[tuple[Replica, RunSpec]]) -> list[list[Job]]:
     complete record; otherwise all in one wave.
     """
     jobs = [rep.job(run) for rep, run in pairs]
-    first = [j for j in jobs if j.stop is None]
-    return [w for w in (first, [j for j in jobs if j.stop is not None]) if w]
+    judged = [isinstance(j.stop, DecidedRule) for j in jobs]
+    first = [j for j, later in zip(jobs, judged) if not later]
+    return [w for w in (first, [j for j, later in zip(jobs, judged) if later]) if w]
 
 
 def periods(run: RunSpec) -> float:
@@ -164,7 +184,8 @@ def to_lengthen(rep: Replica, info: dict[str, RunInfo]) -> list[RunSpec]:
             r = longer.get(run.name, run)
             need[run.sigma0] = max(need.get(run.sigma0, 0.0), run_length(r, spec))
     for run in rep.runs:
-        if run.role == CREEP and run_length(run, spec) < need.get(run.sigma0, 0.0) - 1e-12:
+        rested = run.name in recs and at_rest(recs[run.name].status)  # at rest it stays so: carried on, not run
+        if run.role == CREEP and not rested and run_length(run, spec) < need.get(run.sigma0, 0.0) - 1e-12:
             longer[run.name] = lengthen(run, spec, need[run.sigma0])
     return [longer[r.name] for r in rep.runs if r.name in longer]
 

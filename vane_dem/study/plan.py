@@ -101,6 +101,17 @@ def probe_run(sc: scene_mod.Scene, spec: StudySpec, sigma: float) -> RunSpec:
         "protocol.stop_strain": spec.sigma_D_flow_strain, "atwood.amplitude": 0.0}))
 
 
+def fork_sample(run: RunSpec, spec: StudySpec) -> int:
+    """The samples a level's runs share with its hold: those up to the modulation's start (the last at or before it).
+
+    Counted on ``run``'s own sampling (the hold's and its modulated runs' are
+    the same): ``ramp_time + t_w`` over the span of a sample, rounded down.
+    """
+    sc = run.scene
+    span = scene_mod.sample_steps(sc) * scene_mod.timestep(sc, run=True)
+    return int(math.floor((sc.ramp_time + spec.t_w) / span + 1e-9))
+
+
 def segment_checkpoint_interval(sc: scene_mod.Scene, spec: StudySpec) -> float | None:
     """A checkpoint interval (s) whose checkpoints fall on every segment's end, or None where none is reasonable.
 

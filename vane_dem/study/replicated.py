@@ -14,7 +14,8 @@ every replica at once (local pool or Dask):
    before the modulated runs, which then end once decided:
    :mod:`vane_dem.study.early_stop`);
 4. with ``sigma_D_probes``, waves of flow-threshold probes, one per replica
-   each (:func:`measure_flow_thresholds`);
+   each (:func:`measure_flow_thresholds`), the first beside the modulated
+   runs of step 3 (the probes need only the holds);
 5. with ``max_periods`` (a segmented study), waves that lengthen the
    undecided runs and their holds (:mod:`vane_dem.study.lengths`).
 
@@ -120,7 +121,7 @@ def _probe_fate(rep: Replica, run: RunSpec, spec: StudySpec, info: dict[str, Run
 
 
 def measure_flow_thresholds(plans: list[Replica], spec: StudySpec, run_jobs, info: dict[str, RunInfo], *,
-                            log=None) -> dict[int, FlowThreshold]:
+                            log=None, alongside: list | None = None) -> dict[int, FlowThreshold]:
     """Each planned replica's flow threshold (Pa): ``spec.sigma_D_probes`` bisection holds, in waves over replicas.
 
     The bracket is ``spec.sigma_D_bracket`` times the replica's own sigma_Y;
@@ -129,8 +130,15 @@ def measure_flow_thresholds(plans: list[Replica], spec: StudySpec, run_jobs, inf
     replica still bisecting (:func:`~vane_dem.measure.flow_threshold.probe_state`
     on its record decides its fate), so a rerun finds the same loads and
     reuses their records.  Empty without probes.
+
+    ``alongside``: jobs that do not depend on the probes (the modulated
+    runs' first wave), run in the first probe wave's pool, so that neither
+    waits for the other's last runs with a worker idle.
     """
+    extra = list(alongside or [])
     if spec.sigma_D_probes <= 0:
+        if extra:
+            info.update(run_jobs(extra))
         return {}
     brackets: dict[int, Bracket] = {}
     for p in plans:
@@ -153,10 +161,14 @@ def measure_flow_thresholds(plans: list[Replica], spec: StudySpec, run_jobs, inf
         if not todo:
             break
         if log is not None:
-            log(f"measuring sigma_D: probe {wave + 1} of {spec.sigma_D_probes} on {len(todo)} replicas")
-        info.update(run_jobs([by_index[k].job(r) for k, r in todo.items()]))
+            log(f"measuring sigma_D: probe {wave + 1} of {spec.sigma_D_probes} on {len(todo)} replicas"
+                + (f", beside {len(extra)} other runs" if extra else ""))
+        info.update(run_jobs([by_index[k].job(r) for k, r in todo.items()] + extra))
+        extra = []
         for k, r in todo.items():
             brackets[k] = brackets[k].after(Probe(r.sigma0, _probe_fate(by_index[k], r, spec, info)))
+    if extra:  # no replica had a probe to run
+        info.update(run_jobs(extra))
     return {k: b.result() for k, b in brackets.items()}
 
 
@@ -192,10 +204,14 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     if spec.segmented:  # a rerun continues every record from the length it reached
         plans = [replace(p, runs=lengths.adopt_lengths(p.runs, p.spec, p.run_dir)) if p.spec is not None
                  else p for p in plans]
-    for jobs in lengths.waves([(p, r) for p in plans for r in p.runs
-                               if not (spec.relative and r.name == ramps[p.index].name)]):
-        info.update(run_jobs(jobs))  # where runs stop once decided, the holds go a wave first
-    thresholds = measure_flow_thresholds(plans, spec, run_jobs, info, log=_say if progress else None)
+    planned = lengths.waves([(p, r) for p in plans for r in p.runs
+                             if not (spec.relative and r.name == ramps[p.index].name)])
+    # where runs stop once decided the holds go a wave first, and the probes, which need only the holds, run
+    # their first wave beside the modulated runs; otherwise everything runs before the probes
+    beside = planned.pop() if len(planned) > 1 else []
+    for jobs in planned:
+        info.update(run_jobs(jobs))
+    thresholds = measure_flow_thresholds(plans, spec, run_jobs, info, log=_say if progress else None, alongside=beside)
     if spec.segmented:
         done = lengths.lengthen_until_decided([p for p in plans if p.spec is not None], run_jobs, info,
                                               log=_say if progress else None)

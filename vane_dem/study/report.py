@@ -233,7 +233,7 @@ def _point_row(p: ModulatedPoint, q: PointPrediction) -> str:
     head = f"| {p.sigma0:g} | {p.delta:g} | {p.freq:g} | {p.R_sigma:.3g} | "
     if not p.complete:
         return head + f"{p.reason or 'failed'} | | | | | |"
-    de, base = p.drift, p.creep_baseline
+    de = p.drift
     if p.eta_dem is not None:
         eta_d = f"{p.eta_dem:.3g} ± {fmt(p.eta_dem_stderr, 2)}"
     else:
@@ -245,7 +245,15 @@ def _point_row(p: ModulatedPoint, q: PointPrediction) -> str:
         eta_p = "flow" if q.prediction is not None and q.prediction.regime == "flow" else "—"
     ratio = f"{q.ratio:.3g} ± {fmt(q.ratio_stderr, 2)}" if q.ratio is not None else "—"
     return (head + f"{de.gamma_dot_inf:.3g} ± {de.stderr:.2g} | [{de.ci[0]:.3g}, {de.ci[1]:.3g}] | "
-            f"{fmt(base.gamma_dot_inf) if base is not None else '—'} | {eta_d} | {eta_p} | {ratio} |")
+            f"{_floor(p)} | {eta_d} | {eta_p} | {ratio} |")
+
+
+def _floor(p: ModulatedPoint) -> str:
+    """The hold's rate over a point's window; marked where the hold ended at rest earlier (its strain carried on)."""
+    base = p.creep_baseline
+    if base is None:
+        return "—"
+    return fmt(base.gamma_dot_inf) + ("" if p.baseline_held_to is None else f" (at rest from {p.baseline_held_to:.3g} s)")
 
 
 def _points_section(res: StudyResults) -> list[str]:

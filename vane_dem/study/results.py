@@ -148,6 +148,11 @@ class ModulatedPoint:
     stopped_periods : float or None
         The whole periods a run ended once decided ran (``decide_every``);
         None for a run that ran its planned length.
+    baseline_held_to : float or None
+        Where the hold ended at rest before the run's window did: the time
+        its record ends, s (its strain carried on beyond, the floor's
+        interval widened: :func:`vane_dem.study.analyse.baseline`); None
+        where the hold covered the window.
     """
 
     name: str
@@ -167,6 +172,7 @@ class ModulatedPoint:
     eta_dem_lower_bound: float | None = None
     eta_dem_reason: str | None = None
     stopped_periods: float | None = None
+    baseline_held_to: float | None = None
 
     @property
     def complete(self) -> bool:

@@ -12,7 +12,10 @@ A runner has two methods:
   (:class:`vane_dem.study.early_stop.DecidedRule`) that ends a modulated run
   once it is decided, its status then ``complete (stopped: ...)``; the
   study gives one where ``[study] decide_every`` > 0 (a runner without it
-  runs every segment to its end).
+  runs every segment to its end).  A runner whose ``forks`` is True also
+  takes ``fork=`` and ``branch_at=`` (:mod:`vane_dem.dem.fork`): where
+  ``[study] fork`` is true a hold keeps its state at the modulation's start
+  and the level's modulated runs start from it.
 
 Runs execute in other processes (spawned workers, Dask workers), so a runner
 must be picklable: an instance of a module-level class whose fields pickle.
@@ -63,6 +66,11 @@ def stops_early(runner: Runner) -> bool:
     return bool(getattr(runner, "stops_early", False))
 
 
+def forks(runner: Runner) -> bool:
+    """Whether the runner's ``run`` takes ``fork=`` and ``branch_at=`` (runs started from a hold; default: no)."""
+    return bool(getattr(runner, "forks", False))
+
+
 def costly_prepare(runner: Runner) -> bool:
     """Whether preparing goes to the workers, in parallel (the default: yes)."""
     return bool(getattr(runner, "costly_prepare", True))
@@ -78,12 +86,14 @@ class LammpsRunner:
     fresh_process = False
     costly_prepare = True  # pouring and settling a packing takes as long as a run
     stops_early = True
+    forks = True
 
     def prepare(self, scene: scene_mod.Scene, *, progress: bool = False):
         """Pour, settle and place the vane (cached by content and seed); the :class:`vane_dem.dem.Packing`."""
         return dem.prepare(scene, progress=progress)
 
-    def run(self, scene: scene_mod.Scene, out_path: str | os.PathLike, packing, *, stop=None) -> None:
+    def run(self, scene: scene_mod.Scene, out_path: str | os.PathLike, packing, *, stop=None,
+            fork: dem.Fork | None = None, branch_at: int = 0) -> None:
         """One LAMMPS run recorded to ``out_path``; raises on failure.
 
         What is there is continued where it can be -- an interrupted run of
@@ -93,9 +103,16 @@ class LammpsRunner:
         can lengthen the run later.  ``stop`` (a
         :class:`vane_dem.dem.observers.StopRule`) ends it once decided; such a
         record keeps no final checkpoint (it is not lengthened: it is decided).
+        A run that would start from t = 0 starts from ``fork`` instead where
+        it can (:func:`vane_dem.dem.fork_record`: a modulated run from its
+        hold's branch); ``branch_at`` > 0 keeps the checkpoint after that
+        sample as the record's branch (a hold, for its modulated runs).
         """
         try:
             resume = dem.resume_plan(scene, out_path)[0] == "resume"
         except InputError:  # another scene, or a shorter run that cannot be extended: start again
             resume = False
-        dem.run(scene, out_path, overwrite=not resume, resume=resume, packing=packing, keep_checkpoint=True, stop=stop)
+        if not resume and fork is not None:
+            resume = dem.fork_record(scene, out_path, fork) is None
+        dem.run(scene, out_path, overwrite=not resume, resume=resume, packing=packing, keep_checkpoint=True, stop=stop,
+                branch_at=branch_at)

@@ -170,10 +170,17 @@ class VerdictClaim(ResultNode):
 
 
 class CreepRate(ResultNode):
-    """The unmodulated hold's own strain rate at a point's time (1/s) and its interval."""
+    """The unmodulated hold's own strain rate at a point's time (1/s) and its interval.
+
+    ``held_to`` (s): where the hold ended at rest before the run's window
+    did, the time its record ends (its strain carried on beyond, the
+    interval widened to the rest criterion's resolution); null where the
+    hold covered the window.
+    """
 
     gamma_dot: Num
     ci: list[Num]
+    held_to: Num = None
 
 
 class ReplicaPoint(ResultNode):

@@ -33,6 +33,9 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
     sigma_D_probes = 4           # measure each replica's flow threshold sigma_D by 4 bisection holds
     sigma_D_bracket = [0.25, 4.0] # ... between these fractions of its own sigma_Y (halved in log stress)
     sigma_D_flow_strain = 2.0    # a probe past this strain has flowed (its run stops there)
+    rest_strain = 2e-7           # a hold (or probe) ends once its strain stays within 2e-7 ...
+    rest_window = 0.2            # ... over 0.2 s (s), after the modulation starts: its packing is at rest
+    fork = true                  # modulated runs start from their hold's state at the modulation's start
 
 With ``sigma_D_probes`` > 0 each replica's flow threshold (the model's
 sigma_D, the load above which a constant stress flows) is measured on its
@@ -69,7 +72,22 @@ as it is decided (arrested, drifting to ``target_ci``, or flowing) instead
 of at the end of its segment.  Its replica's hold at the same sigma0 then
 runs a wave before it, so that the run is compared with the hold over its
 own window; past the hold's end a run is not judged until its segment
-ends (it is never decided against a shorter hold).
+ends (it is never decided against a shorter hold) -- unless the hold ended
+at rest.
+
+With ``rest_strain`` > 0 a hold (and a probe) ends once its packing is at
+rest: its strain stayed within ``rest_strain`` over the last
+``rest_window`` seconds, counted from the modulation's start at the
+earliest (:mod:`vane_dem.study.rest`).  A hold at rest is not lengthened;
+a run longer than it is judged against its strain carried on, with the
+floor's interval widened to ``rest_strain / rest_window`` (1/s), and its
+point says so.
+
+With ``fork`` (and a runner that can, as the LAMMPS one does) each hold
+keeps its state at the modulation's start, and the level's modulated runs
+start from it instead of loading and holding the packing again
+(:mod:`vane_dem.dem.fork`): the same physics to round-off, without the
+shared ``t_w`` simulated once per run.
 """
 
 from __future__ import annotations
@@ -86,7 +104,8 @@ STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate
               "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "fit_target", "events_threshold", "events_tail", "events_lag", "replicas",
               "sigma0_fraction",
               "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
-              "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain", "decide_every")
+              "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain", "decide_every",
+              "rest_strain", "rest_window", "fork")
 MAX_REPLICAS = 256
 #: what the fluidity fit compares: every sample, or the mean strain per modulation period (and per log bin of a hold)
 SAMPLES, PERIOD_MEAN = "samples", "period_mean"
@@ -171,6 +190,15 @@ class StudySpec:
         Judge each modulated run every ``decide_every`` whole periods while it
         runs and end it once decided (0, the default: a run lasts its whole
         segment and is judged after it).
+    rest_strain : float
+        A hold (or probe) ends once its strain has stayed within this range
+        over the last :attr:`rest_window` (0, the default: holds run their
+        whole length).
+    rest_window : float
+        That window, s (used only with :attr:`rest_strain` > 0).
+    fork : bool
+        Modulated runs start from their hold's state at the modulation's
+        start (:mod:`vane_dem.dem.fork`; default false: each from t = 0).
     """
 
     sigma0: tuple[float, ...]
@@ -199,6 +227,14 @@ class StudySpec:
     sigma_D_flow_strain: float = 2.0
     segment_periods: float = 0.0
     decide_every: int = 0
+    rest_strain: float = 0.0
+    rest_window: float = 0.0
+    fork: bool = False
+
+    @property
+    def rests(self) -> bool:
+        """Holds and probes end once at rest (:attr:`rest_strain` > 0, :mod:`vane_dem.study.rest`)."""
+        return self.rest_strain > 0
 
     @property
     def segmented(self) -> bool:
@@ -316,9 +352,7 @@ def _levels(raw: Mapping[str, Any]) -> tuple[tuple[float, ...], tuple[float, ...
 
 def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
     """The replica and verdict fields of the table."""
-    dfrac = raw.get("delta_fraction", False)
-    if not isinstance(dfrac, bool):
-        raise InputError("study.delta_fraction", dfrac, "must be true or false")
+    dfrac = _flag(raw, "delta_fraction")
     tol = require_positive("study.ratio_tolerance", raw.get("ratio_tolerance", 2.0))
     if tol <= 1:
         raise InputError("study.ratio_tolerance", tol, "must be a factor > 1")
@@ -337,7 +371,29 @@ def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
                                                 allow_zero=True),
             "target_ci": require_positive("study.target_ci", raw.get("target_ci", 0.3)),
             "decide_every": require_int("study.decide_every", raw.get("decide_every", 0), lo=0, hi=10_000),
+            **_rest_options(raw), "fork": _flag(raw, "fork"),
             "exponent_tolerance": require_positive("study.exponent_tolerance", raw.get("exponent_tolerance", 0.3))}
+
+
+def _flag(raw: Mapping[str, Any], key: str) -> bool:
+    """A true/false field of the table (default false)."""
+    v = raw.get(key, False)
+    if not isinstance(v, bool):
+        raise InputError(f"study.{key}", v, "must be true or false")
+    return v
+
+
+def _rest_options(raw: Mapping[str, Any]) -> dict[str, float]:
+    """``rest_strain`` and ``rest_window``: both or neither (a window without a strain, or the reverse, is refused)."""
+    strain = require_positive("study.rest_strain", raw.get("rest_strain", 0.0), allow_zero=True)
+    window = require_positive("study.rest_window", raw.get("rest_window", 0.0), allow_zero=True)
+    if strain > 0 and not window > 0:
+        raise InputError("study.rest_window", raw.get("rest_window"), "must be a window > 0 s with rest_strain > 0 "
+                                                                      "(e.g. 0.2: the strain's range over the last 0.2 s)")
+    if window > 0 and not strain > 0:
+        raise InputError("study.rest_strain", raw.get("rest_strain"), "must be > 0 with rest_window (e.g. 2e-7); "
+                                                                      "leave both out to run holds their whole length")
+    return {"rest_strain": strain, "rest_window": window}
 
 
 def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
@@ -391,6 +447,9 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
                                                                    f"0 switches lengthening off")
     if sigma0 and smax <= max(sigma0):
         raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
+    if 0 < opts["rest_window"] < 4 * sc.sampling.interval:
+        raise InputError("study.rest_window", opts["rest_window"], f"must hold at least 4 samples "
+                                                                   f"(>= {4 * sc.sampling.interval:g} s)")
     opts["fit_samples"] = require_int("study.fit_samples", raw.get("fit_samples", 0), lo=0)
     if 0 < opts["fit_samples"] < 16:
         raise InputError("study.fit_samples", opts["fit_samples"], "must be 0 (every sample) or >= 16")

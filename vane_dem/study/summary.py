@@ -126,7 +126,8 @@ def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | 
             out["fit_free_reason"] = ff.reason
     if p.complete:
         base = p.creep_baseline
-        out["creep_baseline"] = None if base is None else {"gamma_dot": base.gamma_dot_inf, "ci": list(base.ci)}
+        out["creep_baseline"] = None if base is None else {"gamma_dot": base.gamma_dot_inf, "ci": list(base.ci),
+                                                           "held_to": p.baseline_held_to}
         out["note"] = p.drift.note
     else:
         out["reason"] = p.reason

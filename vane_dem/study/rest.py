@@ -1,0 +1,99 @@
+"""Ending a hold once its packing is at rest (``[study] rest_strain`` > 0), and the floor beyond its end.
+
+A study's holds (the creep hold of each sigma0, and the flow-threshold
+probes) are constant loads.  A packing that has come to rest under a
+constant load has nothing left to drive it: with no thermal noise in the
+DEM it stays where it is, and running the hold on buys nothing but its
+cost.  The letter study's holds show it (``analysis/letter/README.md``):
+after the load's ringing their strain stays within 1e-7 to 1e-6 for the
+rest of holds up to 1.65 s long.
+
+:class:`RestRule` is the stop rule of such a hold (asked by the run's
+observer, :class:`vane_dem.dem.observers.StopWhen`, as a modulated run's
+:class:`~vane_dem.study.early_stop.DecidedRule` is): once the modulation of
+the level's runs has started and ``rest_window`` seconds have passed, the
+hold ends at the first check at which its strain has stayed within
+``rest_strain`` over the last ``rest_window``.  Its status then says so
+(:data:`AT_REST`, read back by :func:`at_rest`).
+
+What a hold at rest stands for beyond its end: a modulated run longer
+than its hold is compared with the hold's strain carried on, constant,
+from the hold's last sample, and the hold's rate there is known only to
+the rest criterion's resolution, :func:`rest_bound` = ``rest_strain /
+rest_window`` (1/s): the floor's interval is widened to at least that
+(:func:`vane_dem.study.analyse.baseline`).  The run's point says that its
+floor was carried on (``ModulatedPoint.baseline_held_to``).  The bound was
+checked on the letter study's 38 holds that ran their whole length without
+flowing (24 creep holds and 14 arrested probes, up to 1.65 s): with
+``rest_window`` = 0.2 s and ``rest_strain`` = 2e-7, the strain after the
+rest point never moved at more than 2.1e-7 1/s over any later window of
+0.2 s or more, within the bound of 1e-6 1/s (``analysis/letter/README.md``).
+
+Pure and picklable (the rule travels with the run to a worker).  SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from ..measure.flow_threshold import AT_REST, at_rest
+from .plan import RunSpec
+from .spec import StudySpec
+
+__all__ = ["AT_REST", "RestRule", "at_rest", "rest_bound"]
+
+
+def rest_bound(spec: StudySpec) -> float:
+    """The resolution of "at rest" as a strain rate, 1/s: ``rest_strain / rest_window`` (0 without the rule)."""
+    return spec.rest_strain / spec.rest_window if spec.rests else 0.0
+
+
+@dataclass(frozen=True)
+class RestRule:
+    """Whether a hold's packing is at rest, asked every quarter of ``spec.rest_window``.
+
+    Parameters
+    ----------
+    t_from : float
+        The earliest time (s) the hold may end: the level's modulation start
+        plus ``rest_window`` (a hold ends only once it has covered a whole
+        window of the modulated runs' time).
+    window : float
+        ``rest_window``, s.
+    strain : float
+        ``rest_strain``, the largest range of gamma over the window.
+    """
+
+    t_from: float
+    window: float
+    strain: float
+
+    #: the record's columns the rule reads
+    columns = ("time", "gamma")
+
+    @classmethod
+    def of(cls, run: RunSpec, spec: StudySpec) -> RestRule:
+        """The rule of a hold (or a probe, loaded and held as the holds are) under ``spec``."""
+        return cls(run.scene.ramp_time + spec.t_w + spec.rest_window, spec.rest_window, spec.rest_strain)
+
+    def check_index(self, t: float) -> int:
+        """Checks due by time ``t`` (s): quarter windows since :attr:`t_from` (0 before it)."""
+        if t < self.t_from - 1e-12:
+            return 0
+        return 1 + math.floor((t - self.t_from) / (0.25 * self.window) + 1e-9)
+
+    def __call__(self, cols: Mapping[str, np.ndarray]) -> str | None:
+        """Why the hold recorded so far as ``cols`` (``time`` s, ``gamma``) may end; None while it moves."""
+        t = np.asarray(cols["time"], dtype=float)
+        g = np.asarray(cols["gamma"], dtype=float)
+        if not len(t) or t[-1] < self.t_from - 1e-12:
+            return None
+        last = g[t >= t[-1] - self.window - 1e-12]
+        moved = float(np.ptp(last))
+        if not moved <= self.strain:
+            return None
+        return f"{AT_REST}: gamma within {moved:.3g} (<= {self.strain:g}) over the last {self.window:g} s"
