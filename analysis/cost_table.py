@@ -24,9 +24,10 @@ the work scales with their number):
   wall time of its runs: the cores idle at the tail of each wave), and no
   less than the critical path -- the longest replica's chain of records
   that run one after another: packing, ramp, its longest hold followed by
-  that level's longest modulated run, and its probes (one per wave, run
-  between the first segment and the lengthenings, so they add to the
-  chain), each record's own cost with every lengthening
+  that level's longest modulated run, and its probes (one per wave; the
+  first runs beside the first segment and the others before the
+  lengthenings, so counting them all makes the chain an upper bound),
+  each record's own cost with every lengthening
   (:func:`vane_dem.study.cost.record_cost`; one core per record, as the
   bundled studies run), plus its analysis.  On 2 cores the first term
   rules, on a 64-core cluster it may be the second.

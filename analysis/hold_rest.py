@@ -20,7 +20,6 @@ Writes ``results.json`` and ``table.md`` in ``--out``.  SI units.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np

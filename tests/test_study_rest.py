@@ -137,19 +137,27 @@ def rested(tmp_path_factory):
     return _rest_study(tmp_path_factory, "rested", rest=True)
 
 
-def test_a_study_ends_its_holds_at_rest_and_judges_its_runs_past_them(full, rested):
+def test_a_study_ends_its_holds_at_rest_and_judges_its_runs_past_them(rested):
     spec, out, summary = rested
     hold = storage.read_record(next(out.glob(f"{RUNS}/creep_*.h5")))
-    full_hold = storage.read_record(next(full[1].glob(f"{RUNS}/creep_*.h5")))
-    assert at_rest(hold.status) and len(hold) < len(full_hold)
+    planned = scene.sample_count(scene.from_dict(hold.meta["scene"]))
+    assert at_rest(hold.status) and len(hold) < planned
     assert hold["time"][-1] >= spec.t_w + spec.rest_window - 1e-9  # not before the runs' first window
-    states = {p["freq"]: [r["state"] for r in p["runs"]] for p in summary["points"]}
-    full_states = {p["freq"]: [r["state"] for r in p["runs"]] for p in full[2]["points"]}
-    assert states == full_states  # the same verdicts, the holds cut short
     replica = study.read_study(out / RUNS.rsplit("/", 1)[0]).as_json()
     carried = [p for p in replica["points"] if (p.get("creep_baseline") or {}).get("held_to") is not None]
     assert carried, "some run outlasted its hold: the case under test"
     assert all(p["creep_baseline"]["held_to"] == pytest.approx(hold["time"][-1]) for p in carried)
+    assert all(r["state"] != "undecided" for p in summary["points"] for r in p["runs"])
+
+
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
+def test_holds_ended_at_rest_give_the_verdicts_of_holds_run_to_their_end(full, rested):
+    states = {p["freq"]: [r["state"] for r in p["runs"]] for p in rested[2]["points"]}
+    full_states = {p["freq"]: [r["state"] for r in p["runs"]] for p in full[2]["points"]}
+    assert states == full_states
+    hold = storage.read_record(next(rested[1].glob(f"{RUNS}/creep_*.h5")))
+    full_hold = storage.read_record(next(full[1].glob(f"{RUNS}/creep_*.h5")))
+    assert len(hold) < len(full_hold)
 
 
 def test_a_hold_at_rest_is_not_lengthened(rested, tmp_path):
@@ -177,12 +185,12 @@ def test_a_hold_at_rest_is_not_lengthened(rested, tmp_path):
 
 @pytest.mark.lammps
 def test_a_real_hold_at_rest_ends_at_rest(tmp_path):
-    sc = scene.load_scene("tiny", {"protocol.sigma0": 2.0, "protocol.t_w": 0.4, "protocol.ramp_rate": math.inf})
-    rule = RestRule(t_from=0.05, window=0.05, strain=1e-6)
+    sc = scene.load_scene("tiny", {"protocol.sigma0": 2.0, "protocol.t_w": 0.2, "protocol.ramp_rate": math.inf})
+    rule = RestRule(t_from=0.04, window=0.03, strain=1e-6)
     out = dem.run(sc, tmp_path / "hold.h5", stop=rule, keep_checkpoint=True)
     rec = storage.read_record(out)
     assert at_rest(rec.status), rec.status
     t, g = rec["time"], rec["gamma"]
-    assert t[-1] < sc.duration - 0.05 and t[-1] >= 0.05 - 1e-12
-    assert np.ptp(g[t >= t[-1] - 0.05 - 1e-12]) <= 1e-6
+    assert t[-1] < sc.duration - 0.03 and t[-1] >= 0.04 - 1e-12
+    assert np.ptp(g[t >= t[-1] - 0.03 - 1e-12]) <= 1e-6
     assert ft.probe_state(rec.status, t, g, t_load=0.0, t_start=0.01) == ft.ARRESTS

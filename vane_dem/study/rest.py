@@ -4,9 +4,9 @@ A study's holds (the creep hold of each sigma0, and the flow-threshold
 probes) are constant loads.  A packing that has come to rest under a
 constant load has nothing left to drive it: with no thermal noise in the
 DEM it stays where it is, and running the hold on buys nothing but its
-cost.  The letter study's holds show it (``analysis/letter/README.md``):
-after the load's ringing their strain stays within 1e-7 to 1e-6 for the
-rest of holds up to 1.65 s long.
+cost.  The letter study's holds show it (``analysis/hold_rest/``): after
+the load's ringing their strain stays within 1e-7 to 1e-6 for the rest of
+holds up to 1.65 s long.
 
 :class:`RestRule` is the stop rule of such a hold (asked by the run's
 observer, :class:`vane_dem.dem.observers.StopWhen`, as a modulated run's
@@ -23,11 +23,13 @@ the rest criterion's resolution, :func:`rest_bound` = ``rest_strain /
 rest_window`` (1/s): the floor's interval is widened to at least that
 (:func:`vane_dem.study.analyse.baseline`).  The run's point says that its
 floor was carried on (``ModulatedPoint.baseline_held_to``).  The bound was
-checked on the letter study's 38 holds that ran their whole length without
-flowing (24 creep holds and 14 arrested probes, up to 1.65 s): with
-``rest_window`` = 0.2 s and ``rest_strain`` = 2e-7, the strain after the
-rest point never moved at more than 2.1e-7 1/s over any later window of
-0.2 s or more, within the bound of 1e-6 1/s (``analysis/letter/README.md``).
+checked on the letter study's 40 unmodulated records that ran their whole
+length without flowing (24 creep holds and 16 probes, up to 1.65 s, run
+before this rule existed; ``analysis/hold_rest/``): with ``rest_window`` =
+0.2 s and ``rest_strain`` = 2e-7, 32 of them come to rest, and none moved
+faster than 2.4e-7 1/s after its rest point over any later stretch of 0.2 s
+or more, within the bound of 1e-6 1/s (with a 0.1 s window and 1e-7 the
+bound, 1e-6, is exceeded: 1.8e-6).
 
 Pure and picklable (the rule travels with the run to a worker).  SI units.
 """
