@@ -58,6 +58,7 @@ def _first_starts(order):
     return {kind: sorted(i for n, i in first.items() if f"/{kind}_" in n) for kind in ("creep", "mod", "probe")}
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_the_first_probes_start_within_the_modulated_runs_first_wave(noted):
     order, _ = noted
     first = _first_starts(order)
@@ -68,6 +69,7 @@ def test_the_first_probes_start_within_the_modulated_runs_first_wave(noted):
     assert probes[1] < mods[-1]
 
 
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_each_wave_starts_its_longest_runs_first(noted):
     order, _ = noted
     first = _first_starts(order)
