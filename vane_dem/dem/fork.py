@@ -106,15 +106,25 @@ def read_branch(source: str | Path) -> dict[str, Any] | None:
 
 def fork_problem(sc: Scene, fork: Fork) -> str | None:
     """Why ``sc`` cannot start from ``fork`` (one line), or None if it can."""
+    return _checked(sc, fork)[0]
+
+
+def _checked(sc: Scene, fork: Fork) -> tuple[str | None, dict[str, Any] | None, storage.Record | None]:
+    """(why not, or None; the branch's state; the source record), each read once for :func:`fork_record`."""
     state = read_branch(fork.source)
     if state is None:
-        return f"{fork.source} keeps no whole branch"
+        return f"{fork.source} keeps no whole branch", None, None
     if int(state.get("n_samples", -1)) != fork.samples:
-        return f"its branch is at sample {state.get('n_samples')}, not {fork.samples}"
+        return f"its branch is at sample {state.get('n_samples')}, not {fork.samples}", None, None
     try:
         src = storage.read_record(fork.source)
     except (OSError, ValueError, KeyError) as exc:
-        return f"{fork.source} cannot be read ({exc})"
+        return f"{fork.source} cannot be read ({exc})", None, None
+    return _scene_problem(sc, fork, src), state, src
+
+
+def _scene_problem(sc: Scene, fork: Fork, src: storage.Record) -> str | None:
+    """Why the run ``sc`` may not take the first samples of the record ``src`` as its own, or None."""
     if src.kind != "dem_run" or len(src) < fork.samples:
         return f"{fork.source} is not a DEM record of {fork.samples} samples or more"
     other = src.meta.get("scene") or {}
@@ -146,12 +156,10 @@ def fork_record(sc: Scene, out_path: str | Path, fork: Fork) -> str | None:
     record second: a kill in between leaves no record, and a later fork or
     a fresh run starts over.
     """
-    why = fork_problem(sc, fork)
+    why, state, src = _checked(sc, fork)
     if why is not None:
         return why
     out = Path(out_path)
-    state = read_branch(fork.source)
-    src = storage.read_record(fork.source)
     ck = checkpoint_dir(out)
     storage.remove_tree(ck)
     ck.mkdir(parents=True)
