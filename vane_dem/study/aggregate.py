@@ -98,7 +98,7 @@ def classify(spec: StudySpec, p: ModulatedPoint) -> rp.RunState:
     base = p.creep_baseline
     floor, floor_ci = (0.0, (0.0, 0.0)) if base is None else (base.gamma_dot_inf, base.ci)
     state = rp.classify_run(p.drift.gamma_dot_inf, p.drift.ci, floor, floor_ci, linear=p.drift.linear, flowed=False,
-                            target=spec.target_ci)
+                            target=spec.run_target)
     if p.baseline_held_to is None:
         return state
     # said with the state: the run was judged past its hold's end (the hold at rest, its strain carried on)

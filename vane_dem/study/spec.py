@@ -23,8 +23,9 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
     replicas = 4                 # independent packings, seeds derived from the scene's seed
     sigma0_fraction = [0.4, 0.6] # sigma0 / sigma_Y of each replica's own packing (instead of sigma0)
     delta_fraction = true        # the points give delta / sigma0 instead of delta in Pa
-    target_ci = 0.3              # a drifting run's excess drift known to +-30 %; the report also says
-                                 # how many replicas would give each drifting point +-30 %
+    target_ci = 0.3              # a point's drift known to +-30 %: the report says how many replicas
+                                 # would give each drifting point that
+    run_target_ci = 0.5          # a drifting run's excess drift known to +-50 % (default: target_ci)
     exponent_tolerance = 0.3     # an exponent agrees within +-0.3 of the letter's value
     ratio_tolerance = 2.0        # a ratio agrees within a factor 2 of 1
     max_periods = 32             # lengthen undecided runs, a segment at a time, up to 32 periods
@@ -103,7 +104,7 @@ from ..errors import InputError, require_int, require_positive
 STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
               "threshold_strain", "fit_skip", "fit_samples", "fit_evaluations", "fit_target", "events_threshold", "events_tail", "events_lag", "replicas",
               "sigma0_fraction",
-              "delta_fraction", "target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
+              "delta_fraction", "target_ci", "run_target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
               "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain", "decide_every",
               "rest_strain", "rest_window", "fork")
 MAX_REPLICAS = 256
@@ -167,9 +168,16 @@ class StudySpec:
     delta_fraction : bool
         The points' first number is delta / sigma0, not delta in Pa.
     target_ci : float
-        Relative half-width a drifting run's excess drift must reach; also
-        the half-width for which the report estimates the replicas each
-        drifting point's strain per cycle needs (a plan, not a stop rule).
+        Relative half-width of a point's drift over its replicas: a point is
+        decided when its geometric mean is known to it, and the report
+        estimates the replicas each drifting point's strain per cycle needs
+        for it (a plan, not a stop rule).
+    run_target_ci : float or None
+        Relative half-width a drifting run's excess drift (within the run)
+        must reach for the run to be decided; None (the default):
+        :attr:`target_ci`.  The point's interval comes from the scatter of
+        its replicas, so a run need only be known well below that scatter
+        (:attr:`run_target`; ``analysis/decide_replay/``).
     exponent_tolerance, ratio_tolerance : float
         How close an exponent (absolute) or a ratio (factor) must be to the
         letter's value for the verdict ``agrees``.
@@ -215,6 +223,7 @@ class StudySpec:
     sigma0_fraction: tuple[float, ...] | None = None
     delta_fraction: bool = False
     target_ci: float = 0.3
+    run_target_ci: float | None = None
     exponent_tolerance: float = 0.3
     ratio_tolerance: float = 2.0
     max_periods: float = 0.0
@@ -248,6 +257,11 @@ class StudySpec:
     def first_hold(self) -> float:
         """How long the holds (and probes) first hold past ``t_w``, s: the longest first segment of the points."""
         return max(self.segment(f) for _, f in self.points)
+
+    @property
+    def run_target(self) -> float:
+        """Relative half-width that decides a drifting run: :attr:`run_target_ci`, else :attr:`target_ci`."""
+        return self.target_ci if self.run_target_ci is None else self.run_target_ci
 
     @property
     def stops_early(self) -> bool:
@@ -370,6 +384,8 @@ def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
             "segment_periods": require_positive("study.segment_periods", raw.get("segment_periods", 0.0),
                                                 allow_zero=True),
             "target_ci": require_positive("study.target_ci", raw.get("target_ci", 0.3)),
+            "run_target_ci": (None if raw.get("run_target_ci") is None
+                              else require_positive("study.run_target_ci", raw["run_target_ci"])),
             "decide_every": require_int("study.decide_every", raw.get("decide_every", 0), lo=0, hi=10_000),
             **_rest_options(raw), "fork": _flag(raw, "fork"),
             "exponent_tolerance": require_positive("study.exponent_tolerance", raw.get("exponent_tolerance", 0.3))}
