@@ -85,6 +85,15 @@ def test_a_killed_record_cut_short_is_never_read_as_zeros(sources, tmp_path):
             storage.read_record(_cut(sources["killed"], tmp_path / f"k{fraction}.h5", fraction))
 
 
+def test_a_file_grown_since_the_read_began_is_not_cut_short(sources):
+    # a live writer extends the file between the reader's first look at its length and its chunk index
+    with storage._swmr_reader(sources["complete"]) as f:
+        d = f["timeseries"]["time"]
+        size = sources["complete"].stat().st_size
+        storage._check_chunks(d, sources["complete"], size // 2)  # the length measured again: whole
+        storage._check_chunks(d, sources["complete"], size)
+
+
 def _one_line_exit(capsys, argv, code):
     t0 = time.perf_counter()
     assert cli.main(argv) == code

@@ -620,7 +620,11 @@ def _check_chunks(d: h5py.Dataset, path: Path, size: int) -> None:
 
     A killed writer's record cut short can keep its chunk index whole (it was
     written before SWMR's flushes moved the end of the file) while the data
-    it points to is gone.
+    it points to is gone.  ``size`` (bytes) is the file's length when the
+    read began; a live SWMR writer may have grown the file and flushed a
+    chunk index that reaches past it since, so a chunk past ``size`` is
+    checked against the file's length measured again, after the index was
+    read: only a file that is still shorter is cut short.
     """
     if d.chunks is None:
         return
@@ -635,7 +639,7 @@ def _check_chunks(d: h5py.Dataset, path: Path, size: int) -> None:
     except AttributeError:  # HDF5 < 1.12.3: one call per chunk
         for i in range(d.id.get_num_chunks()):
             see(d.id.get_chunk_info(i))
-    if end > size:
+    if end > size and end > path.stat().st_size:
         raise DamagedFileError(path, f"is cut short: its dataset {d.name} reaches byte {end}, the file ends at {size}")
 
 

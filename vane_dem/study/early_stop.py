@@ -2,7 +2,7 @@
 
 A study judges each modulated run against its replica's hold at the same
 sigma0 over the run's own window (:func:`vane_dem.study.aggregate.classify`:
-arrested, drifting with its excess drift known to ``target_ci``, flowing, or
+arrested, drifting with its excess drift known to ``run_target_ci``, flowing, or
 undecided).  :class:`DecidedRule` is that same judgement, asked while the run
 runs: every ``decide_every`` whole periods of its modulation, on the record
 so far, so that a run stops at the first check at which it is decided rather
@@ -54,7 +54,7 @@ class DecidedRule:
     run : RunSpec
         The modulated run, at the length it is planned to (its segment's end).
     spec : StudySpec
-        Its replica's resolved spec (``target_ci``, ``decide_every``).
+        Its replica's resolved spec (``run_target``, ``decide_every``).
     hold : str
         Path of the replica's hold record at the run's sigma0.
     waveform : str

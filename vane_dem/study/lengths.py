@@ -6,7 +6,7 @@ Every modulated run first modulates one segment
 each wave its state is read against its replica's hold over the same window
 (:func:`vane_dem.study.aggregate.classify`): ``arrested``, ``drifting``
 (a steady linear creep whose excess over the hold is known to
-``target_ci``), ``flowing``, or ``undecided``.  An undecided run whose next
+``run_target_ci``), ``flowing``, or ``undecided``.  An undecided run whose next
 segment keeps it within ``max_periods`` periods is lengthened by one segment
 (:func:`vane_dem.study.plan.lengthen`); the runner extends its record from
 the kept final checkpoint, so the earlier segments are never run again.

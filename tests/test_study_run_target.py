@@ -1,0 +1,125 @@
+"""The half-width that decides a run (``[study] run_target_ci``) apart from the point's (``target_ci``).
+
+Known answers: without ``run_target_ci`` a run is decided at ``target_ci``
+(as before the field existed); with it, a run whose excess drift is known
+to +-40 % is undecided at a run target of 30 % and drifting at 50 %, and the
+stop rule, which is the study's own judgement, follows it; a point's
+``decided`` still asks its replicas' geometric mean for ``target_ci``.  Bad
+values are refused, naming the field.  ``analysis/decide_replay.py``, asked
+for a synthetic study's own rule, stops every run at its record's end in
+the study's state, and every looser setting no later.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from vane_dem import scene, storage, study
+from vane_dem.errors import InputError
+from vane_dem.study import aggregate, analyse, cost
+from vane_dem.study import plan as plan_mod
+from synthetic_runner import DEMO_PLAIN
+
+DT = 2.5e-4  # s, a sample
+DRIFT = 2e-4  # 1/s, the run's drift
+
+
+def _spec(**over):
+    return study.load_study("demo", {**DEMO_PLAIN, **{f"study.{k}": v for k, v in over.items()}})[1]
+
+
+def _point(spec, rel_half: float):
+    """A steady drifting run against a hold at rest, its drift's interval then set to +-``rel_half``."""
+    sc, _ = study.load_study("demo", DEMO_PLAIN)
+    f = 100.0
+    mod = scene.with_overrides(sc, {"protocol.sigma0": 5.0, "protocol.t_w": 0.1, "protocol.modulation_time": 0.2,
+                                    "protocol.ramp_rate": math.inf, "atwood.frequency": f, "atwood.amplitude": 1e-4})
+    run = plan_mod.RunSpec("mod", plan_mod.MODULATED, 5.0, 0.5, f, mod)
+    t = DT * np.arange(1, int(round(0.3 / DT)) + 1)
+    series = {"time": t, "gamma": 1e-3 + DRIFT * t, "sigma": 5.0 + 0.5 * np.sin(2 * np.pi * f * t)}
+    rec = storage.Record(path=None, kind="dem_run", layout_version="", status="complete", meta={},
+                         timeseries=series, units={})
+    hold = storage.Record(path=None, kind="dem_run", layout_version="", status="complete", meta={},
+                          timeseries={"time": t, "gamma": np.full_like(t, 1e-3)}, units={})
+    p = analyse.measure_point(run, rec, hold, spec, "triangle")
+    b = p.drift.gamma_dot_inf
+    return replace(p, drift=replace(p.drift, ci=(b * (1 - rel_half), b * (1 + rel_half))))
+
+
+def test_without_it_a_run_is_decided_at_the_points_target():
+    spec = _spec()
+    assert spec.run_target_ci is None and spec.run_target == spec.target_ci == 0.3
+    assert aggregate.classify(spec, _point(spec, 0.25)).state == "drifting"
+    assert aggregate.classify(spec, _point(spec, 0.4)).state == "undecided"
+
+
+def test_a_run_is_decided_at_its_own_target():
+    spec = _spec(run_target_ci=0.5)
+    assert spec.run_target == 0.5 and spec.target_ci == 0.3
+    p = _point(spec, 0.4)
+    assert p.drift.gamma_dot_inf == pytest.approx(DRIFT, rel=1e-6)
+    assert aggregate.classify(spec, p).state == "drifting"
+    assert aggregate.classify(_spec(run_target_ci=0.3), p).state == "undecided"
+    state = aggregate.classify(spec, _point(spec, 0.6))
+    assert state.state == "undecided" and "(target 50 %)" in state.why
+
+
+def test_a_point_is_still_decided_at_target_ci():
+    # every replica decided (drifting), the geometric mean known to +-40 %: not within the point's 30 %
+    states = {"drifting": 8}
+    assert not cost.point_decided(states, 8, 1.0, (0.6, 1.4), _spec(run_target_ci=0.5).target_ci)
+    assert cost.point_decided(states, 8, 1.0, (0.75, 1.25), _spec(run_target_ci=0.5).target_ci)
+
+
+def test_the_letter_scene_decides_its_runs_at_50_percent_every_period():
+    _, spec = study.load_study("letter")
+    assert (spec.run_target, spec.target_ci, spec.decide_every) == (0.5, 0.3, 1)
+    assert spec.as_dict()["run_target_ci"] == 0.5
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.5, "0.5", True])
+def test_run_target_ci_is_validated(bad):
+    with pytest.raises(InputError) as err:
+        _spec(run_target_ci=bad)
+    assert err.value.field == "study.run_target_ci"
+
+
+@pytest.mark.slow  # kept out of the default run for its length: -m slow
+def test_the_replay_of_the_recorded_rule_is_the_study_itself(tmp_path):
+    """analysis/decide_replay.py: under the study's own rule every run stops at its record's end, in its state."""
+    import sys
+    from pathlib import Path
+
+    from synthetic_runner import TimedRunner
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
+    import decide_replay
+
+    over = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.04, 50.0], [0.04, 100.0]],
+            "study.delta_fraction": True, "study.replicas": 3, "study.threshold_sigma_max": 40.0, "study.t_w": 0.2,
+            "study.segment_periods": 8.0, "study.max_periods": 16.0, "study.decide_every": 2}
+    sc, spec = study.load_study("demo", over)
+    out = tmp_path / "study"
+    summary = study.run_study(sc, spec, out, runner=TimedRunner(noise=2e-6), workers=1, progress=False,
+                              figure_formats=()).as_json()
+    data = decide_replay.replay(out)
+    states = {(r["replica"], tuple(r["point"])): r for r in data["runs"]}
+    assert len(states) == 6
+    for p in summary["points"]:
+        for run in p["runs"]:
+            r = states[(f"r{run['replica']:02d}", (p["sigma0_level"], p["delta_level"], p["freq"]))]
+            rec = storage.read_record(out / "replicas" / r["replica"] / "runs" / f"{r['run']}.h5")
+            own = r["settings"][0]
+            assert own["samples"] == len(rec["time"]) and own["state"] == run["state"]
+            assert own["core_s"] == rec["wall_time"][-1]
+            # every other setting is no stricter: it stops there or before
+            assert all(s["samples"] <= own["samples"] for s in r["settings"])
+    rows = decide_replay.tally(data, summary)
+    decided = [p["core_seconds"] for p in summary["points"] if p["decided_replicas"] == p["n_replicas"]]
+    assert decided
+    assert rows[0]["median_core_s"] == pytest.approx(float(np.median(decided)), rel=1e-12)
+    assert rows[0]["state_changes"] == 0 and "| setting |" in decide_replay.table(rows, "synthetic")
