@@ -639,8 +639,8 @@ def _check_chunks(d: h5py.Dataset, path: Path, size: int) -> None:
     except AttributeError:  # HDF5 < 1.12.3: one call per chunk
         for i in range(d.id.get_num_chunks()):
             see(d.id.get_chunk_info(i))
-    if end > size and end > path.stat().st_size:
-        raise DamagedFileError(path, f"is cut short: its dataset {d.name} reaches byte {end}, the file ends at {size}")
+    if end > size and end > (now := path.stat().st_size):
+        raise DamagedFileError(path, f"is cut short: its dataset {d.name} reaches byte {end}, the file ends at {now}")
 
 
 def _text(v: Any) -> str:
