@@ -1,4 +1,5 @@
-"""Shared by the study tests: the tiny study's settings, one local run of it per session, summary comparison."""
+"""Shared by the study tests: the tiny study's settings, one local run of it per session, summary comparison,
+a steadily drifting run measured against a given hold."""
 
 from __future__ import annotations
 
@@ -7,7 +8,12 @@ import math
 import shutil
 from pathlib import Path
 
-from vane_dem import cli
+import numpy as np
+
+from vane_dem import cli, scene, storage, study
+from vane_dem.study import analyse
+from vane_dem.study import plan as plan_mod
+from synthetic_runner import DEMO_PLAIN
 
 # the tiny scene with one sigma0 and one fast modulation point: three short LAMMPS runs
 TINY = ["--set", "study.sigma0=[2.0]", "--set", "study.points=[[0.2, 400.0]]", "--set", "study.t_w=0.005",
@@ -60,3 +66,31 @@ def summary_differences(a, b, path: str = "$") -> list[str]:
 
 def read_summary(out: Path) -> dict:
     return json.loads((out / "summary.json").read_text())
+
+
+#: the strain rate of :func:`steady_point`'s run, 1/s
+STEADY_DRIFT = 2e-4
+
+
+def steady_point(spec, hold_cols, run_end: float, status: str = "complete"):
+    """A modulated run of steady drift :data:`STEADY_DRIFT` measured against a hold (``ModulatedPoint``).
+
+    The run: the demo scene at sigma0 = 5 Pa, held from t = 0 to 0.1 s,
+    then modulated at 100 Hz to ``run_end`` (s), a sample every 0.25 ms.
+    The hold: a record of columns ``hold_cols`` (``time`` s, ``gamma``) and
+    status ``status``.
+    """
+    sc, _ = study.load_study("demo", DEMO_PLAIN)
+    f = 100.0
+    mod = scene.with_overrides(sc, {"protocol.sigma0": 5.0, "protocol.t_w": 0.1, "protocol.modulation_time": run_end - 0.1,
+                                    "protocol.ramp_rate": math.inf, "atwood.frequency": f,
+                                    "atwood.amplitude": 1e-4})
+    run = plan_mod.RunSpec("mod", plan_mod.MODULATED, 5.0, 0.5, f, mod)
+    dt = 2.5e-4
+    t = dt * np.arange(1, int(round(run_end / dt)) + 1)
+    rec = storage.Record(path=None, kind="dem_run", layout_version="", status="complete", meta={},
+                         timeseries={"time": t, "gamma": 1e-3 + STEADY_DRIFT * t + 1e-9 * np.sin(2 * np.pi * f * t),
+                                     "sigma": 5.0 + 0.5 * np.sin(2 * np.pi * f * t)}, units={})
+    hold = storage.Record(path=None, kind="dem_run", layout_version="", status=status, meta={},
+                          timeseries=hold_cols, units={})
+    return analyse.measure_point(run, rec, hold, spec, "triangle")

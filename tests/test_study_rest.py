@@ -21,11 +21,12 @@ import pytest
 from vane_dem import dem, scene, storage, study
 from vane_dem.errors import InputError
 from vane_dem.measure import flow_threshold as ft
-from vane_dem.study import aggregate, analyse, lengths
+from vane_dem.study import aggregate, lengths
 from vane_dem.study import plan as plan_mod
 from vane_dem.study.early_stop import first_stop
 from vane_dem.study.rest import AT_REST, RestRule, at_rest, rest_bound
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner
+from study_helpers import steady_point
 
 DT = 1e-3  # s, a sample
 
@@ -70,28 +71,11 @@ def test_rest_and_fork_fields_are_validated(bad, field):
     assert err.value.field == field
 
 
-def _point(spec, hold_cols, run_end, status):
-    """A modulated run of steady drift judged against a hold record with ``hold_cols`` and ``status``."""
-    sc, _ = study.load_study("demo", DEMO_PLAIN)
-    f = 100.0
-    mod = scene.with_overrides(sc, {"protocol.sigma0": 5.0, "protocol.t_w": 0.1, "protocol.modulation_time": run_end - 0.1,
-                                    "protocol.ramp_rate": math.inf, "atwood.frequency": f,
-                                    "atwood.amplitude": 1e-4})
-    run = plan_mod.RunSpec("mod", plan_mod.MODULATED, 5.0, 0.5, f, mod)
-    t = DT / 4 * np.arange(1, int(round(run_end / (DT / 4))) + 1)
-    rec = storage.Record(path=None, kind="dem_run", layout_version="", status="complete", meta={},
-                         timeseries={"time": t, "gamma": 1e-3 + 2e-4 * t + 1e-9 * np.sin(2 * np.pi * f * t),
-                                     "sigma": 5.0 + 0.5 * np.sin(2 * np.pi * f * t)}, units={})
-    hold = storage.Record(path=None, kind="dem_run", layout_version="", status=status, meta={},
-                          timeseries=hold_cols, units={})
-    return analyse.measure_point(run, rec, hold, spec, "triangle")
-
-
 def test_a_run_past_a_hold_at_rest_is_judged_against_its_strain_carried_on_and_says_so():
     _, spec = study.load_study("demo", {**DEMO_PLAIN, "study.rest_strain": 2e-7, "study.rest_window": 0.2})
     hold = _hold(moves_until=0.05, t_end=0.3)
     stopped = f"complete (stopped: {AT_REST}: ... at t = 0.3 s)"
-    p = _point(spec, hold, run_end=0.6, status=stopped)
+    p = steady_point(spec, hold, run_end=0.6, status=stopped)
     bound = rest_bound(spec)
     assert bound == pytest.approx(1e-6)
     assert p.baseline_held_to == pytest.approx(0.3)
@@ -101,10 +85,10 @@ def test_a_run_past_a_hold_at_rest_is_judged_against_its_strain_carried_on_and_s
     state = aggregate.classify(spec, p)
     assert state.state == "drifting" and "hold at rest from t = 0.3 s" in state.why
     # the same hold without the at-rest status is not carried on: its rate over the window is not known
-    q = _point(spec, hold, run_end=0.6, status="complete")
+    q = steady_point(spec, hold, run_end=0.6, status="complete")
     assert q.baseline_held_to is None
     # a hold that covers the run's window is used as it is, at rest or not
-    r = _point(spec, _hold(moves_until=0.05, t_end=0.7), run_end=0.6, status=stopped)
+    r = steady_point(spec, _hold(moves_until=0.05, t_end=0.7), run_end=0.6, status=stopped)
     assert r.baseline_held_to is None and r.creep_baseline.ci[1] - r.creep_baseline.ci[0] < bound
 
 

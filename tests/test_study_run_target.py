@@ -12,40 +12,25 @@ the study's state, and every looser setting no later.
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from vane_dem import scene, storage, study
+from vane_dem import storage, study
 from vane_dem.errors import InputError
-from vane_dem.study import aggregate, analyse, cost
-from vane_dem.study import plan as plan_mod
+from vane_dem.study import aggregate, cost
 from synthetic_runner import DEMO_PLAIN
-
-DT = 2.5e-4  # s, a sample
-DRIFT = 2e-4  # 1/s, the run's drift
-
+from study_helpers import STEADY_DRIFT, steady_point
 
 def _spec(**over):
     return study.load_study("demo", {**DEMO_PLAIN, **{f"study.{k}": v for k, v in over.items()}})[1]
 
 
 def _point(spec, rel_half: float):
-    """A steady drifting run against a hold at rest, its drift's interval then set to +-``rel_half``."""
-    sc, _ = study.load_study("demo", DEMO_PLAIN)
-    f = 100.0
-    mod = scene.with_overrides(sc, {"protocol.sigma0": 5.0, "protocol.t_w": 0.1, "protocol.modulation_time": 0.2,
-                                    "protocol.ramp_rate": math.inf, "atwood.frequency": f, "atwood.amplitude": 1e-4})
-    run = plan_mod.RunSpec("mod", plan_mod.MODULATED, 5.0, 0.5, f, mod)
-    t = DT * np.arange(1, int(round(0.3 / DT)) + 1)
-    series = {"time": t, "gamma": 1e-3 + DRIFT * t, "sigma": 5.0 + 0.5 * np.sin(2 * np.pi * f * t)}
-    rec = storage.Record(path=None, kind="dem_run", layout_version="", status="complete", meta={},
-                         timeseries=series, units={})
-    hold = storage.Record(path=None, kind="dem_run", layout_version="", status="complete", meta={},
-                          timeseries={"time": t, "gamma": np.full_like(t, 1e-3)}, units={})
-    p = analyse.measure_point(run, rec, hold, spec, "triangle")
+    """A steady drifting run against a hold that does not move, its drift's interval then set to +-``rel_half``."""
+    t = np.linspace(2.5e-4, 0.3, 1200)
+    p = steady_point(spec, {"time": t, "gamma": np.full_like(t, 1e-3)}, run_end=0.3)
     b = p.drift.gamma_dot_inf
     return replace(p, drift=replace(p.drift, ci=(b * (1 - rel_half), b * (1 + rel_half))))
 
@@ -61,7 +46,7 @@ def test_a_run_is_decided_at_its_own_target():
     spec = _spec(run_target_ci=0.5)
     assert spec.run_target == 0.5 and spec.target_ci == 0.3
     p = _point(spec, 0.4)
-    assert p.drift.gamma_dot_inf == pytest.approx(DRIFT, rel=1e-6)
+    assert p.drift.gamma_dot_inf == pytest.approx(STEADY_DRIFT, rel=1e-6)
     assert aggregate.classify(spec, p).state == "drifting"
     assert aggregate.classify(_spec(run_target_ci=0.3), p).state == "undecided"
     state = aggregate.classify(spec, _point(spec, 0.6))
