@@ -97,17 +97,21 @@ def tally(data: dict, summary: dict) -> list[dict]:
     """One row per setting: states, decided points and their cost, and the points' precision."""
     others = {(p["sigma0_level"], p["delta_level"], p["freq"]):
               sum(v for k, v in p["core_seconds_parts"].items() if k != "runs") for p in summary["points"]}
+    by_point: dict[tuple, list] = {}
+    for r in data["runs"]:
+        by_point.setdefault(tuple(r["point"]), []).append(r["settings"])
+    # the replicas' own scatter, under the recorded rule: what a run's error is to be small against
+    own_scatter = float(np.median([np.std(np.log([s[0]["excess"][0] for s in runs if s[0]["state"] == "drifting"]),
+                                          ddof=1) for runs in by_point.values()]))
     rows = []
     for i, (name, target, every) in enumerate(SETTINGS):
-        by_point: dict[tuple, list] = {}
-        for r in data["runs"]:
-            by_point.setdefault(tuple(r["point"]), []).append((r["settings"][0], r["settings"][i]))
         states = {s: sum(1 for r in data["runs"] if r["settings"][i]["state"] == s)
                   for s in ("drifting", "arrested", "flowing", "undecided")}
         flips = sum(1 for r in data["runs"] if "undecided" not in (r["settings"][0]["state"], r["settings"][i]["state"])
                     and r["settings"][0]["state"] != r["settings"][i]["state"])
         decided, scatter, moved, errs = [], [], [], []
-        for key, pairs in by_point.items():
+        for key, runs in by_point.items():
+            pairs = [(s[0], s[i]) for s in runs]
             if all(b["state"] != "undecided" for _, b in pairs):
                 decided.append(others[key] + sum(b["core_s"] for _, b in pairs))
             both = [(a, b) for a, b in pairs if a["state"] == b["state"] == "drifting"]
@@ -122,10 +126,7 @@ def tally(data: dict, summary: dict) -> list[dict]:
                      "modulated_core_s": sum(r["settings"][i]["core_s"] for r in data["runs"]),
                      "scatter_ratio_median": float(np.median(scatter)), "scatter_ratio_range": [min(scatter), max(scatter)],
                      "gmean_moved_range": [min(moved), max(moved)], "run_log_se_median": float(np.median(errs)),
-                     "run_log_se_max": float(max(errs)),
-                     "replica_scatter_median": float(np.median([np.std(np.log([a["excess"][0] for a, b in ps
-                                                                               if a["state"] == "drifting"]), ddof=1)
-                                                                for ps in by_point.values()]))})
+                     "run_log_se_max": float(max(errs)), "replica_scatter_median": own_scatter})
     return rows
 
 

@@ -95,9 +95,10 @@ def test_killed_run_leaves_readable_record(tmp_path):
                 try:
                     n = len(storage.read_record(out))
                 except (OSError, KeyError, ValueError):
-                    # read while the child writes: a dataset extended before the file's end is flushed reads as
-                    # cut short (DamagedFileError, a ValueError); the next poll sees it whole.  After the kill
-                    # below, the record must read without error.
+                    # read while the child writes: a read that meets a flush half done is refused as damaged
+                    # (DamagedFileError, a ValueError; the cut-short case is mended in storage._check_chunks,
+                    # which measures the file again); the next poll sees it whole.  After the kill below,
+                    # the record must read without error.
                     n = 0
                 if n >= 5:
                     break
