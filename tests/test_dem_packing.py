@@ -146,6 +146,24 @@ def test_a_runs_time_step_is_its_own_on_the_shared_packing(tmp_path):
     assert not np.array_equal(a["torque_contact"], b["torque_contact"])
 
 
+def test_a_runs_skin_is_its_own_on_the_shared_packing(tmp_path):
+    over = {"protocol.sigma0": 10.0, "protocol.t_w": 0.005}
+    base = scene.load_scene("tiny", over)
+    d = base.grains.diameter
+    thin = scene.load_scene("tiny", {**over, "numerics.run_skin": "0.02 d"})
+    assert scene.packing_key(thin) == scene.packing_key(base)  # one packing, prepared at the scene's skin
+    assert dem.contact_variables(thin, 1e-2)["skin"] == dem.contact_variables(base, 1e-2)["skin"] == 0.2 * d
+    assert dem.contact_variables(thin, 1e-2, run=True)["skin"] == pytest.approx(0.02 * d, rel=1e-12)
+    a = storage.read_record(dem.run(base, tmp_path / "a.h5"))
+    b = storage.read_record(dem.run(thin, tmp_path / "b.h5"))
+    assert b.meta["scene"]["numerics"]["run_skin"] == pytest.approx(0.02 * d, rel=1e-12)
+    assert b.status.startswith("complete") and len(b) == len(a)
+    assert not np.array_equal(a["torque_contact"], b["torque_contact"])  # the other lists' order: round-off
+    # no contact missed or added: the load's response agrees to round-off, far inside the transient's own size
+    for col in ("gamma", "omega"):
+        assert np.max(np.abs(b[col] - a[col])) <= 1e-6 * np.ptp(a[col]), col
+
+
 def test_records_of_another_packing_are_neither_resumed_nor_reused(tmp_path, monkeypatch):
     from vane_dem.errors import InputError
     from vane_dem.scene import derived

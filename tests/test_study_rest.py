@@ -23,6 +23,7 @@ from vane_dem.errors import InputError
 from vane_dem.measure import flow_threshold as ft
 from vane_dem.study import aggregate, lengths
 from vane_dem.study import plan as plan_mod
+from vane_dem.study import spec as spec_mod
 from vane_dem.study.early_stop import first_stop
 from vane_dem.study.rest import AT_REST, RestRule, at_rest, rest_bound
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner
@@ -64,11 +65,44 @@ def test_a_hold_ended_at_rest_arrested_and_other_stops_did_not():
                                         ({"study.rest_window": 0.2}, "study.rest_strain"),
                                         ({"study.rest_strain": -1e-7, "study.rest_window": 0.2}, "study.rest_strain"),
                                         ({"study.rest_strain": 1e-7, "study.rest_window": 1e-5}, "study.rest_window"),
-                                        ({"study.fork": "yes"}, "study.fork")])
+                                        ({"study.fork": "yes"}, "study.fork"),
+                                        ({"study.rest_strain": 2e-7, "study.rest_window": 0.2,
+                                          "study.probe_rest_strain": 1e-7}, "study.probe_rest_window"),
+                                        ({"study.rest_strain": 2e-7, "study.rest_window": 0.2,
+                                          "study.probe_rest_window": 0.1}, "study.probe_rest_strain"),
+                                        ({"study.probe_rest_strain": 1e-7, "study.probe_rest_window": 0.1},
+                                         "study.probe_rest_strain"),  # no rest rule for the holds
+                                        ({"study.rest_strain": 2e-7, "study.rest_window": 0.2,
+                                          "study.probe_rest_strain": 1e-7, "study.probe_rest_window": 1e-5},
+                                         "study.probe_rest_window"),
+                                        ({"study.rest_strain": 2e-7, "study.rest_window": 0.2,
+                                          "study.probe_rest_strain": 0.0, "study.probe_rest_window": 0.1},
+                                         "study.probe_rest_strain")])
 def test_rest_and_fork_fields_are_validated(bad, field):
     with pytest.raises(InputError) as err:
         study.load_study("demo", bad)
     assert err.value.field == field
+
+
+def test_a_probe_rests_by_its_own_rule_and_a_hold_by_the_holds():
+    both = {"study.rest_strain": 2e-7, "study.rest_window": 0.2}
+    sc, spec = study.load_study("demo", {**DEMO_PLAIN, **both, "study.probe_rest_strain": 1e-7,
+                                         "study.probe_rest_window": 0.1})
+    _, holds_only = study.load_study("demo", {**DEMO_PLAIN, **both})
+    probe = plan_mod.probe_run(sc, spec, 3.0)
+    hold = next(r for r in plan_mod.plan_runs(sc, spec_mod.resolve(spec, 10.0)) if r.role == plan_mod.CREEP)
+    start = sc.ramp_time + spec.t_w  # both are loaded at once (ramp_rate inf) and held t_w first
+    assert RestRule.of(probe, spec) == RestRule(start + 0.1, 0.1, 1e-7)
+    assert RestRule.of(hold, spec) == RestRule.of(hold, holds_only) == RestRule(hold.scene.ramp_time + spec.t_w + 0.2,
+                                                                                  0.2, 2e-7)
+    assert RestRule.of(probe, holds_only) == RestRule(start + 0.2, 0.2, 2e-7)  # unset: the holds' rule
+    # the floor a hold at rest stands for is the holds' bound alone
+    assert rest_bound(spec) == rest_bound(holds_only) == pytest.approx(1e-6)
+    # a probe that came to rest over 0.1 s ends there; under the holds' rule it would run a window more
+    cols = _hold(moves_until=0.02, t_end=1.0)
+    n_probe, _ = first_stop(RestRule.of(probe, spec), cols)
+    n_hold, _ = first_stop(RestRule.of(probe, holds_only), cols)
+    assert cols["time"][n_probe - 1] < cols["time"][n_hold - 1] - 0.09
 
 
 def test_a_run_past_a_hold_at_rest_is_judged_against_its_strain_carried_on_and_says_so():

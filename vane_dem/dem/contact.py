@@ -34,9 +34,10 @@ def contact_variables(sc: Scene, box_height: float, *, run: bool = False) -> dic
     box_height : float
         Height of the cylinder region of the wall, m (the box height).
     run : bool
-        The contact law and time step of a run (``[run_contact]`` and
-        ``numerics.run_dt_fraction`` where set) rather than the
-        preparation's (``[grains]``, ``numerics.dt_fraction``).
+        The contact law, time step and skin of a run (``[run_contact]``,
+        ``numerics.run_dt_fraction`` and ``numerics.run_skin`` where set)
+        rather than the preparation's (``[grains]``,
+        ``numerics.dt_fraction``, ``numerics.skin``).
 
     Returns
     -------
@@ -73,7 +74,7 @@ def contact_variables(sc: Scene, box_height: float, *, run: bool = False) -> dic
         "Hbox": float(box_height),
         "g": float(sc.gravity.g),
         "dt": float(timestep(sc, run=run)),
-        "skin": float(sc.numerics.skin),
+        "skin": float(sc.numerics.run_skin if run and sc.numerics.run_skin is not None else sc.numerics.skin),
         "neigh_one": int(sc.numerics.neigh_one),
         # a neighbour page must hold at least ten grains' worth of the most neighbours
         "neigh_page": max(100_000, 10 * int(sc.numerics.neigh_one)),

@@ -253,7 +253,8 @@ def _validate_values(s: dict[str, dict[str, Any]]) -> None:
     for name in ("cell.R", "cell.H", "vane.R0", "vane.H0", "vane.depth", "vane.thickness", "vane.density",
                  "grains.density", "grains.youngs_modulus", "gravity.g", "atwood.pulley_radius", "atwood.area",
                  "atwood.immersion", "atwood.water_density", "protocol.sigma0", "sampling.interval",
-                 "numerics.dt_fraction", "numerics.run_dt_fraction", "numerics.skin", "numerics.settle_ke",
+                 "numerics.dt_fraction", "numerics.run_dt_fraction", "numerics.skin", "numerics.run_skin",
+                 "numerics.settle_ke",
                  "numerics.settle_max_time",
                  "grains.fill_height", "atwood.mass", "grains.phi_nominal"):
         sec, f = name.split(".")
@@ -420,10 +421,11 @@ def _validate_cost_bounds(sc: Scene) -> None:
     # is wider than the cell's radius, so in these cells of a few grain diameters the lists hold most pairs,
     # costing N^2 a build (measured: skin 100 d made the tiny scene's settling 100x slower per step, 0.65 s against
     # 0.0065 s per 272 steps, with no output for minutes)
-    if n.skin > 0.5 * c.R:
-        raise InputError("numerics.skin", n.skin, f"must be <= half the cell radius, {0.5 * c.R:.6g} m "
-                                                  f"({0.5 * c.R / g.diameter:.3g} d): beyond it the neighbour lists "
-                                                  f"hold nearly every pair of grains")
+    for name, skin in (("numerics.skin", n.skin), ("numerics.run_skin", n.run_skin)):
+        if skin is not None and skin > 0.5 * c.R:
+            raise InputError(name, skin, f"must be <= half the cell radius, {0.5 * c.R:.6g} m "
+                                         f"({0.5 * c.R / g.diameter:.3g} d): beyond it the neighbour lists "
+                                         f"hold nearly every pair of grains")
     if sc.n_grains_inserted > 0:
         vane_volume = vane_mass_inertia(sc)[0] / sc.vane.density
         free = math.pi * c.R**2 * c.H - vane_volume

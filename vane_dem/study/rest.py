@@ -29,7 +29,12 @@ before this rule existed; ``analysis/hold_rest/``): with ``rest_window`` =
 0.2 s and ``rest_strain`` = 2e-7, 32 of them come to rest, and none moved
 faster than 2.4e-7 1/s after its rest point over any later stretch of 0.2 s
 or more, within the bound of 1e-6 1/s (with a 0.1 s window and 1e-7 the
-bound, 1e-6, is exceeded: 1.8e-6).
+bound, 1e-6, is exceeded: 1.8e-6).  A probe carries nothing on beyond its
+end -- it is asked only whether it flows -- so ``probe_rest_strain`` and
+``probe_rest_window`` may give it a shorter window of its own
+(:meth:`StudySpec.rest_rule`): the ``letter`` scene's 1e-7 over 0.1 s, after
+which no record moved faster than 1.8e-6 1/s, a strain of a few 1e-6 over
+the rest of its hold, six orders below a flow.
 
 Pure and picklable (the rule travels with the run to a worker).  SI units.
 """
@@ -43,7 +48,7 @@ from typing import Mapping
 import numpy as np
 
 from ..measure.flow_threshold import AT_REST, at_rest
-from .plan import RunSpec
+from .plan import PROBE, RunSpec
 from .spec import StudySpec
 
 __all__ = ["AT_REST", "RestRule", "at_rest", "rest_bound"]
@@ -79,8 +84,9 @@ class RestRule:
 
     @classmethod
     def of(cls, run: RunSpec, spec: StudySpec) -> RestRule:
-        """The rule of a hold (or a probe, loaded and held as the holds are) under ``spec``."""
-        return cls(run.scene.ramp_time + spec.t_w + spec.rest_window, spec.rest_window, spec.rest_strain)
+        """The rule of a hold, or of a probe (loaded and held as the holds are, with its own pair where set)."""
+        strain, window = spec.rest_rule(run.role == PROBE)
+        return cls(run.scene.ramp_time + spec.t_w + window, window, strain)
 
     def check_index(self, t: float) -> int:
         """Checks due by time ``t`` (s): quarter windows since :attr:`t_from` (0 before it)."""

@@ -36,6 +36,8 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
     sigma_D_flow_strain = 2.0    # a probe past this strain has flowed (its run stops there)
     rest_strain = 2e-7           # a hold (or probe) ends once its strain stays within 2e-7 ...
     rest_window = 0.2            # ... over 0.2 s (s), after the modulation starts: its packing is at rest
+    probe_rest_strain = 1e-7     # a probe's own rest rule (default: rest_strain, rest_window): its fate is
+    probe_rest_window = 0.1      # all it is asked for, so a shorter window at the same rate bound will do
     fork = true                  # modulated runs start from their hold's state at the modulation's start
 
 With ``sigma_D_probes`` > 0 each replica's flow threshold (the model's
@@ -82,7 +84,9 @@ rest: its strain stayed within ``rest_strain`` over the last
 earliest (:mod:`vane_dem.study.rest`).  A hold at rest is not lengthened;
 a run longer than it is judged against its strain carried on, with the
 floor's interval widened to ``rest_strain / rest_window`` (1/s), and its
-point says so.
+point says so.  A probe is asked only whether it flows, not for a floor:
+``probe_rest_strain`` and ``probe_rest_window`` give it its own, shorter
+window where set (``analysis/hold_rest/``).
 
 With ``fork`` (and a runner that can, as the LAMMPS one does) each hold
 keeps its state at the modulation's start, and the level's modulated runs
@@ -106,7 +110,7 @@ STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate
               "sigma0_fraction",
               "delta_fraction", "target_ci", "run_target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
               "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain", "decide_every",
-              "rest_strain", "rest_window", "fork")
+              "rest_strain", "rest_window", "probe_rest_strain", "probe_rest_window", "fork")
 MAX_REPLICAS = 256
 #: what the fluidity fit compares: every sample, or the mean strain per modulation period (and per log bin of a hold)
 SAMPLES, PERIOD_MEAN = "samples", "period_mean"
@@ -204,6 +208,9 @@ class StudySpec:
         whole length).
     rest_window : float
         That window, s (used only with :attr:`rest_strain` > 0).
+    probe_rest_strain, probe_rest_window : float or None
+        The rule of the flow-threshold probes, a strain and a window (s),
+        where it differs from the holds' (None, the default: the holds').
     fork : bool
         Modulated runs start from their hold's state at the modulation's
         start (:mod:`vane_dem.dem.fork`; default false: each from t = 0).
@@ -238,12 +245,20 @@ class StudySpec:
     decide_every: int = 0
     rest_strain: float = 0.0
     rest_window: float = 0.0
+    probe_rest_strain: float | None = None
+    probe_rest_window: float | None = None
     fork: bool = False
 
     @property
     def rests(self) -> bool:
         """Holds and probes end once at rest (:attr:`rest_strain` > 0, :mod:`vane_dem.study.rest`)."""
         return self.rest_strain > 0
+
+    def rest_rule(self, probe: bool) -> tuple[float, float]:
+        """The at-rest strain and window (s) of a probe (``probe``) or a hold."""
+        if probe and self.probe_rest_strain is not None:
+            return self.probe_rest_strain, self.probe_rest_window
+        return self.rest_strain, self.rest_window
 
     @property
     def segmented(self) -> bool:
@@ -399,8 +414,8 @@ def _flag(raw: Mapping[str, Any], key: str) -> bool:
     return v
 
 
-def _rest_options(raw: Mapping[str, Any]) -> dict[str, float]:
-    """``rest_strain`` and ``rest_window``: both or neither (a window without a strain, or the reverse, is refused)."""
+def _rest_options(raw: Mapping[str, Any]) -> dict[str, float | None]:
+    """``rest_strain`` and ``rest_window``, then the probes' pair: each pair both or neither."""
     strain = require_positive("study.rest_strain", raw.get("rest_strain", 0.0), allow_zero=True)
     window = require_positive("study.rest_window", raw.get("rest_window", 0.0), allow_zero=True)
     if strain > 0 and not window > 0:
@@ -409,7 +424,20 @@ def _rest_options(raw: Mapping[str, Any]) -> dict[str, float]:
     if window > 0 and not strain > 0:
         raise InputError("study.rest_strain", raw.get("rest_strain"), "must be > 0 with rest_window (e.g. 2e-7); "
                                                                       "leave both out to run holds their whole length")
-    return {"rest_strain": strain, "rest_window": window}
+    opts: dict[str, float | None] = {"rest_strain": strain, "rest_window": window,
+                                     "probe_rest_strain": None, "probe_rest_window": None}
+    given = [k for k in ("probe_rest_strain", "probe_rest_window") if raw.get(k) is not None]
+    if given and len(given) < 2:
+        other = ({"probe_rest_strain", "probe_rest_window"} - set(given)).pop()
+        raise InputError(f"study.{other}", None, f"must be given with study.{given[0]} (a probe's strain and "
+                                                 f"window go together)")
+    if given:
+        if not strain > 0:
+            raise InputError("study.probe_rest_strain", raw["probe_rest_strain"],
+                             "needs rest_strain > 0 (holds and probes end at rest only under that rule)")
+        opts["probe_rest_strain"] = require_positive("study.probe_rest_strain", raw["probe_rest_strain"])
+        opts["probe_rest_window"] = require_positive("study.probe_rest_window", raw["probe_rest_window"])
+    return opts
 
 
 def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
@@ -463,9 +491,10 @@ def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:
                                                                    f"0 switches lengthening off")
     if sigma0 and smax <= max(sigma0):
         raise InputError("study.threshold_sigma_max", smax, f"must exceed the largest sigma0 = {max(sigma0):g} Pa")
-    if 0 < opts["rest_window"] < 4 * sc.sampling.interval:
-        raise InputError("study.rest_window", opts["rest_window"], f"must hold at least 4 samples "
-                                                                   f"(>= {4 * sc.sampling.interval:g} s)")
+    for key in ("rest_window", "probe_rest_window"):
+        if 0 < (opts[key] or 0.0) < 4 * sc.sampling.interval:
+            raise InputError(f"study.{key}", opts[key], f"must hold at least 4 samples "
+                                                        f"(>= {4 * sc.sampling.interval:g} s)")
     opts["fit_samples"] = require_int("study.fit_samples", raw.get("fit_samples", 0), lo=0)
     if 0 < opts["fit_samples"] < 16:
         raise InputError("study.fit_samples", opts["fit_samples"], "must be 0 (every sample) or >= 16")
