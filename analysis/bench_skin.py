@@ -59,6 +59,7 @@ from pathlib import Path
 
 import numpy as np
 
+import outputs
 from baseline import BareRun
 from vane_dem import dem, scene, storage
 from vane_dem.study import plan, spec as spec_mod
@@ -195,10 +196,7 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=ROOT / "bench_skin")
     a = p.parse_args()
     res = bench(a.skins, a.repeats, a.bare_repeats, a.bare_steps)
-    a.out.mkdir(parents=True, exist_ok=True)
-    storage.write_json(a.out / "results.json", res)
-    (a.out / "table.md").write_text(table(res))
-    print(table(res))
+    outputs.write(a.out, res, table(res))
 
 
 if __name__ == "__main__":

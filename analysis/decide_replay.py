@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+import outputs
 from vane_dem import scene, storage
 from vane_dem.study import aggregate, analyse, spec as spec_mod
 from vane_dem.study.early_stop import DecidedRule, first_stop
@@ -160,11 +161,8 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     data = replay(args.study_dir)
     rows = tally(data, json.loads((args.study_dir / "summary.json").read_text()))
-    args.out.mkdir(parents=True, exist_ok=True)
-    storage.write_json(args.out / "results.json", {"study": args.study_dir.name,
-                                                   "settings": [list(s) for s in SETTINGS], "rows": rows})
-    storage.write_text(args.out / "table.md", table(rows, args.study_dir.name))
-    print(table(rows, args.study_dir.name))
+    outputs.write(args.out, {"study": args.study_dir.name, "settings": [list(s) for s in SETTINGS], "rows": rows},
+                  table(rows, args.study_dir.name))
 
 
 if __name__ == "__main__":

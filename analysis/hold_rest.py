@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+import outputs
 from vane_dem import scene, storage
 from vane_dem.study.early_stop import first_stop
 from vane_dem.study.rest import RestRule
@@ -102,11 +103,8 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     recs = unmodulated(args.study_dir)
     rows = sweep(recs, args.t_w)
-    args.out.mkdir(parents=True, exist_ok=True)
-    storage.write_json(args.out / "results.json", {"study": args.study_dir.name, "t_w": args.t_w,
-                                                   "records": [k for k, _ in recs], "rows": rows})
-    storage.write_text(args.out / "table.md", table(rows, args.study_dir.name))
-    print(table(rows, args.study_dir.name))
+    outputs.write(args.out, {"study": args.study_dir.name, "t_w": args.t_w, "records": [k for k, _ in recs],
+                             "rows": rows}, table(rows, args.study_dir.name))
 
 
 if __name__ == "__main__":

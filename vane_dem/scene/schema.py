@@ -121,9 +121,9 @@ class Numerics:
                                            "packing's key ignores it, so runs at two steps share one packing")
     skin: float = _f("length", "0.2 d", unit="m", doc="neighbour skin")
     run_skin: float | None = _f("optlength", None, unit="m",
-                                doc="the runs' neighbour skin (None: skin); the packing's key ignores it: below "
-                                    "the skin, fewer pairs out of contact are looped over, and runs that creep "
-                                    "rebuild their lists rarely (analysis/bench_skin/)")
+                                doc="the runs' neighbour skin (None: skin); the packing's key ignores it. A "
+                                    "thinner skin loops over fewer pairs out of contact, and a creeping run "
+                                    "rarely rebuilds its lists (analysis/bench_skin/)")
     max_omega: float = _f("float", 0.0, unit="rad/s", doc="vane runaway limit (0: derived from the sampling)")
     settle_ke: float = _f("float", 1.0e-6, doc="settled when the translational KE per grain < settle_ke * m_grain g d")
     settle_max_time: float = _f("float", 1.0, unit="s", doc="give up settling after this simulated time")

@@ -1,0 +1,136 @@
+"""How far a change of numerics moved a replicated study's drifts, run by run on the same packings.
+
+Usage::
+
+    python analysis/paired_change.py OLD_DIR NEW_DIR [--out analysis/paired_change]
+
+Two studies of the same scene and seeds (the same packings, replica by
+replica) whose runs differ only in their numerics -- here the runs' skin
+(``numerics.run_skin``) and the probes' rest rule.  Round-off grows in a
+packing, so no run is the same run; what may not move is the statistics.
+Each modulated run of OLD is paired with the run of the same replica at
+the same point in NEW (points named by their levels, so a replica's
+sigma0 in Pa may differ by its sigma_Y's own change).  Reported:
+
+* how many runs changed state (drifting, arrested, flowing, undecided);
+* over the runs drifting in both, the paired change d = log(excess_new /
+  excess_old), its median with the order-statistic 95 % interval (the
+  sign test's), and its scatter;
+* the replicas' own scatter of log excess at a point (the median over the
+  points of the standard deviation over replicas, OLD's), what a change
+  must be read against: the verdict's intervals come from it;
+* per point, the ratio of NEW's to OLD's geometric-mean drift over its
+  drifting replicas.
+
+Writes ``results.json`` and ``table.md`` to ``--out``.  Drifts in 1/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+import outputs
+
+
+def paired_runs(old: dict, new: dict) -> list[dict]:
+    """Every (point, replica) of OLD with its state and excess drift in both studies."""
+    by_name = {p["name"]: p for p in new["points"]}
+    out = []
+    for p in old["points"]:
+        q = by_name.get(p["name"])
+        if q is None:
+            continue
+        runs = {r["replica"]: r for r in q["runs"]}
+        for r in p["runs"]:
+            s = runs.get(r["replica"])
+            if s is None:
+                continue
+            out.append({"point": p["name"], "replica": r["replica"], "old_state": r["state"], "new_state": s["state"],
+                        "old_excess": (r.get("excess") or [None])[0], "new_excess": (s.get("excess") or [None])[0]})
+    return out
+
+
+def median_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """The order-statistic interval of a median: ranks k and n + 1 - k, k from the binomial (the sign test's)."""
+    xs = np.sort(np.asarray(x, dtype=float))
+    n = len(xs)
+    k = max(int(stats.binom.ppf((1 - level) / 2, n, 0.5)), 1)  # 1-based rank
+    return float(xs[k - 1]), float(xs[n - k])
+
+
+def numerics(summary: dict) -> dict:
+    """The contact law and the runs' skin (as written in the scene file) a study ran under, from its provenance."""
+    raw = tomllib.loads(summary["provenance"]["scene"]["text"])
+    n = raw.get("numerics", {})
+    return {"tangential": raw.get("grains", {}).get("tangential"), "run_skin": n.get("run_skin", n.get("skin")),
+            "probe_rest": [raw["study"].get("probe_rest_strain"), raw["study"].get("probe_rest_window")]}
+
+
+def compare(old_dir: Path, new_dir: Path) -> dict:
+    old = json.loads((old_dir / "summary.json").read_text())
+    new = json.loads((new_dir / "summary.json").read_text())
+    runs = paired_runs(old, new)
+    both = [r for r in runs if r["old_state"] == r["new_state"] == "drifting"
+            and (r["old_excess"] or 0) > 0 and (r["new_excess"] or 0) > 0]
+    d = np.array([math.log(r["new_excess"] / r["old_excess"]) for r in both])
+    scatter = []
+    points = {}
+    for p in old["points"]:
+        ex = [r["excess"][0] for r in p["runs"] if r["state"] == "drifting" and r.get("excess") and r["excess"][0] > 0]
+        if len(ex) >= 3:
+            scatter.append(float(np.std(np.log(ex), ddof=1)))
+        pr = [r for r in both if r["point"] == p["name"]]
+        if pr:
+            points[p["name"]] = {"paired_runs": len(pr), "gmean_ratio": float(np.exp(np.mean(
+                [math.log(r["new_excess"] / r["old_excess"]) for r in pr])))}
+    changed = [r for r in runs if r["old_state"] != r["new_state"]]
+    return {"old": str(old_dir), "new": str(new_dir), "old_numerics": numerics(old), "new_numerics": numerics(new),
+            "paired_runs": len(runs), "state_changes": len(changed),
+            "state_change_list": [{k: r[k] for k in ("point", "replica", "old_state", "new_state")} for r in changed],
+            "drifting_in_both": len(both), "log_change_median": float(np.median(d)),
+            "log_change_median_ci": median_ci(d), "log_change_sd": float(np.std(d, ddof=1)),
+            "replica_scatter_log": float(np.median(scatter)), "points": points,
+            "units": {"excess": "1/s", "log_change": "natural log of a ratio"}}
+
+
+def table(res: dict) -> str:
+    lo, hi = res["log_change_median_ci"]
+    o, n = res["old_numerics"], res["new_numerics"]
+    lines = [f"# Paired change of the drifts, `{res['old']}` to `{res['new']}`", "",
+             f"- law: {o['tangential']} (old), {n['tangential']} (new); runs' skin {o['run_skin']} -> {n['run_skin']}; "
+             f"probes' rest rule (strain, window s) {o['probe_rest']} -> {n['probe_rest']}",
+             f"- paired runs (replica x point): {res['paired_runs']}; state changed: {res['state_changes']}",
+             f"- drifting in both: {res['drifting_in_both']}; median log(new / old excess drift) = "
+             f"{res['log_change_median']:+.3f} [{lo:+.3f}, {hi:+.3f}] (x{math.exp(res['log_change_median']):.3f} "
+             f"[{math.exp(lo):.3f}, {math.exp(hi):.3f}]); its scatter {res['log_change_sd']:.3f}",
+             f"- the replicas' own scatter of log excess drift at a point (median over points): "
+             f"{res['replica_scatter_log']:.3f}", "",
+             "| point | paired drifting runs | gmean drift new / old |", "|---|---:|---:|"]
+    for name, p in res["points"].items():
+        lines.append(f"| {name} | {p['paired_runs']} | {p['gmean_ratio']:.3f} |")
+    if res["state_change_list"]:
+        lines += ["", "State changes:", ""]
+        lines += [f"- {c['point']} replica {c['replica']}: {c['old_state']} -> {c['new_state']}"
+                  for c in res["state_change_list"]]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("old", type=Path)
+    p.add_argument("new", type=Path)
+    p.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "paired_change")
+    a = p.parse_args()
+    res = compare(a.old, a.new)
+    outputs.write(a.out, res, table(res))
+
+
+if __name__ == "__main__":
+    main()
