@@ -42,10 +42,12 @@ import json
 import math
 import statistics
 import sys
+import tomllib
 from pathlib import Path
 from typing import Any
 
 from vane_dem import storage
+from vane_dem.scene import loading
 from vane_dem.study import cost
 
 HERE = Path(__file__).resolve().parent / "cost_table"
@@ -99,7 +101,7 @@ def study_row(label: str, study_dir: Path) -> dict[str, Any]:
     runs, packs = tm.get("runs_core_s"), tm.get("packings_core_s")
     workers, runs_wall, analysis_wall = tm.get("workers"), tm.get("runs_wall_s"), tm.get("analysis_wall_s")
     row: dict[str, Any] = {
-        "label": label, "scene": s.get("scene"), "tangential": _law(study_dir), "replicas": n_rep, "points": len(pts),
+        "label": label, "scene": s.get("scene"), "tangential": _law(study_dir, s), "replicas": n_rep, "points": len(pts),
         "points_decided": len(decided), "points_decided_on_all_replicas": len(on_all),
         "decided_point_core_s_median": statistics.median(decided) if decided else None,
         "decided_point_core_s_worst": max(decided) if decided else None,
@@ -125,12 +127,27 @@ def study_row(label: str, study_dir: Path) -> dict[str, Any]:
     return row
 
 
-def _law(study_dir: Path) -> str | None:
-    """The runs' tangential law, from a record's stored scene (``run_contact`` where set, else ``grains``)."""
+def _law(study_dir: Path, summary: dict) -> str | None:
+    """The runs' tangential law (``run_contact`` where set, else ``grains``).
+
+    From a record's stored scene; where the records were not kept (a study
+    folder of only its products), from the scene text and ``--set``
+    overrides in the summary's provenance, built as the study built it (a
+    Python caller's overrides are not in the provenance: for such a study
+    only its records say the law).
+    """
     for path in sorted(study_dir.glob("replicas/r*/runs/mod_*.h5"))[:1]:
         sc = storage.read_record(path).meta.get("scene") or {}
         return (sc.get("run_contact") or {}).get("tangential") or (sc.get("grains") or {}).get("tangential")
-    return None
+    prov = summary.get("provenance") or {}
+    text = (prov.get("scene") or {}).get("text")
+    if not text:
+        return None
+    raw = tomllib.loads(text)
+    for key, value in (prov.get("overrides") or {}).items():
+        loading.apply_override(raw, key, value)
+    sc = loading.build_scene(raw)
+    return sc.run_contact.tangential or sc.grains.tangential
 
 
 def _fmt(x: float | None, unit: str = "") -> str:

@@ -15,7 +15,8 @@ sigma0 in Pa may differ by its sigma_Y's own change).  Reported:
 * how many runs changed state (drifting, arrested, flowing, undecided);
 * over the runs drifting in both, the paired change d = log(excess_new /
   excess_old), its median with the order-statistic 95 % interval (the
-  sign test's), and its scatter;
+  sign test's), its scatter, how many runs moved by less than 0.1 % and
+  how far the others did (90th percentile and largest |d|);
 * the replicas' own scatter of log excess at a point (the median over the
   points of the standard deviation over replicas, OLD's), what a change
   must be read against: the verdict's intervals come from it;
@@ -96,6 +97,9 @@ def compare(old_dir: Path, new_dir: Path) -> dict:
             "state_change_list": [{k: r[k] for k in ("point", "replica", "old_state", "new_state")} for r in changed],
             "drifting_in_both": len(both), "log_change_median": float(np.median(d)),
             "log_change_median_ci": median_ci(d), "log_change_sd": float(np.std(d, ddof=1)),
+            # round-off grows at its own pace in each packing: how many runs barely moved, and how far the rest did
+            "abs_log_change_p90": float(np.quantile(np.abs(d), 0.9)), "abs_log_change_max": float(np.abs(d).max()),
+            "within_0.1_percent": int(np.sum(np.abs(d) < 1e-3)),
             "replica_scatter_log": float(np.median(scatter)), "points": points,
             "units": {"excess": "1/s", "log_change": "natural log of a ratio"}}
 
@@ -108,8 +112,10 @@ def table(res: dict) -> str:
              f"probes' rest rule (strain, window s) {o['probe_rest']} -> {n['probe_rest']}",
              f"- paired runs (replica x point): {res['paired_runs']}; state changed: {res['state_changes']}",
              f"- drifting in both: {res['drifting_in_both']}; median log(new / old excess drift) = "
-             f"{res['log_change_median']:+.3f} [{lo:+.3f}, {hi:+.3f}] (x{math.exp(res['log_change_median']):.3f} "
+             f"{res['log_change_median']:+.2g} [{lo:+.2g}, {hi:+.2g}] (x{math.exp(res['log_change_median']):.3f} "
              f"[{math.exp(lo):.3f}, {math.exp(hi):.3f}]); its scatter {res['log_change_sd']:.3f}",
+             f"- |log change|: {res['within_0.1_percent']} of {res['drifting_in_both']} runs within 0.1 %; 90th "
+             f"percentile {res['abs_log_change_p90']:.3g}, largest {res['abs_log_change_max']:.3g}",
              f"- the replicas' own scatter of log excess drift at a point (median over points): "
              f"{res['replica_scatter_log']:.3f}", "",
              "| point | paired drifting runs | gmean drift new / old |", "|---|---:|---:|"]

@@ -55,7 +55,9 @@ def test_a_known_factor_and_a_state_change_are_found(tmp_path):
     assert all(p["gmean_ratio"] == pytest.approx(1.5) for p in res["points"].values())
     assert res["old_numerics"]["run_skin"] == "0.2 d" and res["new_numerics"]["run_skin"] == "0.05 d"
     assert 0.3 < res["replica_scatter_log"] < 1.2  # drawn with 0.6
-    assert "x1.500" in paired_change.table(res)
+    assert res["within_0.1_percent"] == 0
+    assert res["abs_log_change_p90"] == pytest.approx(math.log(1.5)) == pytest.approx(res["abs_log_change_max"])
+    assert "x1.500" in paired_change.table(res) and "0 of 15 runs within 0.1 %" in paired_change.table(res)
 
 
 def test_the_medians_interval_is_the_sign_tests():

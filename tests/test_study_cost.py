@@ -8,6 +8,7 @@ here from those numbers and the records' lengths alone.
 """
 
 import math
+import shutil
 import statistics
 import sys
 from pathlib import Path
@@ -105,6 +106,15 @@ def test_the_report_opens_its_cost_section_with_the_median_and_worst_decided_poi
     assert first.startswith("Core-seconds per decided point: median ")
     assert f"median {med:.4g} core-s" in first and f"worst {worst['core_seconds']:.4g} core-s" in first
     assert f"`{worst['name']}`" in first and f"{len(decided)} of {len(s['points'])} points decided" in first
+    # then the points every replica of which is decided, whatever the drift's interval
+    every = [p for p in s["points"] if p["decided_replicas"] == p["n_replicas"]]
+    assert len(every) >= len(decided)
+    second = section.splitlines()[section.splitlines().index(first) + 1]
+    worst = max(every, key=lambda p: p["core_seconds"])
+    assert second.startswith("Core-seconds per point decided on every replica")
+    assert f"median {statistics.median(p['core_seconds'] for p in every):.4g} core-s" in second
+    assert f"worst {worst['core_seconds']:.4g} core-s (`{worst['name']}`)" in second
+    assert f"{len(every)} of {len(s['points'])} points." in second
 
 
 @pytest.mark.slow  # kept out of the default run for its length: -m slow
@@ -182,3 +192,17 @@ def test_the_cost_table_projects_from_the_measured_study(timed):
                                                                        rel=1e-12)
     md = cost_table.markdown([row])
     assert md.count("\n") == 3 and "`demo` (mindlin_rescale/force) | 3 |" in md
+
+
+def test_the_cost_table_of_a_folder_without_its_records(timed, tmp_path):
+    """A study folder of only its products (records not kept): the law from the provenance, no critical path."""
+    _, _, out, s = timed
+    shutil.copy(out / "summary.json", tmp_path / "summary.json")
+    row = cost_table.study_row("products", tmp_path)
+    assert row["tangential"] == "mindlin_rescale/force"  # the demo scene's, built again from its text
+    assert row["critical_path"]["core_s"] is None and "no costed records" in row["critical_path"]["reason"]
+    tm = s["timing"]
+    work = tm["runs_core_s"] + tm["packings_core_s"]
+    occ = min(1.0, work / (tm["workers"] * tm["runs_wall_s"]))
+    spread = 64 / 3 * (work / occ + tm["analysis_wall_s"] * tm["workers"]) / 64
+    assert row["projected_wall_s_64_cores"] == pytest.approx(spread, rel=1e-12)  # no floor to hold it up

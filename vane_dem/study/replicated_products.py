@@ -312,21 +312,32 @@ def replicated_report(summary: dict, *, figure: bool = False, elastic: bool = Fa
     return "\n".join(L) + "\n"
 
 
+def _median_worst(points: list[dict]) -> str:
+    """``median X core-s, worst Y core-s (`name`)`` over points that all have a cost."""
+    worst = max(points, key=lambda p: p["core_seconds"])
+    med = float(np.median([p["core_seconds"] for p in points]))
+    return f"median {med:.4g} core-s, worst {worst['core_seconds']:.4g} core-s (`{worst['name']}`)"
+
+
 def cost_markdown(summary: dict) -> list[str]:
     """The report's cost section: first the median and worst core-seconds per decided point, then every point."""
     pts = summary["points"]
     decided = [p for p in pts if p.get("decided") and p.get("core_seconds") is not None]
     L = ["## What each point cost", ""]
     if decided:
-        worst = max(decided, key=lambda p: p["core_seconds"])
-        med = float(np.median([p["core_seconds"] for p in decided]))
-        L.append(f"Core-seconds per decided point: median {med:.4g} core-s, worst {worst['core_seconds']:.4g} core-s "
-                 f"(`{worst['name']}`); {len(decided)} of {len(pts)} points decided (every replica drifting, "
-                 f"arrested or flowing, the drift's geometric mean within +-{summary['study']['target_ci']:.0%}).")
+        L.append(f"Core-seconds per decided point: {_median_worst(decided)}; {len(decided)} of {len(pts)} points "
+                 f"decided (every replica drifting, arrested or flowing, the drift's geometric mean within "
+                 f"+-{summary['study']['target_ci']:.0%}).")
     else:
         n = sum(bool(p.get("decided")) for p in pts)
         L.append(f"Core-seconds per decided point: none to give ({n} of {len(pts)} points decided"
                  + (", without wall times in their records" if n else "") + ").")
+    # every replica decided but the replicas' scatter wider than target_ci: more replicas, not longer runs, would
+    # decide such a point, and what its runs cost is already known
+    every = [p for p in pts if p.get("decided_replicas") == p["n_replicas"] and p.get("core_seconds") is not None]
+    if every:
+        L.append(f"Core-seconds per point decided on every replica (the drift's interval aside): "
+                 f"{_median_worst(every)}; {len(every)} of {len(pts)} points.")
     L += ["", "A point's cost is its replicas' modulated runs plus its share of their holds (a hold divided among "
           "its level's points) and of their ramps, sigma_D probes and packings (divided among all their modulated "
           "runs), each from the record's own wall time times its cores.", "",
