@@ -1,7 +1,8 @@
 """Where an analysis script's products go: ``results.json`` (every number, with units) and ``table.md``.
 
 One helper for the scripts that write both (``decide_replay.py``,
-``hold_rest.py``, ``bench_skin.py``, ``paired_change.py``), through
+``hold_rest.py``, ``bench_skin.py``, ``paired_change.py``,
+``probe_rule_check.py``), through
 :mod:`vane_dem.storage`, the package's one writer (atomic: an interrupted
 script leaves the previous files, never half a file).
 """

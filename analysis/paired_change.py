@@ -21,7 +21,10 @@ sigma0 in Pa may differ by its sigma_Y's own change).  Reported:
   points of the standard deviation over replicas, OLD's), what a change
   must be read against: the verdict's intervals come from it;
 * per point, the ratio of NEW's to OLD's geometric-mean drift over its
-  drifting replicas.
+  drifting replicas;
+* each replica's measured sigma_D in both, and the sigma_D probes at the
+  same load whose fate (arrests, flows) changed (from the replicas' own
+  summaries where kept).
 
 Writes ``results.json`` and ``table.md`` to ``--out``.  Drifts in 1/s.
 """
@@ -74,6 +77,37 @@ def numerics(summary: dict) -> dict:
             "probe_rest": [raw["study"].get("probe_rest_strain"), raw["study"].get("probe_rest_window")]}
 
 
+def _probes(study_dir: Path, folder: str) -> list[dict]:
+    """A replica's sigma_D probes (``sigma`` in Pa, ``state``) from its own summary; none where it was not kept."""
+    path = study_dir / folder / "summary.json"
+    if not path.is_file():
+        return []
+    return (json.loads(path.read_text()).get("sigma_D_measured") or {}).get("probes") or []
+
+
+def thresholds(old_dir: Path, new_dir: Path, old: dict, new: dict) -> dict:
+    """Each replica's measured sigma_D in both studies, and the probes at the same load whose fate changed.
+
+    A bisection's probes stay the same loads until one's fate changes; from
+    there on the two studies probe different loads, which are not paired.
+    """
+    new_reps = {r["index"]: r for r in new.get("replica_list", [])}
+    per, fates = [], []
+    for r in old.get("replica_list", []):
+        q = new_reps.get(r["index"])
+        if q is None:
+            continue
+        per.append({"replica": r["index"], "old": r.get("sigma_D_measured"), "new": q.get("sigma_D_measured")})
+        later = _probes(new_dir, q["folder"])
+        for a in _probes(old_dir, r["folder"]):
+            b = next((b for b in later if math.isclose(a["sigma"], b["sigma"], rel_tol=1e-9)), None)
+            if b is not None and a["state"] != b["state"]:
+                fates.append({"replica": r["index"], "sigma": a["sigma"], "old": a["state"], "new": b["state"]})
+    d = [math.log(x["new"] / x["old"]) for x in per if x["old"] and x["new"]]
+    return {"sigma_D": per, "sigma_D_changed": sum(abs(x) > 1e-9 for x in d),
+            "sigma_D_abs_log_change_max": max(map(abs, d)) if d else None, "probe_fate_changes": fates}
+
+
 def compare(old_dir: Path, new_dir: Path) -> dict:
     old = json.loads((old_dir / "summary.json").read_text())
     new = json.loads((new_dir / "summary.json").read_text())
@@ -101,6 +135,7 @@ def compare(old_dir: Path, new_dir: Path) -> dict:
             "abs_log_change_p90": float(np.quantile(np.abs(d), 0.9)), "abs_log_change_max": float(np.abs(d).max()),
             "within_0.1_percent": int(np.sum(np.abs(d) < 1e-3)),
             "replica_scatter_log": float(np.median(scatter)), "points": points,
+            **thresholds(old_dir, new_dir, old, new),
             "units": {"excess": "1/s", "log_change": "natural log of a ratio"}}
 
 
@@ -121,6 +156,13 @@ def table(res: dict) -> str:
              "| point | paired drifting runs | gmean drift new / old |", "|---|---:|---:|"]
     for name, p in res["points"].items():
         lines.append(f"| {name} | {p['paired_runs']} | {p['gmean_ratio']:.3f} |")
+    if res["sigma_D"]:
+        lines += ["", f"sigma_D measured (Pa), replica by replica: changed on {res['sigma_D_changed']} of "
+                  f"{len(res['sigma_D'])}" + (f", by up to x{math.exp(res['sigma_D_abs_log_change_max']):.2f}"
+                                              if res["sigma_D_changed"] else "") + "; "
+                  + ", ".join(f"r{x['replica']} {x['old']:.3g} -> {x['new']:.3g}" for x in res["sigma_D"])]
+        lines += [f"- probe at {c['sigma']:.4g} Pa, replica {c['replica']}: {c['old']} -> {c['new']}"
+                  for c in res["probe_fate_changes"]]
     if res["state_change_list"]:
         lines += ["", "State changes:", ""]
         lines += [f"- {c['point']} replica {c['replica']}: {c['old_state']} -> {c['new_state']}"

@@ -66,3 +66,24 @@ def test_the_medians_interval_is_the_sign_tests():
     assert paired_change.median_ci(x[::-1].copy()) == (6.0, 15.0)
     lo, hi = paired_change.median_ci(np.array([3.0, 1.0, 2.0]))  # too few for 95 %: the extremes
     assert (lo, hi) == (1.0, 3.0)
+
+
+def test_a_changed_probe_fate_and_the_thresholds_it_moves_are_named(tmp_path):
+    """Replica 1's second probe flows in the new study: its sigma_D moves; replica 0's probes and sigma_D do not."""
+    loads = {0: [(10.0, "arrests"), (20.0, "flows"), (15.0, "arrests")], 1: [(10.0, "arrests"), (20.0, "arrests")]}
+    later = {0: loads[0], 1: [(10.0, "arrests"), (20.0, "flows"), (15.0, "flows")]}
+    for folder, probes, sd in (("old", loads, {0: 17.3, 1: 22.4}), ("new", later, {0: 17.3, 1: 12.2})):
+        base = tmp_path / folder
+        s = _summary()
+        s["replica_list"] = [{"index": k, "folder": f"replicas/r0{k}", "sigma_D_measured": sd[k]} for k in (0, 1)]
+        storage.write_json(base / "summary.json", s)
+        for k, ps in probes.items():
+            storage.write_json(base / f"replicas/r0{k}/summary.json",
+                               {"sigma_D_measured": {"probes": [{"sigma": x, "state": st} for x, st in ps]}})
+    res = paired_change.compare(tmp_path / "old", tmp_path / "new")
+    assert res["sigma_D_changed"] == 1
+    assert res["sigma_D_abs_log_change_max"] == pytest.approx(math.log(22.4 / 12.2))
+    # 15 Pa is probed in one study only: not a pair
+    assert res["probe_fate_changes"] == [{"replica": 1, "sigma": 20.0, "old": "arrests", "new": "flows"}]
+    text = paired_change.table(res)
+    assert "changed on 1 of 2" in text and "probe at 20 Pa, replica 1: arrests -> flows" in text
