@@ -139,6 +139,11 @@ def compare(old_dir: Path, new_dir: Path) -> dict:
             "units": {"excess": "1/s", "log_change": "natural log of a ratio"}}
 
 
+def _pa(x: float | None) -> str:
+    """A replica's sigma_D (Pa) for the table; ``-`` where it has none (no probe flowed, or no plan)."""
+    return "-" if x is None else f"{x:.3g}"
+
+
 def table(res: dict) -> str:
     lo, hi = res["log_change_median_ci"]
     o, n = res["old_numerics"], res["new_numerics"]
@@ -160,7 +165,7 @@ def table(res: dict) -> str:
         lines += ["", f"sigma_D measured (Pa), replica by replica: changed on {res['sigma_D_changed']} of "
                   f"{len(res['sigma_D'])}" + (f", by up to x{math.exp(res['sigma_D_abs_log_change_max']):.2f}"
                                               if res["sigma_D_changed"] else "") + "; "
-                  + ", ".join(f"r{x['replica']} {x['old']:.3g} -> {x['new']:.3g}" for x in res["sigma_D"])]
+                  + ", ".join(f"r{x['replica']} {_pa(x['old'])} -> {_pa(x['new'])}" for x in res["sigma_D"])]
         lines += [f"- probe at {c['sigma']:.4g} Pa, replica {c['replica']}: {c['old']} -> {c['new']}"
                   for c in res["probe_fate_changes"]]
     if res["state_change_list"]:
