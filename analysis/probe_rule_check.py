@@ -21,8 +21,8 @@ two runs are the same run (same packing, same input, no fork); after it
 the long one says what the rule cut off.  Reported per probe: the rest
 point (s), the fate of the long run
 (:func:`vane_dem.measure.flow_threshold.probe_state`), the strain it gained
-after the rest point and its fastest rate over any later stretch of one
-rest window.  Writes ``results.json`` and ``table.md`` to ``--out``
+after the rest point, its fastest rate over any later stretch of at least
+one rest window, and the long record's own core-seconds.  Writes ``results.json`` and ``table.md`` to ``--out``
 (created); scratch records go to ``--scratch`` (default ``--out``'s
 ``runs/``, not kept in the project: ``.gitignore``).  SI units: s, 1/s, Pa.
 """
@@ -35,10 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
+import hold_rest
 import outputs
 from vane_dem import scene as scene_mod
 from vane_dem import storage
 from vane_dem.measure.flow_threshold import at_rest, probe_state
+from vane_dem.study import cost
 from vane_dem.study.execute import Job, execute_jobs, record_path
 from vane_dem.study.plan import probe_run
 from vane_dem.study.runner import LammpsRunner
@@ -64,18 +66,15 @@ def rested_probes(study_dir: Path) -> list[dict]:
 def after_rest(t: np.ndarray, gamma: np.ndarray, t_rest: float, window: float) -> dict:
     """What a record did after ``t_rest`` (s): strain gained, fastest mean rate (1/s) over any stretch >= ``window``.
 
-    The fastest rate over stretches of at least one window is that over
-    exactly one window or a pair of samples spanning it: checked on every
-    sample pair at least ``window`` apart, as :mod:`analysis.hold_rest` does.
+    The rate is :func:`hold_rest.later_rate`'s (every later pair of samples
+    at least a window apart), None where no such pair is left.
     """
-    keep = t >= t_rest - 1e-12
-    t, g = t[keep], gamma[keep]
-    if len(t) < 2:
+    i = int(np.searchsorted(t, t_rest - 1e-12))
+    if i >= len(t) - 1:
         return {"gained": 0.0, "fastest_rate": None}
-    j = np.searchsorted(t, t + window - 1e-12)
-    ok = j < len(t)
-    rates = np.abs(g[j[ok]] - g[ok]) / (t[j[ok]] - t[ok]) if ok.any() else np.array([])
-    return {"gained": float(g[-1] - g[0]), "fastest_rate": float(rates.max()) if rates.size else None}
+    fits = t[-1] - t[i] >= window - 1e-12
+    return {"gained": float(gamma[-1] - gamma[i]),
+            "fastest_rate": hold_rest.later_rate(t, gamma, i, window) if fits else None}
 
 
 def check(study_dir: Path, scratch: Path, workers: int) -> dict:
@@ -85,17 +84,17 @@ def check(study_dir: Path, scratch: Path, workers: int) -> dict:
     _, window = spec.rest_rule(True)
     probes = rested_probes(study_dir)
     runner = LammpsRunner()
-    jobs, runs = [], {}
+    jobs, packings = [], {}
     for p in probes:
         rep_sc = scene_mod.with_overrides(sc, {"seed": p["seed"]})
         run = probe_run(rep_sc, resolve(spec, p["sigma_Y"]), p["sigma"])
         if run.name != p["name"]:
             raise RuntimeError(f"{p['name']}: planned again as {run.name}; the study's scene or spec differs")
-        key = f"r{p['replica']:02d}/{run.name}"
-        packing = runner.prepare(rep_sc)
-        jobs.append(Job(key, run, record_path(scratch / f"r{p['replica']:02d}", run), packing, stop=None))
-        runs[key] = run
-    info = execute_jobs(jobs, runner, workers=workers)
+        if p["seed"] not in packings:  # a replica's probes share its packing
+            packings[p["seed"]] = runner.prepare(rep_sc)
+        jobs.append(Job(f"r{p['replica']:02d}/{run.name}", run, record_path(scratch / f"r{p['replica']:02d}", run),
+                        packings[p["seed"]], stop=None))
+    execute_jobs(jobs, runner, workers=workers)  # a record already complete in the scratch folder is reused
     rows = []
     for p, job in zip(probes, jobs):
         rec = storage.read_record(job.path)
@@ -105,12 +104,12 @@ def check(study_dir: Path, scratch: Path, workers: int) -> dict:
         i = min(np.searchsorted(t, p["rest_at"] - 1e-12), len(t) - 1)
         rows.append({**p, "long_fate": fate, "long_status": rec.status, "long_end": float(t[-1]),
                      "same_to_rest": abs(float(g[i]) - p["gamma_at_rest"]) <= 1e-9 * max(1.0, abs(p["gamma_at_rest"])),
-                     "wall_s": info[job.key].wall_s, **after_rest(t, g, p["rest_at"], window)})
+                     "core_s": cost.record_cost(job.path).core_s, **after_rest(t, g, p["rest_at"], window)})
     return {"study": study_dir.name, "study_commit": prov.get("git_commit"), "law": sc.grains.tangential,
             "probe_rest": list(spec.rest_rule(True)), "probes": rows,
             "flowed_after_rest": sum(r["long_fate"] == "flows" for r in rows),
             "units": {"sigma": "Pa", "rest_at": "s", "long_end": "s", "gained": "1", "fastest_rate": "1/s",
-                      "wall_s": "s"}}
+                      "core_s": "s"}}
 
 
 def table(res: dict) -> str:
