@@ -159,6 +159,12 @@ def test_point_decided_needs_every_replica_and_the_target():
     assert math.isclose(cost.relative_half_width(2.0, [1.0, 3.0]), 0.5)
 
 
+def _projection_parts(tm: dict) -> tuple[float, float, float]:
+    """The cost table's stated model from a summary's ``timing``: work (core-s), core occupancy, analysis core-s."""
+    work = tm["runs_core_s"] + tm["packings_core_s"]
+    return work, min(1.0, work / (tm["workers"] * tm["runs_wall_s"])), tm["analysis_wall_s"] * tm["workers"]
+
+
 def test_the_cost_table_projects_from_the_measured_study(timed):
     """analysis/cost_table.py: measured numbers as the summary gives them, projections by its stated model."""
     _, _, out, s = timed
@@ -181,10 +187,8 @@ def test_the_cost_table_projects_from_the_measured_study(timed):
                        if n.startswith("creep_"))  # one level here
         chains.append(PACKING * RANKS + core["ramp"] + probes + hold_mod)
     assert row["critical_path"]["core_s"] == pytest.approx(max(chains), rel=1e-12)
-    work = tm["runs_core_s"] + tm["packings_core_s"]
-    occ = min(1.0, work / (tm["workers"] * tm["runs_wall_s"]))
+    work, occ, analysis = _projection_parts(tm)
     assert row["occupancy"] == pytest.approx(occ, rel=1e-12)
-    analysis = tm["analysis_wall_s"] * tm["workers"]
     assert row["projected_core_s"] == pytest.approx(64 / 3 * (work + analysis), rel=1e-12)
     for cores in (2, 64):
         spread = 64 / 3 * (work / occ + analysis) / cores
@@ -202,7 +206,6 @@ def test_the_cost_table_of_a_folder_without_its_records(timed, tmp_path):
     assert row["tangential"] == "mindlin_rescale/force"  # the demo scene's, built again from its text
     assert row["critical_path"]["core_s"] is None and "no costed records" in row["critical_path"]["reason"]
     tm = s["timing"]
-    work = tm["runs_core_s"] + tm["packings_core_s"]
-    occ = min(1.0, work / (tm["workers"] * tm["runs_wall_s"]))
-    spread = 64 / 3 * (work / occ + tm["analysis_wall_s"] * tm["workers"]) / 64
+    work, occ, analysis = _projection_parts(tm)
+    spread = 64 / 3 * (work / occ + analysis) / 64
     assert row["projected_wall_s_64_cores"] == pytest.approx(spread, rel=1e-12)  # no floor to hold it up
