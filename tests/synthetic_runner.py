@@ -100,10 +100,10 @@ class SyntheticRunner:
         return None
 
     def run(self, scene: Scene, out_path: str | os.PathLike, packing, *, stop=None) -> None:
-        self._write(scene, out_path)
+        self._write(scene, out_path, packing)
         apply_stop(out_path, stop)
 
-    def _write(self, scene: Scene, out_path: str | os.PathLike) -> None:
+    def _write(self, scene: Scene, out_path: str | os.PathLike, packing=None) -> None:
         modulated = scene.protocol.modulation_time > 0 and scene.delta_torque > 0
         if self.fail_freq is not None and modulated and scene.atwood.frequency == self.fail_freq:
             raise RunError(f"synthetic failure at {self.fail_freq:g} Hz")
@@ -122,6 +122,8 @@ class SyntheticRunner:
         meta = {"scene": scene.to_dict(), "run": {"dt": dt, "n_samples": len(rows["time"])},
                 "synthetic": {"G": self.G, "a": self.a, "sigma_D": self.sigma_D, "sigma_Y": self.sigma_Y,
                               "f_init": self.f_init, "noise": self.noise}}
+        if getattr(packing, "stats", None) is not None:  # a runner that names its grains, as the DEM's records do
+            meta["packing"] = dict(packing.stats)
         with storage.RecordWriter(out_path, kind="dem_run", columns=COLUMNS, meta=meta, overwrite=True) as w:
             w.append(rows)
             w.set_status(status)

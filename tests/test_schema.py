@@ -11,6 +11,7 @@ import jsonschema
 import pytest
 
 import vane_dem
+from vane_dem.errors import NewerLayoutError
 from vane_dem.study import schema
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,10 +126,12 @@ def test_read_study_refuses_what_is_not_a_study_in_one_line(case, tmp_path):
         target.write_text("x")
     elif case == "wrong shape":
         _write(target, {**raw, "replicas": "eight"})
-    with pytest.raises(vane_dem.InputError) as err:
+    # a newer major layout is refused as such (and a study never writes over it); the rest as input errors
+    with pytest.raises(NewerLayoutError if case == "layout 3" else vane_dem.InputError) as err:
         vane_dem.read_study(target)
     msg = str(err.value)
-    assert msg.startswith("DIR = ") and str(target) in msg and "\n" not in msg
+    assert str(target) in msg and "\n" not in msg
+    assert msg.startswith("DIR = ") if case != "layout 3" else "layout version 3.0" in msg
     if case == "wrong shape":
         assert "first at replicas" in msg
 

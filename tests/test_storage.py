@@ -78,7 +78,7 @@ def test_records_carry_their_start_and_end_times(tmp_path):
     w.set_status("complete")
     w.close()
     rec = storage.read_record(path)
-    assert rec.layout_version == storage.LAYOUT_VERSION == "1.1"
+    assert rec.layout_version == storage.LAYOUT_VERSION == "1.2"
     assert rec.finished >= rec.created and rec.finished[:4] == rec.created[:4]
     w = storage.RecordWriter.reopen(path)  # a resume: running again until its new end
     assert storage.read_record(path).finished == ""

@@ -150,7 +150,7 @@ def test_point_state_agrees_with_its_numbers(tiny):
 def test_study_h5_holds_the_records_and_the_summary(tiny):
     s = read_summary(tiny)
     with h5py.File(tiny / "study.h5", "r") as f:
-        assert f.attrs["layout"] == "vane_dem_study" and f.attrs["layout_version"] == "1.0"
+        assert f.attrs["layout"] == "vane_dem_study" and f.attrs["layout_version"] == "1.1"
         assert set(f["runs"]) == set(RUNS)
         for r in RUNS:
             rec = storage.read_record(tiny / "runs" / f"{r}.h5")

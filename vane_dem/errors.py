@@ -70,6 +70,29 @@ class DamagedFileError(VaneDemError, ValueError):
         super().__init__(f"{path} {why}")
 
 
+class NewerLayoutError(VaneDemError, ValueError):
+    """A file written by a newer vane_dem (a higher major layout version): refused for reading, never overwritten.
+
+    Exit code 2, one line naming the file, its layout version and the ones this version reads.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    version : str
+        Its layout version.
+    reads : str
+        The layout versions this vane_dem reads (e.g. ``"1.x"``).
+    """
+
+    exit_code = EXIT_BAD_INPUT
+
+    def __init__(self, path: Any, version: str, reads: str):
+        self.path, self.version = path, version
+        super().__init__(f"{path} has layout version {version}, written by a newer vane_dem; this one reads {reads} "
+                               "and leaves the file as it is (upgrade vane_dem, or move the file away)")
+
+
 class LockedError(VaneDemError):
     """Another process is writing the same record or study folder: refused at once, exit code 2.
 
@@ -223,10 +246,9 @@ class DiskFullError(RunError):
         The file whose write failed.
     """
 
-    def __init__(self, path: Any):
+    def __init__(self, path: Any, kept: str = "every sample flushed before is kept (free some space, then --resume)"):
         self.path = path
-        super().__init__(f"no space left on device writing {path}; every sample flushed before is kept "
-                         f"(free some space, then --resume)")
+        super().__init__(f"no space left on device writing {path}; {kept}")
 
 
 def is_disk_full(exc: BaseException) -> bool:

@@ -18,8 +18,9 @@ versioned GSD/HDF5 schemas::
     /                      attrs: layout="vane_dem", layout_version, kind,
                                   units_system="SI", created
     /meta                  attrs: JSON strings (scene, provenance, ...)
-    /timeseries/<name>     1-D float64, resizable, attr ``units``
-    /static/<name>         any array written once, attr ``units``
+    /timeseries/<name>     1-D float64, resizable, attr ``units``; fletcher32 checksum per chunk
+                           (since layout 1.2)
+    /static/<name>         any array written once, attr ``units``; numeric arrays checksummed alike
     /status                scalar string: "running", "complete", "complete (stopped: ...)",
                            "failed: <why>" ("failed: interrupted" after Ctrl-C)
     /finished              scalar string: ISO 8601 time the status left "running" ("" until then;
@@ -39,6 +40,9 @@ whole to a temporary file and moved into place::
     /summary                 attrs: json (= summary.json)
     /points/<col>            one entry per point over replicas, attr ``units``
                              (NaN where summary.json says null); attr ``names``
+    (since layout 1.1 every numeric dataset carries a fletcher32 checksum, and
+    the file is in HDF5's latest format, whose metadata is checksummed too:
+    :func:`verify_tree` reads it all)
     /replicas/rNN            external link to replicas/rNN/study.h5 (below)
 
 and one per replica (packing) in ``replicas/rNN/``, that gathers its runs
@@ -65,7 +69,9 @@ import contextlib
 import datetime as _dt
 import json
 import os
+import re
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Mapping
@@ -73,12 +79,12 @@ from typing import Any, Iterator, Mapping
 import h5py
 import numpy as np
 
-from .errors import DamagedFileError, DiskFullError, LockedError, is_disk_full
+from .errors import DamagedFileError, DiskFullError, LockedError, NewerLayoutError, is_disk_full
 
 LAYOUT_NAME = "vane_dem"
-LAYOUT_VERSION = "1.1"
+LAYOUT_VERSION = "1.2"
 STUDY_LAYOUT_NAME = "vane_dem_study"
-STUDY_LAYOUT_VERSION = "1.0"
+STUDY_LAYOUT_VERSION = "1.1"
 _STATUS_DTYPE = h5py.string_dtype("utf-8", 512)
 
 
@@ -93,17 +99,83 @@ def _umask() -> int:
     return mask
 
 
+def _part_prefix(path: Path) -> str:
+    """The start of a temporary file's name beside ``path``: ``.<name>.<host>-<pid>.``, so its writer can be told."""
+    import socket
+
+    return f".{path.name}.{socket.gethostname()}-{os.getpid()}."
+
+
+def remove_leftover_parts(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files of earlier writes of ``path`` whose writer is gone (killed mid-write); the removed.
+
+    A temporary file names its writer's host and pid (:func:`_part_prefix`):
+    one of this host whose process no longer runs is a leftover.  Files of
+    other hosts (a shared folder) and of live writers are left alone.
+    """
+    import glob
+    import socket
+
+    path = Path(path)
+    host, removed = socket.gethostname(), []
+    for part in path.parent.glob(f".{glob.escape(path.name)}.*.part"):
+        # ".<name>." + "<host>-<pid>.<random>" + ".part": a host name may hold dots, mkstemp's random part none
+        who = part.name[len(path.name) + 2:-len(".part")].rpartition(".")[0]
+        part_host, _, pid = who.rpartition("-")
+        if part_host != host or not pid.isdigit() or _alive(int(pid)):
+            continue
+        with contextlib.suppress(FileNotFoundError):
+            part.unlink()
+            removed.append(part)
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs on this host."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _fsync(path: Path, *, folder: bool = False) -> None:
+    """Flush ``path`` (a file, or a folder's entries) to the disk: a rename is durable only after both are."""
+    fd = os.open(path, os.O_RDONLY | (os.O_DIRECTORY if folder else 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; move it onto ``path`` on success.
 
     On any exception the temporary file is removed and ``path`` is left as it
     was (absent, or its previous complete content).  The published file has
-    the mode the user's umask gives a new file.
+    the mode the user's umask gives a new file.  The file is flushed to the
+    disk before the rename and its folder after it, so that a power loss
+    publishes the whole new file or keeps the old one, never an empty one.
+    Temporary files that an earlier, killed write of ``path`` left are
+    removed first (:func:`remove_leftover_parts`).
+
+    Raises
+    ------
+    DiskFullError
+        The disk filled (one line; the previous file is intact).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    remove_leftover_parts(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=_part_prefix(path), suffix=".part", dir=path.parent)
+    except OSError as exc:
+        if is_disk_full(exc):
+            raise DiskFullError(path, _PRODUCT_KEPT) from None
+        raise
     try:
         # mkstemp makes the file 0600 whatever the umask; the published file gets the mode any new file of
         # the user's would (0644 under umask 022), so that other users and workers can read the results
@@ -113,11 +185,19 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        _fsync(tmp_path)
         os.replace(tmp_path, path)
-    except BaseException:
+        _fsync(path.parent, folder=True)
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
+        if is_disk_full(exc) and not isinstance(exc, DiskFullError):
+            raise DiskFullError(path, _PRODUCT_KEPT) from None
         raise
+
+
+#: what a full disk leaves of a product written whole (:func:`atomic_path`)
+_PRODUCT_KEPT = "the file it replaces, if any, is intact (free some space, then run the command again)"
 
 
 def write_text(path: str | os.PathLike, text: str) -> Path:
@@ -279,12 +359,12 @@ class RecordWriter:
             g.attrs[key] = to_json(value, indent=None)
         s = f.create_group("static")
         for key, (arr, unit) in (static or {}).items():
-            d = s.create_dataset(key, data=np.asarray(arr))
+            d = create_checked(s, key, np.asarray(arr))
             d.attrs["units"] = unit
         ts = f.create_group("timeseries")
         self._ds = {}
         for name, unit in self.columns.items():
-            d = ts.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8", chunks=(chunk,))
+            d = ts.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8", chunks=(chunk,), fletcher32=True)
             d.attrs["units"] = unit
             self._ds[name] = d
         self._status = f.create_dataset("status", shape=(), dtype=_STATUS_DTYPE)
@@ -454,7 +534,8 @@ def _rewrite_record(path: Path) -> None:
             ts = dst.create_group("timeseries")
             for k in ts_src:
                 d0 = ts_src[k]
-                d = ts.create_dataset(k, data=d0[:n], maxshape=(None,), dtype="f8", chunks=d0.chunks)
+                d = ts.create_dataset(k, data=d0[:n], maxshape=(None,), dtype="f8", chunks=d0.chunks,
+                                      fletcher32=d0.fletcher32)
                 for a, v in d0.attrs.items():
                     d.attrs[a] = v
             st = dst.create_dataset("status", shape=(), dtype=_STATUS_DTYPE)
@@ -577,11 +658,17 @@ def read_record(path: str | os.PathLike) -> Record:
     bounded number of metadata read attempts, so a damaged file is refused
     within a second, never waited on.
 
+    Every dataset's fletcher32 checksum (layout 1.2 on) is verified as it
+    is read; records of earlier layouts carry none and are read unverified.
+
     Raises
     ------
     DamagedFileError
-        The file is cut short, not HDF5, or its metadata or data cannot be
-        read (a ``ValueError``: exit code 2 at the command line).
+        The file is cut short, not HDF5, its metadata or data cannot be
+        read, or a dataset fails its checksum (a ``ValueError``: exit code 2
+        at the command line; the message names the dataset).
+    NewerLayoutError
+        A newer vane_dem wrote it (a higher major layout version).
     ValueError
         If the file is not a vane_dem record or its major layout version is
         not the one this version reads.
@@ -589,7 +676,7 @@ def read_record(path: str | os.PathLike) -> Record:
     path = check_hdf5_file(path)
     try:
         return _read_record(path)
-    except (OSError, KeyError, TypeError) as exc:  # HDF5's own complaints about a damaged file
+    except (OSError, KeyError, TypeError, RuntimeError) as exc:  # HDF5's own complaints about a damaged file
         raise DamagedFileError(path, f"cannot be read: {' '.join(str(exc).split())}") from None
 
 
@@ -598,21 +685,100 @@ def _read_record(path: Path) -> Record:
         if f.attrs.get("layout") != LAYOUT_NAME:
             raise ValueError(f"{path} is not a vane_dem record")
         version = str(f.attrs["layout_version"])
-        if version.split(".")[0] != LAYOUT_VERSION.split(".")[0]:
-            raise ValueError(f"{path}: layout version {version}, this vane_dem reads {LAYOUT_VERSION}")
+        check_layout_version(path, version, LAYOUT_VERSION)
         ts = f["timeseries"]
         size = path.stat().st_size
         for k in ts:
             _check_chunks(ts[k], path, size)
-        series = {k: ts[k][()] for k in ts}
+        status, finished = (_text(f[k][()]) if k in f else "" for k in ("status", "finished"))
+        series = {k: _verified(ts[k], path, live=status == "running") for k in ts}
         n = min((len(v) for v in series.values()), default=0)
         series = {k: v[:n] for k, v in series.items()}
         units = {k: str(ts[k].attrs["units"]) for k in ts}
         meta = {k: json.loads(v) for k, v in f["meta"].attrs.items()}
-        static = {k: f["static"][k][()] for k in f["static"]}
-        status, finished = (_text(f[k][()]) if k in f else "" for k in ("status", "finished"))
+        static = {k: _verified(f["static"][k], path) for k in f["static"]}
         return Record(path, str(f.attrs["kind"]), version, status, meta, series, units, static,
                       created=str(f.attrs.get("created", "")), finished=finished)
+
+
+def check_layout_version(path: Path, version: str, current: str) -> None:
+    """Refuse a file whose layout ``version`` is not of ``current``'s major number: one line, never overwritten.
+
+    Raises
+    ------
+    NewerLayoutError
+        A higher major number (a newer vane_dem wrote it): the file is left as it is.
+    ValueError
+        Anything else that is not ``<major>.<minor>`` of ``current``'s major.
+    """
+    major = current.split(".")[0]
+    m = re.fullmatch(r"(\d+)\.(\d+)", version)
+    if m is not None and int(m.group(1)) > int(major):
+        raise NewerLayoutError(path, version, f"{major}.x")
+    if m is None or m.group(1) != major:
+        raise ValueError(f"{path}: layout version {version!r}, this vane_dem reads {major}.x")
+
+
+def refuse_newer(path: str | os.PathLike) -> None:
+    """Raise :class:`NewerLayoutError` if ``path`` is a record or study file of a newer vane_dem; else nothing.
+
+    For a writer about to replace ``path`` (a rerun, ``--overwrite``): a
+    newer version's data is never overwritten.  A file that is absent,
+    damaged or not vane_dem's is left to the caller's own checks.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return
+    try:
+        check_hdf5_file(path)
+        with _swmr_reader(path) as f:
+            layout, version = f.attrs.get("layout"), str(f.attrs.get("layout_version", ""))
+    except (OSError, ValueError, KeyError, RuntimeError):
+        return
+    current = {LAYOUT_NAME: LAYOUT_VERSION, STUDY_LAYOUT_NAME: STUDY_LAYOUT_VERSION}.get(layout)
+    if current is not None:
+        try:
+            check_layout_version(path, version, current)
+        except NewerLayoutError:
+            raise
+        except ValueError:  # only "newer" is refused here
+            pass
+
+
+def create_checked(group: h5py.Group, name: str, data: np.ndarray) -> h5py.Dataset:
+    """A dataset of ``data`` that carries HDF5's fletcher32 checksum where HDF5 allows one.
+
+    The checksum needs a chunked layout, hence an array of at least one
+    element; a scalar or an empty array is stored plain (nothing to damage
+    beyond its metadata, which the file format checksums itself).
+    """
+    checked = data.ndim > 0 and data.size > 0 and data.dtype.kind in "biuf"
+    return group.create_dataset(name, data=data, fletcher32=checked)
+
+
+#: reads of a live record's dataset before a failed checksum counts as damage: a reader can meet a chunk while
+#: its writer rewrites it (SWMR), which the next read sees whole
+_LIVE_READ_ATTEMPTS = 5
+
+
+def _verified(d: h5py.Dataset, path: Path, *, live: bool = False) -> np.ndarray:
+    """The whole of dataset ``d``; HDF5 verifies its fletcher32 checksum (where it has one) on the read.
+
+    Raises
+    ------
+    DamagedFileError
+        The checksum fails (a flipped bit, a hand edit): one line naming the file and the dataset.
+    """
+    for attempt in range(_LIVE_READ_ATTEMPTS if live else 1):
+        try:
+            return d[()]
+        except OSError as exc:
+            why = " ".join(str(exc).split())
+            if live and attempt + 1 < _LIVE_READ_ATTEMPTS:
+                time.sleep(0.02)
+                d.refresh()
+    checksum = "fails its checksum" if d.fletcher32 else "cannot be read"
+    raise DamagedFileError(path, f"is damaged: its dataset {d.name} {checksum} ({why})")
 
 
 def _check_chunks(d: h5py.Dataset, path: Path, size: int) -> None:
@@ -661,7 +827,9 @@ def lammps_output(path: str | os.PathLike, *, root: bool = True) -> Iterator[Pat
     path = Path(path)
     if root:
         path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{os.getpid()}.part"
+    tmp = path.parent / f"{_part_prefix(path)}lammps.part"
+    if root:
+        remove_leftover_parts(path)
     try:
         yield tmp
         if root:
@@ -812,7 +980,7 @@ def _write_node(g: "h5py.Group", node: Mapping[str, Any]) -> None:
         elif isinstance(value, Mapping):
             _write_node(g.create_group(key), value)
         elif isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], str):
-            d = g.create_dataset(key, data=np.asarray(value[0]))
+            d = create_checked(g, key, np.asarray(value[0]))
             d.attrs["units"] = value[1]
         elif isinstance(value, str):
             g.create_dataset(key, data=value, dtype=h5py.string_dtype("utf-8"))
@@ -836,7 +1004,8 @@ def write_tree(path: str | os.PathLike, tree: Mapping[str, Any], *, kind: str = 
     """
     path = Path(path)
     with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
+        # the latest format checksums the metadata (attributes, object headers) as fletcher32 does the data
+        with h5py.File(tmp, "w", libver="latest") as f:
             f.attrs["layout"] = STUDY_LAYOUT_NAME
             f.attrs["layout_version"] = STUDY_LAYOUT_VERSION
             f.attrs["kind"] = kind
@@ -844,3 +1013,41 @@ def write_tree(path: str | os.PathLike, tree: Mapping[str, Any], *, kind: str = 
             f.attrs["created"] = _now()
             _write_node(f, tree)
     return path
+
+
+def verify_tree(path: str | os.PathLike) -> Path:
+    """Read every dataset of a study file (:func:`write_tree`), verifying its checksum; return the path.
+
+    External links (a study's replicas) are not followed: each replica's
+    file is verified on its own.
+
+    Raises
+    ------
+    DamagedFileError
+        Cut short, unreadable, or a dataset that fails its checksum (one line naming it).
+    NewerLayoutError
+        Written by a newer vane_dem.
+    """
+    path = check_hdf5_file(path)
+    try:
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("layout") != STUDY_LAYOUT_NAME:
+                raise ValueError(f"{path} is not a vane_dem study file")
+            check_layout_version(path, str(f.attrs.get("layout_version", "")), STUDY_LAYOUT_VERSION)
+            for d in _datasets(f):
+                _verified(d, path)
+    except (OSError, KeyError, TypeError) as exc:
+        raise DamagedFileError(path, f"cannot be read: {' '.join(str(exc).split())}") from None
+    return path
+
+
+def _datasets(g: h5py.Group) -> Iterator[h5py.Dataset]:
+    """Every dataset below ``g`` reached by hard links (an external link leads to another file)."""
+    for name in g:
+        if not isinstance(g.get(name, getlink=True), h5py.HardLink):
+            continue
+        node = g[name]
+        if isinstance(node, h5py.Group):
+            yield from _datasets(node)
+        else:
+            yield node

@@ -70,8 +70,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .. import storage
-from ..errors import InputError, RunError
-from ..scene import Scene, differences, packing_key, same_packing
+from ..errors import InputError, NewerLayoutError, RunError
+from ..scene import Scene, differences, packing_key, packing_mismatch, same_packing
 from .profile import Lammps, lammps_path, say_once
 from .templates import RIGID
 
@@ -170,7 +170,8 @@ def extends(sc: Scene, old: Scene | Mapping[str, Any]) -> bool:
     return old_mt == 0 and p.modulation_time == 0 and p.t_w > old_tw
 
 
-def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, Any] | None]:
+def resume_plan(sc: Scene, out_path: str | os.PathLike,
+                packing: Any = None) -> tuple[str, dict[str, Any] | None]:
     """What ``run(..., resume=True)`` will do, decided before LAMMPS starts.
 
     Returns
@@ -188,15 +189,21 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
     ------
     InputError
         The record is not a vane_dem DEM record, or was written for another
-        scene, complete or not (resuming must reproduce the uninterrupted run);
-        or it is a shorter run of ``sc`` that cannot be extended (stopped
-        early, or its final checkpoint was not kept).
+        scene, complete or not (resuming must reproduce the uninterrupted run),
+        or on other grains than ``packing`` (the cache entry the run starts
+        from; the SHA-256 of its data file); or it is a shorter run of ``sc``
+        that cannot be extended (stopped early, or its final checkpoint was
+        not kept).
+    NewerLayoutError
+        A newer vane_dem wrote the record (it is left as it is).
     """
     out = Path(out_path)
     if not out.exists():
         return "fresh", None
     try:
         rec = storage.read_record(out)
+    except NewerLayoutError:
+        raise
     except (OSError, ValueError, KeyError) as exc:
         raise InputError("--out", str(out), f"cannot be resumed: not a readable vane_dem record ({exc})") from None
     if rec.kind != "dem_run":
@@ -213,6 +220,10 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike) -> tuple[str, dict[str, 
         raise InputError("--out", str(out), f"was run on packing {rec.meta['packing']['key']}, not on this scene's "
                                             f"{packing_key(sc)} (the preparation changed since): run it again "
                                             f"without --resume")
+    other = packing_mismatch(rec.meta, getattr(packing, "stats", None))
+    if other is not None:
+        raise InputError("--out", str(out), f"{other}: a run continued on other grains would mix two packings; "
+                                            f"run it again without --resume")
     if longer:
         return _extension_plan(out, rec)
     if rec.status.startswith("complete"):

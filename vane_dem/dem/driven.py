@@ -24,7 +24,6 @@ must be shorter than half a turn (``numerics.max_omega`` guards it).
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import math
 import os
 import shutil
@@ -42,7 +41,7 @@ from . import drive, observers
 from .checkpoint import Start, checkpoint_dir, resume_plan
 from .fork import branch_dir
 from .contact import SLIDING_COMPUTE, contact_variables, run_friction, sliding_fraction
-from .packing import Packing, cache_dir, cached_packing, prepare
+from .packing import Packing, cached_packing, prepare
 from .profile import Lammps, check_log_path, lammps_path, mpi_rank, mpi_size
 from .templates import RECORD, RESUME, RUN, STAGE, Formula
 
@@ -150,7 +149,7 @@ class VaneRun:
             body = start.rigid
         else:
             RUN.run(lmp, {**omp, "datafile": lammps_path(self.packing.data_file)})
-            body = body_file(sc, self.packing, lmp.root)
+            body = body_file(sc, self.packing, self.out, lmp.root)
         x, _, t = lmp.gather()
         vane = np.flatnonzero(t == 2)
         self.n_grains = int(np.sum(t == 1))
@@ -276,11 +275,20 @@ class VaneRun:
         return "complete"
 
 
-def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
-    """The fix rigid body file of the vane in this packing (in the cache, named by its content).
+def body_path(out: Path) -> Path:
+    """Where the run of record ``out`` keeps its fix rigid body file while it runs (hidden, beside the record)."""
+    return out.parent / f".{out.name}.body.txt"
+
+
+def body_file(sc: Scene, packing: Packing, out: Path, root: bool) -> Path:
+    """The fix rigid body file of the vane in this packing, written (by rank 0) beside the run's record ``out``.
 
     Mass and centre of the vane, its inertia tensor with ``m r_p^2`` added to
-    I_zz (the hanging mass on the pulley), at rest.  Written by rank 0 when absent.
+    I_zz (the hanging mass on the pulley), at rest.  Beside the record, not
+    in the packing cache: a cache shared read-only (a cluster's packing
+    store) must serve every run, and the record's folder is writable by
+    the run.  LAMMPS reads it at each run command's set-up; :func:`run`
+    removes it when the run ends.
     """
     mv, ixx, iyy, izz = vane_mass_inertia(sc)
     izz_eff = izz + sc.mass * sc.atwood.pulley_radius**2
@@ -288,8 +296,8 @@ def body_file(sc: Scene, packing: Packing, root: bool) -> Path:
     line = " ".join(repr(float(x)) for x in (mv, 0.0, 0.0, zc, ixx, iyy, izz_eff, 0, 0, 0, 0, 0, 0, 0, 0, 0))
     text = ("# vane_dem rigid body: vane mass, centre, inertia (I_zz includes m r_p^2)\n"
             "1\n" f"1 {line} 0 0 0\n")
-    path = cache_dir() / f"{packing.key}.body-{hashlib.sha256(text.encode()).hexdigest()[:12]}.txt"
-    if root and not (path.is_file() and path.read_text() == text):  # named by its content: a damaged one is rewritten
+    path = body_path(out)
+    if root:
         storage.write_text(path, text)
     return path
 
@@ -365,8 +373,9 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         if mpi_rank() == 0:  # the one writer of the record, for the whole run (preparation and resume included)
             _lock_record(held, out)
         start = Start()
+        storage.refuse_newer(out)  # a newer vane_dem's record is neither resumed nor overwritten
         if resume:
-            action, state = resume_plan(sc, out)
+            action, state = resume_plan(sc, out, packing or cached_packing(sc))
             if action == "complete":
                 return out
             overwrite = True  # "fresh" rewrites an unfinished record of the same scene
@@ -386,7 +395,11 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
             vr = VaneRun(lmp, sc, out, packing, start)
             vr.observers = observers.standard(vr, overwrite=overwrite, progress=progress, keep_checkpoint=keep_checkpoint,
                                               stop=stopper, branch_at=branch_at)
-            vr.execute()
+            try:
+                vr.execute()
+            finally:
+                if mpi_rank() == 0:
+                    storage.remove_file(body_path(out))
         return out
 
 

@@ -43,7 +43,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import provenance, storage
-from ..scene import Scene, derive, differences, from_dict, same_packing, sample_steps, timestep
+from ..scene import Scene, derive, differences, from_dict, packing_mismatch, same_packing, sample_steps, timestep
 from . import drive
 from .checkpoint import _damage, checkpoint_dir
 from .profile import mpi_size
@@ -104,12 +104,12 @@ def read_branch(source: str | Path) -> dict[str, Any] | None:
     return state
 
 
-def fork_problem(sc: Scene, fork: Fork) -> str | None:
-    """Why ``sc`` cannot start from ``fork`` (one line), or None if it can."""
-    return _checked(sc, fork)[0]
+def fork_problem(sc: Scene, fork: Fork, packing: Any = None) -> str | None:
+    """Why ``sc`` cannot start from ``fork`` (one line), or None if it can (on ``packing``'s grains, where given)."""
+    return _checked(sc, fork, packing)[0]
 
 
-def _checked(sc: Scene, fork: Fork) -> tuple[str | None, dict[str, Any] | None, storage.Record | None]:
+def _checked(sc: Scene, fork: Fork, packing: Any = None) -> tuple[str | None, dict[str, Any] | None, storage.Record | None]:
     """(why not, or None; the branch's state; the source record), each read once for :func:`fork_record`."""
     state = read_branch(fork.source)
     if state is None:
@@ -120,10 +120,10 @@ def _checked(sc: Scene, fork: Fork) -> tuple[str | None, dict[str, Any] | None, 
         src = storage.read_record(fork.source)
     except (OSError, ValueError, KeyError) as exc:
         return f"{fork.source} cannot be read ({exc})", None, None
-    return _scene_problem(sc, fork, src), state, src
+    return _scene_problem(sc, fork, src, packing), state, src
 
 
-def _scene_problem(sc: Scene, fork: Fork, src: storage.Record) -> str | None:
+def _scene_problem(sc: Scene, fork: Fork, src: storage.Record, packing: Any = None) -> str | None:
     """Why the run ``sc`` may not take the first samples of the record ``src`` as its own, or None."""
     if src.kind != "dem_run" or len(src) < fork.samples:
         return f"{fork.source} is not a DEM record of {fork.samples} samples or more"
@@ -133,6 +133,8 @@ def _scene_problem(sc: Scene, fork: Fork, src: storage.Record) -> str | None:
         return f"the scenes differ in {', '.join(sorted(diff))}"
     if not same_packing(sc, src.meta):
         return "the source ran on another packing"
+    if packing is not None and packing_mismatch(src.meta, getattr(packing, "stats", None)) is not None:
+        return "the source ran on other grains than the cache's packing of the same key"
     if sc.sampling.dump_interval > 0:
         return "the run dumps its trajectory (the source's dump is not copied)"
     if mpi_size() > 1 or int((src.meta.get("provenance") or {}).get("mpi_ranks") or 1) != 1:
@@ -148,15 +150,17 @@ def _scene_problem(sc: Scene, fork: Fork, src: storage.Record) -> str | None:
     return None
 
 
-def fork_record(sc: Scene, out_path: str | Path, fork: Fork) -> str | None:
+def fork_record(sc: Scene, out_path: str | Path, fork: Fork, packing: Any = None) -> str | None:
     """Start the record of ``sc`` at ``out_path`` from ``fork``: None once done (resume it), else why not.
 
     Replaces whatever is at ``out_path`` (the caller forks only where it
-    would run from t = 0).  The checkpoint folder is written first, the
+    would run from t = 0).  ``packing``, where given, is the cache entry the
+    run would start from: a source run on other grains is refused.  The
+    checkpoint folder is written first, the
     record second: a kill in between leaves no record, and a later fork or
     a fresh run starts over.
     """
-    why, state, src = _checked(sc, fork)
+    why, state, src = _checked(sc, fork, packing)
     if why is not None:
         return why
     out = Path(out_path)

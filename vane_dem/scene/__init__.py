@@ -75,6 +75,7 @@ from .derived import (
     lithostatic_pressure,
     mean_grain_volume,
     packing_key,
+    packing_mismatch,
     rayleigh_time,
     run_core_hours,
     run_steps,
@@ -120,7 +121,7 @@ __all__ = [
     "HertzLinearisation", "LEGACY_TANGENTIAL", "MAX_RUN_STEPS", "Numerics", "Protocol", "RunContact", "SECTIONS", "Sampling", "Scene",
     "SceneSource", "TANGENTIAL", "Vane", "apply_override", "build_scene", "check_run_cost", "derive", "differences",
     "dt_fraction", "from_dict", "hertz_history_coeffs", "hertz_linearisation", "inertia_eff", "lithostatic_pressure",
-    "load_scene", "mean_grain_volume", "packing_key", "parse_override", "rayleigh_time", "read_raw", "read_toml",
+    "load_scene", "mean_grain_volume", "packing_key", "packing_mismatch", "parse_override", "rayleigh_time", "read_raw", "read_toml",
     "run_core_hours", "run_steps", "same_packing", "sample_count", "sample_steps", "scene_path", "timestep",
     "vane_mass_inertia", "vane_spheres", "with_overrides",
 ]

@@ -347,3 +347,21 @@ def same_packing(sc: Scene, meta: dict) -> bool:
     """
     key = (meta.get("packing") or {}).get("key")
     return key is None or key == packing_key(sc)
+
+
+def packing_mismatch(meta: dict, stats: dict | None) -> str | None:
+    """Why a record's metadata names other packing content than ``stats`` (a cache entry's statistics), or None.
+
+    The packing key names the recipe; the same recipe prepared again (another
+    LAMMPS, another MPI layout, ``prepare --force``) can settle the grains
+    differently, so the key alone does not tie a record to the grains it ran
+    on.  The SHA-256 of the packing's data file does.  Where either side has
+    no checksum (records of vane_dem < 0.2, runs that are not DEM), there is
+    nothing to compare and the answer is None.
+    """
+    ran = (meta.get("packing") or {}).get("data_sha256")
+    have = (stats or {}).get("data_sha256")
+    if ran is None or have is None or ran == have:
+        return None
+    return (f"ran on packing {ran[:12]}, not on the {have[:12]} that the cache now holds under the same key "
+            f"{(stats or {}).get('key', '?')} (prepared again since)")

@@ -49,10 +49,19 @@ def scene_path(name_or_path: str | os.PathLike) -> Path:
 
 
 
+def scene_text(path: str | os.PathLike) -> str:
+    """A scene file's text, UTF-8; a byte-order mark at its start (as some Windows editors write) is dropped.
+
+    TOML forbids the mark, but it is no part of the scene: refusing the file
+    for it would name "line 1, column 1" and leave the user guessing.
+    """
+    return Path(path).read_text(encoding="utf-8-sig")
+
+
 def read_toml(path: str | os.PathLike) -> dict[str, Any]:
     """Parse a scene file into a raw dict; an unreadable or malformed file is an :class:`InputError`."""
     try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        return tomllib.loads(scene_text(path))
     except tomllib.TOMLDecodeError as exc:
         raise InputError("SCENE", str(path), f"not valid TOML ({exc})") from None
     except UnicodeDecodeError as exc:
@@ -78,7 +87,7 @@ def read_raw(name_or_path: str | os.PathLike,
     for key, value in (overrides or {}).items():
         apply_override(raw, key, value)
     origin = str(name_or_path) if str(name_or_path) in BUNDLED else str(Path(path).resolve())
-    return raw, SceneSource(Path(path).stem, origin, Path(path).read_text(encoding="utf-8"))
+    return raw, SceneSource(Path(path).stem, origin, scene_text(path))
 
 
 def parse_override(text: str) -> tuple[str, Any]:

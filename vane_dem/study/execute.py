@@ -31,7 +31,7 @@ from typing import Any, Callable
 
 from .. import scene as scene_mod
 from .. import signals, storage
-from ..errors import InputError
+from ..errors import DamagedFileError, InputError, NewerLayoutError
 from ..progress import progress as progress_bar
 from .plan import RunSpec
 from .results import RunInfo
@@ -148,16 +148,43 @@ def record_path(run_dir: Path, run: RunSpec) -> Path:
     return run_dir / f"{run.name}.h5"
 
 
-def reusable(path: Path, sc: scene_mod.Scene) -> bool:
-    """True if ``path`` holds a complete record of exactly this scene, run on this scene's packing."""
+def reusable(path: Path, sc: scene_mod.Scene, packing: Any = None) -> bool:
+    """True if ``path`` holds a complete record of exactly this scene, run on this scene's packing.
+
+    ``packing`` (the cache entry the run would start from, a
+    :class:`vane_dem.dem.Packing`): the record must have run on its very
+    grains (the SHA-256 of its data file), not only on its recipe.  A record
+    of other grains, or a damaged one (a failed checksum), is not reused: it
+    is said in one line on stderr and run again, so that a replica never
+    mixes packings nor keeps a damaged record.
+
+    Raises
+    ------
+    NewerLayoutError
+        A newer vane_dem wrote the record: the study refuses (exit 2) rather than overwrite it.
+    """
     if not path.is_file():
         return False
     try:
         rec = storage.read_record(path)
+    except NewerLayoutError:
+        raise
+    except DamagedFileError as exc:
+        _say(f"{exc}: it is run again")
+        return False
     except (OSError, ValueError, KeyError):
         return False
-    return (rec.status.startswith("complete") and not scene_mod.differences(sc, rec.meta.get("scene") or {})
-            and scene_mod.same_packing(sc, rec.meta))
+    if not rec.status.startswith("complete") or scene_mod.differences(sc, rec.meta.get("scene") or {}):
+        return False
+    other = scene_mod.packing_mismatch(rec.meta, getattr(packing, "stats", None))
+    if other is not None:
+        _say(f"{path} {other}: it is run again")
+    return other is None and scene_mod.same_packing(sc, rec.meta)
+
+
+def _say(line: str) -> None:
+    """One line on stderr, as the study's other messages."""
+    sys.stderr.write(f"vane-dem study: {line}\n")
 
 
 def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: Any = None,
@@ -286,7 +313,7 @@ def execute_jobs(jobs: list[Job], runner: Runner, *, workers: int | None = None,
     info: dict[str, RunInfo] = {}
     todo = []
     for j in jobs:
-        if reusable(j.path, j.run.scene):
+        if reusable(j.path, j.run.scene, j.packing):
             info[j.key] = RunInfo(True, True, 0.0, None)
         else:
             j.path.parent.mkdir(parents=True, exist_ok=True)

@@ -28,7 +28,9 @@ rerun reuses every complete record.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import json
 import math
 import os
 import sys
@@ -40,7 +42,7 @@ from typing import Any
 from .. import scene as scene_mod
 from .. import storage
 from ..errors import InputError
-from . import cost, lengths
+from . import cost, lengths, schema
 from .lengths import Replica
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from ..measure.flow_threshold import Bracket, FlowThreshold, Probe, probe_state
@@ -288,8 +290,23 @@ def _analyse_all(tasks: dict[int, AnalysisTask], *, workers: int | None, progres
 
 
 def check_out(out: Path) -> None:
-    """Refuse an output folder that cannot be written, before anything runs."""
+    """Refuse an output folder that cannot be written, or that a newer vane_dem wrote, before anything runs.
+
+    Raises
+    ------
+    InputError
+        The folder cannot be written.
+    NewerLayoutError
+        Its summary.json (or a replica's) has a newer major layout: it is left as it is.
+    """
     try:
         storage.check_writable(out / "summary.json")
     except OSError as exc:
         raise InputError("--out", str(out), f"cannot write there ({exc})") from None
+    for summary in [out / "summary.json", *sorted(out.glob("replicas/r*/summary.json"))]:
+        try:
+            version = json.loads(summary.read_text(encoding="utf-8")).get("layout_version")
+        except (OSError, ValueError, AttributeError, RecursionError):
+            continue  # absent or unreadable: written anew
+        with contextlib.suppress(InputError):  # only a newer layout is refused here
+            schema.check_version(summary.parent, version)

@@ -109,10 +109,10 @@ class LammpsRunner:
         sample as the record's branch (a hold, for its modulated runs).
         """
         try:
-            resume = dem.resume_plan(scene, out_path)[0] == "resume"
-        except InputError:  # another scene, or a shorter run that cannot be extended: start again
+            resume = dem.resume_plan(scene, out_path, packing)[0] == "resume"
+        except InputError:  # another scene or packing, or a shorter run that cannot be extended: start again
             resume = False
         if not resume and fork is not None:
-            resume = dem.fork_record(scene, out_path, fork) is None
+            resume = dem.fork_record(scene, out_path, fork, packing) is None
         dem.run(scene, out_path, overwrite=not resume, resume=resume, packing=packing, keep_checkpoint=True, stop=stop,
                 branch_at=branch_at)

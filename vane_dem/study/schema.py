@@ -31,22 +31,50 @@ kind is told by the key ``replica_list``.
 from __future__ import annotations
 
 import json
+import math
 import os
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Discriminator, PrivateAttr, Tag, TypeAdapter, ValidationError
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, TypeAdapter,
+                      ValidationError, model_validator)
 
-from ..errors import InputError
+from ..errors import InputError, NewerLayoutError
 
 LAYOUT = "vane_dem_study_summary"
 #: the layout version every summary.json written now carries
 LAYOUT_VERSION = "2.0"
 #: the major versions :func:`read_study` reads (2 now, 1 for the kept studies of earlier versions)
 READABLE_MAJORS = ("1", "2")
+#: the largest summary.json :func:`read_study` reads, bytes (the letter's is ~0.3 MB)
+MAX_SUMMARY_BYTES = 64 * 1024 * 1024
+#: the deepest nesting of JSON containers :func:`read_study` reads (a summary nests ~8 deep)
+MAX_SUMMARY_DEPTH = 64
+
+
+def _ordered(pair: tuple) -> tuple:
+    lo, hi = pair
+    if lo is not None and hi is not None and lo > hi:
+        raise ValueError(f"an interval's ends are reversed ({lo} > {hi})")
+    return pair
+
 
 Num = float | None
-Pair = tuple[Num, Num]
+#: an interval (lo, hi), either end null where undetermined, never reversed
+Pair = Annotated[tuple[Num, Num], AfterValidator(_ordered)]
+#: a fraction (a confidence level, a share of replicas), in [0, 1]
+Fraction = Annotated[float, Field(ge=0, le=1)] | None
+#: a stress, a modulus or a frequency: > 0 where known
+Positive = Annotated[float, Field(gt=0)] | None
+#: a count of replicas, runs or points
+Count = Annotated[int, Field(ge=0)]
+#: a layout version, ``<major>.<minor>``
+Version = Annotated[str, Field(pattern=r"^[0-9]+\.[0-9]+$")]
+#: what a claim of the letter came to (:mod:`vane_dem.measure.replicas`)
+ClaimStatus = Literal["agrees", "disagrees", "unresolved"]
+#: a run's state against its hold (:data:`vane_dem.measure.replicas.STATES`)
+RunStateName = Literal["arrested", "drifting", "flowing", "undecided"]
 
 
 class ResultNode(BaseModel):
@@ -96,8 +124,8 @@ class Interval(ResultNode):
 
     value: Num
     ci: Pair
-    level: Num
-    n_replicas: int
+    level: Fraction
+    n_replicas: Count
     units: str
     method: str | None = None
     reason: str | None = None
@@ -115,8 +143,8 @@ class RunsInterval(ResultNode):
 
     value: Num
     ci: Pair
-    level: Num
-    n_runs: int
+    level: Fraction
+    n_runs: Count
     units: str
     method: str | None = None
 
@@ -160,8 +188,8 @@ class VerdictClaim(ResultNode):
     estimate: Num
     ci: Pair
     expected: Num
-    status: str
-    n_runs: int
+    status: ClaimStatus
+    n_runs: Count
     why: str
 
 
@@ -249,8 +277,8 @@ class ReplicaPoint(ResultNode):
 class ThresholdProbe(ResultNode):
     """One constant load (Pa) held to measure the flow threshold, and whether it ``flows`` or ``arrests``."""
 
-    sigma: float
-    state: str
+    sigma: Annotated[float, Field(gt=0)]
+    state: Literal["flows", "arrests", "undecided"]
 
 
 class MeasuredThreshold(ResultNode):
@@ -399,10 +427,32 @@ class RearrangementRun(ResultNode):
     maps_figure: str | None = None
 
 
+class PackingId(ResultNode):
+    """The grains a replica's records ran on: the packing cache's key (its recipe) and its data file's SHA-256.
+
+    ``sha256`` is null for records of vane_dem < 0.2, whose packings carry no checksum.
+    """
+
+    key: str
+    sha256: Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")] | None = None
+
+
+#: the constants that are positive wherever they are known (stresses and moduli in Pa, a and r)
+_POSITIVE = ("sigma_Y", "sigma_D", "sigma_D_measured", "G", "a", "r", "G_inphase")
+
+
 class _Summary(ResultNode):
     """What both kinds of summary.json share, and the reading helpers."""
 
     _folder: Path | None = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _constants_positive(self):
+        for key in _POSITIVE:
+            value = getattr(getattr(self, key, None), "value", None)
+            if value is not None and not value > 0:
+                raise ValueError(f"{key} is {value}: a threshold, modulus or model constant is > 0")
+        return self
 
     @property
     def path(self) -> Path | None:
@@ -432,7 +482,7 @@ class ReplicaSummary(_Summary):
     """
 
     layout: Literal["vane_dem_study_summary"]
-    layout_version: str
+    layout_version: Version
     kind: Literal["replica"] = "replica"
     vane_dem: str
     scene: str
@@ -443,6 +493,8 @@ class ReplicaSummary(_Summary):
     a: Quantity
     r: Quantity
     sigma_D_measured: MeasuredThreshold | None = None
+    #: the grains every record of this replica ran on (none for a summary of vane_dem < 0.3)
+    packing: PackingId | None = None
     points: list[ReplicaPoint]
     creep: list[CreepHold] = []
     fig3_lines: dict[str, Fig3Line] = {}
@@ -458,8 +510,8 @@ class ReplicaSummary(_Summary):
     runs: dict[str, RunOutcome] = {}
     timing: Timing | None = None
     rearrangements: list[RearrangementRun] = []
-    unresolved_points: int | None = None
-    replicas: int | None = None
+    unresolved_points: Count | None = None
+    replicas: Annotated[int, Field(ge=1)] | None = None
     verdict: dict[str, VerdictClaim] | None = None
     #: where the result comes from (:func:`vane_dem.provenance.collect`)
     provenance: dict[str, Any] | None = None
@@ -483,11 +535,11 @@ class ReplicaSummary(_Summary):
 class ReplicaEntry(ResultNode):
     """One replica of a study: its index, seed, folder, sigma_Y and G' (Pa), or why it has no results."""
 
-    index: int
+    index: Count
     seed: int
     folder: str
-    sigma_Y: Num
-    sigma_D_measured: Num = None
+    sigma_Y: Positive
+    sigma_D_measured: Positive = None
     G_inphase: Num
     reason: str | None
 
@@ -495,17 +547,17 @@ class ReplicaEntry(ResultNode):
 class PointStates(ResultNode):
     """How many replicas' runs at a point are in each state."""
 
-    arrested: int
-    drifting: int
-    flowing: int
-    undecided: int
+    arrested: Count
+    drifting: Count
+    flowing: Count
+    undecided: Count
 
 
 class PointRun(ResultNode):
     """One replica's run at a point: its state, why, its drift rate and excess over the hold (1/s)."""
 
-    replica: int
-    state: str
+    replica: Count
+    state: RunStateName
     why: str
     gamma_dot_inf: Num
     #: (estimate, lo, hi) of the drift beyond the hold's, 1/s
@@ -521,15 +573,15 @@ class StudyPoint(ResultNode):
 
     name: str
     sigma0_level: Num
-    sigma0: Num
+    sigma0: Positive
     delta_level: Num
-    delta: Num
-    freq: Num
+    delta: Positive
+    freq: Positive
     R_sigma: Num
-    status: str
-    n_replicas: int
+    status: Literal["complete", "no drift"]
+    n_replicas: Count
     states: PointStates
-    fraction_drifting: Num
+    fraction_drifting: Fraction
     fraction_drifting_ci: Pair
     gamma_dot_inf: Num
     strain_per_cycle: Num
@@ -555,7 +607,7 @@ class StudyPoint(ResultNode):
     eta_pred_measured_ci: Pair | None = None
     ratio_measured: Num = None
     #: replicas whose run here is decided (drifting, arrested or flowing)
-    decided_replicas: int | None = None
+    decided_replicas: Count | None = None
     #: every replica decided and the drift's geometric mean within +-target_ci (:func:`vane_dem.study.cost.point_decided`)
     decided: bool | None = None
     #: what the point cost over its replicas (core-s, from the records' wall times), its parts, or why unknown
@@ -609,12 +661,12 @@ class StudySummary(_Summary):
     """
 
     layout: Literal["vane_dem_study_summary"]
-    layout_version: str
+    layout_version: Version
     kind: Literal["study"] = "study"
     vane_dem: str
     scene: str
     units_system: Literal["SI"] = "SI"
-    replicas: int
+    replicas: Annotated[int, Field(ge=1)]
     replica_list: list[ReplicaEntry]
     sigma_Y: Interval
     sigma_D: Interval
@@ -637,9 +689,19 @@ class StudySummary(_Summary):
     runs: dict[str, RunOutcome]
     timing: Timing
     rearrangements: list[Any] = []
-    unresolved_points: int
+    unresolved_points: Count
     #: where the result comes from (:func:`vane_dem.provenance.collect`)
     provenance: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _points_where_replicas_have_results(self):
+        # a study has no points only where no replica had a plan (each then says why)
+        with_results = [e.index for e in self.replica_list if e.reason is None]
+        if not self.points and with_results:
+            raise ValueError(f"no points, yet replicas {with_results} have results")
+        if len(self.replica_list) != self.replicas:
+            raise ValueError(f"replicas is {self.replicas} but replica_list has {len(self.replica_list)} entries")
+        return self
 
     def replica(self, k: int) -> ReplicaSummary:
         """Replica ``k``'s own summary, read from its folder."""
@@ -710,20 +772,14 @@ def read_study(study_dir: str | os.PathLike) -> StudySummary | ReplicaSummary:
     file = folder / "summary.json"
     if not folder.is_dir():
         raise InputError("DIR", str(folder), "is not a study folder (no such directory)")
-    try:
-        raw = json.loads(file.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("DIR", str(folder), "has no summary.json (not a finished study)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError("DIR", str(folder), f"summary.json cannot be read ({exc})") from None
+    text, raw = _strict_json(folder, file)
     if not isinstance(raw, dict) or raw.get("layout") != LAYOUT:
         raise InputError("DIR", str(folder), f"summary.json is not a vane_dem study summary (layout {LAYOUT!r})")
-    version = str(raw.get("layout_version", ""))
-    if version.split(".")[0] not in READABLE_MAJORS:
-        raise InputError("DIR", str(folder), f"summary.json has layout version {version!r}; this vane_dem reads "
-                                             f"{' and '.join(m + '.x' for m in READABLE_MAJORS)}")
+    version = raw.get("layout_version")
+    check_version(folder, version)
     try:
-        summary = build(raw)
+        # strict: a number is a JSON number (not true, not "14.0"), a string a string; JSON arrays are tuples
+        summary = _ADAPTER.validate_json(text, strict=True)
     except ValidationError as exc:
         first, n = exc.errors()[0], exc.error_count()
         where = ".".join(str(x) for x in first["loc"][1:])  # [0] is the kind, the union's tag
@@ -732,6 +788,80 @@ def read_study(study_dir: str | os.PathLike) -> StudySummary | ReplicaSummary:
                                              f"{first['msg']})") from None
     summary._folder = folder
     return summary
+
+
+def check_version(folder: Path, version: Any) -> None:
+    """Refuse a summary.json whose layout version this vane_dem does not read: one line, exit 2.
+
+    Raises
+    ------
+    NewerLayoutError
+        A higher major version than :data:`LAYOUT_VERSION`'s (a newer vane_dem wrote it; a study refuses
+        to write over it).
+    InputError
+        Not ``<major>.<minor>``, or a major number not in :data:`READABLE_MAJORS`.
+    """
+    reads = " and ".join(m + ".x" for m in READABLE_MAJORS)
+    text = version if isinstance(version, str) else ""
+    m = re.fullmatch(r"([0-9]+)\.[0-9]+", text)
+    if m is not None and int(m.group(1)) > int(LAYOUT_VERSION.split(".")[0]):
+        raise NewerLayoutError(folder / "summary.json", text, reads)
+    if m is None or m.group(1) not in READABLE_MAJORS:
+        raise InputError("DIR", str(folder), f"summary.json has layout version {version!r}; this vane_dem reads {reads}")
+
+
+def _refuse_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number (JSON has no NaN or Infinity; an undetermined number is null)")
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} is beyond a double's range")
+    return value
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > 18:  # beyond a 64-bit integer: no count or seed of a study is
+        raise ValueError(f"the integer {text[:24]}... has {len(text)} digits")
+    return int(text)
+
+
+def _too_deep(obj: Any) -> bool:
+    """Whether JSON containers nest more than :data:`MAX_SUMMARY_DEPTH` deep in ``obj`` (without recursion)."""
+    stack = [(obj, 0)]
+    while stack:
+        node, d = stack.pop()
+        if isinstance(node, (dict, list)):
+            if d >= MAX_SUMMARY_DEPTH:  # a container at 0-based depth d nests d + 1 deep
+                return True
+            stack.extend((v, d + 1) for v in (node.values() if isinstance(node, dict) else node))
+    return False
+
+
+def _strict_json(folder: Path, file: Path) -> tuple[str, Any]:
+    """summary.json's text and data, read strictly: bounded size and depth, finite numbers, no NaN or Infinity."""
+    try:
+        size = file.stat().st_size
+    except FileNotFoundError:
+        raise InputError("DIR", str(folder), "has no summary.json (not a finished study)") from None
+    except OSError as exc:
+        raise InputError("DIR", str(folder), f"summary.json cannot be read ({exc})") from None
+    if size > MAX_SUMMARY_BYTES:
+        raise InputError("DIR", str(folder), f"summary.json has {size} bytes, more than the {MAX_SUMMARY_BYTES} "
+                                             f"a study summary can have")
+    try:
+        text = file.read_text(encoding="utf-8")
+        raw = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float, parse_int=_bounded_int)
+    except RecursionError:
+        raise InputError("DIR", str(folder), f"summary.json nests deeper than a study summary can "
+                                             f"({MAX_SUMMARY_DEPTH} levels)") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
+        raise InputError("DIR", str(folder), f"summary.json cannot be read ({' '.join(str(exc).split())})") from None
+    if _too_deep(raw):
+        raise InputError("DIR", str(folder), f"summary.json nests deeper than a study summary can "
+                                             f"({MAX_SUMMARY_DEPTH} levels)")
+    return text, raw
 
 
 def write_schema(path: str | os.PathLike = SCHEMA_FILE) -> Path:

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
 from .. import __version__, storage
+from ..errors import RunError
 from . import schema
 from .plan import tag
 from .spec import PERIOD_MEAN
@@ -224,6 +225,27 @@ def rearrangement_json(e: Rearrangement) -> dict:
     return out
 
 
+def packing_json(records: Mapping[str, storage.Record]) -> dict[str, Any]:
+    """``{"packing": {key, sha256}}``: the grains every one of a replica's records ran on ({} for non-DEM records).
+
+    Raises
+    ------
+    RunError
+        The records ran on different grains: a replica never mixes packings
+        (the study reruns a record of other grains before it gets here), so
+        this is a fault to report, not a result to write.
+    """
+    seen = {(pk.get("key"), pk.get("data_sha256")) for rec in records.values()
+            if isinstance(pk := rec.meta.get("packing"), dict) and pk.get("key")}
+    if not seen:
+        return {}
+    if len(seen) > 1:
+        names = ", ".join(sorted(f"{k}/{(h or '?')[:12]}" for k, h in seen))
+        raise RunError(f"the records of one replica ran on {len(seen)} packings ({names}); run the study again")
+    key, sha = seen.pop()
+    return {"packing": {"key": key, "sha256": sha}}
+
+
 def summary_json(res: StudyResults) -> schema.ReplicaSummary:
     """One packing's summary (its summary.json), built from its results and validated."""
     fs = res.fit
@@ -233,6 +255,7 @@ def summary_json(res: StudyResults) -> schema.ReplicaSummary:
         "sigma_Y": value_json(res.threshold.sigma_Y), "sigma_D": value_json(fs.sigma_D), "G": value_json(fs.G),
         "a": value_json(fs.a), "r": value_json(fs.r),
         "sigma_D_measured": None if res.flow_threshold is None else res.flow_threshold.as_dict(),
+        **packing_json(res.records),
         "points": [point_json(p, q, qf, ff) for (p, q), qf, ff in zip(
             res.compared(), res.predictions_free or (None,) * len(res.points), res.fit_free or (None,) * len(res.points))],
         "creep": [creep_json(c) for c in res.creep],
