@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from vane_dem import cli, storage
+from vane_dem.storage import records
 from vane_dem.errors import DamagedFileError
 
 FAST_S = 5.0  # a refusal takes well under a second; 5 s leaves room for a loaded machine
@@ -87,11 +88,11 @@ def test_a_killed_record_cut_short_is_never_read_as_zeros(sources, tmp_path):
 
 def test_a_file_grown_since_the_read_began_is_not_cut_short(sources):
     # a live writer extends the file between the reader's first look at its length and its chunk index
-    with storage._swmr_reader(sources["complete"]) as f:
+    with records._swmr_reader(sources["complete"]) as f:
         d = f["timeseries"]["time"]
         size = sources["complete"].stat().st_size
-        storage._check_chunks(d, sources["complete"], size // 2)  # the length measured again: whole
-        storage._check_chunks(d, sources["complete"], size)
+        records._check_chunks(d, sources["complete"], size // 2)  # the length measured again: whole
+        records._check_chunks(d, sources["complete"], size)
 
 
 def _one_line_exit(capsys, argv, code):
