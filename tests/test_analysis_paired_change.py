@@ -11,16 +11,13 @@ is the sign test's order statistics.
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from vane_dem import storage
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-import paired_change  # noqa: E402
+import paired_change
 
 SCENE = '[grains]\ntangential = "mindlin_rescale/force"\n[numerics]\nskin = "0.2 d"\n[study]\nreplicas = 8\n'
 

@@ -7,14 +7,10 @@ rest point is checked on strain histories whose answer is known.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-import probe_rule_check  # noqa: E402
+import probe_rule_check
 
 
 def test_after_a_rest_point_the_gain_and_the_fastest_rate_over_a_window():

@@ -5,8 +5,6 @@ one test runs the comparison-table builder on two short real runs of the demo sc
 """
 
 import math
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -15,8 +13,7 @@ from vane_dem import dem
 from vane_dem.dem import drive
 from vane_dem.errors import InputError
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-import accuracy as acc  # noqa: E402
+import accuracy as acc
 
 #: gran/hertz/history takes one tangential law, mindlin (the bundled scenes name mindlin_rescale/force)
 HERTZ = {"grains.pair_style": "gran/hertz/history", "grains.tangential": "mindlin"}

@@ -1,8 +1,6 @@
 """The cost measurements (analysis/baseline.py) and the removals of per-step work they led to."""
 
 import re
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,8 +12,7 @@ from vane_dem.dem.checkpoint import Start
 from vane_dem.dem.driven import VaneRun
 from vane_dem.dem.profile import Lammps
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-import baseline  # noqa: E402
+import baseline
 
 REFERENCE = re.compile(r"\$\{(\w+)\}|\bv_(\w+)")
 

@@ -1,6 +1,5 @@
 """analysis/drift_mechanism.py on a study of known records (no LAMMPS): level matching, windows, excesses, slopes."""
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +8,6 @@ from synthetic_runner import SyntheticRunner
 
 from vane_dem import storage
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
 import drift_mechanism
 import drift_origin
 

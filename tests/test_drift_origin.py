@@ -6,7 +6,6 @@ differs between the variants is only what the script put in their scenes.
 """
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
@@ -16,8 +15,7 @@ from vane_dem import storage
 from vane_dem.errors import InputError
 from synthetic_runner import SyntheticRunner
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-import drift_origin  # noqa: E402
+import drift_origin
 
 # a short version of the sweep: 3 replicas, one amplitude pair and two frequencies, no lengthening
 EXTRA = {"study.replicas": 3, "study.points": [[0.02, 40.0], [0.04, 40.0], [0.04, 80.0]], "study.max_periods": 0,

@@ -1,16 +1,12 @@
 """The ``vane-dem theory`` commands: JSON keys, refusals, HDF5 trajectories, appendix figures."""
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from vane_dem import cli, storage
 from vane_dem.fluidity import theory
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
 
 
 def run_cli(capsys, *argv):

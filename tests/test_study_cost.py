@@ -10,8 +10,6 @@ here from those numbers and the records' lengths alone.
 import math
 import shutil
 import statistics
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -20,8 +18,7 @@ from vane_dem.study import cost
 from vane_dem.study.plan import CREEP, MODULATED, RAMP
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner, TimedRunner
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-import cost_table  # noqa: E402
+import cost_table
 
 FREQS = (50.0, 100.0)
 OVER = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.04, FREQS[0]], [0.04, FREQS[1]]],

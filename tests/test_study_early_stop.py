@@ -14,9 +14,7 @@ stops at the same sample as one that was not.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -244,7 +242,6 @@ def test_an_interrupted_run_resumed_stops_at_the_same_sample(tmp_path):
 
 def test_the_benchmark_reads_the_two_studies_side_by_side(full, stopped):
     """analysis/bench_early_stop.py's comparison, on the synthetic pair: its sums are the records'."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
     import bench_early_stop
 
     res = bench_early_stop.compare(full[2], stopped[2], EVERY)

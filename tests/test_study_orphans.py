@@ -10,9 +10,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 # a study whose runs each take a minute (the synthetic runner, slowed): the workers are busy when the study dies
-SCRIPT = f"""
+SCRIPT = """
 import sys, time
-sys.path.insert(0, {str(HERE)!r})
 from dataclasses import dataclass
 from synthetic_runner import SyntheticRunner
 from vane_dem import study
@@ -24,8 +23,8 @@ class Slow(SyntheticRunner):
         super().run(scene, out_path, packing)
 
 if __name__ == "__main__":
-    sc, spec = study.load_study("tiny", {{"study.sigma0": [2.0], "study.points": [[0.2, 400.0]], "study.t_w": 0.005,
-                                         "study.modulation_time": 0.03, "study.threshold_sigma_max": 40.0}})
+    sc, spec = study.load_study("tiny", {"study.sigma0": [2.0], "study.points": [[0.2, 400.0]], "study.t_w": 0.005,
+                                         "study.modulation_time": 0.03, "study.threshold_sigma_max": 40.0})
     study.run_study(sc, spec, sys.argv[1], runner=Slow(), workers=2, progress=False, figure_formats=())
 """
 
@@ -57,7 +56,8 @@ def _alive(pid: int) -> bool:
 def test_workers_end_with_a_killed_study(tmp_path):
     script = tmp_path / "slow_study.py"
     script.write_text(SCRIPT)
-    proc = subprocess.Popen([sys.executable, str(script), str(tmp_path / "study")], stderr=subprocess.PIPE)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    proc = subprocess.Popen([sys.executable, str(script), str(tmp_path / "study")], stderr=subprocess.PIPE, env=env)
     deadline = time.monotonic() + 60
     workers = []
     while time.monotonic() < deadline and proc.poll() is None:

@@ -76,12 +76,9 @@ def test_run_target_ci_is_validated(bad):
 @pytest.mark.slow  # kept out of the default run for its length: -m slow
 def test_the_replay_of_the_recorded_rule_is_the_study_itself(tmp_path):
     """analysis/decide_replay.py: under the study's own rule every run stops at its record's end, in its state."""
-    import sys
-    from pathlib import Path
 
     from synthetic_runner import TimedRunner
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
     import decide_replay
 
     over = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.04, 50.0], [0.04, 100.0]],
