@@ -196,7 +196,7 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=ROOT / "bench_skin")
     a = p.parse_args()
     res = bench(a.skins, a.repeats, a.bare_repeats, a.bare_steps)
-    outputs.write(a.out, res, table(res))
+    outputs.write(a.out, res, table(res), settings=vars(a), scene="letter")
 
 
 if __name__ == "__main__":

@@ -162,7 +162,7 @@ def main(argv=None) -> None:
     data = replay(args.study_dir)
     rows = tally(data, json.loads((args.study_dir / "summary.json").read_text()))
     outputs.write(args.out, {"study": args.study_dir.name, "settings": [list(s) for s in SETTINGS], "rows": rows},
-                  table(rows, args.study_dir.name))
+                  table(rows, args.study_dir.name), settings=vars(args), scene=outputs.study_scene(args.study_dir))
 
 
 if __name__ == "__main__":

@@ -104,7 +104,8 @@ def main(argv=None) -> None:
     recs = unmodulated(args.study_dir)
     rows = sweep(recs, args.t_w)
     outputs.write(args.out, {"study": args.study_dir.name, "t_w": args.t_w, "records": [k for k, _ in recs],
-                             "rows": rows}, table(rows, args.study_dir.name))
+                             "rows": rows}, table(rows, args.study_dir.name),
+                  settings=vars(args), scene=outputs.study_scene(args.study_dir))
 
 
 if __name__ == "__main__":

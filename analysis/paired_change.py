@@ -182,7 +182,7 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "paired_change")
     a = p.parse_args()
     res = compare(a.old, a.new)
-    outputs.write(a.out, res, table(res))
+    outputs.write(a.out, res, table(res), settings=vars(a), scene=outputs.study_scene(a.new))
 
 
 if __name__ == "__main__":

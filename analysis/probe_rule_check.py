@@ -135,7 +135,7 @@ def main() -> None:
     p.add_argument("--scratch", type=Path, default=None, help="where the long probes' records go (default OUT/runs)")
     a = p.parse_args()
     res = check(a.study, a.scratch or a.out / "runs", a.workers)
-    outputs.write(a.out, res, table(res))
+    outputs.write(a.out, res, table(res), settings=vars(a), scene=outputs.study_scene(a.study))
 
 
 if __name__ == "__main__":
