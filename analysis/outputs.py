@@ -20,7 +20,7 @@ from typing import Any, Mapping
 import vane_dem
 from vane_dem import storage
 
-#: the keys of every statepoint.json (a kept folder's reconstructed one adds ``source`` and ``commit_last``)
+#: the keys of every statepoint.json (a kept folder's reconstructed one adds ``source``, ``commit_first_kept``, ``commit_last_changed``)
 STATEPOINT_KEYS = ("scene", "settings", "commit", "date", "cores", "vane_dem", "reconstructed")
 
 
