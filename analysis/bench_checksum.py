@@ -32,6 +32,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+import outputs
 from vane_dem import scene, storage
 from vane_dem.dem.observers import columns as record_columns
 
@@ -137,10 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         f"vane_dem's layer adds its status, metadata, disk reserve and (on read) its cut-short checks.",
         "",
     ])
-    out = Path(args.out)
-    storage.write_json(out / "results.json", results)
-    storage.write_text(out / "table.md", table)
-    print(table)
+    outputs.write(Path(args.out), results, table, settings=vars(args), scene="letter")
     return 0
 
 

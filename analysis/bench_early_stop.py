@@ -26,6 +26,8 @@ import sys
 from pathlib import Path
 from statistics import median
 
+import outputs
+
 HERE = Path(__file__).resolve().parent / "bench_early_stop"
 
 
@@ -169,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     args.dest.mkdir(parents=True, exist_ok=True)
     (args.dest / "results.json").write_text(json.dumps(res, indent=1) + "\n")
     (args.dest / "table.md").write_text(table(res))
+    outputs.write_statepoint(args.dest, vars(args), args.scene)
     print(table(res))
     return 0
 

@@ -40,6 +40,7 @@ import time
 from pathlib import Path
 
 import accuracy as acc
+import outputs
 from vane_dem import dem, scene, storage
 
 
@@ -297,6 +298,7 @@ def main() -> None:
         report(Path(a.report))
     else:
         run_all(Path(a.out), a.scene, a.budget, a.only)
+        outputs.write_statepoint(Path(a.out), vars(a), a.scene)
 
 
 if __name__ == "__main__":

@@ -69,6 +69,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import outputs
 from drift_tables import (amplitude_steps, amplitude_threshold, beyond_hold, core_seconds, dt_fraction, paired_table,
                           replica_runs, row, steps_table, stiffness_number, table, trend_table, vane_size)
 import vane_dem
@@ -336,6 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         write_table(out, variants)
     else:
         sweep(variants, out, extra=extra, workers=a.workers, scheduler=a.scheduler)
+        outputs.write_statepoint(out, vars(a), "letter")
     if a.keep:
         keep_products(out, Path(a.keep), variants)
     sys.stdout.write((out / "table.md").read_text())
@@ -351,6 +353,8 @@ def keep_products(out: Path, dest: Path, variants: list[Variant]) -> None:
     dest.mkdir(parents=True, exist_ok=True)
     for name in ("table.md", "table.json"):
         shutil.copy2(out / name, dest / name)
+    if (out / "statepoint.json").is_file():  # the sweep's own (a --table-only invocation writes none)
+        shutil.copy2(out / "statepoint.json", dest / "statepoint.json")
     for v in variants:
         if (folder(out, v) / "summary.json").is_file():
             (folder(dest, v) / "replicas").mkdir(parents=True, exist_ok=True)

@@ -22,6 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+import outputs
+
 HERE = Path(__file__).resolve().parent / "letter"
 KEEP = ("report.md", "summary.json")
 
@@ -60,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     args.dest.mkdir(parents=True, exist_ok=True)
     files = keep(args.out, args.dest)
+    if not args.no_run:
+        outputs.write_statepoint(args.dest, vars(args), "letter")
     timing = args.dest / "timing.json"
     log = json.loads(timing.read_text()) if timing.exists() else []
     if not args.no_run:

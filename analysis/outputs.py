@@ -3,7 +3,9 @@
 
 One helper for the scripts that write both (``decide_replay.py``,
 ``hold_rest.py``, ``bench_skin.py``, ``paired_change.py``,
-``probe_rule_check.py``), through
+``probe_rule_check.py``, ``bench_checksum.py``); the scripts that write their own
+results (``letter.py``, ``bench_early_stop.py``, ``dem_accuracy.py``,
+``drift_origin.py``) call :func:`write_statepoint` beside them. All through
 :mod:`vane_dem.storage`, the package's one writer (atomic: an interrupted
 script leaves the previous files, never half a file).
 """
