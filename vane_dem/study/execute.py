@@ -10,6 +10,17 @@ Dask workers must see the same filesystem (output folder and packing cache
 A record is reused when it is complete and of exactly the scene asked for
 (:func:`vane_dem.scene.differences`), so an interrupted study resumes.
 
+A worker that dies under its run (SIGKILL, the OOM killer, a Dask worker
+whose machine is gone) loses that run, not the study: the run is started
+once more (:data:`WORKER_LOST_RETRIES`; on the local pool in a fresh pool,
+the runs the broken pool cut started again beside it from their
+checkpoints), and a run whose worker is lost again ends
+:data:`WORKER_LOST`, said in one line on stderr, while the study goes on.
+On Dask the scheduler itself moves a dead worker's tasks to another worker
+up to ``distributed.scheduler.allowed-failures`` times and raises
+``KilledWorker`` past that: the study takes ``KilledWorker`` for a lost
+worker too.
+
 :func:`check_scheduler` refuses, in a few seconds, a scheduler address that
 dask.distributed cannot parse or where no scheduler answers: callers run it
 before the packing is prepared, so a typo costs no LAMMPS time.
@@ -24,6 +35,7 @@ import sys
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +55,17 @@ SCHEDULER_TIMEOUT = 5.0
 
 #: schemes whose location is HOST:PORT, which a plain socket can try first
 _HOST_PORT_SCHEMES = ("tcp", "tls", "ws", "wss")
+
+#: the error (:attr:`RunInfo.error`) of a run whose worker process died under it every time it was started
+WORKER_LOST = "failed: worker lost"
+
+#: how many times a run whose worker was lost is started again
+WORKER_LOST_RETRIES = 1
+
+
+def worker_lost(info: RunInfo) -> bool:
+    """Whether ``info`` is a run that failed because its worker process died (:data:`WORKER_LOST`)."""
+    return info.error == WORKER_LOST
 
 
 def check_scheduler(address: str, *, timeout: float = SCHEDULER_TIMEOUT) -> str:
@@ -166,7 +189,8 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: A
 
     ``stop``: its stop rule, where the runner takes one; ``start``: its
     :class:`Start` (a fork and a branch sample), where the runner forks.
-    Never raises: a failure is the returned error.
+    Never raises but :class:`KeyboardInterrupt` (Ctrl-C, or a termination
+    signal: :mod:`vane_dem.signals`): a failure is the returned error.
     """
     t0 = time.perf_counter()
     kw: dict[str, Any] = {}
@@ -179,10 +203,34 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: A
         return RunInfo(False, True, time.perf_counter() - t0, None)
     except Exception as exc:  # the record says "failed: ..." and the study goes on
         return RunInfo(False, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
-    except KeyboardInterrupt as exc:
-        if _POOL_WORKER:  # the study is ending (Ctrl-C, or the signal it passed on): take no further run
-            os._exit(exc.exit_code if isinstance(exc, signals.Interrupted) else 130)
-        raise
+
+
+#: what :func:`pool_run` tells the study of a run that a signal ended (the worker then exits)
+_INTERRUPTED = "interrupted"
+
+
+def pool_run(key: str, runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: Any = None,
+             start: Any = None) -> RunInfo:
+    """Worker body of :func:`local_pool`: :func:`run_one`, told to the study as it starts and as it ends.
+
+    Each run puts ``(key, None)`` on the pool's event queue
+    (:func:`exit_with_parent`) before it starts and ``(key, RunInfo)`` when
+    it ends, or ``(key, "interrupted")`` when a signal ends it (this worker
+    then exits, taking no further run).  A worker killed outright (SIGKILL,
+    the OOM killer) says nothing more, and that is how the study tells the
+    run that lost its worker from the runs that the broken pool cut: a
+    :class:`~concurrent.futures.process.BrokenProcessPool` fails every
+    pending future alike, and SIGTERMs the other workers.
+    """
+    tell = _EVENTS[0].put if _EVENTS else (lambda event: None)
+    tell((key, None))
+    try:
+        res = run_one(runner, sc, out, packing, stop, start)
+    except KeyboardInterrupt as exc:  # the study is ending, or the broken pool ends us: take no further run
+        tell((key, _INTERRUPTED))
+        os._exit(exc.exit_code if isinstance(exc, signals.Interrupted) else 130)
+    tell((key, res))
+    return res
 
 
 @dataclass(frozen=True)
@@ -213,26 +261,63 @@ class Job:
     start: Start | None = None
 
 
+def _say_lost(line: str) -> None:
+    """One line on stderr about a lost worker, with or without progress output: it changes what the study ran."""
+    sys.stderr.write(f"vane-dem study: {line}\n")
+
+
+def _lost(job: Job, losses: dict[str, int], wall_s: float, done: Callable, others: int = 0) -> bool:
+    """Count one lost worker against ``job``: True if it runs again, else its run is done as :data:`WORKER_LOST`."""
+    losses[job.key] = losses.get(job.key, 0) + 1
+    if losses[job.key] > WORKER_LOST_RETRIES:
+        _say_lost(f"{job.key}: {WORKER_LOST} (its worker process died {losses[job.key]} times: killed, e.g. "
+                  f"SIGKILL or out of memory); the study goes on without it")
+        done(job.key, RunInfo(False, False, wall_s, WORKER_LOST))
+        return False
+    cut = f", with {others} other run{'s' * (others != 1)} the lost pool cut (from their checkpoints)" if others else ""
+    _say_lost(f"{job.key}: worker lost (its process died: killed, e.g. SIGKILL or out of memory); running it again "
+              f"({losses[job.key]} of {WORKER_LOST_RETRIES}){cut}")
+    return True
+
+
 def _dask(todo: list[Job], runner: Runner, scheduler: str, done: Callable) -> None:
     try:
         from dask.distributed import Client, as_completed as dask_completed
+        from distributed import KilledWorker
     except ImportError:  # callers that skipped check_scheduler still get one line
         raise InputError("--scheduler", scheduler, "needs dask.distributed, which is not installed: "
                                                    "pip install 'vane_dem[dask]'") from None
 
+    losses: dict[str, int] = {}
     with Client(scheduler) as client:
-        futs = {client.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop, j.start, pure=False,
-                              key=f"vane-dem-{j.key.replace('/', '-')}-{os.getpid()}-{time.time_ns()}"): j.key
-                for j in todo}
-        for fut in dask_completed(futs):
-            done(futs[fut], fut.result())
+        def submit(j: Job):
+            # a key of its own per submission: the scheduler forgets a failed key only once no client holds it
+            fut = client.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop, j.start, pure=False,
+                                key=f"vane-dem-{j.key.replace('/', '-')}-{os.getpid()}-{time.time_ns()}")
+            return fut, (j, time.perf_counter())
+
+        futs = dict(submit(j) for j in todo)
+        pending = dask_completed(list(futs))
+        for fut in pending:
+            j, t0 = futs.pop(fut)
+            try:
+                res = fut.result()
+            except KilledWorker:
+                # the scheduler moved the task past allowed-failures dead workers: a lost worker, retried as on
+                # the local pool (the record resumes from its checkpoint)
+                if _lost(j, losses, time.perf_counter() - t0, done):
+                    new, entry = submit(j)
+                    futs[new] = entry
+                    pending.add(new)
+                continue
+            done(j.key, res)
 
 
-#: non-empty in a worker process of :func:`local_pool`
-_POOL_WORKER: list[bool] = []
+#: in a worker process of :func:`local_pool`: the queue on which :func:`pool_run` tells the study of its runs
+_EVENTS: list[Any] = []
 
 
-def exit_with_parent(parent: int, every: float = 0.5) -> None:
+def exit_with_parent(parent: int, every: float = 0.5, events: Any = None) -> None:
     """Worker initializer: end this process (within ``every`` s) once the process that started it is gone.
 
     A study killed by a signal it cannot handle (SIGKILL) would leave its
@@ -242,9 +327,10 @@ def exit_with_parent(parent: int, every: float = 0.5) -> None:
     main thread (and releases the GIL while in C++).  SIGTERM and SIGHUP,
     which the study passes on to its workers, end a worker's run as Ctrl-C
     does (:mod:`vane_dem.signals`): its record says ``failed: interrupted``.
+    ``events``: the queue :func:`pool_run` tells the study on, or None.
     """
     signals.install()
-    _POOL_WORKER.append(True)
+    _EVENTS[:] = [events] if events is not None else []
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -254,25 +340,90 @@ def exit_with_parent(parent: int, every: float = 0.5) -> None:
     threading.Thread(target=watch, name="vane-dem-parent-watch", daemon=True).start()
 
 
-def local_pool(n: int, *, fresh: bool) -> ProcessPoolExecutor:
+def local_pool(n: int, *, fresh: bool, events: Any = None) -> ProcessPoolExecutor:
     """``n`` worker processes that end with this one; spawned: a forked child would inherit our MPI/LAMMPS state.
 
-    ``fresh``: one task per process (LAMMPS is initialised once per process).
+    ``fresh``: one task per process (LAMMPS is initialised once per process);
+    ``events``: a queue of the spawn context that :func:`pool_run` tells the
+    study on (:func:`_local`), or None.
     """
     return ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), max_tasks_per_child=1 if fresh else None,
-                               initializer=exit_with_parent, initargs=(os.getpid(),))
+                               initializer=exit_with_parent, initargs=(os.getpid(), 0.5, events))
 
 
 def _local(todo: list[Job], runner: Runner, workers: int | None, done: Callable) -> None:
+    """The jobs on local worker processes; a pool broken by a lost worker is replaced by a fresh one.
+
+    A worker that dies breaks the whole :class:`ProcessPoolExecutor` (every
+    pending future fails and the other workers are ended): the run whose
+    worker died is counted lost (:func:`_lost`) and the jobs that had not
+    ended go to a fresh pool, each cut run resuming from its record.
+    """
+    losses: dict[str, int] = {}
+    left = list(todo)
+    while left:
+        left = _local_pool_once(left, runner, workers, done, losses)
+
+
+def _drain(events: Any, said: dict[str, Any]) -> None:
+    """What the workers told so far (:func:`pool_run`), each key's latest, into ``said``."""
+    while not events.empty():
+        key, what = events.get()
+        said[key] = what
+
+
+def _local_pool_once(todo: list[Job], runner: Runner, workers: int | None, done: Callable,
+                     losses: dict[str, int]) -> list[Job]:
+    """One pool over ``todo``; the jobs to run again in a fresh pool (none unless a worker was lost)."""
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    with local_pool(n, fresh=fresh_process(runner)) as ex:
-        futs = {ex.submit(run_one, runner, j.run.scene, str(j.path), j.packing, j.stop, j.start): j.key for j in todo}
+    # a SimpleQueue writes at once (no feeder thread), so a worker's last words are in the pipe before it exits
+    events = get_context("spawn").SimpleQueue()
+    said: dict[str, Any] = {}
+    ended: set[str] = set()
+    t0 = time.perf_counter()
+    broken = False
+    with local_pool(n, fresh=fresh_process(runner), events=events) as ex:
+        futs = {ex.submit(pool_run, j.key, runner, j.run.scene, str(j.path), j.packing, j.stop, j.start): j
+                for j in todo}
         try:
             for fut in as_completed(futs):
-                done(futs[fut], fut.result())
+                # read as the runs end, so the pipe never fills (each run tells twice)
+                _drain(events, said)
+                try:
+                    res = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    break
+                done(futs[fut].key, res)
+                ended.add(futs[fut].key)
         except BaseException:
             ex.shutdown(wait=False, cancel_futures=True)  # runs not started stay so; the pool's exit waits for the rest
             raise
+    if not broken:
+        return []
+    wall = time.perf_counter() - t0
+    _drain(events, said)  # the pool has exited: every worker is joined, all it said is in the pipe
+    events.close()
+    again: list[Job] = []
+    for fut, j in futs.items():
+        if j.key in ended:
+            continue
+        what = said.get(j.key, "not started")
+        if isinstance(what, RunInfo):  # it ended before the pool broke, its result lost with the pool
+            done(j.key, what)
+        elif fut.done() and not fut.cancelled() and fut.exception() is None:
+            done(j.key, fut.result())
+        else:
+            again.append(j)
+    # the lost: started and never ended (its worker died without a word); if every worker had its say
+    # (one ended by a signal from outside, or dead between runs), each run started again is counted, so a
+    # pool that keeps breaking ends
+    lost = [j for j in again if said.get(j.key, "not started") is None]
+    if not lost:
+        lost = [j for j in again if j.key in said] or again
+    cut = len(again) - len(lost)
+    given_up = {j.key for j in lost if not _lost(j, losses, wall, done, others=cut)}
+    return [j for j in again if j.key not in given_up]
 
 
 def execute_jobs(jobs: list[Job], runner: Runner, *, workers: int | None = None, scheduler: str | None = None,
