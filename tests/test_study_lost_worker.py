@@ -8,18 +8,26 @@ once more in a fresh pool, the runs the broken pool cut start again beside
 it, and the study writes its products as usual; a run whose worker dies
 every time ends ``failed: worker lost`` and the study still completes.
 Through the runner hook (no LAMMPS): :class:`losing_runner.LosingRunner`
-kills its own worker mid-run, a record begun and left ``running``.
+kills its own worker mid-run, a record begun and left ``running``; and, on
+the real DEM (slow), a worker of the tiny study SIGKILLed from outside.
 """
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 import vane_dem.study
 from vane_dem import cli, storage
 from vane_dem.study.execute import WORKER_LOST
 from losing_runner import LosingRunner
-from study_helpers import summary_differences
+from study_helpers import TINY, local_tiny_study, summary_differences
 from synthetic_runner import DEMO_PLAIN_SET
 
 # one replica at relative stresses: its ramp (one wave), then its hold and its modulated run side by side (the next)
@@ -72,7 +80,7 @@ def test_a_worker_killed_mid_run_is_retried_and_the_study_completes(with_runner,
     # the retry said, in one line naming the run; the broken pool cut the other worker's run, started again too
     assert len(err) == 1, err
     assert err[0].startswith(f"vane-dem study: {key}: worker lost") and "running it again (1 of 1)" in err[0], err
-    assert "other run" in err[0] and "from their checkpoints" in err[0], err
+    assert "in a fresh pool, with the 1 other run the broken pool held" in err[0], err
     assert len(list((tmp_path / "marks").glob("attempt.*"))) == 2  # killed once, run once
     assert all(v["ok"] and v["error"] is None for v in summary["runs"].values()), summary["runs"]
     for k in summary["runs"]:
@@ -106,3 +114,71 @@ def test_a_run_whose_worker_always_dies_fails_and_the_study_still_writes(with_ru
     rep = json.loads((out / "replicas" / "r00" / "summary.json").read_text())
     assert rep["runs"][key.split("/")[1]]["error"] == WORKER_LOST
     assert not no_lammps
+
+
+def _pool_workers(parent: int) -> list[int]:
+    """The pids of ``parent``'s spawned pool workers (its children running ``spawn_main``, not the resource tracker)."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (stat.parent / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue  # gone meanwhile
+        if ppid == parent and b"spawn_main" in cmd:
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def _running(run_dir: Path) -> list[str]:
+    names = []
+    for p in run_dir.glob("*.h5"):
+        try:
+            if storage.read_record(p).status == "running":
+                names.append(p.stem)
+        except (OSError, ValueError, KeyError):
+            pass  # still being created
+    return names
+
+
+@pytest.mark.lammps
+@pytest.mark.slow
+def test_a_lammps_worker_killed_mid_run_resumes_to_the_local_study(tmp_path, tmp_path_factory):
+    # the real DEM on the local pool: one of two workers SIGKILLed under its run; the run and the one the broken
+    # pool cut resume from their records in a fresh pool, and the study is the one that lost nothing
+    local = local_tiny_study(tmp_path_factory)
+    out = tmp_path / "study"
+    cmd = [sys.executable, "-c", "import sys; from vane_dem.cli import main; sys.exit(main())",
+           "study", "tiny", "--out", str(out), "--workers", "2", "--quiet", *TINY]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 240
+        workers = []
+        while time.monotonic() < deadline and proc.poll() is None:
+            workers = _pool_workers(proc.pid)
+            if len(workers) == 2 and _running(out / "replicas" / "r00" / "runs"):
+                break
+            time.sleep(0.1)
+        assert proc.poll() is None and len(workers) == 2, "the study ended before its runs were under way"
+        os.kill(workers[0], signal.SIGKILL)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    err = err.decode()
+    assert proc.returncode == 0, err
+    # one line on the lost worker; beside it only the record lock's own word on taking over the dead worker's lock
+    lines = [ln for ln in err.splitlines() if ln.strip() and "taking over the lock left by pid" not in ln]
+    assert len(lines) == 1 and ": worker lost" in lines[0] and "running it again (1 of 1) in a fresh pool" in lines[0], err
+    assert all((out / f).is_file() for f in PRODUCTS)
+    local, out = local / "replicas" / "r00", out / "replicas" / "r00"
+    summary = json.loads((out / "summary.json").read_text())
+    assert all(v["ok"] for v in summary["runs"].values()), summary["runs"]
+    for name in summary["runs"]:
+        a, b = (storage.read_record(d / "runs" / f"{name}.h5") for d in (local, out))
+        assert a.status == b.status and a.status.startswith("complete")
+        for k in a.timeseries:
+            if k != "wall_time":
+                np.testing.assert_array_equal(a[k], b[k], err_msg=f"{name}: {k}")
+    assert summary_differences(json.loads((local / "summary.json").read_text()), summary) == []

@@ -266,17 +266,23 @@ def _say_lost(line: str) -> None:
     sys.stderr.write(f"vane-dem study: {line}\n")
 
 
-def _lost(job: Job, losses: dict[str, int], wall_s: float, done: Callable, others: int = 0) -> bool:
-    """Count one lost worker against ``job``: True if it runs again, else its run is done as :data:`WORKER_LOST`."""
+def _lost(job: Job, losses: dict[str, int], wall_s: float, done: Callable, *, pool: bool = False,
+          others: int = 0) -> bool:
+    """Count one lost worker against ``job``: True if it runs again, else its run is done as :data:`WORKER_LOST`.
+
+    ``pool``: on the local pool, where ``others`` runs that the broken pool
+    held (cut, or not yet started) go to the fresh pool with it.
+    """
     losses[job.key] = losses.get(job.key, 0) + 1
     if losses[job.key] > WORKER_LOST_RETRIES:
         _say_lost(f"{job.key}: {WORKER_LOST} (its worker process died {losses[job.key]} times: killed, e.g. "
                   f"SIGKILL or out of memory); the study goes on without it")
         done(job.key, RunInfo(False, False, wall_s, WORKER_LOST))
         return False
-    cut = f", with {others} other run{'s' * (others != 1)} the lost pool cut (from their checkpoints)" if others else ""
+    held = (f" in a fresh pool, with the {others} other run{'s' * (others != 1)} the broken pool held (a run it cut "
+            f"resumes from its record)" if others else " in a fresh pool" if pool else "")
     _say_lost(f"{job.key}: worker lost (its process died: killed, e.g. SIGKILL or out of memory); running it again "
-              f"({losses[job.key]} of {WORKER_LOST_RETRIES}){cut}")
+              f"({losses[job.key]} of {WORKER_LOST_RETRIES}){held}")
     return True
 
 
@@ -422,7 +428,7 @@ def _local_pool_once(todo: list[Job], runner: Runner, workers: int | None, done:
     if not lost:
         lost = [j for j in again if j.key in said] or again
     cut = len(again) - len(lost)
-    given_up = {j.key for j in lost if not _lost(j, losses, wall, done, others=cut)}
+    given_up = {j.key for j in lost if not _lost(j, losses, wall, done, pool=True, others=cut)}
     return [j for j in again if j.key not in given_up]
 
 
