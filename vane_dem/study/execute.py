@@ -63,11 +63,6 @@ WORKER_LOST = "failed: worker lost"
 WORKER_LOST_RETRIES = 1
 
 
-def worker_lost(info: RunInfo) -> bool:
-    """Whether ``info`` is a run that failed because its worker process died (:data:`WORKER_LOST`)."""
-    return info.error == WORKER_LOST
-
-
 def check_scheduler(address: str, *, timeout: float = SCHEDULER_TIMEOUT) -> str:
     """Refuse a Dask scheduler address that cannot be used, before any work starts.
 
@@ -207,6 +202,8 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: A
 
 #: what :func:`pool_run` tells the study of a run that a signal ended (the worker then exits)
 _INTERRUPTED = "interrupted"
+#: what the study reads for a run no worker told of
+_NOT_STARTED = "not started"
 
 
 def pool_run(key: str, runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: Any = None,
@@ -382,7 +379,8 @@ def _local_pool_once(todo: list[Job], runner: Runner, workers: int | None, done:
                      losses: dict[str, int]) -> list[Job]:
     """One pool over ``todo``; the jobs to run again in a fresh pool (none unless a worker was lost)."""
     n = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    # a SimpleQueue writes at once (no feeder thread), so a worker's last words are in the pipe before it exits
+    # a SimpleQueue writes at once (no feeder thread), so a worker's last words are in the pipe before it exits;
+    # a worker tells only as a run starts and ends, so one killed mid-run does not die holding the queue's lock
     events = get_context("spawn").SimpleQueue()
     said: dict[str, Any] = {}
     ended: set[str] = set()
@@ -414,17 +412,17 @@ def _local_pool_once(todo: list[Job], runner: Runner, workers: int | None, done:
     for fut, j in futs.items():
         if j.key in ended:
             continue
-        what = said.get(j.key, "not started")
+        what = said.get(j.key, _NOT_STARTED)
         if isinstance(what, RunInfo):  # it ended before the pool broke, its result lost with the pool
             done(j.key, what)
         elif fut.done() and not fut.cancelled() and fut.exception() is None:
             done(j.key, fut.result())
         else:
             again.append(j)
-    # the lost: started and never ended (its worker died without a word); if every worker had its say
-    # (one ended by a signal from outside, or dead between runs), each run started again is counted, so a
-    # pool that keeps breaking ends
-    lost = [j for j in again if said.get(j.key, "not started") is None]
+    # the lost: started and never ended (its worker died without a word); where no run died so (a worker ended
+    # by a signal from outside, or one dead between runs) every run that had started counts as lost, or every
+    # run if none had: a pool that keeps breaking then ends
+    lost = [j for j in again if said.get(j.key, _NOT_STARTED) is None]
     if not lost:
         lost = [j for j in again if j.key in said] or again
     cut = len(again) - len(lost)
