@@ -68,6 +68,25 @@ def read_summary(out: Path) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+def assert_same_one_packing_study(local: Path, out: Path) -> dict:
+    """Two one-packing studies, each run afresh, are the same record for record (wall times aside) and in summary.
+
+    ``local`` and ``out`` are study folders (the records of ``replicas/r00``);
+    returns ``out``'s replica summary.
+    """
+    local, out = local / "replicas" / "r00", out / "replicas" / "r00"
+    summary = read_summary(out)
+    assert all(not v["reused"] and v["ok"] for v in summary["runs"].values()), summary["runs"]
+    for name in summary["runs"]:
+        a, b = (storage.read_record(d / "runs" / f"{name}.h5") for d in (local, out))
+        assert a.status == b.status and a.status.startswith("complete")
+        for k in a.timeseries:
+            if k != "wall_time":
+                np.testing.assert_array_equal(a[k], b[k], err_msg=f"{name}: {k}")
+    assert summary_differences(read_summary(local), summary) == []
+    return summary
+
+
 #: the strain rate of :func:`steady_point`'s run, 1/s
 STEADY_DRIFT = 2e-4
 

@@ -19,11 +19,10 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 
 from vane_dem import storage
-from study_helpers import TINY, local_tiny_study, read_summary, summary_differences
+from study_helpers import TINY, assert_same_one_packing_study, local_tiny_study
 
 pytestmark = [pytest.mark.lammps, pytest.mark.slow]
 
@@ -140,13 +139,4 @@ def test_separate_process_cluster_loses_a_worker_and_equals_the_local_study(tmp_
     finally:
         left = _stop(procs)
     assert left == [], f"process groups left behind: {left}"
-    local, out = local / "replicas" / "r00", out / "replicas" / "r00"
-    summary = read_summary(out)
-    assert all(not v["reused"] and v["ok"] for v in summary["runs"].values()), summary["runs"]
-    for name in summary["runs"]:
-        a, b = (storage.read_record(d / "runs" / f"{name}.h5") for d in (local, out))
-        assert a.status == b.status and a.status.startswith("complete")
-        for k in a.timeseries:
-            if k != "wall_time":
-                np.testing.assert_array_equal(a[k], b[k], err_msg=f"{name}: {k}")
-    assert summary_differences(read_summary(local), summary) == []
+    assert_same_one_packing_study(local, out)

@@ -20,14 +20,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import vane_dem.study
 from vane_dem import cli, storage
 from vane_dem.study.execute import WORKER_LOST
 from losing_runner import LosingRunner
-from study_helpers import TINY, local_tiny_study, summary_differences
+from study_helpers import TINY, assert_same_one_packing_study, local_tiny_study, summary_differences
 from synthetic_runner import DEMO_PLAIN_SET
 
 # one replica at relative stresses: its ramp (one wave), then its hold and its modulated run side by side (the next)
@@ -172,13 +171,4 @@ def test_a_lammps_worker_killed_mid_run_resumes_to_the_local_study(tmp_path, tmp
     lines = [ln for ln in err.splitlines() if ln.strip() and "taking over the lock left by pid" not in ln]
     assert len(lines) == 1 and ": worker lost" in lines[0] and "running it again (1 of 1) in a fresh pool" in lines[0], err
     assert all((out / f).is_file() for f in PRODUCTS)
-    local, out = local / "replicas" / "r00", out / "replicas" / "r00"
-    summary = json.loads((out / "summary.json").read_text())
-    assert all(v["ok"] for v in summary["runs"].values()), summary["runs"]
-    for name in summary["runs"]:
-        a, b = (storage.read_record(d / "runs" / f"{name}.h5") for d in (local, out))
-        assert a.status == b.status and a.status.startswith("complete")
-        for k in a.timeseries:
-            if k != "wall_time":
-                np.testing.assert_array_equal(a[k], b[k], err_msg=f"{name}: {k}")
-    assert summary_differences(json.loads((local / "summary.json").read_text()), summary) == []
+    assert_same_one_packing_study(local, out)
