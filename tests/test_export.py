@@ -36,6 +36,9 @@ def test_export_table_known_answers(tmp_path, capsys):
     assert {"scene", "seed", "R [m]", "R0 [m]", "H0 [m]", "stress_per_torque [Pa/(N m)]", "strain_per_angle [1/rad]",
             "vane_dem", "lammps"} <= keys
     assert f"# seed: {sc.seed}" in head and "# scene: tiny" in head
+    # the instantaneous viscosity is said to be one, apart from the study's eta_DEM
+    visc = next(ln for ln in head if ln.startswith("# viscosity:"))
+    assert "instantaneous" in visc and "eta_DEM" in visc and "," not in visc
     rows = list(csv.reader(lines[len(head):]))
     assert rows[0] == HEADER and len(rows) == 41
     body = rows[1:]

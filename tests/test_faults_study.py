@@ -53,7 +53,10 @@ def test_every_threshold_beyond_sigma_max_exits_1_with_the_reason(synthetic, no_
     assert all((out / f).is_file() for f in PRODUCTS)  # the summary is written all the same
     s = json.loads((out / "summary.json").read_text())
     assert s["points"] == [] and all(e["reason"].startswith("no sigma_Y") for e in s["replica_list"])
-    assert json.loads(stdout)["points"] == []  # the brief on stdout as before
+    assert "no interval" in stdout and "eta_ratio" in stdout and len(stdout.splitlines()) <= 30  # the brief as text
+    assert cli.main(["study", "demo", "--out", str(out), *BASE, "--json",
+                     "--set", "study.threshold_sigma_max=5.0"]) == 1  # rerun: every record reused
+    assert json.loads(capsys.readouterr().out)["points"] == []  # its machine form
     assert not no_lammps
 
 

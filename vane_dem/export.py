@@ -13,6 +13,13 @@ Columns, in this order: ``point``, ``segment`` (``ramp``, ``hold`` or
 m]``, ``angle [rad]``, ``angular_velocity [rad/s]``, ``shear_stress [Pa]``,
 ``shear_strain [%]``, ``shear_rate [1/s]``, ``viscosity [Pa s]`` (shear
 stress / shear rate, empty where the rate is zero).
+
+The ``viscosity`` column is instantaneous, sample by sample, as a
+rheometer's software gives it: under a modulated or creeping load the vane
+rocks, its rate passes through zero and changes sign, so this quotient swings
+over decades and turns negative.  It is not the study's viscosity: that is
+eta_DEM = sigma0 / gamma_dot_inf, from the secular drift over whole periods
+(``summary.json``).  The file's header block says so too (``# viscosity:``).
 """
 
 from __future__ import annotations
@@ -116,6 +123,9 @@ def rheometer_table(rec: storage.Record) -> RheometerTable:
         ("strain_per_angle [1/rad]", _g(derived.get("strain_per_angle"))),
         ("shear_stress", "torque_applied * stress_per_torque = T / (2 pi R0^2 H0)"),
         ("shear_strain", "100 * angle * strain_per_angle = 100 alpha R0 / (R - R0)"),
+        ("viscosity", "shear_stress / shear_rate sample by sample (instantaneous): it swings and changes sign as "
+                      "the vane rocks; the study's eta_DEM = sigma0 / gamma_dot_inf over whole periods is in its "
+                      "summary.json"),
         ("vane_dem", str(prov.get("vane_dem", ""))),
         ("lammps", str(prov.get("lammps_version", ""))),
         ("status", rec.status),

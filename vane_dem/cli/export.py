@@ -21,7 +21,7 @@ def _export(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise InputError("--out", args.out, f"cannot write the table there ({exc})") from None
     path = export.export_record(args.run, args.out)
-    sys.stderr.write(f"vane-dem: table written to {path}\n")
+    sys.stdout.write(f"table written to {path}\n")
     return 0
 
 

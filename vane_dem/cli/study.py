@@ -10,6 +10,10 @@ Rerunning into the same DIR reuses every run that had finished.
 Figures are PNG; ``--format svg`` (or ``pdf``, or ``svg,pdf``) writes each
 also as a vector file beside it.
 
+stdout: the fit-free headline (sigma_D measured, the lock-in G', eta_ratio
+with its interval and status) and the verdict table, in at most 30 lines;
+``--json`` the same as JSON.  Progress goes to stderr.
+
 Exit codes: 0 when the study measured its points; 1 when a run failed, or
 when it could measure nothing it was asked (no replica has a plan, e.g. no
 threshold below ``study.threshold_sigma_max``, so no point): the reason is
@@ -21,9 +25,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from pathlib import Path
+
 from .. import scene as scene_mod
-from .. import storage
-from ..provenance import json_safe
+from . import output
 
 
 def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
@@ -36,7 +41,9 @@ def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler address (tcp://HOST:PORT, tls://, ws://, ...) instead of local workers; "
                         "needs vane_dem[dask]")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
+    p.add_argument("--json", action="store_true",
+                   help="print the headline, the verdict and each point's fit-free results as JSON instead of text")
     p.add_argument("--format", dest="formats", action="append", type=_formats, default=None, metavar="FMT[,FMT]",
                    help="figure formats besides PNG, which is always written (report.md links it): svg, pdf; "
                         "comma-separated or repeated, e.g. '--format svg' writes fig_*.svg beside each fig_*.png")
@@ -70,11 +77,10 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
         scheduler = check_scheduler(args.scheduler)
     summary = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=scheduler,
                               progress=not args.quiet, figure_formats=formats).as_json()
-    brief = {k: summary[k] for k in ("sigma_Y", "sigma_D", "G", "a", "r")}
-    brief["points"] = [{k: p.get(k) for k in ("name", "gamma_dot_inf", "gamma_dot_inf_ci", "eta_dem", "eta_pred", "ratio")}
-                       for p in summary["points"]]
-    brief["verdict"] = {k: v["status"] for k, v in (summary.get("verdict") or {}).items()}
-    sys.stdout.write(storage.to_json(json_safe(brief)) + "\n")
+    if args.json:
+        output.emit_json(brief(summary, args.out))
+    else:
+        sys.stdout.write("\n".join(brief_text(summary, args.out)) + "\n")
     nothing = unmeasured(summary)
     if nothing:
         sys.stderr.write(f"vane-dem study: nothing measured: {nothing} (summary in {args.out})\n")
@@ -84,6 +90,44 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
         sys.stderr.write(f"vane-dem study: runs failed: {', '.join(failed)} (see report.md)\n")
         return 1
     return 0
+
+
+#: what --json gives of each point: its name, states, and the fit-free results (the fit's under names that say so)
+POINT_KEYS = ("name", "sigma0", "delta", "freq", "states", "gamma_dot_inf", "strain_per_cycle", "eta_dem",
+              "eta_dem_ci", "eta_pred_measured", "eta_pred_measured_ci", "ratio_measured")
+
+
+def brief(summary: dict, out: str) -> dict:
+    """The machine form of what the study prints: the fit-free headline, the verdict, the points, where it all is.
+
+    ``sigma_D_measured``, ``G_inphase`` and ``sigma_Y`` are summary.json's
+    intervals as they stand; the fit's values appear only as ``fit`` (its
+    sigma_D with G fixed to the lock-in modulus) and per point as
+    ``eta_pred_fit`` and ``ratio_fit``.
+    """
+    points = []
+    for p in summary["points"]:
+        q = {k: p.get(k) for k in POINT_KEYS}
+        q.update(eta_pred_fit=p.get("eta_pred"), ratio_fit=p.get("ratio"))
+        points.append(q)
+    return {"out": str(out), "report": str(Path(out) / "report.md"), "scene": summary["scene"],
+            "replicas": summary["replicas"], "sigma_D_measured": summary.get("sigma_D_measured"),
+            "G_inphase": summary["G_inphase"], "sigma_Y": summary["sigma_Y"],
+            "verdict": summary.get("verdict") or {}, "points": points,
+            "fit": {"sigma_D": summary["fit_fixed_G"]["sigma_D"], "method": summary["fit_fixed_G"]["method"]},
+            "units": {"sigma_D_measured": "Pa", "G_inphase": "Pa", "sigma_Y": "Pa", "points.sigma0": "Pa",
+                      "points.delta": "Pa", "points.freq": "Hz", "points.gamma_dot_inf": "1/s",
+                      "points.eta_dem": "Pa s", "points.eta_pred_measured": "Pa s", "points.eta_pred_fit": "Pa s"}}
+
+
+def brief_text(summary: dict, out: str) -> list[str]:
+    """What the study prints on stdout: the fit-free headline and the verdict table (at most 30 lines)."""
+    from ..study.replicated_products import headline, verdict_text
+
+    n_points = len(summary["points"])
+    return [f"study of scene `{summary['scene']}`: {summary['replicas']} replica{'' if summary['replicas'] == 1 else 's'}, "
+            f"{n_points} point{'' if n_points == 1 else 's'}; report: {Path(out) / 'report.md'}",
+            *headline(summary), "", *verdict_text(summary.get("verdict") or {})]
 
 
 def unmeasured(summary: dict) -> str | None:

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from .. import provenance, storage
+from . import output
 from ..errors import InputError, RunError, require_finite, require_int, require_positive
 
 # Every dimensional input (Pa, Hz, s, 1/s; a and r) must lie within [SCALE_LO, SCALE_HI] in magnitude: the engine
@@ -81,7 +82,8 @@ def _add_modulation(p, waveforms):
                    help="modulation amplitude, Pa (for flatband: the noise's standard deviation)")
     p.add_argument("--freq", type=POSITIVE, required=True,
                    help="modulation frequency f_sigma, Hz (for flatband: the cut-off f_c of the flat band)")
-    p.add_argument("--waveform", choices=waveforms, default="sine")
+    p.add_argument("--waveform", choices=waveforms, default="sine",
+                   help="shape of the modulation (default sine; flatband: band-limited noise)")
     if "flatband" in waveforms:
         p.add_argument("--seed", type=SEED, default=0, help="seed of the noise phases (flatband only)")
         p.add_argument("--n-modes", type=MODES, default=64, help="spectral lines of the flat-band noise (flatband only)")
@@ -95,7 +97,7 @@ def _add_model(p):
                    help="simple: the letter's model; general: the appendix's (needs --alpha, --lam and --nu)")
     for name, label in _EXPONENTS:
         p.add_argument(f"--{name}", type=NONNEGATIVE, default=None, help=f"general model: exponent {label}")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--json", action="store_true", help="print JSON instead of one line per quantity")
 
 
 _EXPONENTS = (("alpha", "alpha"), ("lam", "lambda"), ("nu", "nu"))
@@ -248,12 +250,25 @@ def _peak_stress(mod) -> float:
     return peak_stress(mod)
 
 
+#: the units of what predict, steady and simulate print (a name not here is dimensionless)
+UNITS = {"f_star": "1/s", "eta": "Pa s", "gamma_dot_inf": "1/s", "sigma_dot": "Pa/s", "f_mean": "1/s",
+         "gamma_dot_mean": "1/s", "f_period_start": "1/s", "wall_time_s": "s", "t_end": "s", "blowup_time": "s"}
+
+
 def _emit(args, payload: dict) -> None:
+    """``payload`` as JSON (``--json``) or as one ``name  value unit`` line each; a missing value says why."""
     if args.json:
-        sys.stdout.write(storage.to_json(payload) + "\n")
-    else:
-        for k, v in payload.items():
-            sys.stdout.write(f"{k:>20s}  {v:.6g}\n" if isinstance(v, float) else f"{k:>20s}  {v}\n")
+        output.emit_json(payload)
+        return
+    for k, v in payload.items():
+        if k == "units":
+            continue
+        unit = f" {UNITS[k]}" if k in UNITS else ""
+        if v is None:
+            text = "none (flow regime: no steady drift)" if payload.get("regime") == "flow" else "none"
+        else:
+            text = (f"{v:.6g}" if isinstance(v, float) else f"{v}") + unit
+        sys.stdout.write(f"{k:>20s}  {text}\n")
 
 
 def _predict(args) -> int:
@@ -428,7 +443,8 @@ def _simulate(args) -> int:
     if args.json:
         _emit(args, {"out": str(args.out), "samples": w.n, "t_end": t_end, "status": status,
                      "blowup_time": blowup, "units": {"t_end": "s", "blowup_time": "s"}})
-    sys.stderr.write(f"vane-dem: {w.n} samples written to {args.out}\n")
+    else:
+        sys.stdout.write(f"{status}: {w.n} samples to t = {t_end:.6g} s written to {args.out}\n")
     return 0
 
 
@@ -453,7 +469,7 @@ def register(sub) -> None:
     p.add_argument("--G", type=POSITIVE, required=True, help="shear modulus, Pa")
     p.add_argument("--sigma-d", type=POSITIVE, required=True, help="dynamical threshold sigma_D, Pa")
     _add_modulation(p, ("sine", "triangle", "flatband"))
-    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--json", action="store_true", help="print JSON instead of one line per quantity")
     p.set_defaults(func=_predict)
 
     p = tsub.add_parser("steady", help="exact periodic steady state of the full model")
@@ -472,6 +488,6 @@ def register(sub) -> None:
     p.add_argument("--f0", type=POSITIVE, default=1.0, help="fluidity at t = 0, 1/s")
     p.add_argument("--samples", type=SAMPLES, default=5000, help="output samples, uniform in time")
     p.add_argument("--steps-per-period", type=STEPS, default=64, help="integration steps per modulation period")
-    p.add_argument("--out", required=True, help="HDF5 file to write")
-    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--out", required=True, metavar="RUN.h5", help="HDF5 file to write")
+    p.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     p.set_defaults(func=_simulate)
