@@ -211,28 +211,85 @@ def _cell(x: Any, fmt: str = ".3g") -> str:
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
 
 
+def _has_ci(ci: Any) -> bool:
+    return bool(ci) and all(v is not None and math.isfinite(v) for v in ci)
+
+
+def _ci(ci: Any, fmt: str = ".3g") -> str:
+    """`` [lo, hi]`` where both ends are known, else nothing (the report says once why there is no interval)."""
+    return f" [{_cell(ci[0], fmt)}, {_cell(ci[1], fmt)}]" if _has_ci(ci) else ""
+
+
+def _plural(n: int, word: str) -> str:
+    """``1 replica``, ``2 replicas``."""
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def no_interval_note(summary: dict) -> str | None:
+    """Why the study's values have no interval over replicas, said once (``2 replicas: no interval``), or None."""
+    n = summary["replicas"]
+    if n >= 3:
+        return None
+    return (f"{_plural(n, 'replica')}: no interval (an interval over replicas needs at least 3; the fraction "
+            "drifting has its own, over runs)")
+
+
+def _quantity(d: dict | None, units: str = "") -> str:
+    """``23.2 Pa [18.9, 30.6]``; ``18.9 Pa`` without an interval; ``none (reason)`` where undetermined."""
+    if not d or d.get("value") is None:
+        return f"none ({(d or {}).get('reason') or 'not measured'})"
+    u = f" {units}" if units and units != "1" else ""
+    return f"{_cell(d['value'])}{u}{_ci(d['ci'])}"
+
+
+def headline(summary: dict) -> list[str]:
+    """The study's fit-free headline, plain text, one result a line: what every output leads with.
+
+    sigma_D measured (the threshold the verdict's ``eta_ratio`` uses), the
+    lock-in G', sigma_Y, ``eta_ratio`` with its interval and status, as
+    ``summary.json`` holds them; the fit's values are not among them (the
+    verdict's ``eta_ratio_fit`` is the fit's).
+    """
+    v = summary["verdict"].get("eta_ratio") or {}
+    ratio = ("none" if v.get("estimate") is None else
+             f"{_cell(v['estimate'])}{_ci(v.get('ci') or [None, None])}") + f": {v.get('status', 'not judged')}"
+    L = [f"sigma_D measured (holds, no fit; the threshold of the verdict) = "
+         f"{_quantity(summary.get('sigma_D_measured'), 'Pa')}",
+         f"lock-in G' = {_quantity(summary['G_inphase'], 'Pa')}, sigma_Y (ramp) = {_quantity(summary['sigma_Y'], 'Pa')}",
+         f"eta_ratio = eta_DEM / eta_pred (fit-free) = {ratio}"]
+    note = no_interval_note(summary)
+    return L + ([note] if note else [])
+
+
+def verdict_text(verdict: dict[str, dict]) -> list[str]:
+    """The verdict as a plain-text table: claim, estimate, interval, status (``why`` is in report.md)."""
+    rows = [(name, _cell(c["estimate"]), _ci(c["ci"]).strip() or "-", c["status"]) for name, c in verdict.items()]
+    w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(("claim", "estimate", "95 % CI", "status"))]
+    head = ("claim", "estimate", "95 % CI", "status")
+    return ["  ".join(x.ljust(w[i]) for i, x in enumerate(r)).rstrip() for r in (head, *rows)]
+
+
 def verdict_markdown(verdict: dict[str, dict]) -> list[str]:
-    """The verdict table a report opens with."""
-    lines = ["## Verdict", "", "| claim | estimate | 95 % CI | expected | status | runs | why |", "|---|---|---|---|---|---|---|"]
+    """The verdict table a report opens with (its interval column only where some claim has an interval)."""
+    with_ci = any(_has_ci(c["ci"]) for c in verdict.values())
+    head = "| claim | estimate |" + (" 95 % CI |" if with_ci else "") + " expected | status | runs | why |"
+    lines = ["## Verdict", "", head, "|" + "---|" * (7 if with_ci else 6)]
     for name, c in verdict.items():
-        lo, hi = c["ci"]
-        lines.append(f"| `{name}` | {_cell(c['estimate'])} | [{_cell(lo)}, {_cell(hi)}] | {_cell(c['expected'], 'g')} "
+        ci = f" {_ci(c['ci']).strip() or 'none'} |" if with_ci else ""
+        lines.append(f"| `{name}` | {_cell(c['estimate'])} |{ci} {_cell(c['expected'], 'g')} "
                      f"| **{c['status']}** | {c['n_runs']} | {c['why']} |")
     return lines + [""]
 
 
 def _fit_comparison_lines(summary: dict) -> list[str]:
-    """How the free fit differs from the fit with G fixed to G' (which eta_pred comes from)."""
+    """The fit's values, labelled as the fit's: a cross-check of the fit-free headline, not the result."""
     fx, cmp_ = summary["fit_fixed_G"], summary["fit_comparison"]
-
-    def iv(d: dict) -> str:
-        return f"{_cell(d['value'])} [{_cell(d['ci'][0])}, {_cell(d['ci'][1])}]"
-
-    return ["eta_pred comes from each replica's fit with G fixed to its own lock-in modulus |G*|²/G' "
-            "(= G' when G'' << G'; a, sigma_D and the initial "
-            f"fluidities fitted): sigma_D = {iv(fx['sigma_D'])} Pa, a = {iv(fx['a'])}.  The free fit differs: "
-            f"G_free / G_lockin = {iv(cmp_['G_free_over_G_lockin'])}, sigma_D free / fixed = "
-            f"{iv(cmp_['sigma_D_free_over_fixed'])} (medians over replicas; each replica's report has its "
+    return ["**The fit (a cross-check, not the headline).** Each replica's fluidity fit with G fixed to its own "
+            "lock-in modulus |G*|²/G' (= G' when G'' << G'; a, sigma_D and the initial fluidities fitted) gives "
+            f"the fit's sigma_D = {_quantity(fx['sigma_D'], 'Pa')}, a = {_quantity(fx['a'])}; the verdict's "
+            "`eta_ratio_fit` and the points' eta_pred of the fit come from it.  The free fit differs: G_free / G_lockin "
+            f"= {_quantity(cmp_['G_free_over_G_lockin'])}, sigma_D free / fixed = "
+            f"{_quantity(cmp_['sigma_D_free_over_fixed'])} (medians over replicas; each replica's report has its "
             "cost profile in sigma_D)."]
 
 
@@ -248,52 +305,63 @@ def _replicas_line(need: dict, have: int) -> str:
 
 
 def _measured(summary: dict) -> str:
-    """sigma_D measured without a fit, over replicas, and the drift in the letter's units where there is one."""
+    """How sigma_D was measured without a fit, and which replicas gave only a bound."""
     m = summary.get("sigma_D_measured")
     if not m or m["n_replicas"] == 0:
         return "sigma_D measured: none (`study.sigma_D_probes` = 0)."
     bound = sum(r.get("sigma_D_measured") is None and r["reason"] is None for r in summary["replica_list"])
-    note = f"; {bound} more replicas gave only a bound (their reports say which)" if bound else ""
-    return (f"sigma_D measured (bisection on holds, no fit) = {_cell(m['value'])} Pa, CI [{_cell(m['ci'][0])}, "
-            f"{_cell(m['ci'][1])}] ({m['n_replicas']} replicas{note}); eta_pred without a fit takes it.  Per point below, "
-            "`elastic_drift` (strain per cycle over delta / G) against the letter's value of it is in summary.json "
-            "and `fig_elastic_drift`.")
+    note = f"; {_plural(bound, 'more replica')} gave only a bound (their reports say which)" if bound else ""
+    return (f"sigma_D measured is each replica's constant load above which a hold stops arresting (bisection on "
+            f"holds, no fit), the median over {_plural(m['n_replicas'], 'replica')}{note}; eta_pred without a fit "
+            "(`eta_pred_measured`) takes it with the lock-in modulus and each run's recorded stress rate.  Per "
+            "point, `elastic_drift` (strain per cycle over delta / G) against the letter's value of it is in "
+            "summary.json and `fig_elastic_drift`.")
+
+
+def _points_markdown(summary: dict) -> list[str]:
+    """The points table: fit-free eta_pred and ``ratio_measured`` first, the fit's in columns named so."""
+    target = summary["replicas_for_target"]["target"]
+    L = ["| sigma0 level | delta level | f (Hz) | replicas | drifting / arrested / flowing / undecided | "
+         "fraction drifting | strain per cycle | eta_DEM (Pa s) | eta_pred, fit-free (Pa s) | ratio_measured | "
+         "eta_pred of the fit (Pa s) | ratio of the fit | periods run (T_obs) | "
+         f"drifting replicas for +-{target:.0%} |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for p in summary["points"]:
+        st = p["states"]
+        L.append(f"| {p['sigma0_level']:g} | {p['delta_level']:g} | {p['freq']:g} | {p['n_replicas']} | "
+                 f"{st['drifting']} / {st['arrested']} / {st['flowing']} / {st['undecided']} | "
+                 f"{_cell(p['fraction_drifting'], '.2f')}{_ci(p['fraction_drifting_ci'], '.2f')} | "
+                 f"{_cell(p['strain_per_cycle'])}{_ci(p['strain_per_cycle_ci'])} | "
+                 f"{_cell(p['eta_dem'])}{_ci(p['eta_dem_ci'])} | "
+                 f"{_cell(p.get('eta_pred_measured'))}{_ci(p.get('eta_pred_measured_ci') or [None, None])} | "
+                 f"{_cell(p.get('ratio_measured'))} | {_cell(p['eta_pred'])} | {_cell(p['ratio'])} | "
+                 f"{_cell(p['periods'], '.0f')} ({_cell(p['T_obs_periods'], '.0f')}) | "
+                 f"{_cell(p['drifting_replicas_needed'], 'd')} |")
+    return L
 
 
 def replicated_report(summary: dict, *, figure: bool = False, elastic: bool = False) -> str:
-    """report.md of a study over replicas: the verdict first, then the points (and ``fig_replicas``), the replicas."""
-    L = [f"# vane_dem study over {summary['replicas']} replicas: scene `{summary['scene']}`", ""]
+    """report.md of a study over replicas: the fit-free headline and the verdict first, then the points, the replicas."""
+    L = [f"# vane_dem study over {_plural(summary['replicas'], 'replica')}: scene `{summary['scene']}`", "",
+         "## Headline (fit-free)", "", *(f"- {line}" for line in headline(summary)), ""]
     L += verdict_markdown(summary["verdict"])
-    gi = summary["G_inphase"]
-    L += [f"In-phase modulus G' = {_cell(gi['value'])} Pa, CI [{_cell(gi['ci'][0])}, {_cell(gi['ci'][1])}] "
-          f"({gi['n_replicas']} replicas). sigma_Y = {_cell(summary['sigma_Y']['value'])} Pa, CI "
-          f"[{_cell(summary['sigma_Y']['ci'][0])}, {_cell(summary['sigma_Y']['ci'][1])}]. {_measured(summary)}", "",
-          *_fit_comparison_lines(summary), "",
+    L += [_measured(summary), "", *_fit_comparison_lines(summary), "",
           "## Points over replicas", "",
           "Drift statistics over the drifting replicas only; the fraction drifting is over decided runs "
-          "(drifting or arrested), with a Wilson interval.  Periods run: the median over replicas of the "
-          "modulation periods each run held (a segmented study lengthens undecided runs up to `max_periods`); "
-          "T_obs = sigma_D / delta periods is the theory's time for the drift to settle.", "",
-          "| sigma0 level | delta level | f (Hz) | replicas | drifting / arrested / flowing / undecided | "
-          "fraction drifting (CI) | strain/cycle (CI) | eta_DEM (Pa s, CI) | eta_pred (Pa s) | ratio | "
-          "periods run (T_obs) | drifting replicas for +-" f"{summary['replicas_for_target']['target']:.0%} |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for p in summary["points"]:
-        fr, sp, et = p["fraction_drifting_ci"], p["strain_per_cycle_ci"], p["eta_dem_ci"]
-        st = p["states"]
-        L.append(f"| {p['sigma0_level']:g} | {p['delta_level']:g} | {p['freq']:g} | {p['n_replicas']} | "
-                 f"{st['drifting']} / {st['arrested']} / {st['flowing']} / {st['undecided']} | {_cell(p['fraction_drifting'], '.2f')} [{_cell(fr[0], '.2f')}, "
-                 f"{_cell(fr[1], '.2f')}] | {_cell(p['strain_per_cycle'])} [{_cell(sp[0])}, {_cell(sp[1])}] | "
-                 f"{_cell(p['eta_dem'])} [{_cell(et[0])}, {_cell(et[1])}] | {_cell(p['eta_pred'])} | "
-                 f"{_cell(p['ratio'])} | {_cell(p['periods'], '.0f')} ({_cell(p['T_obs_periods'], '.0f')}) | "
-                 f"{_cell(p['drifting_replicas_needed'], 'd')} |")
+          "(drifting or arrested), with a Wilson interval; brackets are 95 % intervals over replicas.  "
+          "`ratio_measured` is eta_DEM / eta_pred without a fit (the median over drifting replicas of each run's "
+          "ratio, so it need not equal the quotient of the two medians beside it); the fit's eta_pred and ratio "
+          "are the last columns.  Periods run: the median over replicas of the modulation periods each run held "
+          "(a segmented study lengthens undecided runs up to `max_periods`); T_obs = sigma_D / delta periods is "
+          "the theory's time for the drift to settle.", "", *_points_markdown(summary)]
     L += ["", _replicas_line(summary["replicas_for_target"], summary["replicas"])]
     if figure:
         L += ["", "![over replicas](fig_replicas.png)", "",
-              "Strain per cycle against delta at the lowest frequency with several amplitudes, and gamma_dot_inf "
-              "against omega at fixed delta / sigma0 (thin: one replica each, drifting runs only; dots: the median; "
-              "dashed: slope 1, the letter); the fraction drifting per point with its Wilson interval; "
-              "eta_DEM / eta_pred of each drifting run."]
+              "Top: strain per cycle against the modulation amplitude delta at the lowest frequency with several "
+              "amplitudes, and the drift rate gamma_dot_inf against the angular frequency omega at fixed delta / "
+              "sigma0 (thin: one replica each, drifting runs only; dots: the median; dashed: slope 1, the "
+              "letter).  Bottom: the fraction drifting per point with its Wilson interval, and eta_DEM / eta_pred "
+              "(fit-free) of each drifting run; one panel per sigma0 level, one marker per frequency."]
     if elastic:
         L += ["", "![elastic drift](fig_elastic_drift.png)", "",
               "Each drifting run's strain per cycle over its elastic strain amplitude delta / G (G its replica's "
