@@ -253,8 +253,11 @@ def headline(summary: dict) -> list[str]:
     v = summary["verdict"].get("eta_ratio") or {}
     ratio = ("none" if v.get("estimate") is None else
              f"{_cell(v['estimate'])}{_ci(v.get('ci') or [None, None])}") + f": {v.get('status', 'not judged')}"
-    L = [f"sigma_D measured (holds, no fit; the threshold of the verdict) = "
-         f"{_quantity(summary.get('sigma_D_measured'), 'Pa')}",
+    if (summary.get("study") or {}).get("sigma_D_probes") == 0:
+        measured = "not measured (study.sigma_D_probes = 0: no fit-free eta_ratio)"
+    else:
+        measured = _quantity(summary.get("sigma_D_measured"), "Pa")
+    L = [f"sigma_D measured (holds, no fit; the threshold of the verdict) = {measured}",
          f"lock-in G' = {_quantity(summary['G_inphase'], 'Pa')}, sigma_Y (ramp) = {_quantity(summary['sigma_Y'], 'Pa')}",
          f"eta_ratio = eta_DEM / eta_pred (fit-free) = {ratio}"]
     note = no_interval_note(summary)

@@ -12,20 +12,44 @@ import math
 import numpy as np
 
 from ..measure import fit
-from .results import FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
+from .results import FitFreePoint, FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
 from .plan import CREEP, MODULATED
 from .run_figures import LISSAJOUS_PERIODS
 from .spec import HOLD, PERIOD_MEAN
 
 
+def unbounded(value: float | None, stderr: float | None) -> bool:
+    """Whether a standard error bounds nothing: not finite, or at least the value itself.
+
+    At a relative error of 100 % the 95 % interval value ± 2 stderr reaches
+    below zero, so for a positive quantity (every fitted parameter, every
+    viscosity) it says no more than "somewhere above zero"; a number such as
+    ± 5e8 on 5e4 Pa would only look like a measurement.
+    """
+    if value is None or stderr is None:
+        return False
+    return not (math.isfinite(stderr) and math.isfinite(value)) or abs(stderr) >= abs(value) > 0
+
+
+def pm(value: float, stderr: float | None, digits: int = 3) -> str:
+    """``value ± stderr``; ``value (unbounded)`` where the error bounds nothing; ``value`` without one."""
+    s = f"{value:.{digits}g}"
+    if stderr is None or (isinstance(stderr, float) and math.isnan(stderr)):
+        return s
+    return s + (" (unbounded)" if unbounded(value, stderr) else f" ± {stderr:.2g}")
+
+
 def fmt_value(v: Value, digits: int = 3) -> str:
-    """``value ± stderr units`` (no units for dimensionless), or ``n/a (reason)``."""
+    """``value ± stderr units`` (no units for dimensionless), ``value units (unbounded)``, or ``n/a (reason)``."""
     if v.value is None:
         return f"n/a ({v.reason or 'not determined'})"
+    u = f" {v.units}" if v.units not in (None, "1") else ""
+    if v.stderr is not None and unbounded(v.value, v.stderr):
+        return f"{v.value:.{digits}g}{u} (unbounded)"
     s = f"{v.value:.{digits}g}"
-    if v.stderr is not None:
+    if v.stderr is not None and not math.isnan(v.stderr):
         s += f" ± {v.stderr:.2g}"
-    return s + (f" {v.units}" if v.units not in (None, "1") else "")
+    return s + u
 
 
 def fmt(x: float | None, digits: int = 3) -> str:
@@ -49,7 +73,7 @@ def _parameters(res: StudyResults) -> list[str]:
     def both(name: str, digits: int = 3) -> str:
         return f"{fmt_value(getattr(fs, name), digits)} | {fmt_value(getattr(ff, name), digits) if fixed else '-'}"
 
-    return ["## Parameters (value ± standard error)", "",
+    return ["## Parameters (value ± standard error; \"unbounded\" where the error reaches the value)", "",
             f"σ_Y (static threshold) = {fmt_value(sy, 4)} ({sy.method or ''}).  Lock-in at the modulation "
             f"frequency, median over the runs [interval]: G' = {iv(gi)} Pa, |G*|²/G' = {iv(gm)} Pa (the Maxwell "
             "modulus the fixed-G fit holds G at; G' alone is low by (f/ω)²).", "", _measured_line(res), "",
@@ -97,9 +121,10 @@ def _fit_how(fs: FitSummary) -> list[str]:
     """How the fit ran and what its errors mean."""
     f = fs.result
     return [f"Fit: {f.n_samples} strain samples from {len(f.f0)} records (creep holds and modulated runs "
-            f"together), from {fs.start.fit_skip_s:g} s after the load on; converged: **{f.success}** "
-            f"({f.message}); best start {f.nfev} evaluations, {f.n_starts} starts "
-            f"{f.nfev_all_starts} evaluations in {fmt(f.wall_s_all_starts, 2)} s. One initial "
+            f"together), from {fs.start.fit_skip_s:g} s after the load on; "
+            f"{'converged' if f.success else 'stopped at budget'} after {f.nfev} evaluations of its best start; "
+            f"{f.n_starts} start{'' if f.n_starts == 1 else 's'}, {f.nfev_all_starts} evaluations in all in "
+            f"{fmt(f.wall_s_all_starts, 2)} s. One initial "
             "fluidity per σ0 (the runs at one σ0 are loaded alike and agree until the modulation starts). "
             f"Standard errors from the Jacobian and the residual scale, inflated ×{f.inflation:.2g} for "
             f"the residuals' lag-1 correlation {f.rho_lag1:.2f}. The errors are statistical "
@@ -134,16 +159,15 @@ def _conditioning(f: fit.FitResult) -> list[str]:
 
 
 def _minima(f: fit.FitResult) -> list[str]:
+    """One sentence on the other minima; their table is the replica's summary.json (``fit.local_minima``)."""
     if len(f.local_minima) <= 1:
         return []
-    L = ["The cost has several minima (each a converged fit from a different start); the lowest is kept:", "",
-         "| G (Pa) | a | r | σ_D (Pa) | cost | reduced χ² | converged |", "|---|---|---|---|---|---|---|"]
-    for m in f.local_minima:
-        se = m.stderr
-        L.append(f"| {m.G:.3g} ± {fmt(se.get('G'), 2)} | {m.a:.3g} ± {fmt(se.get('a'), 2)} | "
-                 f"{m.r:.3g} ± {fmt(se.get('r'), 2)} | {m.sigma_D:.3g} ± {fmt(se.get('sigma_D'), 2)} | "
-                 f"{m.cost:.4g} | {m.chi2_red:.3g} | {m.converged} |")
-    return L + [""]
+    costs = sorted(m.cost for m in f.local_minima)
+    sd = [m.sigma_D for m in f.local_minima]
+    return [f"The cost has {len(f.local_minima)} distinct minima (fits from different starts); the lowest is kept, "
+            f"the next at {costs[1] / costs[0]:.3g} times its cost; their σ_D spans {min(sd):.3g}-{max(sd):.3g} Pa. "
+            "Each minimum, with its parameters and errors, is in this replica's summary.json (`fit.local_minima`).",
+            ""]
 
 
 def _adequacy(fs: FitSummary) -> list[str]:
@@ -229,23 +253,24 @@ def _creep_section(res: StudyResults) -> list[str]:
     return L + [""]
 
 
-def _point_row(p: ModulatedPoint, q: PointPrediction) -> str:
+def _point_row(p: ModulatedPoint, q: PointPrediction, ff: FitFreePoint | None) -> str:
     head = f"| {p.sigma0:g} | {p.delta:g} | {p.freq:g} | {p.R_sigma:.3g} | "
     if not p.complete:
-        return head + f"{p.reason or 'failed'} | | | | | |"
+        return head + f"{p.reason or 'failed'} | | | | | | | |"
     de = p.drift
     if p.eta_dem is not None:
-        eta_d = f"{p.eta_dem:.3g} ± {fmt(p.eta_dem_stderr, 2)}"
+        eta_d = pm(p.eta_dem, _finite(p.eta_dem_stderr))
     else:
         eta_d = f"> {p.eta_dem_lower_bound:.3g}" if p.eta_dem_lower_bound else "unresolved"
     if q.eta_pred is not None:
-        se = _finite(q.eta_pred_stderr)
-        eta_p = f"{q.eta_pred:.3g} ± {se:.2g}" if se is not None else fmt(q.eta_pred)
+        eta_p = pm(q.eta_pred, _finite(q.eta_pred_stderr)) if _finite(q.eta_pred) is not None else fmt(q.eta_pred)
     else:
         eta_p = "flow" if q.prediction is not None and q.prediction.regime == "flow" else "—"
-    ratio = f"{q.ratio:.3g} ± {fmt(q.ratio_stderr, 2)}" if q.ratio is not None else "—"
+    ratio = pm(q.ratio, q.ratio_stderr) if q.ratio is not None else "—"
+    free_eta = fmt(ff.eta_pred) if ff is not None and ff.eta_pred is not None else "—"
+    free_ratio = fmt(ff.ratio) if ff is not None and ff.ratio is not None else "—"
     return (head + f"{de.gamma_dot_inf:.3g} ± {de.stderr:.2g} | [{de.ci[0]:.3g}, {de.ci[1]:.3g}] | "
-            f"{_floor(p)} | {eta_d} | {eta_p} | {ratio} |")
+            f"{_floor(p)} | {eta_d} | {free_eta} | {free_ratio} | {eta_p} | {ratio} |")
 
 
 def _floor(p: ModulatedPoint) -> str:
@@ -260,11 +285,14 @@ def _points_section(res: StudyResults) -> list[str]:
     L = ["## Modulated points", "",
          "γ̇∞ is the slope of the per-period mean strain over the automatically detected linear-creep window; "
          "the interval is a 95 % circular-block-bootstrap interval over whole periods. η_DEM = σ0/γ̇∞; "
-         "η_pred = G/f* with the fitted G, σ_D and the RMS stress rate of the recorded modulation.", "",
+         "η_pred = G/f* with the RMS stress rate of the recorded modulation: fit-free (`eta_pred_measured`, "
+         "`ratio_measured`) from the lock-in modulus and σ_D measured by holds, and, as a cross-check, "
+         "from the fit's G and σ_D.", "",
          "| σ0 (Pa) | δ (Pa) | f (Hz) | R_σ (Pa/s) | γ̇∞ (1/s) | 95 % CI | hold alone (1/s) | η_DEM (Pa s) "
-         "| η_pred (Pa s) | ratio |",
-         "|---|---|---|---|---|---|---|---|---|---|"]
-    L += [_point_row(p, q) for p, q in res.compared()]
+         "| η_pred, fit-free (Pa s) | ratio_measured | η_pred of the fit (Pa s) | ratio of the fit |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    free = res.fit_free or (None,) * len(res.points)
+    L += [_point_row(p, q, ff) for (p, q), ff in zip(res.compared(), free)]
     L.append("")
     unres = [p for p in res.points if p.complete and not p.drift.resolved]
     if unres:
