@@ -32,8 +32,8 @@ SET = [*DEMO_PLAIN_SET, "--set", "study.sigma0=[4.0, 6.0]", "--set", "study.poin
        "--set", "study.replicas=1", "--set", "study.delta_fraction=false"]
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-#: what may stand in an axis label's brackets: SI units (strain is dimensionless)
-UNITS = {"s", "dimensionless", "Pa", "1/s", "Pa/s", "Pa s", "1/Pa", "mm", "m⁻³ s⁻¹", "m$^{-3}$ s$^{-1}$",
+#: what may stand in an axis label's brackets: SI units (a dimensionless quantity, strain, has no bracket)
+UNITS = {"s", "Pa", "1/s", "Pa/s", "Pa s", "1/Pa", "mm", "m⁻³ s⁻¹", "m$^{-3}$ s$^{-1}$",
          "N m", "mN m", "µN m", "nN m", "pN m"}
 STEMS = {"fig2_strain", "fig3_rate", "fig3_eta_star", "fig_creep_compliance", "fig_drift", "fig_lissajous",
          "fig_fit", "fig_sigma_D_profile", "fig_fit_residuals", "fig_torque"}
@@ -58,9 +58,33 @@ def synthetic(tmp_path_factory):
 
 
 def assert_units(ax):
+    """Each axis named in words, with an SI unit in brackets or, dimensionless, none (never "[dimensionless]")."""
     for label in (ax.get_xlabel(), ax.get_ylabel()):
+        assert any(len(w) >= 4 and w.isalpha() for w in label.split()), (ax.get_title(), label)
         m = re.search(r"\[([^\]]+)\]\s*$", label)
-        assert m and m.group(1) in UNITS, (ax.get_title(), label)
+        assert (m and m.group(1) in UNITS) or "[" not in label, (ax.get_title(), label)
+
+
+def assert_no_legend_over_data(fig):
+    """Every legend, an axes' own or the figure's, lies outside every panel's plotting area."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]
+    for leg in legends:
+        box = leg.get_window_extent(renderer)
+        for ax in fig.axes:
+            area = ax.get_window_extent(renderer)
+            w = min(box.x1, area.x1) - max(box.x0, area.x0)
+            h = min(box.y1, area.y1) - max(box.y0, area.y0)
+            assert w <= 1 or h <= 1, (ax.get_title(), [t.get_text() for t in leg.get_texts()])
+
+
+def assert_titles_in_the_letters_terms(fig):
+    """No panel is titled by its run's file name (mod_s4_d0.5_f100, creep_s4): sigma0, delta and f instead."""
+    for ax in fig.axes:
+        assert not re.search(r"\b(mod|creep)_s[\d.]", ax.get_title()), ax.get_title()
 
 
 def data_lines(ax):
@@ -80,6 +104,8 @@ def test_every_figure_has_labelled_axes_with_units(synthetic):
         assert fig.axes, stem
         for ax in fig.axes:
             assert_units(ax)
+        assert_no_legend_over_data(fig)
+        assert_titles_in_the_letters_terms(fig)
         drawn += 1
     assert drawn == len(STEMS)
 
@@ -126,7 +152,8 @@ def test_drift_panels_show_the_window_and_the_measured_slope(synthetic):
     res, _ = synthetic
     fig = run_figures.drift_figure(res)
     for ax, p in zip(fig.axes, [p for p in res.points if p.complete]):
-        line = next(ln for ln in ax.lines if ln.get_label().startswith("γ̇∞"))
+        line = next(ln for ln in ax.lines if ln.get_label().startswith("fitted drift γ̇∞"))
+        assert f"γ̇∞ = {p.drift.gamma_dot_inf:.3g} 1/s" in ax.get_title()  # its value, per panel
         x, y = line.get_xdata(), line.get_ydata()
         assert (x[0], x[-1]) == (p.drift.t_start, p.drift.t_end)
         assert (y[1] - y[0]) / (x[1] - x[0]) == pytest.approx(p.drift.gamma_dot_inf, rel=1e-9)

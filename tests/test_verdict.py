@@ -141,7 +141,7 @@ def test_replica_figure_draws_each_replica_and_the_median():
     fig = replica_figure(agg)
     ax = fig.axes[0]
     lv, f = LEVELS[0], FREQS[0]
-    label = f"σ0/σ_Y level {lv:g} (f Hz {f:g})"
+    label = f"σ0 = {lv:g} σ_Y, f = {f:g} Hz: median"
     med = next(ln for ln in ax.lines if ln.get_label() == label)
     for x, y in zip(med.get_xdata(), med.get_ydata()):
         at = [r.strain_per_cycle for r in runs if r.drifting and r.level == lv and r.freq == f and r.delta_key == x]
@@ -151,7 +151,8 @@ def test_replica_figure_draws_each_replica_and_the_median():
     assert len(med.get_xdata()) == len(DELTAS)
     # the omega panel: one median line per level at the one amplitude run at several frequencies, none for the rest
     labels = [ln.get_label() for ln in fig.axes[1].lines if not ln.get_label().startswith("_")]
-    assert sorted(labels) == sorted([f"σ0/σ_Y level {lv:g} (δ level {DELTAS[1]:g})" for lv in LEVELS]
-                                    + ["slope 1 (the letter)"])
-    for a in fig.axes:
-        assert a.get_xlabel().endswith("]") and a.get_ylabel().endswith("]")
+    assert sorted(labels) == sorted([f"σ0 = {lv:g} σ_Y, δ/σ0 = {DELTAS[1]:g}: median" for lv in LEVELS]
+                                    + ["slope 1 (the letter)", "one replica"])
+    for a in fig.axes:  # named in words; a unit in brackets where there is one, never "[dimensionless]"
+        for label in (a.get_xlabel(), a.get_ylabel()):
+            assert any(len(w) >= 4 and w.isalpha() for w in label.split()) and "dimensionless" not in label, label

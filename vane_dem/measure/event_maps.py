@@ -42,11 +42,11 @@ def event_maps_figure(results, *, title: str | None = None, fig=None):
         fig = Figure(figsize=(10, 7), layout="constrained")
     ax = fig.subplots(2, 2)
     ax[0, 0].plot(t, results.rate, ".-")
-    ax[0, 0].set(xlabel="t [s]", ylabel="event rate [m$^{-3}$ s$^{-1}$]", title="events in the shell")
+    ax[0, 0].set(xlabel="time t [s]", ylabel="event rate [m$^{-3}$ s$^{-1}$]", title="events in the shell")
     panels = [
-        (ax[0, 1], t_edges, mm_r, np.ma.masked_invalid(results.map_rt).T, "t [s]", "r [mm]", "(r, t)"),
-        (ax[1, 0], t_edges, mm_z, np.ma.masked_invalid(results.map_zt).T, "t [s]", "z [mm]", "(z, t)"),
-        (ax[1, 1], mm_r, mm_z, np.asarray(results.map_rz).T, "r [mm]", "z [mm]", "(r, z), time average"),
+        (ax[0, 1], t_edges, mm_r, np.ma.masked_invalid(results.map_rt).T, "time t [s]", "radius r [mm]", "(r, t)"),
+        (ax[1, 0], t_edges, mm_z, np.ma.masked_invalid(results.map_zt).T, "time t [s]", "height z [mm]", "(z, t)"),
+        (ax[1, 1], mm_r, mm_z, np.asarray(results.map_rz).T, "radius r [mm]", "height z [mm]", "(r, z), time average"),
     ]
     for a, xe, ye, c, xl, yl, tl in panels:
         m = a.pcolormesh(xe, ye, c, shading="flat", vmin=0.0)

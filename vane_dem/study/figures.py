@@ -5,8 +5,11 @@ figure, a Figure to fill with panels -- or, given nothing, into a new
 :class:`matplotlib.figure.Figure` (no pyplot state), and returns that Figure;
 none saves anything: :mod:`vane_dem.study.products` decides file names and
 formats.  A function returns None where the study has nothing to draw.
-Axis labels carry their SI unit in brackets; strain is dimensionless (a
-ratio, not %).
+Axis labels name the quantity in words and carry its SI unit in brackets; a
+dimensionless one (strain, a ratio, not %) has no bracket.  Legends stand
+beside or below the axes, never over the data (:func:`legend_beside`,
+:func:`figure_legend`), and a panel is titled in the letter's terms (sigma0,
+delta, f), not by its run's file name (:func:`run_title`).
 
 Study-wide figures (the per-run ones are in :mod:`vane_dem.study.run_figures`):
 
@@ -34,13 +37,48 @@ from matplotlib.ticker import FuncFormatter
 from .plan import CREEP, RAMP
 from .results import StudyResults
 
-TIME = "t [s]"
-STRAIN = "γ [dimensionless]"
-STRESS = "σ [Pa]"
-RATE = "γ̇∞ [1/s]"
-R_SIGMA = "R_σ = 2ωδ/π [Pa/s]"
-ETA_STAR = "η* = η / sqrt(1 − σ0²/σ_D²) [Pa s]"
-COMPLIANCE = "J = γ/σ0 [1/Pa]"
+TIME = "time t [s]"
+STRAIN = "strain γ"
+STRESS = "shear stress σ [Pa]"
+RATE = "drift rate γ̇∞ [1/s]"
+R_SIGMA = "stress rate R_σ = 2ωδ/π [Pa/s]"
+ETA_STAR = "reduced viscosity η* [Pa s]"  # η / sqrt(1 − σ0²/σ_D²): the title and the report say so
+COMPLIANCE = "creep compliance J = γ/σ0 [1/Pa]"
+
+
+def legend_beside(ax, **kw) -> None:
+    """The axes' legend to their right, outside the data (constrained layout makes room for it)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, frameon=False,
+                  fontsize=kw.pop("fontsize", 7), **kw)
+
+
+def legend_below(ax, ncol: int = 2) -> None:
+    """The axes' legend under their x label, outside the data (for a panel that shares its row)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=ncol, frameon=False, fontsize=7)
+
+
+def figure_legend(fig: Figure, ax, ncol: int = 4) -> None:
+    """One legend for a grid of like panels (the lines of ``ax``), below them all, outside every panel."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(ncol, len(handles)), frameon=False,
+                   fontsize=7)
+
+
+def run_title(res: StudyResults, name: str) -> str:
+    """A record's panel title in the letter's terms: the hold at sigma0, or sigma0, delta and f of a modulated run."""
+    run = next((r for r in res.runs if r.name == name), None)
+    if run is None:
+        return name
+    if run.role == RAMP:
+        return "stress ramp (σ_Y)"
+    if run.role == CREEP:
+        return f"hold at σ0 = {run.sigma0:.3g} Pa"
+    if not run.freq:  # a hold of another role (a sigma_D probe): no modulation
+        return f"constant load σ0 = {run.sigma0:.3g} Pa"
+    return f"σ0 = {run.sigma0:.3g} Pa, δ = {run.delta:.3g} Pa, f = {run.freq:g} Hz"
 
 
 def panels(n: int, *, fig: Figure | None = None, cols: int = 3, size: tuple[float, float] = (3.4, 2.7),
@@ -136,8 +174,7 @@ def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
         if t_m is not None:
             ax.axvspan(t_m, t_end, color="0.9", zorder=0)
         ax.set(title=f"σ0 = {s0:g} Pa", xlabel=TIME, ylabel=STRAIN)
-        if ax.lines:
-            ax.legend(fontsize=7)
+        legend_beside(ax)
     return fig
 
 
@@ -170,8 +207,7 @@ def draw_rate(ax, res: StudyResults) -> None:
             ax.plot(x, pred, "x", color=c, ms=7, label=f"model, σ0 = {s0:g} Pa")
     ax.axhline(0, color="0.6", lw=0.5)
     ax.set(xlabel=R_SIGMA, ylabel=RATE, title="Fig. 3: mean strain rate")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
+    legend_below(ax)
 
 
 def _eta_star_points(ax, res: StudyResults, s0: float, scale: float | None) -> bool:
@@ -215,11 +251,11 @@ def draw_eta_star(ax, res: StudyResults) -> None:
         fac = 1.0 if res.points[0].waveform == "triangle" else math.pi / (2 * math.sqrt(2))
         ax.plot(xx, G * sD / (fac * xx), "k--", lw=1, label="secular drift, fitted G, σ_D")
         drawn = True
-    ax.set(xlabel=R_SIGMA, ylabel=ETA_STAR, title="η* (inset of Fig. 3)")
+    ax.set(xlabel=R_SIGMA, ylabel=ETA_STAR, title="η* = η/√(1 − σ0²/σ_D²) (inset of Fig. 3)")
     if drawn:
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.legend(fontsize=7)
+        legend_below(ax)
     else:
         note(ax, "no η*: it needs a resolved drift and a fitted σ_D above σ0")
 
@@ -236,14 +272,14 @@ def rate_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
     fig, (ax, ax2) = panels(2, fig=fig, cols=2, size=(4.6, 3.7))
     draw_rate(ax, res)
     draw_eta_star(ax2, res)
-    return fig
+    return tidy_log_ticks(fig)
 
 
 def eta_star_figure(res: StudyResults, ax=None) -> Figure:
     """The inset of Fig. 3 alone (:func:`draw_eta_star`) on ``ax`` or a new Figure."""
     fig, ax = one_panel(ax)
     draw_eta_star(ax, res)
-    return fig
+    return tidy_log_ticks(fig)
 
 
 def creep_compliance_figure(res: StudyResults, ax=None) -> Figure | None:
@@ -269,8 +305,8 @@ def creep_compliance_figure(res: StudyResults, ax=None) -> Figure | None:
                     label=f"log law, dγ/d ln t = {lc.c1:.3g}")
     ax.axvline(res.spec.t_w, color="0.5", ls=":", lw=0.8, label="modulation starts (modulated runs)")
     ax.set_xscale("log")
-    ax.set(xlabel="t − t_load [s]", ylabel=COMPLIANCE, title="creep holds: compliance")
-    ax.legend(fontsize=7)
+    ax.set(xlabel="time since the load t − t_load [s]", ylabel=COMPLIANCE, title="creep holds: compliance")
+    legend_beside(ax)
     return fig
 
 
@@ -288,40 +324,58 @@ def fit_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
         if res.fit_fixed is not None and fr.name in res.fit_fixed.curves:
             t, gm = res.fit_fixed.curves[fr.name]
             ax.plot(t, gm, color="tab:orange", lw=0.8, ls="--", label="G fixed to G'")
-        ax.set_title(fr.name, fontsize=8)
+        ax.set_title(run_title(res, fr.name), fontsize=8)
     for ax in axes:
         ax.set_xlabel(TIME, fontsize=7)
         ax.set_ylabel(STRAIN, fontsize=7)
         ax.tick_params(labelsize=7)
     if frecs:
-        axes[0].legend(fontsize=7)
+        figure_legend(fig, axes[0])
     else:
         note(axes[0], f"nothing fitted: {res.fit.reason}")
     return fig
 
 
 def sigma_D_profile_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None:
-    """The fixed-G fit's cost against sigma_D, its 95 % level and interval, the free fit's sigma_D; None without it."""
+    """The fixed-G fit's cost against sigma_D: its points, the 95 % level and the bracket it gives; None without it.
+
+    The bracket (shaded) is where the cost stays below the 95 % level; an end
+    beyond the grid is drawn to the grid's edge and said so in its label.
+    The cost rises by decades from its minimum, so the y axis is symlog,
+    linear within the 95 % level: the well and its walls both show.
+    """
     pr = res.profile
     if pr is None:
         return None
-    fig, axes = panels(1, fig=fig, cols=1, size=(4.6, 3.4))
+    fig, axes = panels(1, fig=fig, cols=1, size=(5.6, 3.4))
     ax = axes[0]
     sd, cost = np.array(pr.sigma_D), np.array(pr.cost)
     best = float(np.nanmin(cost)) if np.isfinite(cost).any() else math.nan
-    ax.plot(sd, cost - best, "o-", color="tab:orange", ms=3, lw=1.0, label=f"G fixed = {pr.G:.3g} Pa")
-    ax.axhline(pr.delta_cost, color="0.4", ls=":", lw=0.8, label="95 % level")
-    for x in pr.ci:
-        if x is not None:
-            ax.axvline(x, color="tab:orange", ls="--", lw=0.7)
+    ax.plot(sd, cost - best, "o-", color="tab:orange", ms=4, lw=1.0, zorder=3,
+            label=f"cost, G fixed = {pr.G:.3g} Pa")
+    ax.axhline(pr.delta_cost, color="0.4", ls=":", lw=0.8, label=f"95 % level (+{pr.delta_cost:.3g})")
+    lo, hi = pr.ci
+    if sd.size:
+        a = lo if lo is not None else float(np.nanmin(sd))
+        b = hi if hi is not None else float(np.nanmax(sd))
+        ends = (f"{lo:.3g}" if lo is not None else "below the grid") + ", " + \
+            (f"{hi:.3g}" if hi is not None else "above the grid")
+        ax.axvspan(a, b, color="tab:orange", alpha=0.15, zorder=0, label=f"95 % bracket [{ends}] Pa")
+        for x in (lo, hi):  # its edges, visible however narrow the bracket
+            if x is not None:
+                ax.axvline(x, color="tab:orange", ls="--", lw=0.7)
     if res.fit.result is not None:
         ax.axvline(res.fit.result.sigma_D, color="tab:blue", lw=0.8, label="σ_D of the free fit")
+    if res.flow_threshold is not None and math.isfinite(res.flow_threshold.value):
+        ax.axvline(res.flow_threshold.value, color="k", lw=0.8, ls="--", label="σ_D measured by holds")
     ax.axvline(max(res.spec.sigma0), color="0.6", lw=0.6, ls="-.", label="largest σ0")
-    ax.set_ylim(bottom=0.0)  # the minimum of the grid is 0; symlog keeps both the well and its walls visible
-    ax.set(xscale="log", yscale="symlog", xlabel="σ_D [Pa]", ylabel="cost − minimum [dimensionless]",
-           title="profile of the fit with G fixed")
-    ax.legend(fontsize=7)
-    return fig
+    lin = max(pr.delta_cost, 1e-12)
+    ax.set_yscale("symlog", linthresh=lin)
+    ax.set_ylim(bottom=-0.05 * lin)  # the grid's minimum is 0: just above the axis, not on it
+    ax.set(xscale="log", xlabel="flow threshold σ_D [Pa]", ylabel="fit cost above its minimum",
+           title="fit with G fixed: cost profile in σ_D")
+    legend_beside(ax)
+    return tidy_log_ticks(fig)
 
 
 def residuals_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None:
@@ -344,11 +398,11 @@ def residuals_figure(res: StudyResults, fig: Figure | None = None) -> Figure | N
             ax.axhspan(-s, s, color="0.9", zorder=0, label="± sample noise")
         ax.axhline(0, color="0.6", lw=0.5)
         ax.plot(t, resid, color="tab:purple", lw=0.7, label="DEM − fit")
-        ax.set_title(f"{fr.name} (RMS {np.sqrt(np.mean(resid**2)):.2g})", fontsize=8)
+        ax.set_title(f"{run_title(res, fr.name)} (RMS {np.sqrt(np.mean(resid**2)):.2g})", fontsize=8)
         ax.set_xlabel(TIME, fontsize=7)
-        ax.set_ylabel("γ_DEM − γ_fit [dimensionless]", fontsize=7)
+        ax.set_ylabel("strain residual γ_DEM − γ_fit", fontsize=7)
         ax.tick_params(labelsize=7)
-    axes[0].legend(fontsize=6)
+    figure_legend(fig, axes[0])
     return fig
 
 
@@ -369,7 +423,7 @@ def events_rate_figure(res: StudyResults, fig: Figure | None = None) -> Figure |
                     label=f"f(t) / k, fitted model (r = {c.pearson_r:.2f})")
         ax.set_ylabel("event rate [m⁻³ s⁻¹]", fontsize=7)
         ax.set_xlabel(TIME, fontsize=7)
-        ax.set_title(e.name, fontsize=8)
+        ax.set_title(run_title(res, e.name), fontsize=8)
         ax.tick_params(labelsize=7)
-        ax.legend(fontsize=6)
+        legend_beside(ax, fontsize=6)
     return fig

@@ -19,10 +19,11 @@ import math
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from .. import dem, storage
 from ..measure import creep, replicas
-from .figures import STRAIN, STRESS, TIME, panels
+from .figures import STRAIN, STRESS, TIME, figure_legend, panels, run_title
 from .plan import RunSpec, creep_name
 from .results import ModulatedPoint, StudyResults
 
@@ -46,6 +47,7 @@ def per_run_panels(res: StudyResults, fig: Figure | None, size: tuple[float, flo
     for ax, (p, run, rec) in zip(axes, mods):
         t_mod = dem.drive.modulation_start(run.scene)
         draw(ax, p, rec, t_mod, t_mod + run.scene.protocol.modulation_time)  # the run's own length
+        ax.xaxis.set_major_locator(MaxNLocator(5))  # a small panel's time labels apart, not run together
     return fig
 
 
@@ -86,7 +88,7 @@ def draw_drift(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_end: 
     c0 = float(np.mean(m[inside] - d.gamma_dot_inf * c[inside]))
     tt = np.array([d.t_start, d.t_end])
     ax.plot(tt, c0 + d.gamma_dot_inf * tt, "-", color="tab:blue", lw=1.2,
-            label=f"γ̇∞ = {d.gamma_dot_inf:.3g} 1/s, 95 % [{d.ci[0]:.2g}, {d.ci[1]:.2g}]")
+            label="fitted drift γ̇∞ (its value in the panel's title)")
     if hold is not None:
         ch, mh = creep.period_means(hold["time"], hold["gamma"], t_mod, period, t_end)
         w = (ch >= d.t_start) & (ch <= d.t_end)
@@ -98,17 +100,20 @@ def draw_drift(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_end: 
 
 
 def _drift_labels(ax, p: ModulatedPoint) -> None:
-    ax.set_title(point_title(p), fontsize=8)
-    ax.set_xlabel("period centre " + TIME, fontsize=7)
+    d = p.drift
+    ax.set_title(f"{point_title(p)}\nγ̇∞ = {d.gamma_dot_inf:.3g} 1/s, 95 % [{d.ci[0]:.2g}, {d.ci[1]:.2g}]",
+                 fontsize=8)
+    ax.set_xlabel("period centre, " + TIME, fontsize=7)
     ax.set_ylabel("period-mean " + STRAIN, fontsize=7)
     ax.tick_params(labelsize=7)
-    ax.legend(fontsize=6)
 
 
 def drift_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None:
-    """:func:`draw_drift` for every complete modulated run; None without one."""
+    """:func:`draw_drift` for every complete modulated run, one legend below them all; None without one."""
     fig = per_run_panels(res, fig, (3.6, 2.8), lambda ax, p, rec, t0, t1:
                          draw_drift(ax, p, rec, t0, t1, res.records.get(creep_name(p.sigma0))))
+    if fig is not None:
+        figure_legend(fig, fig.axes[0])  # the same kinds of line on every panel
     return fig
 
 
@@ -154,7 +159,7 @@ def draw_lissajous(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_e
     ax.text(0.03, 0.97, f"G′ = {lock.G_storage:.3g} Pa\nG″ = {lock.G_loss:.3g} Pa", transform=ax.transAxes,
             va="top", ha="left", fontsize=7, bbox=dict(fc="white", ec="0.7", alpha=0.8))
     ax.set_title(point_title(p), fontsize=8)
-    ax.set_xlabel("γ − drift trend [dimensionless]", fontsize=7)
+    ax.set_xlabel("strain less its drift, γ − trend", fontsize=7)
     ax.set_ylabel(STRESS, fontsize=7)
     ax.tick_params(labelsize=7)
     return lock
@@ -164,7 +169,7 @@ def lissajous_figure(res: StudyResults, fig: Figure | None = None, periods: int 
     """:func:`draw_lissajous` for every complete modulated run; None without one."""
     fig = per_run_panels(res, fig, (3.3, 2.9), lambda ax, p, rec, t0, t1: draw_lissajous(ax, p, rec, t0, t1, periods))
     if fig is not None:
-        fig.axes[0].legend(fontsize=6, loc="lower right")  # the same lines on every panel: one legend
+        figure_legend(fig, fig.axes[0])  # the same lines on every panel: one legend, below them
     return fig
 
 
@@ -176,12 +181,13 @@ def torque_unit(peak: float) -> tuple[float, str]:
     return 1e12, "pN m"
 
 
-def draw_torque(ax, name: str, rec: storage.Record, factor: float = 1.0, unit: str = "N m") -> None:
+def draw_torque(ax, name: str, rec: storage.Record, factor: float = 1.0, unit: str = "N m",
+                title: str | None = None) -> None:
     """One run's applied torque, the grains' contact torque on the vane and their sum, against time.
 
     The sum is what accelerates the vane with the hanging mass (I_zz dω/dt);
     a record without ``torque_contact`` shows the applied torque alone.
-    ``factor`` converts N m to ``unit``.
+    ``factor`` converts N m to ``unit``; ``title`` is the panel's (default ``name``).
     """
     t, Ta = rec["time"], rec["torque_applied"]
     ax.plot(t, factor * Ta, color="tab:blue", lw=0.9, label="applied (drive)")
@@ -190,7 +196,7 @@ def draw_torque(ax, name: str, rec: storage.Record, factor: float = 1.0, unit: s
         ax.plot(t, factor * Tc, color="tab:red", lw=0.9, label="contact (grains on vane)")
         ax.plot(t, factor * (Ta + Tc), color="0.3", lw=0.7, label="sum (= I_zz dω/dt)")
     ax.axhline(0, color="0.6", lw=0.5)
-    ax.set_title(name, fontsize=8)
+    ax.set_title(title or name, fontsize=8)
     ax.set_xlabel(TIME, fontsize=7)
     ax.set_ylabel(f"torque [{unit}]", fontsize=7)
     ax.tick_params(labelsize=7)
@@ -205,7 +211,7 @@ def torque_figure(res: StudyResults, fig: Figure | None = None) -> Figure | None
     factor, unit = torque_unit(peak)
     fig, axes = panels(len(named), fig=fig, cols=3, size=(3.4, 2.6))
     for ax, n in zip(axes, named):
-        draw_torque(ax, n, res.records[n], factor, unit)
-    axes[0].legend(fontsize=6)  # the same lines on every panel: one legend
+        draw_torque(ax, n, res.records[n], factor, unit, title=run_title(res, n))
+    figure_legend(fig, axes[0])  # the same lines on every panel: one legend, below them
     return fig
 
