@@ -230,8 +230,7 @@ def no_interval_note(summary: dict) -> str | None:
     n = summary["replicas"]
     if n >= 3:
         return None
-    return (f"{_plural(n, 'replica')}: no interval (an interval over replicas needs at least 3; the fraction "
-            "drifting has its own, over runs)")
+    return f"{_plural(n, 'replica')}: no interval (one over replicas needs 3; the fraction drifting has one over runs)"
 
 
 def _quantity(d: dict | None, units: str = "") -> str:

@@ -105,9 +105,19 @@ def _fixed_lines(res: StudyResults) -> list[str]:
     L = []
     if pr is not None:
         lo, hi = pr.ci
+        grid = [x for x in pr.sigma_D if x is not None and math.isfinite(x)]
+        if lo is None and hi is None:
+            bracket = (f"unbounded: the cost stays within the 95 % level over the whole grid"
+                       + (f", {min(grid):.3g}-{max(grid):.3g} Pa" if grid else ""))
+        elif lo is None or hi is None:
+            side, edge = ("below", min(grid)) if lo is None else ("above", max(grid))
+            bracket = (f"{'above' if lo is not None else 'below'} {fmt(lo if lo is not None else hi)} Pa, unbounded "
+                       f"{side} (the grid ends at {edge:.3g} Pa)") if grid else "bounded on one side only"
+        else:
+            bracket = f"95 % interval [{fmt(lo)}, {fmt(hi)}] Pa"
         L.append(f"Cost profile in σ_D at G = {pr.G:.4g} Pa (a and the initial fluidities refitted at each σ_D): "
-                 f"95 % interval [{fmt(lo) if lo else 'below the grid'}, {fmt(hi) if hi else 'above the grid'}] Pa "
-                 f"(where the cost stays within {pr.delta_cost:.3g} of its minimum; figure `fig_sigma_D_profile`).")
+                 f"{bracket} (where the cost stays within {pr.delta_cost:.3g} of its minimum; figure "
+                 "`fig_sigma_D_profile`).")
     if fs.result is not None:
         f, x = fs.result, ff.result
         L.append(f"The free fit differs: G_free / G_lockin = {f.G / x.G:.3g}, "
@@ -317,7 +327,7 @@ def _figures_section(res: StudyResults) -> list[str]:
     """Each figure the study wrote (:data:`vane_dem.study.products.FIGURES`), linked, with what it shows."""
     L = ["## Figures", "",
          "PNG files; a study run with `--format svg` (or `pdf`) has a vector copy of each beside it. "
-         "Strain is dimensionless.", "",
+         "Strain is dimensionless; panels are titled by σ0, δ and f.", "",
          "![strain versus time](fig2_strain.png)", "",
          "Strain versus time (as the letter's Fig. 2): the hold without modulation (red) and the modulated runs; "
          "the modulation is shaded.", "",
@@ -325,7 +335,7 @@ def _figures_section(res: StudyResults) -> list[str]:
          "Left: γ̇∞ versus R_σ with a straight line per σ0 (open symbols: unresolved; crosses: the fitted "
          "model's prediction). Right: its inset, also alone below.", "",
          "![eta star](fig3_eta_star.png)", "",
-         "The inset of Fig. 3: η* = η/sqrt(1 − σ0²/σ_D²) versus R_σ per σ0, error bars from each point's 95 % "
+         "The inset of Fig. 3: the reduced viscosity η* = η/sqrt(1 − σ0²/σ_D²) versus R_σ per σ0, error bars from each point's 95 % "
          "interval (σ_D's own error left out), open triangles the lower bounds of unresolved drifts, and the "
          "secular-drift law η* = G σ_D / Σ̇ for the fitted parameters.", ""]
     if res.creep:
@@ -348,7 +358,8 @@ def _figures_section(res: StudyResults) -> list[str]:
     if res.profile is not None:
         L += ["![sigma_D profile](fig_sigma_D_profile.png)", "",
               "Cost of the fit with G fixed to G', minimised over a and the initial fluidities at each σ_D, above "
-              "its minimum; dotted: the 95 % level, dashed: the interval it bounds.", ""]
+              "its minimum (points: the grid); dotted: the 95 % level; shaded between dashed edges: the bracket it "
+              "gives (an end beyond the grid is said so in the legend); black dashed: σ_D measured by holds.", ""]
     if res.fit.curves:
         L += ["![fit residuals](fig_fit_residuals.png)", "",
               "DEM minus fitted strain per record, against time; shaded: ± the record's sample noise.", ""]
