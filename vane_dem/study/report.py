@@ -107,7 +107,7 @@ def _fixed_lines(res: StudyResults) -> list[str]:
         lo, hi = pr.ci
         grid = [x for x in pr.sigma_D if x is not None and math.isfinite(x)]
         if lo is None and hi is None:
-            bracket = (f"unbounded: the cost stays within the 95 % level over the whole grid"
+            bracket = ("unbounded: the cost stays within the 95 % level over the whole grid"
                        + (f", {min(grid):.3g}-{max(grid):.3g} Pa" if grid else ""))
         elif lo is None or hi is None:
             side, edge = ("below", min(grid)) if lo is None else ("above", max(grid))
