@@ -363,7 +363,8 @@ def replicated_report(summary: dict, *, figure: bool = False, elastic: bool = Fa
               "amplitudes, and the drift rate gamma_dot_inf against the angular frequency omega at fixed delta / "
               "sigma0 (thin: one replica each, drifting runs only; dots: the median; dashed: slope 1, the "
               "letter).  Bottom: the fraction drifting per point with its Wilson interval, and eta_DEM / eta_pred "
-              "(fit-free) of each drifting run; one panel per sigma0 level, one marker per frequency."]
+              "(fit-free, filled; the fit's, open) of each drifting run; a colour per sigma0 level, a marker per "
+              "frequency."]
     if elastic:
         L += ["", "![elastic drift](fig_elastic_drift.png)", "",
               "Each drifting run's strain per cycle over its elastic strain amplitude delta / G (G its replica's "
