@@ -36,8 +36,9 @@ LAMMPS_TESTED = (">=", "2025.7.22"), ("<", "2025.8")
 DESCRIPTION = """The granular vane rheometer emulator: DEM in LAMMPS and the fluidity model of the
 secular-drift scenario (Pons et al., arXiv:1412.3288).
 
-SCENE is a bundled name ({scenes}) or a TOML file. Start with `vane-dem demo`, the
-letter's measurement on a small scene (a few minutes), or `vane-dem <command> --help`."""
+SCENE is a bundled name ({scenes}) or a TOML file.
+Start with `vane-dem demo`, the letter's measurement on a small scene (a few
+minutes), or `vane-dem COMMAND --help`."""
 
 EPILOG = """stdout holds a short result with units (--json: the machine form), stderr the progress.
 Exit codes: 0 success, 1 a run failed, 2 input refused before any work."""

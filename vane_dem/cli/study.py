@@ -153,6 +153,11 @@ def unmeasured(summary: dict) -> str | None:
     return f"{head} ({said}){hint}"
 
 
+def _with_study() -> list[str]:
+    """The bundled scenes that carry a [study] table (the others need one added before `vane-dem study`)."""
+    return [n for n in scene_mod.BUNDLED if "\n[study]" in "\n" + scene_mod.scene_path(n).read_text()]
+
+
 def _study(args: argparse.Namespace) -> int:
     return _go(args.scene, args)
 
@@ -164,9 +169,12 @@ def _demo(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add ``study`` and ``demo`` to the ``vane-dem`` parser."""
     p = subparsers.add_parser("study", help="sigma_Y, creep, modulated runs, fluidity fit, secular-drift comparison")
-    p.add_argument("scene", metavar="SCENE", help="scene TOML with a [study] table, or a bundled name (demo)")
+    p.add_argument("scene", metavar="SCENE",
+                   help=f"scene TOML with a [study] table, or a bundled name ({', '.join(scene_mod.BUNDLED)}; "
+                        f"{' and '.join(_with_study())} have a [study] table)")
     _common(p, None)
     p.set_defaults(func=_study)
-    d = subparsers.add_parser("demo", help="the study on the small built-in scene 'demo' (a few minutes)")
+    d = subparsers.add_parser("demo", help="the study of the small bundled scene 'demo' (a few minutes), "
+                                           "as `vane-dem study demo`")
     _common(d, "demo_out")
     d.set_defaults(func=_demo)
