@@ -59,7 +59,7 @@ def test_every_study_folder_has_the_same_top_files(tiny):
     assert rep.kind == "replica" and rep.path == tiny and rep.sigma_Y.value == s.replica_list[0].sigma_Y
     assert s.layout_version == rep.layout_version == "2.0"
     header, row = (top / "points.csv").read_text().splitlines()
-    assert header.startswith("name [],sigma0_level [1],delta_level [1],sigma0 [Pa]") and row.startswith(
+    assert header.startswith("name,sigma0_level [1],delta_level [1],sigma0 [Pa]") and row.startswith(
         s.points[0].name + ",")
     with h5py.File(top / "study.h5", "r") as f:
         assert json.loads(f["summary"].attrs["json"]) == s.as_json()

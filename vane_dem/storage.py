@@ -163,7 +163,8 @@ def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
 def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray], units: Mapping[str, str]) -> Path:
     """Write equal-length columns to a CSV file atomically.
 
-    The header names each column with its unit, ``name [unit]``.  Numeric
+    The header names each column with its unit, ``name [unit]`` (a column
+    without one, text or a count, by its name alone).  Numeric
     columns are written with 10 significant digits (``nan`` where
     undetermined); a column of strings (a point's name) as text.
     """
@@ -171,7 +172,7 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray], units:
     cols = [np.asarray(columns[n]) for n in names]
     text = [c.dtype.kind in "USO" for c in cols]
     cols = [c if t else c.astype(float) for c, t in zip(cols, text)]
-    header = ",".join(f"{n} [{units.get(n, '')}]" for n in names)
+    header = ",".join(f"{n} [{units[n]}]" if units.get(n) else n for n in names)  # no empty brackets
     rows = [",".join(str(c[i]) if t else f"{c[i]:.10g}" for c, t in zip(cols, text))
             for i in range(len(cols[0]) if cols else 0)]
     with atomic_path(path) as tmp:

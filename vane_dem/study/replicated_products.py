@@ -433,9 +433,10 @@ def cost_markdown(summary: dict) -> list[str]:
 
 
 #: the columns of points.csv and of study.h5's /points (a point over replicas), and their units
+#: (counts of replicas and runs have no unit: "", a bare column name in points.csv)
 POINT_COLUMNS = {"sigma0_level": "1", "delta_level": "1", "sigma0": "Pa", "delta": "Pa", "freq": "Hz",
-                 "R_sigma": "Pa/s", "n_replicas": "1", "drifting": "1", "arrested": "1", "flowing": "1",
-                 "undecided": "1", "fraction_drifting": "1", "fraction_drifting_lo": "1", "fraction_drifting_hi": "1",
+                 "R_sigma": "Pa/s", "n_replicas": "", "drifting": "", "arrested": "", "flowing": "",
+                 "undecided": "", "fraction_drifting": "1", "fraction_drifting_lo": "1", "fraction_drifting_hi": "1",
                  "gamma_dot_inf": "1/s", "strain_per_cycle": "1", "strain_per_cycle_lo": "1",
                  "strain_per_cycle_hi": "1", "eta_dem": "Pa s", "eta_dem_lo": "Pa s", "eta_dem_hi": "Pa s",
                  "eta_pred": "Pa s", "ratio": "1", "periods": "1", "T_obs_periods": "1", "eta_pred_measured": "Pa s",
