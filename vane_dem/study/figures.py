@@ -115,18 +115,36 @@ def panels(n: int, *, fig: Figure | None = None, cols: int = 3, size: tuple[floa
     return fig, axes[:n]
 
 
-def tidy_log_ticks(fig: Figure) -> Figure:
-    """Label a log axis that spans under a decade with short numbers (0.12, 600), not crowded powers of ten.
+def _mantissa(x: float) -> float:
+    return x / 10.0 ** math.floor(math.log10(x) + 1e-12)
 
-    Matplotlib labels every minor tick of such an axis as ``1.2 x 10^-1``,
-    and the labels run into each other; ``%g`` keeps them apart.
+
+def tidy_log_ticks(fig: Figure) -> Figure:
+    """Label log axes that span a few decades with short numbers (0.12, 600), never crowded powers of ten.
+
+    Matplotlib labels every minor tick of an axis spanning under about two
+    decades as ``2 x 10^-1``, ``3 x 10^-1``, ..., and the labels run into
+    each other.  Under a decade every tick is labelled ``%g``; up to three,
+    the decades and the 2s and 5s between them.
     """
+    def every(x, _):
+        return f"{x:g}"
+
+    def decades_2_5(x, _):
+        return f"{x:g}" if x > 0 and any(abs(_mantissa(x) - m) < 1e-6 for m in (1.0, 2.0, 5.0)) else ""
+
     for ax in fig.axes:
         for axis, scale, lim in ((ax.xaxis, ax.get_xscale(), ax.get_xlim()),
                                  (ax.yaxis, ax.get_yscale(), ax.get_ylim())):
-            if scale == "log" and min(lim) > 0 and math.log10(max(lim) / min(lim)) < 1.0:
-                axis.set_minor_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
-                axis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+            if scale != "log" or not min(lim) > 0:
+                continue
+            span = math.log10(max(lim) / min(lim))
+            if span < 1.0:
+                axis.set_minor_formatter(FuncFormatter(every))
+                axis.set_major_formatter(FuncFormatter(every))
+            elif span < 3.0:
+                axis.set_minor_formatter(FuncFormatter(decades_2_5))
+                axis.set_major_formatter(FuncFormatter(every))
     return fig
 
 
