@@ -186,13 +186,13 @@ def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
             if r.role == CREEP:
                 ax.plot(rec["time"], rec["gamma"], color="tab:red", lw=1.2, label="hold (no modulation)")
             else:
-                ax.plot(rec["time"], rec["gamma"], lw=0.8, label=f"δ = {r.delta:g} Pa, f = {r.freq:g} Hz")
+                ax.plot(rec["time"], rec["gamma"], lw=0.8, label=f"δ = {r.delta:.3g} Pa, f = {r.freq:g} Hz")
                 t_m = r.scene.ramp_time + spec.t_w
                 t_end = max(t_end or 0.0, t_m + r.scene.protocol.modulation_time)  # lengthened runs differ
         if t_m is not None:
             ax.axvspan(t_m, t_end, color="0.9", zorder=0)
-        ax.set(title=f"σ0 = {s0:g} Pa", xlabel=TIME, ylabel=STRAIN)
-        legend_beside(ax)
+        ax.set(title=f"σ0 = {s0:.3g} Pa", xlabel=TIME, ylabel=STRAIN)
+        legend_below(ax, ncol=1)
     return fig
 
 
@@ -213,16 +213,16 @@ def draw_rate(ax, res: StudyResults) -> None:
         lo, hi = (np.array([p.drift.ci[k] for p, _ in pq]) for k in (0, 1))
         ok = np.array([p.drift.resolved for p, _ in pq])
         ax.errorbar(x, y, yerr=[y - lo, hi - y], fmt="none", ecolor=c, capsize=3)
-        ax.plot(x[ok], y[ok], "o", color=c, label=f"σ0 = {s0:g} Pa")
+        ax.plot(x[ok], y[ok], "o", color=c, label=f"σ0 = {s0:.3g} Pa")
         if (~ok).any():
-            ax.plot(x[~ok], y[~ok], "o", mfc="none", color=c, label=f"σ0 = {s0:g} Pa (unresolved)")
+            ax.plot(x[~ok], y[~ok], "o", mfc="none", color=c, label=f"σ0 = {s0:.3g} Pa (unresolved)")
         line = next((ln for ln in res.fig3_lines if ln.sigma0 == s0), None)
         if line:
             xx = np.linspace(0, x.max() * 1.1, 20)
             ax.plot(xx, line.slope * xx + line.intercept, "-", color=c, lw=1)
         pred = [q.prediction.gamma_dot_inf if q.prediction is not None else None for _, q in pq]
         if model and all(v is not None for v in pred):
-            ax.plot(x, pred, "x", color=c, ms=7, label=f"model, σ0 = {s0:g} Pa")
+            ax.plot(x, pred, "x", color=c, ms=7, label=f"model, σ0 = {s0:.3g} Pa")
     ax.axhline(0, color="0.6", lw=0.5)
     ax.set(xlabel=R_SIGMA, ylabel=RATE, title="Fig. 3: mean strain rate")
     legend_below(ax)
@@ -241,11 +241,11 @@ def _eta_star_points(ax, res: StudyResults, s0: float, scale: float | None) -> b
         y = np.array([p.eta_dem * scale for p in res_])
         lo = np.array([(p.eta_dem_ci or (p.eta_dem, p.eta_dem))[0] * scale for p in res_])
         hi = np.array([(p.eta_dem_ci or (p.eta_dem, p.eta_dem))[1] * scale for p in res_])
-        ax.errorbar(x, y, yerr=[y - lo, hi - y], fmt="o", color=c, capsize=3, label=f"σ0 = {s0:g} Pa")
+        ax.errorbar(x, y, yerr=[y - lo, hi - y], fmt="o", color=c, capsize=3, label=f"σ0 = {s0:.3g} Pa")
     bounds = [p for p in pts if p.eta_dem is None and p.eta_dem_lower_bound]
     if bounds:
         ax.plot([p.R_sigma for p in bounds], [p.eta_dem_lower_bound * scale for p in bounds], "^", mfc="none",
-                color=c, label=f"σ0 = {s0:g} Pa, lower bound (drift unresolved)")
+                color=c, label=f"σ0 = {s0:.3g} Pa, lower bound (drift unresolved)")
     return bool(res_ or bounds)
 
 
@@ -316,7 +316,7 @@ def creep_compliance_figure(res: StudyResults, ax=None) -> Figure | None:
         rec, col = res.records[c.name], sigma0_color(res, c.sigma0)
         dt = rec["time"] - loads.get(c.name, 0.0)
         sel = dt > 0  # log time: only after the load
-        ax.plot(dt[sel], rec["gamma"][sel] / c.sigma0, color=col, lw=1.0, label=f"σ0 = {c.sigma0:g} Pa")
+        ax.plot(dt[sel], rec["gamma"][sel] / c.sigma0, color=col, lw=1.0, label=f"σ0 = {c.sigma0:.3g} Pa")
         lc = c.log_creep
         if all(v is not None and math.isfinite(v) for v in (lc.c0, lc.c1)):
             ax.plot(dt[sel], (lc.c0 + lc.c1 * np.log(dt[sel])) / c.sigma0, "--", color=col, lw=0.8,
@@ -365,7 +365,7 @@ def sigma_D_profile_figure(res: StudyResults, fig: Figure | None = None) -> Figu
     pr = res.profile
     if pr is None:
         return None
-    fig, axes = panels(1, fig=fig, cols=1, size=(5.6, 3.4))
+    fig, axes = panels(1, fig=fig, cols=1, size=(5.6, 4.2))
     ax = axes[0]
     sd, cost = np.array(pr.sigma_D), np.array(pr.cost)
     best = float(np.nanmin(cost)) if np.isfinite(cost).any() else math.nan
@@ -376,9 +376,12 @@ def sigma_D_profile_figure(res: StudyResults, fig: Figure | None = None) -> Figu
     if sd.size:
         a = lo if lo is not None else float(np.nanmin(sd))
         b = hi if hi is not None else float(np.nanmax(sd))
-        ends = (f"{lo:.3g}" if lo is not None else "below the grid") + ", " + \
-            (f"{hi:.3g}" if hi is not None else "above the grid")
-        ax.axvspan(a, b, color="tab:orange", alpha=0.15, zorder=0, label=f"95 % bracket [{ends}] Pa")
+        if lo is None and hi is None:
+            said = "95 % bracket: the whole grid (σ_D unbounded by this fit)"
+        else:
+            said = ("95 % bracket [" + (f"{lo:.3g}" if lo is not None else "beyond the grid") + ", "
+                    + (f"{hi:.3g}" if hi is not None else "beyond the grid") + "] Pa")
+        ax.axvspan(a, b, color="tab:orange", alpha=0.15, zorder=0, label=said)
         for x in (lo, hi):  # its edges, visible however narrow the bracket
             if x is not None:
                 ax.axvline(x, color="tab:orange", ls="--", lw=0.7)
@@ -392,7 +395,7 @@ def sigma_D_profile_figure(res: StudyResults, fig: Figure | None = None) -> Figu
     ax.set_ylim(bottom=-0.05 * lin)  # the grid's minimum is 0: just above the axis, not on it
     ax.set(xscale="log", xlabel="flow threshold σ_D [Pa]", ylabel="fit cost above its minimum",
            title="fit with G fixed: cost profile in σ_D")
-    legend_beside(ax)
+    legend_below(ax)
     return tidy_log_ticks(fig)
 
 
@@ -416,7 +419,7 @@ def residuals_figure(res: StudyResults, fig: Figure | None = None) -> Figure | N
             ax.axhspan(-s, s, color="0.9", zorder=0, label="± sample noise")
         ax.axhline(0, color="0.6", lw=0.5)
         ax.plot(t, resid, color="tab:purple", lw=0.7, label="DEM − fit")
-        ax.set_title(f"{run_title(res, fr.name)} (RMS {np.sqrt(np.mean(resid**2)):.2g})", fontsize=8)
+        ax.set_title(f"{run_title(res, fr.name)}\nRMS {np.sqrt(np.mean(resid**2)):.2g}", fontsize=8)
         ax.set_xlabel(TIME, fontsize=7)
         ax.set_ylabel("strain residual γ_DEM − γ_fit", fontsize=7)
         ax.tick_params(labelsize=7)

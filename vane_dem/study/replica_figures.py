@@ -66,8 +66,12 @@ def _scaling(ax, agg: Aggregate, fixed, x, y, xlabel: str, ylabel: str, what) ->
     """One thin line per replica and level, the median per x, and a slope-1 guide; ``what(v)`` names the fixed value."""
     groups = _groups(agg, fixed, x)
     levels = sorted({lv for lv, _ in groups})
+    fixeds = sorted({fx for _, fx in groups})
     for (lv, fx), reps in sorted(groups.items()):
+        # a colour per level, a marker and line style per fixed value: two amplitudes at one level stay apart
         c = _COLOURS[levels.index(lv) % len(_COLOURS)]
+        k = fixeds.index(fx)
+        style = _MARKERS[k % len(_MARKERS)] + ("-", "--", ":", "-.")[k % 4]
         for pts in reps.values():
             pts.sort(key=lambda p: p[0])
             ax.plot([p[0] for p in pts], [y(p[1]) for p in pts], color=c, lw=0.5, alpha=0.4)
@@ -77,7 +81,7 @@ def _scaling(ax, agg: Aggregate, fixed, x, y, xlabel: str, ylabel: str, what) ->
                 by_x[px].append(y(r))
         xs = sorted(k for k, v in by_x.items() if len(v) >= 1)
         med = [float(np.median(by_x[k])) for k in xs]
-        ax.plot(xs, med, "o-", color=c, lw=1.4, ms=3, label=f"{level_text(agg, lv)}, {what(fx)}: median")
+        ax.plot(xs, med, style, color=c, lw=1.4, ms=4, label=f"{level_text(agg, lv)}, {what(fx)}: median")
     if ax.lines:
         x0 = np.array(ax.get_xlim())
         y_all = [ln.get_ydata() for ln in ax.lines]

@@ -53,7 +53,7 @@ def per_run_panels(res: StudyResults, fig: Figure | None, size: tuple[float, flo
 
 def point_title(p: ModulatedPoint) -> str:
     """``σ0 = .. Pa, δ = .. Pa, f = .. Hz``."""
-    return f"σ0 = {p.sigma0:g} Pa, δ = {p.delta:g} Pa, f = {p.freq:g} Hz"
+    return f"σ0 = {p.sigma0:.3g} Pa, δ = {p.delta:.3g} Pa, f = {p.freq:g} Hz"
 
 
 def draw_drift(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_end: float,
