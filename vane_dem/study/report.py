@@ -71,7 +71,10 @@ def _parameters(res: StudyResults) -> list[str]:
 
 
     def both(name: str, digits: int = 3) -> str:
-        return f"{fmt_value(getattr(fs, name), digits)} | {fmt_value(getattr(ff, name), digits) if fixed else '-'}"
+        held = fixed and name == "G" and getattr(ff, name).stderr == 0  # not fitted: held at the lock-in modulus
+        right = (f"{ff.G.value:.{digits}g} Pa (held)" if held else fmt_value(getattr(ff, name), digits)) \
+            if fixed else "-"
+        return f"{fmt_value(getattr(fs, name), digits)} | {right}"
 
     return ["## Parameters (value ± standard error; \"unbounded\" where the error reaches the value)", "",
             f"σ_Y (static threshold) = {fmt_value(sy, 4)} ({sy.method or ''}).  Lock-in at the modulation "
@@ -175,7 +178,7 @@ def _minima(f: fit.FitResult) -> list[str]:
     costs = sorted(m.cost for m in f.local_minima)
     sd = [m.sigma_D for m in f.local_minima]
     return [f"The cost has {len(f.local_minima)} distinct minima (fits from different starts); the lowest is kept, "
-            f"the next at {costs[1] / costs[0]:.3g} times its cost; their σ_D spans {min(sd):.3g}-{max(sd):.3g} Pa. "
+            f"the next {costs[1] / costs[0] - 1:.2%} above its cost; their σ_D spans {min(sd):.3g}-{max(sd):.3g} Pa. "
             "Each minimum, with its parameters and errors, is in this replica's summary.json (`fit.local_minima`).",
             ""]
 
@@ -264,7 +267,7 @@ def _creep_section(res: StudyResults) -> list[str]:
 
 
 def _point_row(p: ModulatedPoint, q: PointPrediction, ff: FitFreePoint | None) -> str:
-    head = f"| {p.sigma0:g} | {p.delta:g} | {p.freq:g} | {p.R_sigma:.3g} | "
+    head = f"| {p.sigma0:.4g} | {p.delta:.3g} | {p.freq:g} | {p.R_sigma:.3g} | "
     if not p.complete:
         return head + f"{p.reason or 'failed'} | | | | | | | |"
     de = p.drift
@@ -307,7 +310,7 @@ def _points_section(res: StudyResults) -> list[str]:
     unres = [p for p in res.points if p.complete and not p.drift.resolved]
     if unres:
         L.append("**Resolution.** " + " ".join(
-            f"At σ0 = {p.sigma0:g} Pa, δ = {p.delta:g} Pa, f = {p.freq:g} Hz the measured drift "
+            f"At σ0 = {p.sigma0:.3g} Pa, δ = {p.delta:.3g} Pa, f = {p.freq:g} Hz the measured drift "
             f"{p.drift.gamma_dot_inf:.3g} 1/s is below what the run length can resolve (±{p.drift.resolution:.2g} "
             "1/s): no viscosity is given for it." for p in unres))
     else:
