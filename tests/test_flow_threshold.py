@@ -99,7 +99,10 @@ def test_each_replica_measures_its_own_sigma_D_within_ten_percent(probed):
         assert all((rep.path / "runs" / f"probe_s{p.sigma:g}.h5").is_file() for p in m.probes[1:])
     assert s.sigma_D_measured.value == pytest.approx(sorted(measured)[1]) and s.sigma_D_measured.units == "Pa"
     assert "σ_D measured (no fit)" in (out / "replicas" / "r00" / "report.md").read_text()
-    assert "sigma_D measured (bisection on holds, no fit)" in (out / "report.md").read_text()
+    # the top report leads with it, as summary.json has it (three replicas: with its interval)
+    iv = s.sigma_D_measured
+    assert (f"- sigma_D measured (holds, no fit; the threshold of the verdict) = {iv.value:.3g} Pa "
+            f"[{iv.ci[0]:.3g}, {iv.ci[1]:.3g}]") in (out / "report.md").read_text()
 
 
 def test_the_fit_free_prediction_is_the_models_own(probed):
