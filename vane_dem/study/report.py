@@ -12,20 +12,44 @@ import math
 import numpy as np
 
 from ..measure import fit
-from .results import FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
+from .results import FitFreePoint, FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
 from .plan import CREEP, MODULATED
 from .run_figures import LISSAJOUS_PERIODS
 from .spec import HOLD, PERIOD_MEAN
 
 
+def unbounded(value: float | None, stderr: float | None) -> bool:
+    """Whether a standard error bounds nothing: not finite, or at least the value itself.
+
+    At a relative error of 100 % the 95 % interval value ± 2 stderr reaches
+    below zero, so for a positive quantity (every fitted parameter, every
+    viscosity) it says no more than "somewhere above zero"; a number such as
+    ± 5e8 on 5e4 Pa would only look like a measurement.
+    """
+    if value is None or stderr is None:
+        return False
+    return not (math.isfinite(stderr) and math.isfinite(value)) or abs(stderr) >= abs(value) > 0
+
+
+def pm(value: float, stderr: float | None, digits: int = 3) -> str:
+    """``value ± stderr``; ``value (unbounded)`` where the error bounds nothing; ``value`` without one."""
+    s = f"{value:.{digits}g}"
+    if stderr is None or (isinstance(stderr, float) and math.isnan(stderr)):
+        return s
+    return s + (" (unbounded)" if unbounded(value, stderr) else f" ± {stderr:.2g}")
+
+
 def fmt_value(v: Value, digits: int = 3) -> str:
-    """``value ± stderr units`` (no units for dimensionless), or ``n/a (reason)``."""
+    """``value ± stderr units`` (no units for dimensionless), ``value units (unbounded)``, or ``n/a (reason)``."""
     if v.value is None:
         return f"n/a ({v.reason or 'not determined'})"
+    u = f" {v.units}" if v.units not in (None, "1") else ""
+    if v.stderr is not None and unbounded(v.value, v.stderr):
+        return f"{v.value:.{digits}g}{u} (unbounded)"
     s = f"{v.value:.{digits}g}"
-    if v.stderr is not None:
+    if v.stderr is not None and not math.isnan(v.stderr):
         s += f" ± {v.stderr:.2g}"
-    return s + (f" {v.units}" if v.units not in (None, "1") else "")
+    return s + u
 
 
 def fmt(x: float | None, digits: int = 3) -> str:
@@ -47,9 +71,12 @@ def _parameters(res: StudyResults) -> list[str]:
 
 
     def both(name: str, digits: int = 3) -> str:
-        return f"{fmt_value(getattr(fs, name), digits)} | {fmt_value(getattr(ff, name), digits) if fixed else '-'}"
+        held = fixed and name == "G" and getattr(ff, name).stderr == 0  # not fitted: held at the lock-in modulus
+        right = (f"{ff.G.value:.{digits}g} Pa (held)" if held else fmt_value(getattr(ff, name), digits)) \
+            if fixed else "-"
+        return f"{fmt_value(getattr(fs, name), digits)} | {right}"
 
-    return ["## Parameters (value ± standard error)", "",
+    return ["## Parameters (value ± standard error; \"unbounded\" where the error reaches the value)", "",
             f"σ_Y (static threshold) = {fmt_value(sy, 4)} ({sy.method or ''}).  Lock-in at the modulation "
             f"frequency, median over the runs [interval]: G' = {iv(gi)} Pa, |G*|²/G' = {iv(gm)} Pa (the Maxwell "
             "modulus the fixed-G fit holds G at; G' alone is low by (f/ω)²).", "", _measured_line(res), "",
@@ -81,9 +108,19 @@ def _fixed_lines(res: StudyResults) -> list[str]:
     L = []
     if pr is not None:
         lo, hi = pr.ci
+        grid = [x for x in pr.sigma_D if x is not None and math.isfinite(x)]
+        if lo is None and hi is None:
+            bracket = ("unbounded: the cost stays within the 95 % level over the whole grid"
+                       + (f", {min(grid):.3g}-{max(grid):.3g} Pa" if grid else ""))
+        elif lo is None or hi is None:
+            side, edge = ("below", min(grid)) if lo is None else ("above", max(grid))
+            bracket = (f"{'above' if lo is not None else 'below'} {fmt(lo if lo is not None else hi)} Pa, unbounded "
+                       f"{side} (the grid ends at {edge:.3g} Pa)") if grid else "bounded on one side only"
+        else:
+            bracket = f"95 % interval [{fmt(lo)}, {fmt(hi)}] Pa"
         L.append(f"Cost profile in σ_D at G = {pr.G:.4g} Pa (a and the initial fluidities refitted at each σ_D): "
-                 f"95 % interval [{fmt(lo) if lo else 'below the grid'}, {fmt(hi) if hi else 'above the grid'}] Pa "
-                 f"(where the cost stays within {pr.delta_cost:.3g} of its minimum; figure `fig_sigma_D_profile`).")
+                 f"{bracket} (where the cost stays within {pr.delta_cost:.3g} of its minimum; figure "
+                 "`fig_sigma_D_profile`).")
     if fs.result is not None:
         f, x = fs.result, ff.result
         L.append(f"The free fit differs: G_free / G_lockin = {f.G / x.G:.3g}, "
@@ -97,9 +134,10 @@ def _fit_how(fs: FitSummary) -> list[str]:
     """How the fit ran and what its errors mean."""
     f = fs.result
     return [f"Fit: {f.n_samples} strain samples from {len(f.f0)} records (creep holds and modulated runs "
-            f"together), from {fs.start.fit_skip_s:g} s after the load on; converged: **{f.success}** "
-            f"({f.message}); best start {f.nfev} evaluations, {f.n_starts} starts "
-            f"{f.nfev_all_starts} evaluations in {fmt(f.wall_s_all_starts, 2)} s. One initial "
+            f"together), from {fs.start.fit_skip_s:g} s after the load on; "
+            f"{'converged' if f.success else 'stopped at budget'} after {f.nfev} evaluations of its best start; "
+            f"{f.n_starts} start{'' if f.n_starts == 1 else 's'}, {f.nfev_all_starts} evaluations in all in "
+            f"{fmt(f.wall_s_all_starts, 2)} s. One initial "
             "fluidity per σ0 (the runs at one σ0 are loaded alike and agree until the modulation starts). "
             f"Standard errors from the Jacobian and the residual scale, inflated ×{f.inflation:.2g} for "
             f"the residuals' lag-1 correlation {f.rho_lag1:.2f}. The errors are statistical "
@@ -134,16 +172,15 @@ def _conditioning(f: fit.FitResult) -> list[str]:
 
 
 def _minima(f: fit.FitResult) -> list[str]:
+    """One sentence on the other minima; their table is the replica's summary.json (``fit.local_minima``)."""
     if len(f.local_minima) <= 1:
         return []
-    L = ["The cost has several minima (each a converged fit from a different start); the lowest is kept:", "",
-         "| G (Pa) | a | r | σ_D (Pa) | cost | reduced χ² | converged |", "|---|---|---|---|---|---|---|"]
-    for m in f.local_minima:
-        se = m.stderr
-        L.append(f"| {m.G:.3g} ± {fmt(se.get('G'), 2)} | {m.a:.3g} ± {fmt(se.get('a'), 2)} | "
-                 f"{m.r:.3g} ± {fmt(se.get('r'), 2)} | {m.sigma_D:.3g} ± {fmt(se.get('sigma_D'), 2)} | "
-                 f"{m.cost:.4g} | {m.chi2_red:.3g} | {m.converged} |")
-    return L + [""]
+    costs = sorted(m.cost for m in f.local_minima)
+    sd = [m.sigma_D for m in f.local_minima]
+    return [f"The cost has {len(f.local_minima)} distinct minima (fits from different starts); the lowest is kept, "
+            f"the next {costs[1] / costs[0] - 1:.2%} above its cost; their σ_D spans {min(sd):.3g}-{max(sd):.3g} Pa. "
+            "Each minimum, with its parameters and errors, is in this replica's summary.json (`fit.local_minima`).",
+            ""]
 
 
 def _adequacy(fs: FitSummary) -> list[str]:
@@ -229,23 +266,24 @@ def _creep_section(res: StudyResults) -> list[str]:
     return L + [""]
 
 
-def _point_row(p: ModulatedPoint, q: PointPrediction) -> str:
-    head = f"| {p.sigma0:g} | {p.delta:g} | {p.freq:g} | {p.R_sigma:.3g} | "
+def _point_row(p: ModulatedPoint, q: PointPrediction, ff: FitFreePoint | None) -> str:
+    head = f"| {p.sigma0:.4g} | {p.delta:.3g} | {p.freq:g} | {p.R_sigma:.3g} | "
     if not p.complete:
-        return head + f"{p.reason or 'failed'} | | | | | |"
+        return head + f"{p.reason or 'failed'} | | | | | | | |"
     de = p.drift
     if p.eta_dem is not None:
-        eta_d = f"{p.eta_dem:.3g} ± {fmt(p.eta_dem_stderr, 2)}"
+        eta_d = pm(p.eta_dem, _finite(p.eta_dem_stderr))
     else:
         eta_d = f"> {p.eta_dem_lower_bound:.3g}" if p.eta_dem_lower_bound else "unresolved"
     if q.eta_pred is not None:
-        se = _finite(q.eta_pred_stderr)
-        eta_p = f"{q.eta_pred:.3g} ± {se:.2g}" if se is not None else fmt(q.eta_pred)
+        eta_p = pm(q.eta_pred, _finite(q.eta_pred_stderr)) if _finite(q.eta_pred) is not None else fmt(q.eta_pred)
     else:
         eta_p = "flow" if q.prediction is not None and q.prediction.regime == "flow" else "—"
-    ratio = f"{q.ratio:.3g} ± {fmt(q.ratio_stderr, 2)}" if q.ratio is not None else "—"
+    ratio = pm(q.ratio, q.ratio_stderr) if q.ratio is not None else "—"
+    free_eta = fmt(ff.eta_pred) if ff is not None and ff.eta_pred is not None else "—"
+    free_ratio = fmt(ff.ratio) if ff is not None and ff.ratio is not None else "—"
     return (head + f"{de.gamma_dot_inf:.3g} ± {de.stderr:.2g} | [{de.ci[0]:.3g}, {de.ci[1]:.3g}] | "
-            f"{_floor(p)} | {eta_d} | {eta_p} | {ratio} |")
+            f"{_floor(p)} | {eta_d} | {free_eta} | {free_ratio} | {eta_p} | {ratio} |")
 
 
 def _floor(p: ModulatedPoint) -> str:
@@ -260,16 +298,19 @@ def _points_section(res: StudyResults) -> list[str]:
     L = ["## Modulated points", "",
          "γ̇∞ is the slope of the per-period mean strain over the automatically detected linear-creep window; "
          "the interval is a 95 % circular-block-bootstrap interval over whole periods. η_DEM = σ0/γ̇∞; "
-         "η_pred = G/f* with the fitted G, σ_D and the RMS stress rate of the recorded modulation.", "",
+         "η_pred = G/f* with the RMS stress rate of the recorded modulation: fit-free (`eta_pred_measured`, "
+         "`ratio_measured`) from the lock-in modulus and σ_D measured by holds, and, as a cross-check, "
+         "from the fit's G and σ_D.", "",
          "| σ0 (Pa) | δ (Pa) | f (Hz) | R_σ (Pa/s) | γ̇∞ (1/s) | 95 % CI | hold alone (1/s) | η_DEM (Pa s) "
-         "| η_pred (Pa s) | ratio |",
-         "|---|---|---|---|---|---|---|---|---|---|"]
-    L += [_point_row(p, q) for p, q in res.compared()]
+         "| η_pred, fit-free (Pa s) | ratio_measured | η_pred of the fit (Pa s) | ratio of the fit |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    free = res.fit_free or (None,) * len(res.points)
+    L += [_point_row(p, q, ff) for (p, q), ff in zip(res.compared(), free)]
     L.append("")
     unres = [p for p in res.points if p.complete and not p.drift.resolved]
     if unres:
         L.append("**Resolution.** " + " ".join(
-            f"At σ0 = {p.sigma0:g} Pa, δ = {p.delta:g} Pa, f = {p.freq:g} Hz the measured drift "
+            f"At σ0 = {p.sigma0:.3g} Pa, δ = {p.delta:.3g} Pa, f = {p.freq:g} Hz the measured drift "
             f"{p.drift.gamma_dot_inf:.3g} 1/s is below what the run length can resolve (±{p.drift.resolution:.2g} "
             "1/s): no viscosity is given for it." for p in unres))
     else:
@@ -289,7 +330,7 @@ def _figures_section(res: StudyResults) -> list[str]:
     """Each figure the study wrote (:data:`vane_dem.study.products.FIGURES`), linked, with what it shows."""
     L = ["## Figures", "",
          "PNG files; a study run with `--format svg` (or `pdf`) has a vector copy of each beside it. "
-         "Strain is dimensionless.", "",
+         "Strain is dimensionless; panels are titled by σ0, δ and f.", "",
          "![strain versus time](fig2_strain.png)", "",
          "Strain versus time (as the letter's Fig. 2): the hold without modulation (red) and the modulated runs; "
          "the modulation is shaded.", "",
@@ -297,7 +338,7 @@ def _figures_section(res: StudyResults) -> list[str]:
          "Left: γ̇∞ versus R_σ with a straight line per σ0 (open symbols: unresolved; crosses: the fitted "
          "model's prediction). Right: its inset, also alone below.", "",
          "![eta star](fig3_eta_star.png)", "",
-         "The inset of Fig. 3: η* = η/sqrt(1 − σ0²/σ_D²) versus R_σ per σ0, error bars from each point's 95 % "
+         "The inset of Fig. 3: the reduced viscosity η* = η/sqrt(1 − σ0²/σ_D²) versus R_σ per σ0, error bars from each point's 95 % "
          "interval (σ_D's own error left out), open triangles the lower bounds of unresolved drifts, and the "
          "secular-drift law η* = G σ_D / Σ̇ for the fitted parameters.", ""]
     if res.creep:
@@ -320,7 +361,8 @@ def _figures_section(res: StudyResults) -> list[str]:
     if res.profile is not None:
         L += ["![sigma_D profile](fig_sigma_D_profile.png)", "",
               "Cost of the fit with G fixed to G', minimised over a and the initial fluidities at each σ_D, above "
-              "its minimum; dotted: the 95 % level, dashed: the interval it bounds.", ""]
+              "its minimum (points: the grid); dotted: the 95 % level; shaded between dashed edges: the bracket it "
+              "gives (an end beyond the grid is said so in the legend); black dashed: σ_D measured by holds.", ""]
     if res.fit.curves:
         L += ["![fit residuals](fig_fit_residuals.png)", "",
               "DEM minus fitted strain per record, against time; shaded: ± the record's sample noise.", ""]
