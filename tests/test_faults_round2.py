@@ -172,6 +172,23 @@ def test_export_refuses_a_damaged_record_in_one_line(tmp_path, capsys):
     assert not (tmp_path / "r.csv").exists()
 
 
+def test_export_of_a_record_without_a_scene_leaves_its_segments_empty(tmp_path):
+    """A runner that wrote no scene into the meta: the table is written, its samples not placed in a protocol."""
+    n = 12
+    path = tmp_path / "bare.h5"
+    cols = {"time": "s", "torque_applied": "N m", "alpha": "rad", "sigma": "Pa", "gamma": "1"}
+    with storage.RecordWriter(path, kind="dem_run", columns=cols) as w:
+        w.append({"time": np.arange(n, dtype=float), "torque_applied": np.full(n, 1e-3), "alpha": np.zeros(n),
+                  "sigma": np.full(n, 8.0), "gamma": np.linspace(0, 1e-3, n)})
+        w.set_status("complete")
+    assert "scene" not in storage.read_record(path).meta
+    out = tmp_path / "bare.csv"
+    assert cli.main(["export", str(path), "--out", str(out)]) == 0
+    rows = [ln.split(",") for ln in out.read_text().splitlines() if not ln.startswith("#")]
+    seg = rows[0].index("segment")
+    assert len(rows) == n + 1 and {r[seg] for r in rows[1:]} == {""}
+
+
 def test_records_of_earlier_layouts_read_unverified(tmp_path):
     path = _complete_record(tmp_path / "r.h5")
     with h5py.File(path, "r+") as f:

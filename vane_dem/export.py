@@ -75,9 +75,13 @@ def segments(time: np.ndarray, scene: dict[str, Any]) -> np.ndarray:
 
     ``scene`` is the scene as stored in a record's metadata; the ramp lasts
     sigma0 / ramp_rate (0 for a step load, ``"inf"``), the hold t_w, and a
-    run without modulation holds to its end.
+    run without modulation holds to its end.  A record that stores no
+    protocol (a runner that wrote no scene) gets empty segments: its samples
+    cannot be placed, and a guess would mislabel them.
     """
-    p = scene["protocol"]
+    p = scene.get("protocol")
+    if not p:
+        return np.full(len(time), "", dtype=object)
     rate = float(p["ramp_rate"])
     t_ramp = 0.0 if math.isinf(rate) else float(p["sigma0"]) / rate
     t_mod = t_ramp + float(p["t_w"])
