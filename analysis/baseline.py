@@ -287,7 +287,7 @@ class Beside(observers.Observer):
 
 
 def emulator_cost(sc: Scene, packing: Packing, out: Path, *, samples: int | None = None, log: Path | None = None,
-                  beside: BareRun | None = None) -> Cost:
+                  beside: BareRun | None = None, start: Start | None = None) -> Cost:
     """Time the emulator's loop (:func:`vane_dem.dem.run`) on the packing, split by where the time goes.
 
     Parameters
@@ -306,6 +306,9 @@ def emulator_cost(sc: Scene, packing: Packing, out: Path, *, samples: int | None
     beside : BareRun, optional
         Runs one chunk after every timed sample, interleaved with the
         emulator's; its time is subtracted from the emulator's span.
+    start : Start, optional
+        Where the run starts: a checkpoint of the record at ``out`` (a
+        modulated run forked from its hold, as a study runs it); by default t = 0.
 
     Returns
     -------
@@ -313,7 +316,7 @@ def emulator_cost(sc: Scene, packing: Packing, out: Path, *, samples: int | None
         With :attr:`Cost.parts` filled.
     """
     with Lammps(sc) as lmp:
-        run = VaneRun(lmp, sc, Path(out), packing, Start())
+        run = VaneRun(lmp, sc, Path(out), packing, start or Start())
         run.n_samples = min(run.n_samples, samples or run.n_samples)
         if run.n_samples < 2:
             raise ValueError(f"emulator_cost needs at least two samples; it was given {run.n_samples}")
