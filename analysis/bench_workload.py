@@ -25,10 +25,10 @@ study with ``fork = true``. Each repeat then times, interleaved:
   end of the run.
 
 Both start LAMMPS, read the branch and define the vane; the difference is
-the emulator's layer. Its last line is the median of the per-repeat
-emulator/bare wall-time ratios (target <= 1.10), and it checks that both
-end in the same state (final vane angle). Medians and ratios only: the
-machine is shared.
+the emulator's layer. It prints each repeat's times and both final vane
+angles (the same to round-off: each checkpoint's re-setup moves it), the
+median of the per-repeat emulator/bare wall-time ratios (target <= 1.10)
+and where the time goes. Medians and ratios only: the machine is shared.
 """
 
 from __future__ import annotations

@@ -191,3 +191,46 @@ def test_recorder_writes_by_wall_time(monkeypatch):
     for k in range(1, 4):
         rec.act(_Run(), _Sample(k))
     assert rec.writer.appends == [[1.0], [2.0], [3.0]]
+
+
+@pytest.mark.lammps
+def test_the_workload_baseline_is_the_same_run_as_the_study_worker(tmp_path):
+    """analysis/bench_workload's bare LAMMPS run (one ``run``, the rigid vane and the Atwood drive, no Python
+    between samples) ends where the study's worker ends on the same forked modulated run: the same physics,
+    so its ratio measures only the emulator's layer.
+
+    Checkpoints are set beyond the run here: each one sets the run up again (the rigid body re-read, as a
+    resume does, so that a resumed run equals an uninterrupted one), and that moves the round-off (the demo's
+    run at its own cadence: 1.9e-10 rad of 5.3e-5 rad travelled)."""
+    import dataclasses
+
+    import bench_workload
+    from vane_dem.dem.checkpoint import read_checkpoint
+    from vane_dem.dem.fork import Fork
+    from vane_dem.study.plan import fork_sample
+    from vane_dem.study.runner import LammpsRunner
+
+    def no_checkpoints(sc):
+        return dataclasses.replace(sc, numerics=dataclasses.replace(sc.numerics, checkpoint_interval=1.0))
+
+    hold, mod, spec = bench_workload.workload("demo", 11.3, 100.0, 2.0)
+    hold = dataclasses.replace(hold, scene=no_checkpoints(hold.scene))
+    mod = dataclasses.replace(mod, scene=no_checkpoints(mod.scene))
+    packing = dem.prepare(hold.scene)
+    runner = LammpsRunner()
+    n = fork_sample(mod, spec)
+    runner.run(hold.scene, tmp_path / "hold.h5", packing, branch_at=n)
+    fork = Fork(str(tmp_path / "hold.h5"), n)
+    seed = tmp_path / "seed.h5"
+    assert dem.fork_record(mod.scene, seed, fork, packing) is None
+    start = Start.from_checkpoint(seed, read_checkpoint(seed))
+    assert start.time > 0  # the modulated run starts from its hold's branch, not from rest
+    bench_workload.emulator(runner, mod, packing, fork, tmp_path / "mod.h5")
+    rec = storage.read_record(tmp_path / "mod.h5")
+    _, alpha_bare, _ = bench_workload.bare(mod.scene, packing, start, tmp_path / "bare.h5")
+    assert rec.status == "complete" and len(rec) < mod.scene.checkpoint_samples
+    end = float(rec["alpha"][-1])
+    assert abs(end - start.alpha) > 1e-6  # it turned (rad): the equality below is not two vanes at rest
+    # the emulator adds the angle's unwrapped increments sample by sample, the bare run takes one difference:
+    # the same trajectory gives the same angle to a few ulps of the sum
+    assert alpha_bare == pytest.approx(end, rel=1e-12, abs=0)
