@@ -18,7 +18,7 @@ from ..measure import replicas as rp
 from .plan import RunSpec
 from .results import ModulatedPoint, PointPrediction, StudyResults
 from .spec import StudySpec
-from .verdict import PointStats, ReplicaPoint, claims, point_stats
+from .verdict import PointStats, ReplicaRun, claims, point_stats
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class Aggregate:
     ----------
     spec : StudySpec
     replicas : tuple of ReplicaOutcome
-    runs : tuple of ReplicaPoint
+    runs : tuple of ReplicaRun
         Every modulated run, classified.
     points : tuple of PointStats
     claims : tuple of Claim
@@ -68,7 +68,7 @@ class Aggregate:
 
     spec: StudySpec
     replicas: tuple[ReplicaOutcome, ...]
-    runs: tuple[ReplicaPoint, ...]
+    runs: tuple[ReplicaRun, ...]
     points: tuple[PointStats, ...]
     claims: tuple[rp.Claim, ...]
     G_inphase: rp.Interval
@@ -106,8 +106,8 @@ def classify(spec: StudySpec, p: ModulatedPoint) -> rp.RunState:
                               f"carried on")
 
 
-def replica_points(index: int, res: StudyResults) -> list[ReplicaPoint]:
-    """Every modulated run of one replica as a classified :class:`ReplicaPoint`."""
+def replica_points(index: int, res: StudyResults) -> list[ReplicaRun]:
+    """Every modulated run of one replica as a classified :class:`ReplicaRun`."""
     by_name = {r.name: r for r in res.runs}
     sigma_D = res.predicting_fit.sigma_D.value  # the threshold of the fit that predicts eta
     out = []
@@ -120,7 +120,7 @@ def replica_points(index: int, res: StudyResults) -> list[ReplicaPoint]:
         # linear-creep rate, as the letter measures it: subtracting the hold's decaying rate would bias the
         # exponents at finite times (at small delta the hold's rate is a larger share of the drift)
         gdot = p.drift.gamma_dot_inf if p.drift is not None else float("nan")
-        out.append(ReplicaPoint(index, run.level, p.sigma0, run.delta_key, p.delta, p.freq, state, gdot, p.R_sigma,
+        out.append(ReplicaRun(index, run.level, p.sigma0, run.delta_key, p.delta, p.freq, state, gdot, p.R_sigma,
                                 _eta_pred(q), sigma_D, periods_held(run, p),
                                 *((None,) * 4 if ff is None else
                                   (ff.eta_pred, ff.elastic_drift, ff.elastic_drift_letter, ff.s_factor))))

@@ -35,15 +35,15 @@ from . import events
 from .plan import CREEP, MODULATED, RAMP, RunSpec, creep_name, f0_group
 from .results import (
     NO_FIT_RECORDS,
-    CreepHold,
-    Fig3Line,
+    CreepHoldFit,
+    Fig3LineFit,
     FitFreePoint,
     FitStartInfo,
     FitSummary,
     ModulatedPoint,
     PointPrediction,
     RunInfo,
-    SigmaDProfile,
+    SigmaDProfileScan,
     StudyResults,
     Threshold,
     Value,
@@ -82,7 +82,7 @@ def measure_threshold(sc: Scene, spec: StudySpec, recs: Records) -> Threshold:
     return Threshold(Value.of(sy, resolution / math.sqrt(12.0), "Pa", reason, method), resolution)
 
 
-def measure_creep(spec: StudySpec, runs: list[RunSpec], recs: Records) -> tuple[CreepHold, ...]:
+def measure_creep(spec: StudySpec, runs: list[RunSpec], recs: Records) -> tuple[CreepHoldFit, ...]:
     """The log-creep law of every hold with a complete record."""
     out = []
     for r in runs:
@@ -90,7 +90,7 @@ def measure_creep(spec: StudySpec, runs: list[RunSpec], recs: Records) -> tuple[
             continue
         t, g = recs[r.name]["time"], recs[r.name]["gamma"]
         t_load = r.scene.ramp_time
-        out.append(CreepHold(r.name, r.sigma0, creep.log_creep(t, g, t_load), float(g[-1]),
+        out.append(CreepHoldFit(r.name, r.sigma0, creep.log_creep(t, g, t_load), float(g[-1]),
                              float(np.interp(t_load + spec.t_w, t, g))))
     return tuple(out)
 
@@ -250,7 +250,7 @@ def fit_inputs(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records) -
     return frecs, [x for x in moduli if math.isfinite(x) and x > 0]
 
 
-def _start_modulus(moduli: list[float], spec: StudySpec, creeps: tuple[CreepHold, ...]) -> float:
+def _start_modulus(moduli: list[float], spec: StudySpec, creeps: tuple[CreepHoldFit, ...]) -> float:
     """Starting G (Pa): the median in-phase elastic modulus, else sigma0 over the creep strain."""
     if moduli:
         return float(np.median(moduli))
@@ -323,7 +323,7 @@ def fit_tolerance(spec: StudySpec) -> float:
 
 
 def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records, thr: Threshold,
-                 creeps: tuple[CreepHold, ...], G_fixed: float | None = None,
+                 creeps: tuple[CreepHoldFit, ...], G_fixed: float | None = None,
                  sigma_D_measured: float | None = None, seed: FitSummary | None = None) -> FitSummary:
     """The fluidity fit (G, a, r and one initial fluidity per sigma0) over creep and modulated records.
 
@@ -388,7 +388,7 @@ def fit_fluidity(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Records,
 PROFILE_POINTS, PROFILE_SPAN = 15, (0.6, 2.5)
 
 
-def sigma_D_profile(fs: FitSummary, spec: StudySpec) -> SigmaDProfile | None:
+def sigma_D_profile(fs: FitSummary, spec: StudySpec) -> SigmaDProfileScan | None:
     """The cost profile in sigma_D of the fit with G fixed, and the 95 % interval it bounds (None without that fit).
 
     The grid stays above the largest held stress (below it the model flows
@@ -403,7 +403,7 @@ def sigma_D_profile(fs: FitSummary, spec: StudySpec) -> SigmaDProfile | None:
                             max_nfev=max(10, spec.fit_evaluations // 4), max_samples=spec.fit_samples or None)
     dc = 0.5 * 3.841 * f.chi2_red * f.inflation**2
     best = float(np.nanmin(cost)) if np.isfinite(cost).any() else math.nan
-    return SigmaDProfile(f.G, tuple(map(float, grid)), tuple(map(float, cost)), dc,
+    return SigmaDProfileScan(f.G, tuple(map(float, grid)), tuple(map(float, cost)), dc,
                          _crossings(np.log(grid), cost, min(best, f.cost) + dc))
 
 
@@ -501,7 +501,7 @@ def predict_fit_free(point: ModulatedPoint, G: float | None, sigma_D: float | No
                         s / math.sqrt(1.0 - s * s), None if ratio is not None else "no eta_dem (no resolved drift)")
 
 
-def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple[Fig3Line, ...]:
+def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple[Fig3LineFit, ...]:
     """gamma_dot_inf = slope R_sigma + intercept per sigma0, weighted by 1/stderr^2 (two distinct R_sigma at least)."""
     lines = []
     for s0 in spec.sigma0:
@@ -516,7 +516,7 @@ def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple
         A = np.column_stack([x, np.ones_like(x)])
         cov = np.linalg.pinv(A.T @ (A * w[:, None]))
         coef = cov @ (A.T @ (w * y))
-        lines.append(Fig3Line(s0, float(coef[0]), float(math.sqrt(max(cov[0, 0], 0))), float(coef[1]),
+        lines.append(Fig3LineFit(s0, float(coef[0]), float(math.sqrt(max(cov[0, 0], 0))), float(coef[1]),
                               float(math.sqrt(max(cov[1, 1], 0)))))
     return tuple(lines)
 

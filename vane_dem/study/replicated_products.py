@@ -434,7 +434,7 @@ def cost_markdown(summary: dict) -> list[str]:
 
 #: the columns of points.csv and of study.h5's /points (a point over replicas), and their units
 #: (counts of replicas and runs have no unit: "", a bare column name in points.csv)
-POINT_COLUMNS = {"sigma0_level": "1", "delta_level": "1", "sigma0": "Pa", "delta": "Pa", "freq": "Hz",
+STUDY_POINT_COLUMNS = {"sigma0_level": "1", "delta_level": "1", "sigma0": "Pa", "delta": "Pa", "freq": "Hz",
                  "R_sigma": "Pa/s", "n_replicas": "", "drifting": "", "arrested": "", "flowing": "",
                  "undecided": "", "fraction_drifting": "1", "fraction_drifting_lo": "1", "fraction_drifting_hi": "1",
                  "gamma_dot_inf": "1/s", "strain_per_cycle": "1", "strain_per_cycle_lo": "1",
@@ -444,7 +444,7 @@ POINT_COLUMNS = {"sigma0_level": "1", "delta_level": "1", "sigma0": "Pa", "delta
 
 
 def point_columns(summary: schema.StudySummary) -> dict[str, np.ndarray]:
-    """The points over replicas as columns of :data:`POINT_COLUMNS` (NaN where summary.json says null)."""
+    """The points over replicas as columns of :data:`STUDY_POINT_COLUMNS` (NaN where summary.json says null)."""
     def num(x) -> float:
         return np.nan if x is None else float(x)
 
@@ -456,13 +456,13 @@ def point_columns(summary: schema.StudySummary) -> dict[str, np.ndarray]:
                      p.gamma_dot_inf, p.strain_per_cycle, *p.strain_per_cycle_ci, p.eta_dem, *p.eta_dem_ci,
                      p.eta_pred, p.ratio, p.periods, p.T_obs_periods, p.eta_pred_measured, p.ratio_measured,
                      p.elastic_drift, p.elastic_drift_letter])
-    return {k: np.array([num(r[i]) for r in rows], dtype=float) for i, k in enumerate(POINT_COLUMNS)}
+    return {k: np.array([num(r[i]) for r in rows], dtype=float) for i, k in enumerate(STUDY_POINT_COLUMNS)}
 
 
 def study_file_tree(sc, agg: Aggregate, summary: schema.StudySummary) -> dict[str, Any]:
     """The tree of the study's own study.h5: spec, summary, the points, and each replica's study.h5 linked."""
     cols = point_columns(summary)
-    points: dict[str, Any] = {k: (v, POINT_COLUMNS[k]) for k, v in cols.items()}
+    points: dict[str, Any] = {k: (v, STUDY_POINT_COLUMNS[k]) for k, v in cols.items()}
     points["@attrs"] = {"names": [p.name for p in summary.points]}
     replicas = {f"r{e.index:02d}": storage.ExternalLink(f"{e.folder}/study.h5", "/")
                 for e in summary.replica_list if e.reason is None}
@@ -482,7 +482,7 @@ def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *,
     data = summary.as_json()
     storage.write_tree(out / "study.h5", study_file_tree(sc, agg, summary))
     storage.write_csv(out / "points.csv", {"name": [p.name for p in summary.points], **point_columns(summary)},
-                      POINT_COLUMNS)
+                      STUDY_POINT_COLUMNS)
     storage.write_json(out / "summary.json", data)
     figure = elastic = False
     if figure_formats:

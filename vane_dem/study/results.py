@@ -88,7 +88,7 @@ class Threshold:
 
 
 @dataclass(frozen=True)
-class CreepHold:
+class CreepHoldFit:
     """One hold without modulation.
 
     Attributes
@@ -332,7 +332,7 @@ def ratio_or_none(a: float | None, b: float | None) -> float | None:
 
 
 @dataclass(frozen=True)
-class SigmaDProfile:
+class SigmaDProfileScan:
     """The cost of the fit with G fixed, minimised over a and the initial fluidities, against sigma_D.
 
     Attributes
@@ -359,7 +359,7 @@ class SigmaDProfile:
 
 
 @dataclass(frozen=True)
-class Fig3Line:
+class Fig3LineFit:
     """Weighted straight line gamma_dot_inf = slope R_sigma + intercept at one sigma0 (the letter's Fig. 3).
 
     Attributes
@@ -453,12 +453,12 @@ class StudyResults:
     run_info : mapping
         ``{name: RunInfo}``, in plan order.
     threshold : Threshold
-    creep : tuple of CreepHold
+    creep : tuple of CreepHoldFit
     points : tuple of ModulatedPoint
     predictions : tuple of PointPrediction
         One per point, same order.
     fit : FitSummary
-    fig3_lines : tuple of Fig3Line
+    fig3_lines : tuple of Fig3LineFit
     rearrangements : tuple of Rearrangement
     runs_wall_s : float
         Wall time of preparing and running, s.
@@ -472,7 +472,7 @@ class StudyResults:
     fit_fixed : FitSummary or None
         The fit with G fixed to :attr:`lockin_modulus` (a, sigma_D and the
         initial fluidities fitted); None without a lock-in.
-    profile : SigmaDProfile or None
+    profile : SigmaDProfileScan or None
         That fit's cost profile in sigma_D.
     predictions_free : tuple of PointPrediction
         The predictions of the free fit, for comparison (:attr:`predictions`
@@ -491,17 +491,17 @@ class StudyResults:
     records: Mapping[str, storage.Record]
     run_info: Mapping[str, RunInfo]
     threshold: Threshold
-    creep: tuple[CreepHold, ...]
+    creep: tuple[CreepHoldFit, ...]
     points: tuple[ModulatedPoint, ...]
     predictions: tuple[PointPrediction, ...]
     fit: FitSummary
-    fig3_lines: tuple[Fig3Line, ...]
+    fig3_lines: tuple[Fig3LineFit, ...]
     rearrangements: tuple[Rearrangement, ...]
     runs_wall_s: float
     inphase: Any = None
     lockin_modulus: Any = None
     fit_fixed: FitSummary | None = None
-    profile: SigmaDProfile | None = None
+    profile: SigmaDProfileScan | None = None
     predictions_free: tuple[PointPrediction, ...] = ()
     flow_threshold: Any = None
     fit_free: tuple[FitFreePoint, ...] = ()

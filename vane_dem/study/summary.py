@@ -22,7 +22,7 @@ from .plan import tag
 from .spec import PERIOD_MEAN
 from .results import (
     ratio_or_none,
-    CreepHold,
+    CreepHoldFit,
     FitFreePoint,
     FitSummary,
     ModulatedPoint,
@@ -138,7 +138,7 @@ def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | 
     return out
 
 
-def creep_json(c: CreepHold) -> dict:
+def creep_json(c: CreepHoldFit) -> dict:
     return {"name": c.name, "sigma0": c.sigma0, "log_creep": c.log_creep.as_dict(), "gamma_end": c.gamma_end,
             "gamma_at_modulation_start": c.gamma_at_modulation_start}
 
@@ -276,7 +276,7 @@ def summary_json(res: StudyResults) -> schema.ReplicaSummary:
 
 
 #: the columns of /analysis/points and their units
-POINT_COLUMNS = {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
+REPLICA_POINT_COLUMNS = {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
                  "gamma_dot_inf_stderr": "1/s", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
                  "ci_lo": "1/s", "ci_hi": "1/s"}
 
@@ -312,8 +312,8 @@ def _fit_node(fs: FitSummary) -> dict:
 def point_columns(res: StudyResults) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """One packing's points as columns (NaN where undetermined) and their units: /analysis/points and points.csv."""
     rows = [_point_row(p, q) for p, q in res.compared()]
-    cols = {k: np.array([np.nan if r[k] is None else r[k] for r in rows], dtype=float) for k in POINT_COLUMNS}
-    return cols, dict(POINT_COLUMNS)
+    cols = {k: np.array([np.nan if r[k] is None else r[k] for r in rows], dtype=float) for k in REPLICA_POINT_COLUMNS}
+    return cols, dict(REPLICA_POINT_COLUMNS)
 
 
 def study_tree(res: StudyResults, summary: schema.ReplicaSummary | None = None) -> dict:

@@ -1,6 +1,6 @@
 """The verdict: for each claim of the letter, does this DEM agree, disagree, or is it not yet resolved?
 
-Input: one :class:`ReplicaPoint` per modulated run (a replica's packing at
+Input: one :class:`ReplicaRun` per modulated run (a replica's packing at
 one sigma0 level, one delta, one frequency), already classified
 (:func:`vane_dem.measure.replicas.classify_run`).  Output: per-point
 statistics over replicas (:class:`PointStats`) and one
@@ -55,7 +55,7 @@ CLAIMS = ("linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_col
 
 
 @dataclass(frozen=True)
-class ReplicaPoint:
+class ReplicaRun:
     """One modulated run of one replica, reduced to what the verdict needs.
 
     Attributes
@@ -151,7 +151,7 @@ class PointStats:
         return asdict(self)
 
 
-def point_stats(runs: Iterable[ReplicaPoint], *, target: float = 0.3) -> list[PointStats]:
+def point_stats(runs: Iterable[ReplicaRun], *, target: float = 0.3) -> list[PointStats]:
     """Per-point statistics over replicas, one entry per (level, delta, frequency).
 
     ``target`` is the relative half-width wanted of each drifting point's
@@ -159,7 +159,7 @@ def point_stats(runs: Iterable[ReplicaPoint], *, target: float = 0.3) -> list[Po
     says how many drifting replicas would give it at the scatter seen
     (:func:`vane_dem.measure.replicas.replicas_for_width`).
     """
-    groups: dict[tuple, list[ReplicaPoint]] = defaultdict(list)
+    groups: dict[tuple, list[ReplicaRun]] = defaultdict(list)
     for r in runs:
         groups[(r.level, r.delta_key, r.freq)].append(r)
     out = []
@@ -179,11 +179,11 @@ def point_stats(runs: Iterable[ReplicaPoint], *, target: float = 0.3) -> list[Po
     return out
 
 
-def _exponent(runs: list[ReplicaPoint], fixed, x, y) -> tuple[rp.Interval, int]:
+def _exponent(runs: list[ReplicaRun], fixed, x, y) -> tuple[rp.Interval, int]:
     """Within-replica log-log slope of y on x at fixed ``fixed(run)``, averaged per replica, pooled over replicas."""
     per: dict[int, list[float]] = defaultdict(list)
     used = 0
-    groups: dict[tuple, list[ReplicaPoint]] = defaultdict(list)
+    groups: dict[tuple, list[ReplicaRun]] = defaultdict(list)
     for r in runs:
         if r.drifting:
             groups[(r.replica, *fixed(r))].append(r)
@@ -196,7 +196,7 @@ def _exponent(runs: list[ReplicaPoint], fixed, x, y) -> tuple[rp.Interval, int]:
     return rp.replica_mean([float(np.mean(v)) for v in per.values()], what="within-replica slope"), used
 
 
-def _eta_star_ratio(runs: list[ReplicaPoint]) -> tuple[rp.Interval, int]:
+def _eta_star_ratio(runs: list[ReplicaRun]) -> tuple[rp.Interval, int]:
     """Per replica: eta* R_sigma at its highest sigma0 level over that at its lowest (geometric means)."""
     per: dict[int, dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
@@ -213,7 +213,7 @@ def _eta_star_ratio(runs: list[ReplicaPoint]) -> tuple[rp.Interval, int]:
     return rp.geometric_mean(ratios), used
 
 
-def _eta_ratio(runs: list[ReplicaPoint], pred=lambda r: r.eta_pred_measured) -> tuple[rp.Interval, int]:
+def _eta_ratio(runs: list[ReplicaRun], pred=lambda r: r.eta_pred_measured) -> tuple[rp.Interval, int]:
     """eta_DEM / ``pred(run)``: geometric mean per replica, then over replicas."""
     per: dict[int, list[float]] = defaultdict(list)
     for r in runs:
@@ -222,12 +222,12 @@ def _eta_ratio(runs: list[ReplicaPoint], pred=lambda r: r.eta_pred_measured) -> 
     return rp.geometric_mean([math.exp(np.mean(v)) for v in per.values()]), sum(map(len, per.values()))
 
 
-def claims(runs: Iterable[ReplicaPoint], *, exponent_tolerance: float = 0.3, ratio_tolerance: float = 2.0) -> list[rp.Claim]:
+def claims(runs: Iterable[ReplicaRun], *, exponent_tolerance: float = 0.3, ratio_tolerance: float = 2.0) -> list[rp.Claim]:
     """One :class:`~vane_dem.measure.replicas.Claim` per entry of :data:`CLAIMS`.
 
     Parameters
     ----------
-    runs : iterable of ReplicaPoint
+    runs : iterable of ReplicaRun
     exponent_tolerance : float
         An exponent agrees when its interval contains the letter's value and
         lies within +- this.
