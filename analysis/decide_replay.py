@@ -36,7 +36,7 @@ import numpy as np
 
 import outputs
 from vane_dem import scene, storage
-from vane_dem.study import aggregate, analyse, spec as spec_mod
+from vane_dem.study import analyse, judge, spec as spec_mod
 from vane_dem.study.early_stop import DecidedRule, first_stop
 from vane_dem.study.plan import MODULATED, RunSpec, creep_name
 
@@ -86,7 +86,7 @@ def replay(study_dir: Path) -> dict:
             n = at[0] if at else len(wall)
             p = analyse.measure_point(run, {c: v[:n] for c, v in cols.items()}, rule.hold_record, spec,
                                       run.scene.atwood.waveform)
-            st = aggregate.classify(spec, p)
+            st = judge.run_state(spec, p)
             row["settings"].append({"samples": n, "state": st.state, "why": at[1] if at else None,
                                     "core_s": float(wall[n - 1]),
                                     "excess": [st.excess.estimate, st.excess.lo, st.excess.hi]})

@@ -77,6 +77,7 @@ def test_runaway_stops_with_message_and_keeps_samples(tmp_path, capsys):
     assert "runaway" in err and "numerics.max_omega" in err
     rec = storage.read_record(out)
     assert rec.status.startswith("failed: vane runaway")
+    assert rec.outcome is storage.Outcome.RUNAWAY and rec.outcome.flowed  # typed, as a study reads it
     assert len(rec) >= 1 and abs(rec["omega"][-1]) > 20
 
 

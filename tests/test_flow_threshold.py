@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import vane_dem
-from vane_dem import study
+from vane_dem import storage, study
+from vane_dem.errors import RunawayError
 from vane_dem.fluidity import theory
 from vane_dem.measure import flow_threshold as ft
 from synthetic_runner import DEMO_PLAIN, ScatteredRunner
@@ -39,7 +40,10 @@ def test_a_bisection_that_never_brackets_says_so(fate, says):
 
 def test_a_probes_fate_from_its_record():
     assert ft.probe_state("complete (stopped: gamma > protocol.stop_strain = 0.5 at t = 0.1 s)") == ft.FLOWS
-    assert ft.probe_state("failed: RunError: the vane ran away (runaway)") == ft.FLOWS
+    # the runaway guard's record flowed (its status as the guard's error writes it); the word alone decides nothing
+    runaway = storage.failure_status(RunawayError("vane runaway at t = 0.1 s: |omega| = 9 rad/s exceeds the limit"))
+    assert ft.probe_state(runaway) == ft.FLOWS
+    assert ft.probe_state("failed: RunError: the runaway guard was not set up") == ft.UNDECIDED
     assert ft.probe_state("failed: lost atoms") == ft.UNDECIDED and ft.probe_state(None) == ft.UNDECIDED
     t = np.linspace(0.0, 0.4, 801)  # loaded at 0.02 s, ringing over at 0.05 s
     fates = {}

@@ -14,7 +14,7 @@ import statistics
 import pytest
 
 from vane_dem import storage, study
-from vane_dem.study import cost
+from vane_dem.study import cost, judge
 from vane_dem.study.plan import CREEP, MODULATED, RAMP
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner, TimedRunner
 
@@ -147,13 +147,13 @@ def test_a_record_without_wall_times_leaves_the_cost_unknown(tmp_path):
 
 def test_point_decided_needs_every_replica_and_the_target():
     st = {"drifting": 3, "arrested": 0, "flowing": 0, "undecided": 0}
-    assert cost.point_decided(st, 3, 1.0, [0.8, 1.2], 0.3)
-    assert not cost.point_decided(st, 3, 1.0, [0.5, 1.5], 0.3)  # +-50 %
-    assert not cost.point_decided(st, 3, 1.0, [None, None], 0.3)  # no interval
-    assert not cost.point_decided({**st, "drifting": 2, "undecided": 1}, 3, 1.0, [0.9, 1.1], 0.3)
-    assert cost.point_decided({"drifting": 0, "arrested": 2, "flowing": 1, "undecided": 0}, 3, None, None, 0.3)
-    assert not cost.point_decided(st, 0, None, None, 0.3)
-    assert math.isclose(cost.relative_half_width(2.0, [1.0, 3.0]), 0.5)
+    assert judge.point_decided(st, 3, 1.0, [0.8, 1.2], 0.3)
+    assert not judge.point_decided(st, 3, 1.0, [0.5, 1.5], 0.3)  # +-50 %
+    assert not judge.point_decided(st, 3, 1.0, [None, None], 0.3)  # no interval
+    assert not judge.point_decided({**st, "drifting": 2, "undecided": 1}, 3, 1.0, [0.9, 1.1], 0.3)
+    assert judge.point_decided({"drifting": 0, "arrested": 2, "flowing": 1, "undecided": 0}, 3, None, None, 0.3)
+    assert not judge.point_decided(st, 0, None, None, 0.3)
+    assert math.isclose(judge.relative_half_width(2.0, [1.0, 3.0]), 0.5)
 
 
 def _projection_parts(tm: dict) -> tuple[float, float, float]:

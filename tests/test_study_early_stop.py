@@ -21,7 +21,7 @@ import pytest
 
 from vane_dem import dem, scene, storage, study
 from vane_dem.errors import InputError
-from vane_dem.study import aggregate, analyse
+from vane_dem.study import analyse, judge
 from vane_dem.study import plan as plan_mod
 from vane_dem.study.early_stop import DecidedRule
 from vane_dem.study.replicated import replica_seed
@@ -87,7 +87,7 @@ def _oracle(rec, hold, run, spec, waveform):
             point = analyse.measure_point(run, cols, hold, spec, waveform)
         except InputError:
             continue
-        state = aggregate.classify(spec, point).state
+        state = judge.run_state(spec, point).state
         if state != "undecided":
             return k, state
     return None

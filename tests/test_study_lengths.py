@@ -74,7 +74,7 @@ def test_a_rerun_continues_from_the_lengths_reached(lengthened):
 
 def test_to_lengthen_skips_decided_runs_and_respects_the_cap(lengthened):
     from vane_dem import scene as scene_mod
-    from vane_dem.study.aggregate import classify
+    from vane_dem.study import judge
     from vane_dem.study.analyse import measure_points, read_records
     from vane_dem.study.results import RunInfo
     from vane_dem.study.spec import resolve
@@ -89,7 +89,7 @@ def test_to_lengthen_skips_decided_runs_and_respects_the_cap(lengthened):
     # with the cap lifted, exactly the runs still undecided go on, by one segment, and their holds follow
     loose = replace(mine, max_periods=1e3)
     more = {r.name: r for r in lengths.to_lengthen(lengths.Replica(rsc, loose, runs, run_dir, None, prefix), info)}
-    states = {p.name: classify(loose, p).state for p in measure_points(rsc, loose, runs, read_records(runs, run_dir), info)}
+    states = {p.name: judge.run_state(loose, p).state for p in measure_points(rsc, loose, runs, read_records(runs, run_dir), info)}
     assert {n for n in more if n.startswith("mod_")} == {n for n, st in states.items() if st == "undecided"}
     final = {r.name: plan_mod.run_length(more.get(r.name, r), loose) for r in runs if r.role != plan_mod.RAMP}
     for r in runs:

@@ -21,7 +21,7 @@ import pytest
 from vane_dem import dem, scene, storage, study
 from vane_dem.errors import InputError
 from vane_dem.measure import flow_threshold as ft
-from vane_dem.study import aggregate, lengths
+from vane_dem.study import judge, lengths
 from vane_dem.study import plan as plan_mod
 from vane_dem.study import spec as spec_mod
 from vane_dem.study.early_stop import first_stop
@@ -116,7 +116,7 @@ def test_a_run_past_a_hold_at_rest_is_judged_against_its_strain_carried_on_and_s
     base = p.creep_baseline
     assert base.gamma_dot_inf == pytest.approx(0.0, abs=1e-12)  # at rest: nothing beyond its end
     assert base.ci[1] - base.gamma_dot_inf >= bound * (1 - 1e-12) and base.gamma_dot_inf - base.ci[0] >= bound * (1 - 1e-12)
-    state = aggregate.classify(spec, p)
+    state = judge.run_state(spec, p)
     assert state.state == "drifting" and "hold at rest from t = 0.3 s" in state.why
     # the same hold without the at-rest status is not carried on: its rate over the window is not known
     q = steady_point(spec, hold, run_end=0.6, status="complete")

@@ -19,7 +19,7 @@ import pytest
 
 from vane_dem import storage, study
 from vane_dem.errors import InputError
-from vane_dem.study import aggregate, cost
+from vane_dem.study import judge
 from synthetic_runner import DEMO_PLAIN
 from study_helpers import STEADY_DRIFT, steady_point
 
@@ -38,8 +38,8 @@ def _point(spec, rel_half: float):
 def test_without_it_a_run_is_decided_at_the_points_target():
     spec = _spec()
     assert spec.run_target_ci is None and spec.run_target == spec.target_ci == 0.3
-    assert aggregate.classify(spec, _point(spec, 0.25)).state == "drifting"
-    assert aggregate.classify(spec, _point(spec, 0.4)).state == "undecided"
+    assert judge.run_state(spec, _point(spec, 0.25)).state == "drifting"
+    assert judge.run_state(spec, _point(spec, 0.4)).state == "undecided"
 
 
 def test_a_run_is_decided_at_its_own_target():
@@ -47,17 +47,17 @@ def test_a_run_is_decided_at_its_own_target():
     assert spec.run_target == 0.5 and spec.target_ci == 0.3
     p = _point(spec, 0.4)
     assert p.drift.gamma_dot_inf == pytest.approx(STEADY_DRIFT, rel=1e-6)
-    assert aggregate.classify(spec, p).state == "drifting"
-    assert aggregate.classify(_spec(run_target_ci=0.3), p).state == "undecided"
-    state = aggregate.classify(spec, _point(spec, 0.6))
+    assert judge.run_state(spec, p).state == "drifting"
+    assert judge.run_state(_spec(run_target_ci=0.3), p).state == "undecided"
+    state = judge.run_state(spec, _point(spec, 0.6))
     assert state.state == "undecided" and "(target 50 %)" in state.why
 
 
 def test_a_point_is_still_decided_at_target_ci():
     # every replica decided (drifting), the geometric mean known to +-40 %: not within the point's 30 %
     states = {"drifting": 8}
-    assert not cost.point_decided(states, 8, 1.0, (0.6, 1.4), _spec(run_target_ci=0.5).target_ci)
-    assert cost.point_decided(states, 8, 1.0, (0.75, 1.25), _spec(run_target_ci=0.5).target_ci)
+    assert not judge.point_decided(states, 8, 1.0, (0.6, 1.4), _spec(run_target_ci=0.5).target_ci)
+    assert judge.point_decided(states, 8, 1.0, (0.75, 1.25), _spec(run_target_ci=0.5).target_ci)
 
 
 def test_the_letter_scene_decides_its_runs_at_50_percent_every_period():

@@ -124,6 +124,14 @@ class RunError(VaneDemError, RuntimeError):
     exit_code = EXIT_RUN_FAILED
 
 
+class RunawayError(RunError):
+    """The vane ran away (its angular velocity past ``numerics.max_omega``): the packing yielded.
+
+    A run outcome of its own (:class:`vane_dem.storage.status.Outcome`), so
+    that a study tells flow by the error's type, not by its message.
+    """
+
+
 # --------------------------------------------------------------------------
 # the one vocabulary of input checks: each returns the value converted, or
 # raises InputError naming the field, the value and what is allowed.  A bool

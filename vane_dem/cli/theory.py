@@ -456,7 +456,7 @@ def _failed_record(path: str) -> bool:
         rec = storage.read_record(path)
     except (OSError, ValueError, KeyError):
         return False
-    return rec.kind == "fluidity_simulation" and rec.status.startswith("failed")
+    return rec.kind == "fluidity_simulation" and rec.outcome.failed
 
 
 def register(sub) -> None:

@@ -226,7 +226,7 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike,
                                             f"run it again without --resume")
     if longer:
         return _extension_plan(out, rec)
-    if rec.status.startswith("complete"):
+    if rec.outcome.complete:
         return "complete", None
     state = read_checkpoint(out, say=say_once)
     if state is None:
@@ -240,7 +240,7 @@ def resume_plan(sc: Scene, out_path: str | os.PathLike,
 def _extension_plan(out: Path, rec: storage.Record) -> tuple[str, dict[str, Any]]:
     """``("resume", state)`` from the final checkpoint of a complete shorter record, or why it cannot be extended."""
     if rec.status != "complete":
-        why = ("it ended early" if rec.status.startswith("complete") else "it is not complete")
+        why = ("it ended early" if rec.outcome.complete else "it is not complete")
         raise InputError("--out", str(out), f"holds a shorter run of this scene but cannot be extended: {why} "
                                             f"(status {rec.status!r}); run again with --overwrite")
     state = read_checkpoint(out)

@@ -11,7 +11,7 @@ standard set (:func:`standard`), in this order:
   the run ends, normally or by an error (so a failed record keeps the sample
   that failed; a killed process loses at most the last second);
 * :class:`Guards`: non-finite values, a runaway vane, a changed atom count:
-  :class:`RunError` with advice, every sample;
+  :class:`RunError` with advice (a runaway vane :class:`RunawayError`), every sample;
 * :class:`Progress`: the tqdm bar (simulated time, steps/s), every sample;
 * :class:`StopCondition`: ``protocol.stop_strain`` reached ends the run as
   complete, every sample when set;
@@ -37,7 +37,9 @@ from typing import TYPE_CHECKING, Mapping, Protocol, Sequence
 import numpy as np
 
 from .. import provenance, storage
-from ..errors import RunError
+from ..errors import RunawayError, RunError
+from ..storage import status as record_status
+from ..storage.status import stopped
 from ..scene import derive
 from ..progress import progress
 from .checkpoint import checkpoint_dir, write_checkpoint
@@ -222,7 +224,7 @@ class Guards(Observer):
             raise RunError(f"non-finite values at t = {tnow:.6g} s: the dynamics diverged; lower numerics.dt_fraction")
         omega, limit = row["omega"], run.sc.max_omega
         if abs(omega) > limit:
-            raise RunError(f"vane runaway at t = {tnow:.6g} s: |omega| = {abs(omega):.4g} rad/s exceeds the limit "
+            raise RunawayError(f"{record_status.RUNAWAY} at t = {tnow:.6g} s: |omega| = {abs(omega):.4g} rad/s exceeds the limit "
                            f"{limit:.4g} rad/s (numerics.max_omega); lower protocol.sigma0 (the packing "
                            f"flows) or raise numerics.max_omega / shorten sampling.interval")
         if sample.atoms != run.n_atoms:
@@ -260,13 +262,8 @@ class StopCondition(Observer):
 
     def act(self, run: VaneRun, sample: Sample) -> str | None:
         if abs(sample.row["gamma"]) > self.stop_strain:
-            return stopped(f"gamma > protocol.stop_strain = {self.stop_strain}", sample.time)
+            return stopped(f"{record_status.STOP_STRAIN} = {self.stop_strain}", sample.time)
         return None
-
-
-def stopped(why: str, t: float) -> str:
-    """The status of a run ended early, complete: ``complete (stopped: <why> at t = <t> s)``."""
-    return f"complete (stopped: {why} at t = {t:.6g} s)"
 
 
 class StopRule(Protocol):

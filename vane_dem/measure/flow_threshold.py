@@ -32,17 +32,15 @@ from typing import Any
 
 import numpy as np
 
+from ..storage.status import Outcome, outcome
+
 #: the two fates of a probe, and a probe that decided nothing
 FLOWS, ARRESTS, UNDECIDED = "flows", "arrests", "undecided"
 
 
-#: what the status of a hold ended at rest says (``complete (stopped: at rest: ...)``, :mod:`vane_dem.study.rest`)
-AT_REST = "at rest"
-
-
 def at_rest(status: str | None) -> bool:
     """Whether a record's status says that the hold ended because its packing was at rest (it arrested)."""
-    return status is not None and status.startswith("complete (stopped:") and f"stopped: {AT_REST}" in status
+    return outcome(status) is Outcome.AT_REST
 
 
 #: the strain rate's log-log slope in time that separates the fates: arrest -1, the threshold 0
@@ -108,9 +106,10 @@ def probe_state(status: str | None, t: Any = None, gamma: Any = None, *, t_load:
         return UNDECIDED
     if at_rest(status):  # ended at rest (:mod:`vane_dem.study.rest`): nothing moved over a whole window
         return ARRESTS
-    if "stopped" in status or "runaway" in status:
+    end = outcome(status)
+    if end.flowed:
         return FLOWS
-    if not status.startswith("complete"):
+    if not end.complete:
         return UNDECIDED
     slope = rate_slope(t if t is not None else (), gamma if gamma is not None else (), t_load, t_start)
     if math.isnan(slope):

@@ -36,7 +36,7 @@ from scipy import stats
 LEVEL = 0.95
 MIN_REPLICAS = 3  # fewer give no honest interval from their scatter
 
-#: run states (see :func:`classify_run`)
+#: run states (decided by :func:`vane_dem.study.judge.run_state`)
 STATES = ("arrested", "drifting", "flowing", "undecided")
 #: verdict statuses (see :func:`judge`)
 STATUSES = ("agrees", "disagrees", "unresolved")
@@ -252,43 +252,6 @@ class RunState:
     state: str
     excess: Interval
     why: str
-
-
-def classify_run(drift: float, drift_ci: tuple[float, float], floor: float, floor_ci: tuple[float, float], *,
-                 linear: bool, flowed: bool, target: float = 0.3) -> RunState:
-    """Classify a modulated run against its own replica's unmodulated hold.
-
-    Parameters
-    ----------
-    drift, drift_ci : float, (float, float)
-        gamma_dot_inf of the modulated run and its within-run interval, 1/s.
-    floor, floor_ci : float, (float, float)
-        The hold's mean strain rate over the same window and its interval, 1/s.
-    linear : bool
-        A steady linear-creep window was detected.
-    flowed : bool
-        The run yielded (stopped on strain, or a runaway).
-    target : float
-        Largest relative half-width of a drifting run's excess drift.
-    """
-    half = math.hypot(0.5 * (drift_ci[1] - drift_ci[0]), 0.5 * (floor_ci[1] - floor_ci[0]))
-    ex = drift - floor
-    excess = Interval(ex, ex - half, ex + half, LEVEL, 1, "modulated minus hold drift, within-run intervals combined")
-    if flowed:
-        return RunState("flowing", excess, "the packing yielded during the modulation")
-    if not all(math.isfinite(v) for v in (drift, floor, half)):
-        return RunState("undecided", excess, "no finite drift estimate")
-    floor_scale = max(abs(floor), 0.5 * (floor_ci[1] - floor_ci[0]))
-    if excess.lo > 0:
-        if not linear:
-            return RunState("undecided", excess, "drift beyond the hold's but no steady linear creep yet")
-        if half > target * ex:
-            return RunState("undecided", excess, f"drift resolved but its interval is +-{100 * half / ex:.0f} % "
-                                                 f"(target {100 * target:.0f} %)")
-        return RunState("drifting", excess, "steady linear creep beyond the unmodulated hold's")
-    if excess.hi <= floor_scale:
-        return RunState("arrested", excess, "drift consistent with the unmodulated hold (its noise floor)")
-    return RunState("undecided", excess, "interval too wide to tell a drift from the hold's noise floor")
 
 
 # --------------------------------------------------------------------------

@@ -22,7 +22,8 @@ versioned GSD/HDF5 schemas::
                            (since layout 1.2)
     /static/<name>         any array written once, attr ``units``; numeric arrays checksummed alike
     /status                scalar string: "running", "complete", "complete (stopped: ...)",
-                           "failed: <why>" ("failed: interrupted" after Ctrl-C)
+                           "failed: <why>" ("failed: interrupted" after Ctrl-C); its grammar
+                           and its one reading, a typed Outcome: :mod:`.status`
     /finished              scalar string: ISO 8601 time the status left "running" ("" until then;
                            since layout 1.1); the start time is the root attribute ``created``
 
@@ -68,11 +69,13 @@ from .files import (atomic_path, check_writable, lammps_output, now, remove_file
 from .locks import lock_path, writer_lock
 from .records import (LAYOUT_NAME, LAYOUT_VERSION, STUDY_LAYOUT_NAME, STUDY_LAYOUT_VERSION, SWMR_READ_ATTEMPTS, Record,
                       RecordWriter, check_hdf5_file, check_layout_version,
-                      create_checked, failure_status, read_record, refuse_newer)
+                      create_checked, read_record, refuse_newer)
+from .status import Outcome, failure_status, outcome, outcome_of
 from .tree import ExternalLink, verify_tree, write_tree
 
 __all__ = ["ExternalLink", "LAYOUT_NAME", "LAYOUT_VERSION", "Record", "RecordWriter", "STUDY_LAYOUT_NAME",
            "STUDY_LAYOUT_VERSION", "SWMR_READ_ATTEMPTS", "atomic_path", "check_hdf5_file", "check_layout_version",
-           "check_writable", "create_checked", "failure_status", "lammps_output", "lock_path", "now", "read_record",
+           "check_writable", "create_checked", "failure_status", "lammps_output", "lock_path", "now", "outcome",
+           "outcome_of", "Outcome", "read_record",
            "refuse_newer", "remove_file", "remove_leftover_parts", "remove_tree", "save_figure", "to_json",
            "verify_tree", "write_csv", "write_json", "write_text", "write_tree", "writer_lock"]

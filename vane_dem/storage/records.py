@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import DamagedFileError, DiskFullError, NewerLayoutError, is_disk_full
 from .files import atomic_path, now, remove_file, to_json
+from .status import Outcome, failure_status, outcome
 
 LAYOUT_NAME = "vane_dem"
 LAYOUT_VERSION = "1.2"
@@ -28,20 +29,6 @@ _STATUS_DTYPE = h5py.string_dtype("utf-8", 512)
 
 # --------------------------------------------------------------------------
 # HDF5 records
-
-
-def failure_status(exc: BaseException) -> str:
-    """The status a record keeps when its run stopped on ``exc``: ``failed: <why>`` (500 characters at most).
-
-    A Ctrl-C (KeyboardInterrupt) or a termination signal has no message of
-    its own: the status says ``failed: interrupted``.
-    """
-    if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-        return "failed: interrupted"
-    if is_disk_full(exc):
-        return "failed: no space left on device"
-    text = str(exc).strip() or type(exc).__name__
-    return f"failed: {text}"[:500]
 
 
 class RecordWriter:
@@ -324,6 +311,11 @@ class Record:
 
     def __len__(self) -> int:
         return min((len(v) for v in self.timeseries.values()), default=0)
+
+    @property
+    def outcome(self) -> Outcome:
+        """How the run ended, typed (:func:`vane_dem.storage.status.outcome` of :attr:`status`)."""
+        return outcome(self.status) or Outcome.FAILED
 
 
 #: HDF5's file signature (format specification, section II.A)

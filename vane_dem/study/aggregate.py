@@ -2,7 +2,7 @@
 
 Each replica is a complete single-packing study (:class:`StudyResults`).
 Here every modulated run is classified against its own replica's hold
-(:func:`vane_dem.measure.replicas.classify_run`), the in-phase modulus of
+(:func:`vane_dem.study.judge.run_state`), the in-phase modulus of
 each replica is measured by a lock-in at the modulation frequency, and the
 verdict (:mod:`vane_dem.study.verdict`) is taken over replicas.  Pure
 functions of results; SI units.
@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 
 
 from ..measure import replicas as rp
+from . import judge
 from .plan import RunSpec
 from .results import ModulatedPoint, PointPrediction, StudyResults
 from .spec import StudySpec
@@ -84,28 +85,6 @@ class Aggregate:
     sigma_D_free_over_fixed: rp.Interval
 
 
-def _flowed(reason: str | None) -> bool:
-    # a runaway vane is the packing yielding under the modulation
-    return reason is not None and "runaway" in reason
-
-
-def classify(spec: StudySpec, p: ModulatedPoint) -> rp.RunState:
-    """The state of one modulated run against the hold at its sigma0 over the same window."""
-    if p.drift is None:
-        if _flowed(p.reason):
-            return rp.RunState("flowing", rp.Interval(math.nan, math.nan, math.nan), "the vane ran away: yield")
-        return rp.RunState("undecided", rp.Interval(math.nan, math.nan, math.nan), p.reason or "no record")
-    base = p.creep_baseline
-    floor, floor_ci = (0.0, (0.0, 0.0)) if base is None else (base.gamma_dot_inf, base.ci)
-    state = rp.classify_run(p.drift.gamma_dot_inf, p.drift.ci, floor, floor_ci, linear=p.drift.linear, flowed=False,
-                            target=spec.run_target)
-    if p.baseline_held_to is None:
-        return state
-    # said with the state: the run was judged past its hold's end (the hold at rest, its strain carried on)
-    return replace(state, why=f"{state.why}; judged against its hold at rest from t = {p.baseline_held_to:.4g} s, "
-                              f"carried on")
-
-
 def replica_points(index: int, res: StudyResults) -> list[ReplicaRun]:
     """Every modulated run of one replica as a classified :class:`ReplicaRun`."""
     by_name = {r.name: r for r in res.runs}
@@ -115,7 +94,7 @@ def replica_points(index: int, res: StudyResults) -> list[ReplicaRun]:
     for p, q in res.compared():
         run = by_name[p.name]
         ff = free.get(p.name)
-        state = classify(res.spec, p)
+        state = judge.run_state(res.spec, p)
         # the hold decides the state (is there a drift beyond log creep?); the drift itself is the run's own
         # linear-creep rate, as the letter measures it: subtracting the hold's decaying rate would bias the
         # exponents at finite times (at small delta the hold's rate is a larger share of the drift)

@@ -64,7 +64,7 @@ def read_records(runs: list[RunSpec], run_dir: Path) -> Records:
                 rec = storage.read_record(p)
             except (OSError, ValueError, KeyError):
                 continue
-            if rec.status.startswith("complete"):
+            if rec.outcome.complete:
                 recs[r.name] = rec
     return recs
 
@@ -184,7 +184,8 @@ def measure_points(sc: Scene, spec: StudySpec, runs: list[RunSpec], recs: Record
             ri = info.get(r.name)
             err = (ri.error if ri is not None else None) or "no complete record"
             out.append(ModulatedPoint(r.name, r.sigma0, r.delta, r.freq, sc.atwood.waveform,
-                                      theory.r_sigma(r.delta, r.freq), reason=f"run failed: {err}"))
+                                      theory.r_sigma(r.delta, r.freq), reason=f"run failed: {err}",
+                                      outcome=ri.outcome if ri is not None else None))
             continue
         out.append(measure_point(r, rec, recs.get(creep_name(r.sigma0)), spec, sc.atwood.waveform))
     return tuple(out)

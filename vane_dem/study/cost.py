@@ -198,28 +198,3 @@ def point_costs(replicas: list[ReplicaCost]) -> dict[tuple[float, float, float],
                    else "a record's cost is unknown")
         out[key] = PointCost(total, part, why)
     return out
-
-
-def relative_half_width(estimate: float | None, ci) -> float | None:
-    """(hi - lo) / (2 estimate) of an interval, or None where it is not given (the target's measure)."""
-    if estimate is None or ci is None or None in tuple(ci) or not estimate > 0:
-        return None
-    lo, hi = ci
-    return (hi - lo) / (2.0 * estimate)
-
-
-def point_decided(states: dict[str, int], n_replicas: int, gmean: float | None, gmean_ci, target: float) -> bool:
-    """A point is decided when every replica's run is decided and its drift is known to +-``target``.
-
-    Decided runs are drifting, arrested or flowing; the drift is the
-    geometric mean of the drifting replicas' strain per cycle, its interval
-    (none below three drifting replicas) within ``target`` relative
-    half-width.  A point where no replica drifts needs no drift interval.
-    """
-    decided = n_replicas - states.get("undecided", 0)
-    if n_replicas == 0 or decided < n_replicas:
-        return False
-    if not states.get("drifting", 0):
-        return True
-    w = relative_half_width(gmean, gmean_ci)
-    return w is not None and w <= target

@@ -1,7 +1,7 @@
 """Ending a modulated run once its state is decided (``[study] decide_every`` > 0).
 
 A study judges each modulated run against its replica's hold at the same
-sigma0 over the run's own window (:func:`vane_dem.study.aggregate.classify`:
+sigma0 over the run's own window (:func:`vane_dem.study.judge.run_state`:
 arrested, drifting with its excess drift known to ``run_target_ci``, flowing, or
 undecided).  :class:`DecidedRule` is that same judgement, asked while the run
 runs: every ``decide_every`` whole periods of its modulation, on the record
@@ -39,7 +39,7 @@ from .. import dem, storage
 from ..dem.observers import StopWhen
 from ..errors import InputError
 from ..measure.flow_threshold import at_rest
-from .aggregate import classify
+from . import judge
 from .analyse import measure_point
 from .plan import RunSpec
 from .spec import StudySpec
@@ -89,7 +89,7 @@ class DecidedRule:
             rec = storage.read_record(Path(self.hold))
         except (OSError, ValueError, KeyError, InputError):
             return None
-        return rec if rec.status.startswith("complete") else None
+        return rec if rec.outcome.complete else None
 
     def __call__(self, cols: Mapping[str, np.ndarray]) -> str | None:
         """Why the run, recorded so far as ``cols`` (``time`` s, ``sigma`` Pa, ``gamma``), is decided; None if not."""
@@ -101,8 +101,8 @@ class DecidedRule:
             point = measure_point(self.run, cols, hold, self.spec, self.waveform)
         except InputError:  # too few whole periods yet for a drift
             return None
-        state = classify(self.spec, point)
-        if state.state == "undecided":
+        state = judge.run_state(self.spec, point)
+        if not judge.decided(state):
             return None
         return f"decided {state.state} after {self.periods(t[-1])} periods"
 

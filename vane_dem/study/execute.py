@@ -43,6 +43,7 @@ from typing import Any, Callable
 
 from .. import scene as scene_mod
 from .. import signals, storage
+from ..storage import status
 from ..errors import DamagedFileError, InputError, NewerLayoutError
 from ..progress import progress as progress_bar
 from .plan import RunSpec
@@ -57,7 +58,7 @@ SCHEDULER_TIMEOUT = 5.0
 _HOST_PORT_SCHEMES = ("tcp", "tls", "ws", "wss")
 
 #: the error (:attr:`RunInfo.error`) of a run whose worker process died under it every time it was started
-WORKER_LOST = "failed: worker lost"
+WORKER_LOST = status.FAILED_PREFIX + status.WORKER_LOST
 
 #: how many times a run whose worker was lost is started again
 WORKER_LOST_RETRIES = 1
@@ -192,7 +193,7 @@ def reusable(path: Path, sc: scene_mod.Scene, packing: Any = None) -> bool:
         return False
     except (OSError, ValueError, KeyError):
         return False
-    if not rec.status.startswith("complete") or scene_mod.differences(sc, rec.meta.get("scene") or {}):
+    if not rec.outcome.complete or scene_mod.differences(sc, rec.meta.get("scene") or {}):
         return False
     other = scene_mod.packing_mismatch(rec.meta, getattr(packing, "stats", None))
     if other is not None:
@@ -224,7 +225,7 @@ def run_one(runner: Runner, sc: scene_mod.Scene, out: str, packing: Any, stop: A
         runner.run(sc, out, packing, **kw)
         return RunInfo(False, True, time.perf_counter() - t0, None)
     except Exception as exc:  # the record says "failed: ..." and the study goes on
-        return RunInfo(False, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}")
+        return RunInfo(False, False, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}", status.outcome_of(exc))
 
 
 #: what :func:`pool_run` tells the study of a run that a signal ended (the worker then exits)
@@ -301,7 +302,7 @@ def _lost(job: Job, losses: dict[str, int], wall_s: float, done: Callable, *, po
     if losses[job.key] > WORKER_LOST_RETRIES:
         _say_lost(f"{job.key}: {WORKER_LOST} (its worker process died {losses[job.key]} times: killed, e.g. "
                   f"SIGKILL or out of memory); the study goes on without it")
-        done(job.key, RunInfo(False, False, wall_s, WORKER_LOST))
+        done(job.key, RunInfo(False, False, wall_s, WORKER_LOST, status.Outcome.WORKER_LOST))
         return False
     held = (f" in a fresh pool, with the {others} other run{'s' * (others != 1)} the broken pool held (a run it cut "
             f"resumes from its record)" if others else " in a fresh pool" if pool else "")

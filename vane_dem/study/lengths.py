@@ -4,7 +4,7 @@ Every modulated run first modulates one segment
 (:meth:`~vane_dem.study.spec.StudySpec.segment`: ``modulation_time``, or
 ``segment_periods`` periods of its own frequency).  After
 each wave its state is read against its replica's hold over the same window
-(:func:`vane_dem.study.aggregate.classify`): ``arrested``, ``drifting``
+(:func:`vane_dem.study.judge.run_state`): ``arrested``, ``drifting``
 (a steady linear creep whose excess over the hold is known to
 ``run_target_ci``), ``flowing``, or ``undecided``.  An undecided run whose next
 segment keeps it within ``max_periods`` periods is lengthened by one segment
@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 from .. import scene as scene_mod
 from .. import storage
-from .aggregate import classify
+from . import judge
 from .analyse import measure_points, read_records
 from ..dem.fork import Fork
 from .execute import Job, Start, record_path
@@ -172,7 +172,7 @@ def to_lengthen(rep: Replica, info: dict[str, RunInfo]) -> list[RunSpec]:
     longer: dict[str, RunSpec] = {}
     for run in rep.runs:
         p = points.get(run.name)
-        if p is None or p.drift is None or classify(spec, p).state != "undecided":
+        if p is None or p.drift is None or judge.decided(judge.run_state(spec, p)):
             continue  # decided, or failed: a failed run is not made longer
         new = run_length(run, spec) + spec.segment(run.freq)
         if run.freq * new <= spec.max_periods * (1 + _SLACK):

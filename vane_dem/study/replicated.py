@@ -45,7 +45,7 @@ from ..errors import InputError
 from . import cost, lengths, schema
 from .lengths import Replica
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
-from ..measure.flow_threshold import Bracket, FlowThreshold, Probe, probe_state
+from ..measure.flow_threshold import FLOWS, UNDECIDED, Bracket, FlowThreshold, Probe, probe_state
 from .analyse import analyse, measure_threshold, read_records
 from .execute import execute_jobs, local_pool, prepare_all, record_path
 from .plan import CREEP, RunSpec, plan_runs, probe_run, ramp_run
@@ -116,7 +116,10 @@ def _probe_fate(rep: Replica, run: RunSpec, spec: StudySpec, info: dict[str, Run
         rec = storage.read_record(record_path(rep.run_dir, run))
     except (OSError, ValueError, KeyError):
         err = info.get(rep.prefix + run.name)
-        return probe_state(None if err is None or err.error is None else f"failed: {err.error}")
+        if err is None or err.error is None:
+            return probe_state(None)
+        # no record, but the run's typed outcome: a runaway vane flowed, any other failure decided nothing
+        return FLOWS if err.outcome is not None and err.outcome.flowed else UNDECIDED
     load = run.scene.ramp_time  # the hold starts when the load is complete; its ringing lasts fit_skip
     return probe_state(rec.status, rec.timeseries.get("time"), rec.timeseries.get("gamma"), t_load=load,
                        t_start=load + spec.fit_skip)

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__, provenance, storage
-from . import cost, schema
+from . import cost, judge, schema
 from ..measure import replicas as rp
 from ..fluidity import theory
 from .aggregate import Aggregate
@@ -104,7 +104,7 @@ def _cost_json(ps: PointStats, pc: cost.PointCost | None, target: float) -> dict
     gm = ps.strain_per_cycle_gmean
     out: dict[str, Any] = {
         "decided_replicas": ps.n_replicas - ps.states.get("undecided", 0),
-        "decided": cost.point_decided(ps.states, ps.n_replicas, finite_or_none(float(gm.estimate)),
+        "decided": judge.point_decided(ps.states, ps.n_replicas, finite_or_none(float(gm.estimate)),
                                       finite_or_none([float(gm.lo), float(gm.hi)]), target)}
     if pc is None:
         out.update(core_seconds=None, core_seconds_reason="not costed")

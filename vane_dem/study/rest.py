@@ -47,7 +47,8 @@ from typing import Mapping
 
 import numpy as np
 
-from ..measure.flow_threshold import AT_REST, at_rest
+from ..measure.flow_threshold import at_rest
+from ..storage.status import AT_REST
 from .plan import PROBE, RunSpec
 from .spec import StudySpec
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import scene as scene_mod
 from .. import storage
+from ..storage.status import Outcome
 from ..measure import creep, fit
 from ..fluidity import riccati, theory
 from .plan import RunSpec
@@ -62,12 +63,16 @@ class RunInfo:
         Wall time of the run, s (0 when reused).
     error : str or None
         ``"<ExceptionType>: <message>"`` of a failed run.
+    outcome : Outcome or None
+        How a failed run ended, typed (:mod:`vane_dem.storage.status`: a
+        runaway vane, a lost worker, ...); None for a run that did not fail.
     """
 
     reused: bool
     ok: bool
     wall_s: float
     error: str | None
+    outcome: Outcome | None = None
 
 
 @dataclass(frozen=True)
@@ -129,6 +134,9 @@ class ModulatedPoint:
         complete record (:attr:`reason` says why).
     reason : str or None
         Why there is no drift.
+    outcome : Outcome or None
+        How a run without a complete record ended (:attr:`Outcome.flowed`:
+        the packing yielded); None where the record is complete.
     sigma_dot_rms : float or None
         RMS rate of the recorded stress over whole periods, Pa/s (NaN with
         under three samples).
@@ -163,6 +171,7 @@ class ModulatedPoint:
     R_sigma: float
     drift: creep.DriftEstimate | None = None
     reason: str | None = None
+    outcome: Outcome | None = None
     sigma_dot_rms: float | None = None
     delta_recorded: float | None = None
     creep_baseline: creep.DriftEstimate | None = None

@@ -2,7 +2,7 @@
 
 Input: one :class:`ReplicaRun` per modulated run (a replica's packing at
 one sigma0 level, one delta, one frequency), already classified
-(:func:`vane_dem.measure.replicas.classify_run`).  Output: per-point
+(:func:`vane_dem.study.judge.run_state`).  Output: per-point
 statistics over replicas (:class:`PointStats`) and one
 :class:`~vane_dem.measure.replicas.Claim` per claim.  Pure functions; SI
 units (Pa, Hz, 1/s, Pa s).

@@ -91,7 +91,7 @@ class StudyPoint(ResultNode):
     ratio_measured: Num = None
     #: replicas whose run here is decided (drifting, arrested or flowing)
     decided_replicas: Count | None = None
-    #: every replica decided and the drift's geometric mean within +-target_ci (:func:`vane_dem.study.cost.point_decided`)
+    #: every replica decided and the drift's geometric mean within +-target_ci (:func:`vane_dem.study.judge.point_decided`)
     decided: bool | None = None
     #: what the point cost over its replicas (core-s, from the records' wall times), its parts, or why unknown
     core_seconds: Num = None
