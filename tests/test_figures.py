@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from vane_dem import cli, dem, study
 from vane_dem.measure import creep, event_maps, replicas
 from vane_dem.errors import InputError
-from vane_dem.study import figures, products, report, run_figures
+from vane_dem.study import figure_index, figures, products, report, run_figures
 from vane_dem.study.analyse import analyse
 from vane_dem.study.results import RunInfo
 from synthetic_runner import DEMO_PLAIN, DEMO_PLAIN_SET, SyntheticRunner
@@ -95,8 +95,8 @@ def data_lines(ax):
 def test_every_figure_has_labelled_axes_with_units(synthetic):
     res, _ = synthetic
     drawn = 0
-    for stem, draw, _ in products.FIGURES:
-        fig = draw(res)
+    for f in figure_index.FIGURES:
+        stem, fig = f.stem, f.draw(res)
         if stem == "fig_events_rate":
             assert fig is None  # no run dumped grains
             continue
@@ -262,9 +262,24 @@ def test_report_links_exactly_the_figures_written(synthetic):
 def test_nothing_to_draw_draws_no_figure_and_links_none(synthetic):
     res, _ = synthetic
     bare = dataclasses.replace(res, creep=(), points=tuple(dataclasses.replace(p, drift=None) for p in res.points))
-    drawn = {f"{stem}.png" for stem, draw, _ in products.FIGURES if draw(bare) is not None}
+    drawn = {f.png for f in figure_index.FIGURES if f.draw(bare) is not None}
     assert drawn == {f"{s}.png" for s in STEMS - {"fig_creep_compliance", "fig_drift", "fig_lissajous"}}
     assert linked(report.render_markdown(bare)) == drawn
+
+
+def test_each_figure_says_when_it_draws_as_its_drawing_function_does(synthetic):
+    """The index's existence check (what the writer draws and the report links) is the drawing function's own."""
+    res, _ = synthetic
+    no_fit = dataclasses.replace(res.fit, curves={})
+    cases = {"full": res, "no holds, no drift": dataclasses.replace(
+        res, creep=(), points=tuple(dataclasses.replace(p, drift=None) for p in res.points)),
+        "no records": dataclasses.replace(res, records={}), "no profile, no curves": dataclasses.replace(
+        res, profile=None, fit=no_fit)}
+    for what, r in cases.items():
+        for f in figure_index.FIGURES:
+            assert f.shows(r) == (f.draw(r) is not None), (what, f.stem)
+    assert {f.stem for f in figure_index.FIGURES if not f.shows(cases["no records"])} >= {
+        "fig_torque", "fig_drift", "fig_lissajous", "fig_creep_compliance"}
 
 
 def test_figure_formats():

@@ -3,8 +3,7 @@
 ``summary.json`` (:func:`vane_dem.study.summary.summary_json`), ``study.h5``
 (:func:`vane_dem.study.summary.study_tree`), ``report.md``
 (:func:`vane_dem.study.report.render_markdown`), the figures of
-:mod:`vane_dem.study.figures` and :mod:`vane_dem.study.run_figures` (named
-here, :data:`FIGURES`, with each rearrangement run's space-time maps
+:data:`vane_dem.study.figure_index.FIGURES` (with each rearrangement run's space-time maps
 ``fig_events_<name>``), as PNG and optionally SVG / PDF beside it, and
 ``csv/<name>.csv`` per complete record, ``points.csv`` (one row per modulated point).
 Everything goes through :mod:`vane_dem.storage` (atomic).
@@ -16,7 +15,7 @@ from pathlib import Path
 
 from .. import export, storage
 from ..errors import InputError
-from . import figures, run_figures
+from .figure_index import FIGURES
 from .report import render_markdown
 from .results import StudyResults
 from .summary import point_columns, study_tree, summary_json
@@ -26,21 +25,6 @@ def write_csvs(res: StudyResults, out: Path) -> list[Path]:
     return [export.write_table(export.rheometer_table(rec), out / "csv" / f"{name}.csv")
             for name, rec in res.records.items()]
 
-
-#: the study's figures in the order report.md shows them: (file stem, drawing function, dpi for PNG)
-FIGURES = (
-    ("fig2_strain", figures.strain_figure, 120),
-    ("fig3_rate", figures.rate_figure, 120),
-    ("fig3_eta_star", figures.eta_star_figure, 120),
-    ("fig_creep_compliance", figures.creep_compliance_figure, 120),
-    ("fig_drift", run_figures.drift_figure, 110),
-    ("fig_lissajous", run_figures.lissajous_figure, 110),
-    ("fig_fit", figures.fit_figure, 110),
-    ("fig_sigma_D_profile", figures.sigma_D_profile_figure, 110),
-    ("fig_fit_residuals", figures.residuals_figure, 110),
-    ("fig_torque", run_figures.torque_figure, 110),
-    ("fig_events_rate", figures.events_rate_figure, 110),
-)
 
 #: figure formats a study can write; PNG always (report.md links the PNGs), the others beside it
 FIGURE_FORMATS = ("png", "svg", "pdf")
@@ -83,7 +67,7 @@ def save_figure(fig, out: Path, stem: str, dpi: int, formats=("png",)) -> list[P
 def write_figures(res: StudyResults, out: Path, formats=("png",)) -> list[Path]:
     """Every figure of the study that has something to draw, into ``out`` in each of ``formats`` (PNG always).
 
-    The file names are those of :data:`FIGURES` and each rearrangement
+    The file names are those of :data:`~vane_dem.study.figure_index.FIGURES` and each rearrangement
     run's ``fig_events_<name>``; a figure with nothing to draw (no creep
     hold, no complete modulated run, no fit) is not written.
     """
@@ -91,10 +75,10 @@ def write_figures(res: StudyResults, out: Path, formats=("png",)) -> list[Path]:
 
     formats = figure_formats(formats)
     paths = []
-    for stem, draw, dpi in FIGURES:
-        fig = draw(res)
+    for f in FIGURES:
+        fig = f.draw(res) if f.shows(res) else None
         if fig is not None:
-            paths += save_figure(fig, out, stem, dpi, formats)
+            paths += save_figure(fig, out, f.stem, f.dpi, formats)
     for e in res.rearrangements:
         if e.status == "complete":
             fig = event_maps.event_maps_figure(e.results, title=e.name)

@@ -12,9 +12,9 @@ import math
 import numpy as np
 
 from ..measure import fit
+from . import figure_index
 from .results import FitFreePoint, FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
 from .plan import CREEP, MODULATED
-from .run_figures import LISSAJOUS_PERIODS
 from .spec import HOLD, PERIOD_MEAN
 
 
@@ -327,49 +327,12 @@ def _points_section(res: StudyResults) -> list[str]:
 
 
 def _figures_section(res: StudyResults) -> list[str]:
-    """Each figure the study wrote (:data:`vane_dem.study.products.FIGURES`), linked, with what it shows."""
+    """Each figure the study drew (:data:`vane_dem.study.figure_index.FIGURES`), linked, with its caption."""
     L = ["## Figures", "",
          "PNG files; a study run with `--format svg` (or `pdf`) has a vector copy of each beside it. "
-         "Strain is dimensionless; panels are titled by σ0, δ and f.", "",
-         "![strain versus time](fig2_strain.png)", "",
-         "Strain versus time (as the letter's Fig. 2): the hold without modulation (red) and the modulated runs; "
-         "the modulation is shaded.", "",
-         "![Fig. 3](fig3_rate.png)", "",
-         "Left: γ̇∞ versus R_σ with a straight line per σ0 (open symbols: unresolved; crosses: the fitted "
-         "model's prediction). Right: its inset, also alone below.", "",
-         "![eta star](fig3_eta_star.png)", "",
-         "The inset of Fig. 3: the reduced viscosity η* = η/sqrt(1 − σ0²/σ_D²) versus R_σ per σ0, error bars from each point's 95 % "
-         "interval (σ_D's own error left out), open triangles the lower bounds of unresolved drifts, and the "
-         "secular-drift law η* = G σ_D / Σ̇ for the fitted parameters.", ""]
-    if res.creep:
-        L += ["![creep compliance](fig_creep_compliance.png)", "",
-              "Creep compliance J = γ/σ0 of each hold against the time since the load (log time), with its "
-              "log-creep law (dashed); dotted: where the modulated runs start modulating.", ""]
-    if any(p.complete and p.name in res.records for p in res.points):
-        L += ["![drift](fig_drift.png)", "",
-              "Per-period mean strain of each modulated run (dots), the detected linear-creep window (shaded; the "
-              "last half of the modulation where none was found), "
-              "the fitted drift γ̇∞ over it (blue) and the hold's means over the same periods, shifted onto the "
-              "line's start (red): the difference of slopes is the modulation's drift beyond logarithmic creep.", "",
-              "![Lissajous](fig_lissajous.png)", "",
-              f"Stress against strain over the last {LISSAJOUS_PERIODS} periods of each modulated run, the strain's "
-              "drift removed; "
-              "G′ and G″ from the lock-in at the modulation frequency, the dashed line of slope G′.", ""]
-    L += ["![fit](fig_fit.png)", "",
-          "Each record fitted (grey: DEM, blue: the free fit of the fluidity model under the same stress, "
-          "orange dashed: the fit with G fixed to G'; shaded: not fitted).", ""]
-    if res.profile is not None:
-        L += ["![sigma_D profile](fig_sigma_D_profile.png)", "",
-              "Cost of the fit with G fixed to G', minimised over a and the initial fluidities at each σ_D, above "
-              "its minimum (points: the grid); dotted: the 95 % level; shaded between dashed edges: the bracket it "
-              "gives (an end beyond the grid is said so in the legend); black dashed: σ_D measured by holds.", ""]
-    if res.fit.curves:
-        L += ["![fit residuals](fig_fit_residuals.png)", "",
-              "DEM minus fitted strain per record, against time; shaded: ± the record's sample noise.", ""]
-    if res.records:
-        L += ["![torques](fig_torque.png)", "",
-              "Applied (drive) and contact (grains on the vane) torque of each run and their sum, which "
-              "accelerates the vane and the hanging mass.", ""]
+         "Strain is dimensionless; panels are titled by σ0, δ and f.", ""]
+    for f in figure_index.shown(res):
+        L += f.markdown()
     return L
 
 
@@ -420,8 +383,8 @@ def _events_section(res: StudyResults) -> list[str]:
             L.append(head + f"{fmt(c.pearson_r)} | {fmt(c.n_effective, 2)} | {k} |")
         else:
             L.append(head + f"— ({e.correlation_reason}) | | |")
-    L += ["", "![event rate](fig_events_rate.png)", "",
-          "Event rate against time for each run (grey) and the fitted model's fluidity divided by k (blue).", ""]
+    for f in figure_index.shown(res, "rearrangements"):
+        L += ["", *f.markdown()]
     for e in res.rearrangements:
         if e.status == "complete":
             L += [f"![events {e.name}]({e.maps_figure})", ""]
