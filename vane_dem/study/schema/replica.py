@@ -14,6 +14,85 @@ from .leaves import (Count, Num, Pair, Quantity, ResultNode, RunOutcome, RunsInt
 # one packing (a replica)
 
 
+class DriftRecord(ResultNode):
+    """A modulated run's linear-creep drift as measured (:class:`vane_dem.measure.creep.DriftEstimate`).
+
+    ``gamma_dot_inf``, ``stderr``, ``ci`` and ``resolution`` in 1/s; ``t_start``
+    and ``t_end`` the window, s; ``n_periods`` whole periods in it, ``block``
+    the bootstrap's block length in periods.
+    """
+
+    gamma_dot_inf: Num
+    stderr: Num
+    ci: Pair
+    resolution: Num
+    resolved: bool
+    linear: bool
+    t_start: Num
+    t_end: Num
+    n_periods: Count
+    block: Count
+    note: str
+
+
+class LogCreepFit(ResultNode):
+    """gamma = c0 + c1 ln(t - t_load) fitted to a hold (:class:`vane_dem.measure.creep.LogCreep`); R^2 of log and line."""
+
+    c1: Num
+    c1_stderr: Num
+    c0: Num
+    r2_log: Num
+    r2_lin: Num
+
+
+class FitStart(ResultNode):
+    """Where the fluidity fit started and why there (:class:`vane_dem.study.results.FitStartInfo`): Pa, s."""
+
+    G0: Num
+    sigma_D0: Num
+    a0: Num
+    G0_from: str
+    sigma_D0_from: str
+    a0_from: str
+    fit_skip_s: Num
+
+
+class ParameterErrors(ResultNode):
+    """Standard errors of the fluidity parameters: G and sigma_D in Pa, a and r dimensionless."""
+
+    G: Num
+    a: Num
+    r: Num
+    sigma_D: Num
+
+
+class LocalMinimum(ResultNode):
+    """One distinct optimum of a multistart fit (:class:`vane_dem.measure.fit_result.LocalMinimum`).
+
+    G, sigma_D in Pa; a, r dimensionless; ``f0`` the initial fluidity per group, 1/s.
+    """
+
+    G: Num
+    a: Num
+    r: Num
+    sigma_D: Num
+    stderr: ParameterErrors
+    cost: Num
+    chi2_red: Num
+    converged: bool
+    nfev: Count
+    start_sigma_D: Num
+    start_a: Num
+    f0: dict[str, Num]
+
+
+class ConditionNumbers(ResultNode):
+    """Condition numbers of the parameters' correlation matrices, for (ln G, ln a, ln r) and (ln G, ln a, ln sigma_D)."""
+
+    G_a_r: Num
+    G_a_sigmaD: Num
+
+
 class CreepRate(ResultNode):
     """The unmodulated hold's own strain rate at a point's time (1/s) and its interval.
 
@@ -82,7 +161,7 @@ class ReplicaPoint(ResultNode):
     note: str | None = None
     reason: str | None = None
     #: the drift estimate's own record (:meth:`vane_dem.measure.creep.DriftEstimate.as_dict`)
-    drift: dict[str, Any] | None = None
+    drift: DriftRecord | None = None
     units: dict[str, str] = {}
 
     @property
@@ -118,8 +197,7 @@ class CreepHold(ResultNode):
 
     name: str
     sigma0: Num
-    #: :meth:`vane_dem.measure.creep.LogCreep.as_dict`
-    log_creep: dict[str, Any]
+    log_creep: LogCreepFit
     gamma_end: Num
     gamma_at_modulation_start: Num
 
@@ -154,17 +232,19 @@ class FreeFit(ResultNode):
     chi2_red: Num = None
     stderr_inflation: Num = None
     residual_lag1_correlation: Num = None
-    f0: dict[str, Any] | None = None
-    f0_groups: dict[str, Any] | None = None
-    rms_residual: dict[str, Any] | None = None
-    noise_scale: dict[str, Any] | None = None
-    start: dict[str, Any] | None = None
+    #: the fitted initial fluidity per record and per group of records loaded alike, 1/s
+    f0: dict[str, Num] | None = None
+    f0_groups: dict[str, Num] | None = None
+    #: RMS strain residual and the sample noise per record (dimensionless strain)
+    rms_residual: dict[str, Num] | None = None
+    noise_scale: dict[str, Num] | None = None
+    start: FitStart | None = None
     cov_log: list[list[Num]] | None = None
     corr_ln_G_a_r: list[list[Num]] | None = None
     corr_ln_G_a_sigmaD: list[list[Num]] | None = None
-    cond_corr: dict[str, Any] | None = None
-    local_minima: list[dict[str, Any]] | None = None
-    uncertainty: Any = None
+    cond_corr: ConditionNumbers | None = None
+    local_minima: list[LocalMinimum] | None = None
+    uncertainty: str | None = None
     target: str | None = None
     criterion: str | None = None
     at_bound: list[str] | None = None
@@ -196,9 +276,9 @@ class FixedFit(ResultNode):
     dof: int | None
     success: bool
     n_starts: int | None
-    uncertainty: Any = None
-    start: dict[str, Any] | None = None
-    local_minima: list[dict[str, Any]] | None = None
+    uncertainty: str | None = None
+    start: FitStart | None = None
+    local_minima: list[LocalMinimum] | None = None
     analysis_fit_wall_s: Num = None
     note: str | None = None
     sigma_D_profile: SigmaDProfile | None = None
