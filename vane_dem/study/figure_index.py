@@ -1,10 +1,13 @@
-"""The figures of one packing's study, one object each: file, drawing function, when it draws, caption.
+"""A study's figures, one object each: file, drawing function, when it draws, caption.
 
-The writer (:func:`vane_dem.study.products.write_figures`) and the report
-(:mod:`vane_dem.study.report`) both read :data:`FIGURES`: a figure's
+One packing's (:data:`FIGURES`): the writer
+(:func:`vane_dem.study.products.write_figures`) and the report
+(:mod:`vane_dem.study.report`) both read them, and a figure's
 :attr:`FigureProduct.shows` is the one existence check, so the report links
-exactly the figures the writer drew, each with its caption from here.
-Adding a figure is one entry.
+exactly the figures the writer drew, each with its caption from here.  Over
+replicas (:data:`REPLICA_FIGURES`): the writer draws each and the top report
+shows the ones drawn, with their captions from here.  Adding a figure is one
+entry.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable
 
-from . import figures, run_figures
+from . import figures, replica_figures, run_figures
 from .run_figures import LISSAJOUS_PERIODS
 
 if TYPE_CHECKING:
@@ -130,6 +133,23 @@ FIGURES = (
     FigureProduct("fig_events_rate", figures.events_rate_figure, 110, "event rate",
                   "Event rate against time for each run (grey) and the fitted model's fluidity divided by k (blue).",
                   _events, section="rearrangements"),
+)
+
+
+#: the figures over replicas (``draw(agg)`` of an :class:`~vane_dem.study.aggregate.Aggregate`; each returns None
+#: where it has nothing to draw), in the order the top report.md shows them
+REPLICA_FIGURES = (
+    FigureProduct("fig_replicas", replica_figures.replica_figure, 120, "over replicas",
+                  "Top: strain per cycle against the modulation amplitude delta at the lowest frequency with several "
+                  "amplitudes, and the drift rate gamma_dot_inf against the angular frequency omega at fixed delta / "
+                  "sigma0 (thin: one replica each, drifting runs only; dots: the median; dashed: slope 1, the "
+                  "letter).  Bottom: the fraction drifting per point with its Wilson interval, and eta_DEM / eta_pred "
+                  "(fit-free, filled; the fit's, open) of each drifting run; a colour per sigma0 level, a marker per "
+                  "frequency."),
+    FigureProduct("fig_elastic_drift", replica_figures.elastic_drift_figure, 120, "elastic drift",
+                  "Each drifting run's strain per cycle over its elastic strain amplitude delta / G (G its replica's "
+                  "lock-in modulus) against s / sqrt(1 - s^2), s = sigma0 / sigma_D measured on the same replica; "
+                  "dashed: the letter's (sigma_dot_rms / (f delta)) s / sqrt(1 - s^2)."),
 )
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -32,6 +32,9 @@ from .lengths import observation_periods
 from .results import RunInfo
 from .summary import finite_or_none
 from .verdict import PointStats
+
+if TYPE_CHECKING:
+    from .figure_index import FigureProduct
 
 UNITS = {"sigma_Y": "Pa", "G": "Pa", "a": "1", "r": "1", "sigma_D": "Pa", "G_inphase": "Pa"}
 
@@ -342,8 +345,11 @@ def _points_markdown(summary: dict) -> list[str]:
     return L
 
 
-def replicated_report(summary: dict, *, figure: bool = False, elastic: bool = False) -> str:
-    """report.md of a study over replicas: the fit-free headline and the verdict first, then the points, the replicas."""
+def replicated_report(summary: dict, *, figures: Sequence[FigureProduct] = ()) -> str:
+    """report.md of a study over replicas: the fit-free headline and the verdict first, then the points, the replicas.
+
+    ``figures``: the figures over replicas that were drawn, shown with their captions.
+    """
     L = [f"# vane_dem study over {_plural(summary['replicas'], 'replica')}: scene `{summary['scene']}`", "",
          "## Headline (fit-free)", "", *(f"- {line}" for line in headline(summary)), ""]
     L += verdict_markdown(summary["verdict"])
@@ -357,19 +363,8 @@ def replicated_report(summary: dict, *, figure: bool = False, elastic: bool = Fa
           "(a segmented study lengthens undecided runs up to `max_periods`); T_obs = sigma_D / delta periods is "
           "the theory's time for the drift to settle.", "", *_points_markdown(summary)]
     L += ["", _replicas_line(summary["replicas_for_target"], summary["replicas"])]
-    if figure:
-        L += ["", "![over replicas](fig_replicas.png)", "",
-              "Top: strain per cycle against the modulation amplitude delta at the lowest frequency with several "
-              "amplitudes, and the drift rate gamma_dot_inf against the angular frequency omega at fixed delta / "
-              "sigma0 (thin: one replica each, drifting runs only; dots: the median; dashed: slope 1, the "
-              "letter).  Bottom: the fraction drifting per point with its Wilson interval, and eta_DEM / eta_pred "
-              "(fit-free, filled; the fit's, open) of each drifting run; a colour per sigma0 level, a marker per "
-              "frequency."]
-    if elastic:
-        L += ["", "![elastic drift](fig_elastic_drift.png)", "",
-              "Each drifting run's strain per cycle over its elastic strain amplitude delta / G (G its replica's "
-              "lock-in modulus) against s / sqrt(1 - s^2), s = sigma0 / sigma_D measured on the same replica; "
-              "dashed: the letter's (sigma_dot_rms / (f delta)) s / sqrt(1 - s^2)."]
+    for f in figures:
+        L += ["", *f.markdown()[:-1]]
     L += ["", *cost_markdown(summary)]
     # sigma_D measured beside sigma_Y, replica by replica: the model's threshold against the ramp's
     L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | sigma_D measured (Pa) | sigma_D / sigma_Y | "
@@ -484,18 +479,15 @@ def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *,
     storage.write_csv(out / "points.csv", {"name": [p.name for p in summary.points], **point_columns(summary)},
                       STUDY_POINT_COLUMNS)
     storage.write_json(out / "summary.json", data)
-    figure = elastic = False
+    drawn = []
     if figure_formats:
+        from .figure_index import REPLICA_FIGURES
         from .products import save_figure
-        from .replica_figures import elastic_drift_figure, replica_figure
 
-        fig = replica_figure(agg)
-        if fig is not None:
-            save_figure(fig, out, "fig_replicas", 120, figure_formats)
-            figure = True
-        fig = elastic_drift_figure(agg)
-        if fig is not None:
-            save_figure(fig, out, "fig_elastic_drift", 120, figure_formats)
-            elastic = True
-    storage.write_text(out / "report.md", replicated_report(data, figure=figure, elastic=elastic))
+        for f in REPLICA_FIGURES:
+            fig = f.draw(agg)
+            if fig is not None:
+                save_figure(fig, out, f.stem, f.dpi, figure_formats)
+                drawn.append(f)
+    storage.write_text(out / "report.md", replicated_report(data, figures=drawn))
     return summary
