@@ -15,7 +15,10 @@ from pathlib import Path
 
 import pytest
 
+import vane_dem
 from vane_dem.cli.study import brief_text
+from vane_dem.study.figure_index import REPLICA_FIGURES
+from vane_dem.study.replicated_products import replicated_report
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -59,7 +62,7 @@ def test_readme_starts_with_the_two_commands_and_stays_short():
 
 
 def test_readme_shows_the_demo_result_as_the_demo_prints_it():
-    printed = "\n".join(brief_text(_summary("demo_run"), "demo_out"))
+    printed = "\n".join(brief_text(vane_dem.read_study(ROOT / "analysis" / "demo_run"), "demo_out"))
     blocks = re.findall(r"```text\n(.*?)\n```", README, flags=re.S)
     assert printed in blocks, "README's demo output is not what the kept demo summary prints (regenerate it)"
     assert len(printed.splitlines()) <= 30
@@ -115,3 +118,13 @@ def test_the_fault_table_lives_in_docs_faults():
     rows = [ln for ln in text.splitlines() if ln.startswith("| ") and "test_" in ln]
     assert len(rows) >= 12 and all(re.search(r"`test_\w+\.py`: \d+", r) for r in rows)
     assert "| fault | what vane_dem does | cases |" not in README
+
+
+@pytest.mark.parametrize("name", ["letter", "demo_run", "letter_R0_3d", "sigma_D_demo"])
+def test_a_kept_study_report_is_what_its_summary_renders(name):
+    """The top report.md is rendered from the result tree alone: read back from the kept summary.json, the report
+    code gives the kept report to the character (its figures, kept beside it, named as the report links them)."""
+    folder = ROOT / "analysis" / name
+    kept = (folder / "report.md").read_text()
+    figures = [f for f in REPLICA_FIGURES if (folder / f.png).is_file()]
+    assert replicated_report(vane_dem.read_study(folder), figures=figures) == kept

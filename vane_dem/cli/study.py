@@ -26,9 +26,13 @@ import argparse
 import sys
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .. import scene as scene_mod
 from . import output
+
+if TYPE_CHECKING:
+    from ..study.schema import StudySummary
 
 
 def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
@@ -75,12 +79,13 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
 
         # before the packing: a wrong address must not cost a pour and a settling first
         scheduler = check_scheduler(args.scheduler)
-    summary = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=scheduler,
-                              progress=not args.quiet, figure_formats=formats).as_json()
+    tree = study.run_study(sc, spec, args.out, workers=args.workers, scheduler=scheduler,
+                           progress=not args.quiet, figure_formats=formats)
+    summary = tree.as_json()
     if args.json:
         output.emit_json(brief(summary, args.out))
     else:
-        sys.stdout.write("\n".join(brief_text(summary, args.out)) + "\n")
+        sys.stdout.write("\n".join(brief_text(tree, args.out)) + "\n")
     nothing = unmeasured(summary)
     if nothing:
         sys.stderr.write(f"vane-dem study: nothing measured: {nothing} (summary in {args.out})\n")
@@ -120,14 +125,17 @@ def brief(summary: dict, out: str) -> dict:
                       "points.eta_dem": "Pa s", "points.eta_pred_measured": "Pa s", "points.eta_pred_fit": "Pa s"}}
 
 
-def brief_text(summary: dict, out: str) -> list[str]:
-    """What the study prints on stdout: the fit-free headline and the verdict table (at most 30 lines)."""
+def brief_text(summary: StudySummary, out: str) -> list[str]:
+    """What the study prints on stdout: the fit-free headline and the verdict table (at most 30 lines).
+
+    Read from the result tree, as report.md is (:func:`vane_dem.study.replicated_products.headline`).
+    """
     from ..study.replicated_products import headline, verdict_text
 
-    n_points = len(summary["points"])
-    return [f"study of scene `{summary['scene']}`: {summary['replicas']} replica{'' if summary['replicas'] == 1 else 's'}, "
+    n_points, n = len(summary.points), summary.replicas
+    return [f"study of scene `{summary.scene}`: {n} replica{'' if n == 1 else 's'}, "
             f"{n_points} point{'' if n_points == 1 else 's'}; report: {Path(out) / 'report.md'}",
-            *headline(summary), "", *verdict_text(summary.get("verdict") or {})]
+            *headline(summary), "", *verdict_text(summary.verdict)]
 
 
 def unmeasured(summary: dict) -> str | None:

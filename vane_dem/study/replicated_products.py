@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -228,23 +228,23 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
-def no_interval_note(summary: dict) -> str | None:
+def no_interval_note(summary: schema.StudySummary) -> str | None:
     """Why the study's values have no interval over replicas, said once (``2 replicas: no interval``), or None."""
-    n = summary["replicas"]
+    n = summary.replicas
     if n >= 3:
         return None
     return f"{_plural(n, 'replica')}: no interval (one over replicas needs 3; the fraction drifting has one over runs)"
 
 
-def _quantity(d: dict | None, units: str = "") -> str:
+def _quantity(q: schema.Interval | None, units: str = "") -> str:
     """``23.2 Pa [18.9, 30.6]``; ``18.9 Pa`` without an interval; ``none (reason)`` where undetermined."""
-    if not d or d.get("value") is None:
-        return f"none ({(d or {}).get('reason') or 'not measured'})"
+    if q is None or q.value is None:
+        return f"none ({(q.reason if q is not None else None) or 'not measured'})"
     u = f" {units}" if units and units != "1" else ""
-    return f"{_cell(d['value'])}{u}{_ci(d['ci'])}"
+    return f"{_cell(q.value)}{u}{_ci(q.ci)}"
 
 
-def headline(summary: dict) -> list[str]:
+def headline(summary: schema.StudySummary) -> list[str]:
     """The study's fit-free headline, plain text, one result a line: what every output leads with.
 
     sigma_D measured (the threshold the verdict's ``eta_ratio`` uses), the
@@ -252,107 +252,108 @@ def headline(summary: dict) -> list[str]:
     ``summary.json`` holds them; the fit's values are not among them (the
     verdict's ``eta_ratio_fit`` is the fit's).
     """
-    v = summary["verdict"].get("eta_ratio") or {}
-    ratio = ("none" if v.get("estimate") is None else
-             f"{_cell(v['estimate'])}{_ci(v.get('ci') or [None, None])}") + f": {v.get('status', 'not judged')}"
-    if (summary.get("study") or {}).get("sigma_D_probes") == 0:
+    v = summary.verdict.get("eta_ratio")
+    ratio = ("none" if v is None or v.estimate is None else f"{_cell(v.estimate)}{_ci(v.ci)}") + \
+        f": {'not judged' if v is None else v.status}"
+    if summary.study.get("sigma_D_probes") == 0:
         measured = "not measured (study.sigma_D_probes = 0: no fit-free eta_ratio)"
     else:
-        measured = _quantity(summary.get("sigma_D_measured"), "Pa")
+        measured = _quantity(summary.sigma_D_measured, "Pa")
     L = [f"sigma_D measured (holds, no fit; the threshold of the verdict) = {measured}",
-         f"lock-in G' = {_quantity(summary['G_inphase'], 'Pa')}, sigma_Y (ramp) = {_quantity(summary['sigma_Y'], 'Pa')}",
+         f"lock-in G' = {_quantity(summary.G_inphase, 'Pa')}, sigma_Y (ramp) = {_quantity(summary.sigma_Y, 'Pa')}",
          f"eta_ratio = eta_DEM / eta_pred (fit-free) = {ratio}"]
     note = no_interval_note(summary)
     return L + ([note] if note else [])
 
 
-def verdict_text(verdict: dict[str, dict]) -> list[str]:
+def verdict_text(verdict: Mapping[str, schema.VerdictClaim]) -> list[str]:
     """The verdict as a plain-text table: claim, estimate, interval, status (``why`` is in report.md)."""
-    rows = [(name, _cell(c["estimate"]), _ci(c["ci"]).strip() or "-", c["status"]) for name, c in verdict.items()]
+    rows = [(name, _cell(c.estimate), _ci(c.ci).strip() or "-", c.status) for name, c in verdict.items()]
     w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(("claim", "estimate", "95 % CI", "status"))]
     head = ("claim", "estimate", "95 % CI", "status")
     return ["  ".join(x.ljust(w[i]) for i, x in enumerate(r)).rstrip() for r in (head, *rows)]
 
 
-def verdict_markdown(verdict: dict[str, dict]) -> list[str]:
+def verdict_markdown(verdict: Mapping[str, schema.VerdictClaim]) -> list[str]:
     """The verdict table a report opens with (its interval column only where some claim has an interval)."""
-    with_ci = any(_has_ci(c["ci"]) for c in verdict.values())
+    with_ci = any(_has_ci(c.ci) for c in verdict.values())
     head = "| claim | estimate |" + (" 95 % CI |" if with_ci else "") + " expected | status | runs | why |"
     lines = ["## Verdict", "", head, "|" + "---|" * (7 if with_ci else 6)]
     for name, c in verdict.items():
-        ci = f" {_ci(c['ci']).strip() or 'none'} |" if with_ci else ""
-        lines.append(f"| `{name}` | {_cell(c['estimate'])} |{ci} {_cell(c['expected'], 'g')} "
-                     f"| **{c['status']}** | {c['n_runs']} | {c['why']} |")
+        ci = f" {_ci(c.ci).strip() or 'none'} |" if with_ci else ""
+        lines.append(f"| `{name}` | {_cell(c.estimate)} |{ci} {_cell(c.expected, 'g')} "
+                     f"| **{c.status}** | {c.n_runs} | {c.why} |")
     return lines + [""]
 
 
-def _fit_comparison_lines(summary: dict) -> list[str]:
+def _fit_comparison_lines(summary: schema.StudySummary) -> list[str]:
     """The fit's values, labelled as the fit's: a cross-check of the fit-free headline, not the result."""
-    fx, cmp_ = summary["fit_fixed_G"], summary["fit_comparison"]
+    fx, cmp_ = summary.fit_fixed_G, summary.fit_comparison
     return ["**The fit (a cross-check, not the headline).** Each replica's fluidity fit with G fixed to its own "
             "lock-in modulus |G*|²/G' (= G' when G'' << G'; a, sigma_D and the initial fluidities fitted) gives "
-            f"the fit's sigma_D = {_quantity(fx['sigma_D'], 'Pa')}, a = {_quantity(fx['a'])}; the verdict's "
+            f"the fit's sigma_D = {_quantity(fx.sigma_D, 'Pa')}, a = {_quantity(fx.a)}; the verdict's "
             "`eta_ratio_fit` and the points' eta_pred of the fit come from it.  The free fit differs: G_free / G_lockin "
-            f"= {_quantity(cmp_['G_free_over_G_lockin'])}, sigma_D free / fixed = "
-            f"{_quantity(cmp_['sigma_D_free_over_fixed'])} (medians over replicas; each replica's report has its "
+            f"= {_quantity(cmp_.G_free_over_G_lockin)}, sigma_D free / fixed = "
+            f"{_quantity(cmp_.sigma_D_free_over_fixed)} (medians over replicas; each replica's report has its "
             "cost profile in sigma_D)."]
 
 
-def _replicas_line(need: dict, have: int) -> str:
+def _replicas_line(need: schema.ReplicasForTarget, have: int) -> str:
     """One sentence: how many replicas every drifting point's +-target interval would take."""
-    pct = f"+-{need['target']:.0%}"
-    if need["replicas"] is None:
+    pct = f"+-{need.target:.0%}"
+    if need.replicas is None:
         return (f"Replicas for a {pct} strain per cycle: no estimate (no point has three drifting replicas to take "
                 "a scatter from).")
     return (f"Replicas for a {pct} strain per cycle at every drifting point (geometric mean's interval, at the "
-            f"scatter seen, over the share of each point's replicas that drift): about {need['replicas']} (point "
-            f"`{need['point']}`; this study has {have}).  A plan from this study's scatter, itself uncertain.")
+            f"scatter seen, over the share of each point's replicas that drift): about {need.replicas} (point "
+            f"`{need.point}`; this study has {have}).  A plan from this study's scatter, itself uncertain.")
 
 
-def _measured(summary: dict) -> str:
+def _measured(summary: schema.StudySummary) -> str:
     """How sigma_D was measured without a fit, and which replicas gave only a bound."""
-    m = summary.get("sigma_D_measured")
-    if not m or m["n_replicas"] == 0:
+    m = summary.sigma_D_measured
+    if m is None or m.n_replicas == 0:
         return "sigma_D measured: none (`study.sigma_D_probes` = 0)."
-    bound = sum(r.get("sigma_D_measured") is None and r["reason"] is None for r in summary["replica_list"])
+    bound = sum(r.sigma_D_measured is None and r.reason is None for r in summary.replica_list)
     note = f"; {_plural(bound, 'more replica')} gave only a bound (their reports say which)" if bound else ""
     return (f"sigma_D measured is each replica's constant load above which a hold stops arresting (bisection on "
-            f"holds, no fit), the median over {_plural(m['n_replicas'], 'replica')}{note}; eta_pred without a fit "
+            f"holds, no fit), the median over {_plural(m.n_replicas, 'replica')}{note}; eta_pred without a fit "
             "(`eta_pred_measured`) takes it with the lock-in modulus and each run's recorded stress rate.  Per "
             "point, `elastic_drift` (strain per cycle over delta / G) against the letter's value of it is in "
             "summary.json and `fig_elastic_drift`.")
 
 
-def _points_markdown(summary: dict) -> list[str]:
+def _points_markdown(summary: schema.StudySummary) -> list[str]:
     """The points table: fit-free eta_pred and ``ratio_measured`` first, the fit's in columns named so."""
-    target = summary["replicas_for_target"]["target"]
+    target = summary.replicas_for_target.target
     L = ["| sigma0 level | delta level | f (Hz) | replicas | drifting / arrested / flowing / undecided | "
          "fraction drifting | strain per cycle | eta_DEM (Pa s) | eta_pred, fit-free (Pa s) | ratio_measured | "
          "eta_pred of the fit (Pa s) | ratio of the fit | periods run (T_obs) | "
          f"drifting replicas for +-{target:.0%} |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for p in summary["points"]:
-        st = p["states"]
-        L.append(f"| {p['sigma0_level']:g} | {p['delta_level']:g} | {p['freq']:g} | {p['n_replicas']} | "
-                 f"{st['drifting']} / {st['arrested']} / {st['flowing']} / {st['undecided']} | "
-                 f"{_cell(p['fraction_drifting'], '.2f')}{_ci(p['fraction_drifting_ci'], '.2f')} | "
-                 f"{_cell(p['strain_per_cycle'])}{_ci(p['strain_per_cycle_ci'])} | "
-                 f"{_cell(p['eta_dem'])}{_ci(p['eta_dem_ci'])} | "
-                 f"{_cell(p.get('eta_pred_measured'))}{_ci(p.get('eta_pred_measured_ci') or [None, None])} | "
-                 f"{_cell(p.get('ratio_measured'))} | {_cell(p['eta_pred'])} | {_cell(p['ratio'])} | "
-                 f"{_cell(p['periods'], '.0f')} ({_cell(p['T_obs_periods'], '.0f')}) | "
-                 f"{_cell(p['drifting_replicas_needed'], 'd')} |")
+    for p in summary.points:
+        st = p.states
+        L.append(f"| {p.sigma0_level:g} | {p.delta_level:g} | {p.freq:g} | {p.n_replicas} | "
+                 f"{st.drifting} / {st.arrested} / {st.flowing} / {st.undecided} | "
+                 f"{_cell(p.fraction_drifting, '.2f')}{_ci(p.fraction_drifting_ci, '.2f')} | "
+                 f"{_cell(p.strain_per_cycle)}{_ci(p.strain_per_cycle_ci)} | "
+                 f"{_cell(p.eta_dem)}{_ci(p.eta_dem_ci)} | "
+                 f"{_cell(p.eta_pred_measured)}{_ci(p.eta_pred_measured_ci or (None, None))} | "
+                 f"{_cell(p.ratio_measured)} | {_cell(p.eta_pred)} | {_cell(p.ratio)} | "
+                 f"{_cell(p.periods, '.0f')} ({_cell(p.T_obs_periods, '.0f')}) | "
+                 f"{_cell(p.drifting_replicas_needed, 'd')} |")
     return L
 
 
-def replicated_report(summary: dict, *, figures: Sequence[FigureProduct] = ()) -> str:
+def replicated_report(summary: schema.StudySummary, *, figures: Sequence[FigureProduct] = ()) -> str:
     """report.md of a study over replicas: the fit-free headline and the verdict first, then the points, the replicas.
 
-    ``figures``: the figures over replicas that were drawn, shown with their captions.
+    Read from the result tree (the summary as :func:`replicated_summary` builds it and ``read_study`` reads it
+    back); ``figures``: the figures over replicas that were drawn, shown with their captions.
     """
-    L = [f"# vane_dem study over {_plural(summary['replicas'], 'replica')}: scene `{summary['scene']}`", "",
+    L = [f"# vane_dem study over {_plural(summary.replicas, 'replica')}: scene `{summary.scene}`", "",
          "## Headline (fit-free)", "", *(f"- {line}" for line in headline(summary)), ""]
-    L += verdict_markdown(summary["verdict"])
+    L += verdict_markdown(summary.verdict)
     L += [_measured(summary), "", *_fit_comparison_lines(summary), "",
           "## Points over replicas", "",
           "Drift statistics over the drifting replicas only; the fraction drifting is over decided runs "
@@ -362,45 +363,45 @@ def replicated_report(summary: dict, *, figures: Sequence[FigureProduct] = ()) -
           "are the last columns.  Periods run: the median over replicas of the modulation periods each run held "
           "(a segmented study lengthens undecided runs up to `max_periods`); T_obs = sigma_D / delta periods is "
           "the theory's time for the drift to settle.", "", *_points_markdown(summary)]
-    L += ["", _replicas_line(summary["replicas_for_target"], summary["replicas"])]
+    L += ["", _replicas_line(summary.replicas_for_target, summary.replicas)]
     for f in figures:
         L += ["", *f.markdown()[:-1]]
     L += ["", *cost_markdown(summary)]
     # sigma_D measured beside sigma_Y, replica by replica: the model's threshold against the ramp's
     L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | sigma_D measured (Pa) | sigma_D / sigma_Y | "
           "G' (Pa) | report |", "|---|---|---|---|---|---|---|"]
-    for r in summary["replica_list"]:
-        rep = f"[report]({r['folder']}/report.md)" if r["reason"] is None else r["reason"]
-        sy, sd = r.get("sigma_Y"), r.get("sigma_D_measured")
+    for r in summary.replica_list:
+        rep = f"[report]({r.folder}/report.md)" if r.reason is None else r.reason
+        sy, sd = r.sigma_Y, r.sigma_D_measured
         ratio = sd / sy if sd is not None and sy else None
-        L.append(f"| {r['index']} | {r['seed']} | {_cell(sy)} | {_cell(sd)} | {_cell(ratio, '.2f')} | "
-                 f"{_cell(r['G_inphase'])} | {rep} |")
+        L.append(f"| {r.index} | {r.seed} | {_cell(sy)} | {_cell(sd)} | {_cell(ratio, '.2f')} | "
+                 f"{_cell(r.G_inphase)} | {rep} |")
     return "\n".join(L) + "\n"
 
 
-def _median_worst(points: list[dict]) -> str:
+def _median_worst(points: list[schema.StudyPoint]) -> str:
     """``median X core-s, worst Y core-s (`name`)`` over points that all have a cost."""
-    worst = max(points, key=lambda p: p["core_seconds"])
-    med = float(np.median([p["core_seconds"] for p in points]))
-    return f"median {med:.4g} core-s, worst {worst['core_seconds']:.4g} core-s (`{worst['name']}`)"
+    worst = max(points, key=lambda p: p.core_seconds)
+    med = float(np.median([p.core_seconds for p in points]))
+    return f"median {med:.4g} core-s, worst {worst.core_seconds:.4g} core-s (`{worst.name}`)"
 
 
-def cost_markdown(summary: dict) -> list[str]:
+def cost_markdown(summary: schema.StudySummary) -> list[str]:
     """The report's cost section: first the median and worst core-seconds per decided point, then every point."""
-    pts = summary["points"]
-    decided = [p for p in pts if p.get("decided") and p.get("core_seconds") is not None]
+    pts = summary.points
+    decided = [p for p in pts if p.decided and p.core_seconds is not None]
     L = ["## What each point cost", ""]
     if decided:
         L.append(f"Core-seconds per decided point: {_median_worst(decided)}; {len(decided)} of {len(pts)} points "
                  f"decided (every replica drifting, arrested or flowing, the drift's geometric mean within "
-                 f"+-{summary['study']['target_ci']:.0%}).")
+                 f"+-{summary.study['target_ci']:.0%}).")
     else:
-        n = sum(bool(p.get("decided")) for p in pts)
+        n = sum(bool(p.decided) for p in pts)
         L.append(f"Core-seconds per decided point: none to give ({n} of {len(pts)} points decided"
                  + (", without wall times in their records" if n else "") + ").")
     # every replica decided but the replicas' scatter wider than target_ci: more replicas, not longer runs, would
     # decide such a point, and what its runs cost is already known
-    every = [p for p in pts if p.get("decided_replicas") == p["n_replicas"] and p.get("core_seconds") is not None]
+    every = [p for p in pts if p.decided_replicas == p.n_replicas and p.core_seconds is not None]
     if every:
         L.append(f"Core-seconds per point decided on every replica (the drift's interval aside): "
                  f"{_median_worst(every)}; {len(every)} of {len(pts)} points.")
@@ -410,19 +411,19 @@ def cost_markdown(summary: dict) -> list[str]:
           "| point | decided replicas | decided | core-s | runs | holds | ramps | probes | packings | periods run |",
           "|---|---|---|---|---|---|---|---|---|---|"]
     for p in pts:
-        parts = p.get("core_seconds_parts") or {}
-        total = _cell(p.get("core_seconds"), ".4g") if p.get("core_seconds") is not None else \
-            f"- ({p.get('core_seconds_reason') or 'not costed'})"
-        L.append(f"| `{p['name']}` | {_cell(p.get('decided_replicas'), 'd')} / {p['n_replicas']} | "
-                 f"{'yes' if p.get('decided') else 'no'} | {total} | "
-                 + " | ".join(_cell(parts.get(k), ".4g") for k in cost.PARTS) + f" | {_cell(p['periods'], '.0f')} |")
-    tm = summary["timing"]
-    n = tm.get("workers")
+        parts = p.core_seconds_parts or {}
+        total = _cell(p.core_seconds, ".4g") if p.core_seconds is not None else \
+            f"- ({p.core_seconds_reason or 'not costed'})"
+        L.append(f"| `{p.name}` | {_cell(p.decided_replicas, 'd')} / {p.n_replicas} | "
+                 f"{'yes' if p.decided else 'no'} | {total} | "
+                 + " | ".join(_cell(parts.get(k), ".4g") for k in cost.PARTS) + f" | {_cell(p.periods, '.0f')} |")
+    tm = summary.timing
+    n = tm.workers
     on = "a Dask cluster's workers" if n is None else f"{n} local worker{'' if n == 1 else 's'}"
-    L += ["", f"The invocation: {_cell(tm.get('wall_s'), '.4g')} s of wall time ({_cell(tm['runs_wall_s'], '.4g')} s "
-          f"until the analysis, {_cell(tm.get('analysis_wall_s'), '.4g')} s of analysis) on "
-          f"{on}; its records cost {_cell(tm.get('runs_core_s'), '.4g')} "
-          f"core-s and its packings {_cell(tm.get('packings_core_s'), '.4g')} core-s (reused records count what they "
+    L += ["", f"The invocation: {_cell(tm.wall_s, '.4g')} s of wall time ({_cell(tm.runs_wall_s, '.4g')} s "
+          f"until the analysis, {_cell(tm.analysis_wall_s, '.4g')} s of analysis) on "
+          f"{on}; its records cost {_cell(tm.runs_core_s, '.4g')} "
+          f"core-s and its packings {_cell(tm.packings_core_s, '.4g')} core-s (reused records count what they "
           "cost when they ran)."]
     return L
 
@@ -489,5 +490,5 @@ def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *,
             if fig is not None:
                 save_figure(fig, out, f.stem, f.dpi, figure_formats)
                 drawn.append(f)
-    storage.write_text(out / "report.md", replicated_report(data, figures=drawn))
+    storage.write_text(out / "report.md", replicated_report(summary, figures=drawn))
     return summary
