@@ -96,7 +96,7 @@ class FigureProduct:
 #: the study's figures in the order report.md shows them
 FIGURES = (
     FigureProduct("fig2_strain", figures.strain_figure, 120, "strain versus time",
-                  "Strain versus time (as the letter's Fig. 2): the hold without modulation (red) and the modulated "
+                  "Strain versus time (as the letter's Fig. 2): the hold without modulation (black) and the modulated "
                   "runs; the modulation is shaded."),
     FigureProduct("fig3_rate", figures.rate_figure, 120, "Fig. 3",
                   "Left: γ̇∞ versus R_σ with a straight line per σ0 (open symbols: unresolved; crosses: the fitted "

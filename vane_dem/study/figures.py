@@ -167,7 +167,7 @@ def note(ax, text: str) -> None:
 
 
 def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
-    """Strain versus time per sigma0: the hold (red) and the modulated runs, modulation shaded (Fig. 2).
+    """Strain versus time per sigma0: the hold (black) and the modulated runs, modulation shaded (Fig. 2).
 
     Parameters
     ----------
@@ -184,7 +184,8 @@ def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
                 continue
             rec = res.records[r.name]
             if r.role == CREEP:
-                ax.plot(rec["time"], rec["gamma"], color="tab:red", lw=1.2, label="hold (no modulation)")
+                # black: the modulated runs take the colour cycle, red among them
+                ax.plot(rec["time"], rec["gamma"], color="k", lw=1.2, label="hold (no modulation)")
             else:
                 ax.plot(rec["time"], rec["gamma"], lw=0.8, label=f"δ = {r.delta:.3g} Pa, f = {r.freq:g} Hz")
                 t_m = r.scene.ramp_time + spec.t_w
