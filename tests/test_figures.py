@@ -110,6 +110,41 @@ def test_every_figure_has_labelled_axes_with_units(synthetic):
     assert drawn == len(STEMS)
 
 
+def _clipped(fig) -> list[str]:
+    """The axis labels and titles of ``fig`` that reach outside it once laid out and drawn (px)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()  # as a PNG save draws it: the layout engine runs
+    box, out = fig.bbox, []
+    for ax in fig.axes:
+        for text in (ax.yaxis.label, ax.xaxis.label, ax.title):
+            if not text.get_text():
+                continue
+            e = text.get_window_extent()
+            if e.x0 < box.x0 - 0.5 or e.x1 > box.x1 + 0.5 or e.y0 < box.y0 - 0.5 or e.y1 > box.y1 + 0.5:
+                out.append(text.get_text())
+    return out
+
+
+def test_no_figure_clips_its_labels_even_with_long_legends(synthetic):
+    """Every figure's labels lie inside it, and the strain figure's with nine runs a panel too.
+
+    (The letter's strain figure, three panels of six legend lines, clipped its y label before the figure's height
+    grew with its legend; this synthetic case, two panels, did not clip even then: a guard, not the reproduction.)"""
+    res, _ = synthetic
+    for f in figure_index.FIGURES:
+        fig = f.draw(res)
+        if fig is not None:
+            assert _clipped(fig) == [], f.stem
+    # three more of each modulated run: the same records under other amplitudes, a legend line each
+    more = [dataclasses.replace(r, delta=r.delta * (1.5 + k)) for r in res.runs if r.role == "modulated"
+            for k in range(3)]
+    crowded = dataclasses.replace(res, runs=(*res.runs, *more))
+    fig = figures.strain_figure(crowded)
+    assert len(fig.axes[0].get_legend().get_texts()) >= 7
+    assert _clipped(fig) == []
+
+
 def test_panel_counts(synthetic):
     res, _ = synthetic
     n_fit, n_runs = len(res.fit.records), len(res.records)

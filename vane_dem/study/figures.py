@@ -176,7 +176,11 @@ def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
         Where to draw (one panel per sigma0); default a new one.
     """
     spec = res.spec
-    fig, axes = panels(len(spec.sigma0), fig=fig, cols=len(spec.sigma0), size=(4.2, 3.4))
+    lines = max((sum(1 for r in res.runs if r.sigma0 == s0 and r.name in res.records and r.role != RAMP)
+                 for s0 in spec.sigma0), default=0)
+    # each legend line below a panel takes ~0.2 in: without the room, constrained layout gives up on the margins
+    # and clips the y label (the letter's six lines a panel did)
+    fig, axes = panels(len(spec.sigma0), fig=fig, cols=len(spec.sigma0), size=(4.2, 2.6 + 0.2 * max(lines, 4)))
     for ax, s0 in zip(axes, spec.sigma0):
         t_m, t_end = None, None
         for r in res.runs:
