@@ -197,7 +197,8 @@ def test_drift_panels_show_the_window_and_the_measured_slope(synthetic):
         t_m = dem.drive.modulation_start(next(r for r in res.runs if r.name == p.name).scene)
         rec = res.records[p.name]
         c, m = creep.period_means(rec["time"], rec["gamma"], t_m, 1 / p.freq, t_m + res.spec.modulation_time)
-        np.testing.assert_allclose(means.get_ydata(), m)
+        np.testing.assert_allclose(means.get_ydata(), m - m[0])  # strain since the first period
+        m = m - m[0]
         # the line is the least-squares line of the window's means: it passes through their centroid
         w = (c >= p.drift.t_start) & (c <= p.drift.t_end)
         assert np.interp(c[w].mean(), x, y) == pytest.approx(m[w].mean(), rel=1e-12)

@@ -109,7 +109,8 @@ FIGURES = (
                   "Creep compliance J = γ/σ0 of each hold against the time since the load (log time), with its "
                   "log-creep law (dashed); dotted: where the modulated runs start modulating.", _holds),
     FigureProduct("fig_drift", run_figures.drift_figure, 110, "drift",
-                  "Per-period mean strain of each modulated run (dots), the detected linear-creep window (shaded; "
+                  "Per-period mean strain of each modulated run since its first period (dots), the detected "
+                  "linear-creep window (shaded; "
                   "the last half of the modulation where none was found), the fitted drift γ̇∞ over it (blue) and "
                   "the hold's means over the same periods, shifted onto the line's start (red): the difference of "
                   "slopes is the modulation's drift beyond logarithmic creep.", _modulated),

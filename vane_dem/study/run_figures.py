@@ -77,6 +77,9 @@ def draw_drift(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_end: 
     """
     d, period = p.drift, 1.0 / p.freq
     c, m = creep.period_means(rec["time"], rec["gamma"], t_mod, period, t_end)
+    # strain since the first period: the drift is 1e-6 of a strain of 1e-2, which absolute tick labels
+    # cannot show on a shared footing (matplotlib gave some panels an offset, others seven digits)
+    m = m - m[0] if len(m) else m
     ax.axvspan(d.t_start, d.t_end, color="tab:orange", alpha=0.15, zorder=0,
                label="linear-creep window" if d.linear else "last half (no steady regime found)")
     ax.plot(c, m, ".", color="0.25", ms=3, label="period means")
@@ -90,7 +93,7 @@ def draw_drift(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_end: 
     ax.plot(tt, c0 + d.gamma_dot_inf * tt, "-", color="tab:blue", lw=1.2,
             label="fitted drift γ̇∞ (its value in the panel's title)")
     if hold is not None:
-        ch, mh = creep.period_means(hold["time"], hold["gamma"], t_mod, period, t_end)
+        ch, mh = creep.period_means(hold["time"], hold["gamma"], t_mod, period, t_end)  # shifted below
         w = (ch >= d.t_start) & (ch <= d.t_end)
         if w.any():
             # shifted onto the line's start: the hold's strain level differs, its slope over the window is the point
@@ -104,7 +107,9 @@ def _drift_labels(ax, p: ModulatedPoint) -> None:
     ax.set_title(f"{point_title(p)}\nγ̇∞ = {d.gamma_dot_inf:.3g} 1/s, 95 % [{d.ci[0]:.2g}, {d.ci[1]:.2g}]",
                  fontsize=8)
     ax.set_xlabel("period centre, " + TIME, fontsize=7)
-    ax.set_ylabel("period-mean " + STRAIN, fontsize=7)
+    ax.set_ylabel(f"period-mean {STRAIN} since the first period", fontsize=7)
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(0, 0), useOffset=False)
+    ax.yaxis.get_offset_text().set_fontsize(7)
     ax.tick_params(labelsize=7)
 
 
