@@ -104,8 +104,9 @@ def draw_drift(ax, p: ModulatedPoint, rec: storage.Record, t_mod: float, t_end: 
 
 def _drift_labels(ax, p: ModulatedPoint) -> None:
     d = p.drift
+    # padded: the y axis's scale factor (1e-6) sits above the axes, under the title
     ax.set_title(f"{point_title(p)}\nγ̇∞ = {d.gamma_dot_inf:.3g} 1/s, 95 % [{d.ci[0]:.2g}, {d.ci[1]:.2g}]",
-                 fontsize=8)
+                 fontsize=8, pad=12)
     ax.set_xlabel("period centre, " + TIME, fontsize=7)
     ax.set_ylabel(f"period-mean {STRAIN} since the first period", fontsize=7)
     ax.ticklabel_format(axis="y", style="sci", scilimits=(0, 0), useOffset=False)
