@@ -79,9 +79,13 @@ def test_readme_quotes_the_letter_study_as_its_summary_has_it():
                   f"({g(min(ratios))}-{g(max(ratios))} sigma_Y per replica)",
                   f"fit-free eta_DEM / eta_pred = {claim(v)}: `{v['status']}`",
                   f"`elastic_drift` = {g(min(drift), 2)}-{g(max(drift), 2)} per cycle against the letter's "
-                  f"{g(min(letter), 2)}-{g(max(letter), 2)} at the same {len(s['points'])} points",
-                  f"took {round(s['timing']['wall_s'] / 60)} min"):
+                  f"{g(min(letter), 2)}-{g(max(letter), 2)} at the same {len(s['points'])} points"):
         assert quote in text, quote
+    # the wall time quoted is one whole run of the study from a fresh cache, as its timing log has it (the kept
+    # summary's own timing may be a later invocation's that reused every record)
+    took = int(re.search(r"the `letter` study took (\d+) min here from a fresh cache", text).group(1))
+    log = json.loads((ROOT / "analysis" / "letter" / "timing.json").read_text())
+    assert took in {round(e["wall_s"] / 60) for e in log if "fresh packing cache" in e.get("what", "")}
 
 
 def test_findings_quote_the_letter_study_as_its_summary_has_it():
