@@ -12,7 +12,6 @@ Each case was seen to pass silently (or end in a traceback) before:
   leftovers, renames without fsync, a scene with a byte-order mark.
 """
 
-import contextlib
 import dataclasses
 import hashlib
 import json
@@ -31,6 +30,7 @@ from vane_dem import cli, dem, scene, storage, study
 from vane_dem.errors import DamagedFileError, DiskFullError, InputError, NewerLayoutError
 from vane_dem.study import execute
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner
+from test_faults_disk import small_disk
 
 ROOT = Path(__file__).resolve().parents[1]
 OVER = {**DEMO_PLAIN, "study.sigma0": [4.0], "study.points": [[0.5, 100.0]], "study.replicas": 1,
@@ -347,20 +347,8 @@ def test_run_with_overwrite_leaves_a_newer_record_alone(tmp_path):
 # 5. disks, caches and files
 
 
-@contextlib.contextmanager
-def _small_disk(path, kib):
-    path.mkdir()
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={kib}k", "tmpfs", str(path)], capture_output=True)
-    if res.returncode != 0:
-        pytest.skip(f"cannot mount a small file system here ({res.stderr.decode().strip() or res.returncode})")
-    try:
-        yield path
-    finally:
-        subprocess.run(["umount", "-l", str(path)], check=False)
-
-
 def test_a_full_disk_during_the_analysis_ends_in_one_line_with_the_old_products_intact(tmp_path):
-    with _small_disk(tmp_path / "d", 8192) as disk:
+    with small_disk(tmp_path / "d", 8192) as disk:
         out = disk / "s"
         _study(out, SyntheticRunner(), figure_formats=("png",))
         kept = {p: _digest(p) for p in out.rglob("*") if p.is_file() and p.suffix in (".json", ".md", ".png", ".csv")}
@@ -377,7 +365,7 @@ def test_a_full_disk_during_the_analysis_ends_in_one_line_with_the_old_products_
 
 @pytest.mark.lammps
 def test_a_run_from_a_read_only_packing_cache(tmp_path, monkeypatch):
-    with _small_disk(tmp_path / "cache", 16384) as cache:
+    with small_disk(tmp_path / "cache", 16384) as cache:
         monkeypatch.setenv("VANE_DEM_CACHE", str(cache))
         sc = scene.load_scene("tiny")
         dem.prepare(sc)
