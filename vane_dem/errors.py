@@ -127,7 +127,7 @@ class RunError(VaneDemError, RuntimeError):
 class RunawayError(RunError):
     """The vane ran away (its angular velocity past ``numerics.max_omega``): the packing yielded.
 
-    A run outcome of its own (:class:`vane_dem.storage.status.Outcome`), so
+    A run outcome of its own (:class:`vane_dem.status.Outcome`), so
     that a study tells flow by the error's type, not by its message.
     """
 

@@ -38,8 +38,8 @@ import numpy as np
 
 from .. import provenance, storage
 from ..errors import RunawayError, RunError
-from ..storage import status as record_status
-from ..storage.status import stopped
+from .. import status as record_status
+from ..status import stopped
 from ..scene import derive
 from ..progress import progress
 from .checkpoint import checkpoint_dir, write_checkpoint

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ..storage.status import Outcome, outcome
+from ..status import Outcome, outcome
 
 #: the two fates of a probe, and a probe that decided nothing
 FLOWS, ARRESTS, UNDECIDED = "flows", "arrests", "undecided"

@@ -23,7 +23,7 @@ versioned GSD/HDF5 schemas::
     /static/<name>         any array written once, attr ``units``; numeric arrays checksummed alike
     /status                scalar string: "running", "complete", "complete (stopped: ...)",
                            "failed: <why>" ("failed: interrupted" after Ctrl-C); its grammar
-                           and its one reading, a typed Outcome: :mod:`.status`
+                           and its one reading, a typed Outcome: :mod:`vane_dem.status`
     /finished              scalar string: ISO 8601 time the status left "running" ("" until then;
                            since layout 1.1); the start time is the root attribute ``created``
 
@@ -70,7 +70,7 @@ from .locks import lock_path, writer_lock
 from .records import (LAYOUT_NAME, LAYOUT_VERSION, STUDY_LAYOUT_NAME, STUDY_LAYOUT_VERSION, SWMR_READ_ATTEMPTS, Record,
                       RecordWriter, check_hdf5_file, check_layout_version,
                       create_checked, read_record, refuse_newer)
-from .status import Outcome, failure_status, outcome, outcome_of
+from ..status import Outcome, failure_status, outcome, outcome_of
 from .tree import ExternalLink, verify_tree, write_tree
 
 __all__ = ["ExternalLink", "LAYOUT_NAME", "LAYOUT_VERSION", "Record", "RecordWriter", "STUDY_LAYOUT_NAME",

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import DamagedFileError, DiskFullError, NewerLayoutError, is_disk_full
 from .files import atomic_path, now, remove_file, to_json
-from .status import Outcome, failure_status, outcome
+from ..status import Outcome, failure_status, outcome
 
 LAYOUT_NAME = "vane_dem"
 LAYOUT_VERSION = "1.2"
@@ -314,7 +314,7 @@ class Record:
 
     @property
     def outcome(self) -> Outcome:
-        """How the run ended, typed (:func:`vane_dem.storage.status.outcome` of :attr:`status`)."""
+        """How the run ended, typed (:func:`vane_dem.status.outcome` of :attr:`status`)."""
         return outcome(self.status) or Outcome.FAILED
 
 

@@ -43,7 +43,7 @@ from typing import Any, Callable
 
 from .. import scene as scene_mod
 from .. import signals, storage
-from ..storage import status
+from .. import status
 from ..errors import DamagedFileError, InputError, NewerLayoutError
 from ..progress import progress as progress_bar
 from .plan import RunSpec

@@ -10,7 +10,7 @@ judged here, and every one of them changes with it.
 A run's state is one of :data:`vane_dem.measure.replicas.STATES`:
 
 * ``flowing``: the packing yielded; told by the run's typed outcome
-  (:attr:`vane_dem.storage.status.Outcome.flowed`: its stop strain reached,
+  (:attr:`vane_dem.status.Outcome.flowed`: its stop strain reached,
   or the vane ran away), never by a word in a message;
 * ``drifting``: steady linear creep beyond the same replica's unmodulated
   hold over the same window, its excess drift known to ``run_target_ci``;
@@ -27,7 +27,7 @@ from dataclasses import replace
 from typing import Mapping, Sequence
 
 from ..measure.replicas import LEVEL, Interval, RunState
-from ..storage.status import Outcome
+from ..status import Outcome
 from .results import ModulatedPoint
 from .spec import StudySpec
 
@@ -47,7 +47,7 @@ def against_hold(drift: float, drift_ci: tuple[float, float], floor: float, floo
     linear : bool
         A steady linear-creep window was detected.
     flowed : bool
-        The run yielded (its outcome's :attr:`~vane_dem.storage.status.Outcome.flowed`).
+        The run yielded (its outcome's :attr:`~vane_dem.status.Outcome.flowed`).
     target : float
         Largest relative half-width of a drifting run's excess drift.
     """

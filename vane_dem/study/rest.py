@@ -48,7 +48,7 @@ from typing import Mapping
 import numpy as np
 
 from ..measure.flow_threshold import at_rest
-from ..storage.status import AT_REST
+from ..status import AT_REST
 from .plan import PROBE, RunSpec
 from .spec import StudySpec
 

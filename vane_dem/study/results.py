@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import scene as scene_mod
 from .. import storage
-from ..storage.status import Outcome
+from ..status import Outcome
 from ..measure import creep, fit
 from ..fluidity import riccati, theory
 from .plan import RunSpec
@@ -64,7 +64,7 @@ class RunInfo:
     error : str or None
         ``"<ExceptionType>: <message>"`` of a failed run.
     outcome : Outcome or None
-        How a failed run ended, typed (:mod:`vane_dem.storage.status`: a
+        How a failed run ended, typed (:mod:`vane_dem.status`: a
         runaway vane, a lost worker, ...); None for a run that did not fail.
     """
 

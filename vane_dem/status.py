@@ -12,9 +12,12 @@ of its outcome.
 
 from __future__ import annotations
 
+# a top-level module, not part of vane_dem.storage: the measurements and the study read a run's outcome without
+# importing the file layer (h5py), and the writers build its status from here
+
 import enum
 
-from ..errors import RunawayError, is_disk_full
+from .errors import RunawayError, is_disk_full
 
 RUNNING = "running"
 COMPLETE = "complete"
