@@ -43,9 +43,9 @@ def _population(rate, n_rep=6, seed=0, noise=0.05):
             sf = s0 / SIGMA_D / math.sqrt(1 - (s0 / SIGMA_D) ** 2) if s0 < SIGMA_D else None
             letter = theory.elastic_drift(s0, SIGMA_D, 2 * math.pi * f * d / math.sqrt(2), d, f)
             runs.append(vd.ReplicaRun(rep, lv, s0, dk, d, f, _state("drifting" if g > 0 else "arrested", g),
-                                        g, 2 * omega * d / math.pi, pred, SIGMA_D, eta_pred_measured=pred,
-                                        elastic_drift=g / f / (d / (strength * G)), elastic_drift_letter=letter,
-                                        s_factor=sf))
+                                      g, 2 * omega * d / math.pi, pred, SIGMA_D, eta_pred_measured=pred,
+                                      elastic_drift=g / f / (d / (strength * G)), elastic_drift_letter=letter,
+                                      s_factor=sf))
     return runs
 
 
@@ -90,7 +90,7 @@ def test_a_threshold_ratchet_disagrees_on_delta_and_threshold():
 def test_half_the_replicas_arrested():
     half = _population(lambda strength, s0, d, f: _letter(strength, s0, d, f), n_rep=12, seed=3)
     runs = [r if r.replica % 2 == 0 else vd.ReplicaRun(r.replica, r.level, r.sigma0, r.delta_key, r.delta, r.freq,
-                                                         _state("arrested"), 0.0, r.R_sigma, r.eta_pred, r.sigma_D)
+                                                       _state("arrested"), 0.0, r.R_sigma, r.eta_pred, r.sigma_D)
             for r in half]
     for s in vd.point_stats(runs):
         assert s.fraction_drifting.estimate == pytest.approx(0.5)
@@ -103,7 +103,7 @@ def test_half_the_replicas_arrested():
 def test_the_replicas_a_target_needs_count_the_arrested_ones_too():
     half = _population(_letter, n_rep=12, seed=3, noise=0.4)
     runs = [r if r.replica % 2 == 0 else vd.ReplicaRun(r.replica, r.level, r.sigma0, r.delta_key, r.delta, r.freq,
-                                                         _state("arrested"), 0.0, r.R_sigma, r.eta_pred, r.sigma_D)
+                                                       _state("arrested"), 0.0, r.R_sigma, r.eta_pred, r.sigma_D)
             for r in half]
     stats = vd.point_stats(runs, target=0.3)
     for s in stats:  # each point's need is its six drifting replicas' own scatter's

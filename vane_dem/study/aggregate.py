@@ -100,9 +100,9 @@ def replica_points(index: int, res: StudyResults) -> list[ReplicaRun]:
         # exponents at finite times (at small delta the hold's rate is a larger share of the drift)
         gdot = p.drift.gamma_dot_inf if p.drift is not None else float("nan")
         out.append(ReplicaRun(index, run.level, p.sigma0, run.delta_key, p.delta, p.freq, state, gdot, p.R_sigma,
-                                _eta_pred(q), sigma_D, periods_held(run, p),
-                                *((None,) * 4 if ff is None else
-                                  (ff.eta_pred, ff.elastic_drift, ff.elastic_drift_letter, ff.s_factor))))
+                              _eta_pred(q), sigma_D, periods_held(run, p),
+                              *((None,) * 4 if ff is None else
+                                (ff.eta_pred, ff.elastic_drift, ff.elastic_drift_letter, ff.s_factor))))
     return out
 
 

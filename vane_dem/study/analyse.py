@@ -91,7 +91,7 @@ def measure_creep(spec: StudySpec, runs: list[RunSpec], recs: Records) -> tuple[
         t, g = recs[r.name]["time"], recs[r.name]["gamma"]
         t_load = r.scene.ramp_time
         out.append(CreepHoldFit(r.name, r.sigma0, creep.log_creep(t, g, t_load), float(g[-1]),
-                             float(np.interp(t_load + spec.t_w, t, g))))
+                                float(np.interp(t_load + spec.t_w, t, g))))
     return tuple(out)
 
 
@@ -405,7 +405,7 @@ def sigma_D_profile(fs: FitSummary, spec: StudySpec) -> SigmaDProfileScan | None
     dc = 0.5 * 3.841 * f.chi2_red * f.inflation**2
     best = float(np.nanmin(cost)) if np.isfinite(cost).any() else math.nan
     return SigmaDProfileScan(f.G, tuple(map(float, grid)), tuple(map(float, cost)), dc,
-                         _crossings(np.log(grid), cost, min(best, f.cost) + dc))
+                             _crossings(np.log(grid), cost, min(best, f.cost) + dc))
 
 
 def _crossings(x: np.ndarray, y: np.ndarray, level: float) -> tuple[float | None, float | None]:
@@ -518,7 +518,7 @@ def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple
         cov = np.linalg.pinv(A.T @ (A * w[:, None]))
         coef = cov @ (A.T @ (w * y))
         lines.append(Fig3LineFit(s0, float(coef[0]), float(math.sqrt(max(cov[0, 0], 0))), float(coef[1]),
-                              float(math.sqrt(max(cov[1, 1], 0)))))
+                                 float(math.sqrt(max(cov[1, 1], 0)))))
     return tuple(lines)
 
 
