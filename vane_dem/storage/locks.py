@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import time
 from pathlib import Path
 from typing import Iterator
 
@@ -59,6 +60,12 @@ def writer_lock(target: str | os.PathLike) -> Iterator[Path]:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             who = _holder(fd)
+            # the holder writes its name right after it takes the lock: met in between, wait a moment for it
+            for _ in range(50):
+                if who != "another process":
+                    break
+                time.sleep(0.01)
+                who = _holder(fd)
             os.close(fd)
             raise LockedError(Path(target), who, lock) from None
         try:  # the previous holder may have removed the file between our open and our lock: lock the new one
