@@ -74,9 +74,12 @@ def test_a_worker_carries_the_typed_outcome_of_its_run():
 
 def test_against_hold_states():
     floor, fci = 1e-6, (0.5e-6, 1.5e-6)
-    assert judge.against_hold(1e-4, (0.9e-4, 1.1e-4), floor, fci, linear=True, flowed=False).state == "drifting"
+    drifting = judge.against_hold(1e-4, (0.9e-4, 1.1e-4), floor, fci, linear=True, flowed=False)
+    assert drifting.state == "drifting" and drifting.excess.estimate == pytest.approx(0.99e-4)
+    assert judge.against_hold(1e-4, (0.9e-4, 1.1e-4), floor, fci, linear=False, flowed=False).state == "undecided"
+    assert judge.against_hold(1e-4, (0.2e-4, 1.8e-4), floor, fci, linear=True, flowed=False).state == "undecided"
     assert judge.against_hold(1.1e-6, (0.9e-6, 1.3e-6), floor, fci, linear=True, flowed=False).state == "arrested"
+    assert judge.against_hold(1e-5, (-1e-5, 3e-5), floor, fci, linear=True, flowed=False).state == "undecided"
+    assert judge.against_hold(1.0, (0.9, 1.1), floor, fci, linear=True, flowed=True).state == "flowing"
     assert judge.against_hold(math.nan, (math.nan, math.nan), floor, fci, linear=True, flowed=False).state == \
         "undecided"
-    assert judge.against_hold(1.0, (0.9, 1.1), floor, fci, linear=True, flowed=True).state == "flowing"
-

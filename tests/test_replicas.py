@@ -7,7 +7,6 @@ import pytest
 from scipy import stats
 
 from vane_dem.measure import replicas as rp
-from vane_dem.study import judge
 
 
 def test_wilson_interval_matches_its_formula_and_covers():
@@ -89,17 +88,6 @@ def test_paired_exponent_cancels_the_packing_strength():
     assert np.std(resid) > 5 * 0.05
     ratchet = {r: (deltas, (deltas - 0.2) ** 2) for r in range(4)}
     assert rp.paired_exponent(ratchet).estimate > 1.5
-
-
-def test_run_states():
-    floor, fci = 1e-6, (0.5e-6, 1.5e-6)
-    drifting = judge.against_hold(1e-4, (0.9e-4, 1.1e-4), floor, fci, linear=True, flowed=False)
-    assert drifting.state == "drifting" and drifting.excess.estimate == pytest.approx(0.99e-4)
-    assert judge.against_hold(1e-4, (0.9e-4, 1.1e-4), floor, fci, linear=False, flowed=False).state == "undecided"
-    assert judge.against_hold(1e-4, (0.2e-4, 1.8e-4), floor, fci, linear=True, flowed=False).state == "undecided"
-    assert judge.against_hold(1.1e-6, (0.9e-6, 1.3e-6), floor, fci, linear=True, flowed=False).state == "arrested"
-    assert judge.against_hold(1e-5, (-1e-5, 3e-5), floor, fci, linear=True, flowed=False).state == "undecided"
-    assert judge.against_hold(1.0, (0.9, 1.1), floor, fci, linear=True, flowed=True).state == "flowing"
 
 
 def test_judge_statuses():

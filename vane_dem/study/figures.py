@@ -176,16 +176,15 @@ def strain_figure(res: StudyResults, fig: Figure | None = None) -> Figure:
         Where to draw (one panel per sigma0); default a new one.
     """
     spec = res.spec
-    lines = max((sum(1 for r in res.runs if r.sigma0 == s0 and r.name in res.records and r.role != RAMP)
-                 for s0 in spec.sigma0), default=0)
+    drawn = {s0: [r for r in res.runs if r.sigma0 == s0 and r.name in res.records and r.role != RAMP]
+             for s0 in spec.sigma0}
     # each legend line below a panel takes ~0.2 in: without the room, constrained layout gives up on the margins
     # and clips the y label (the letter's six lines a panel did)
+    lines = max(map(len, drawn.values()), default=0)
     fig, axes = panels(len(spec.sigma0), fig=fig, cols=len(spec.sigma0), size=(4.2, 2.6 + 0.2 * max(lines, 4)))
     for ax, s0 in zip(axes, spec.sigma0):
         t_m, t_end = None, None
-        for r in res.runs:
-            if r.sigma0 != s0 or r.name not in res.records or r.role == RAMP:
-                continue
+        for r in drawn[s0]:
             rec = res.records[r.name]
             if r.role == CREEP:
                 # black: the modulated runs take the colour cycle, red among them
