@@ -13,7 +13,8 @@ metadata the study reads (``time``, ``sigma``, ``gamma``, ``gamma_dot``,
   simple model under the constant load, stopped where its strain passes
   the stop strain -- which it does when the load is above sigma_D (the
   fluidity diverges) and not below (log creep): the study's bisection must
-  find sigma_D;
+  find sigma_D; a drop probe (waveform ``drop``) alike, its load lowered
+  once at the modulation's start, where the two thresholds are one;
 * every other run: the simple model (G, a, r = a (G / sigma_D)^2) integrated
   exactly (:func:`vane_dem.fluidity.riccati.integrate_simple`) under the
   letter's protocol with the scene's load, hold and modulation
@@ -111,7 +112,7 @@ class SyntheticRunner:
         t = dt * np.arange(1, int(math.ceil(scene.duration / dt - 1e-9)) + 1)
         sigma = dem.drive.applied_torque(scene, t) * scene.stress_per_torque
         if scene.protocol.stop_strain > 0 and scene.protocol.t_w > 0:
-            rows, status = self._probe(scene, t, sigma)
+            rows, status = self._probe(scene, t, sigma, modulated)
         elif scene.protocol.stop_strain > 0:
             rows, status = self._ramp(scene, t, sigma)
         else:
@@ -139,9 +140,10 @@ class SyntheticRunner:
                   if above.size else "complete")
         return rows, status
 
-    def _probe(self, scene: Scene, t: np.ndarray, sigma: np.ndarray) -> tuple[dict, str]:
-        """The model under a constant load until its strain passes the stop strain (or diverges: it flows)."""
-        tr = self._integrate(scene, t, False)
+    def _probe(self, scene: Scene, t: np.ndarray, sigma: np.ndarray, dropped: bool = False) -> tuple[dict, str]:
+        """The model under a constant load (``dropped``: lowered once) until its strain passes the stop strain
+        (or diverges: it flows)."""
+        tr = self._integrate(scene, t, dropped)
         stop = scene.protocol.stop_strain
         n = len(tr.t)
         gamma = tr.gamma + self._noise(scene, len(t))[:n]
@@ -176,6 +178,8 @@ class SyntheticRunner:
             mod = stress.Triangle(s0, scene.delta, scene.atwood.frequency)
         elif scene.atwood.waveform == "sine":
             mod = stress.Sine(s0, scene.delta, scene.atwood.frequency)
+        elif scene.atwood.waveform == "drop":  # a drop probe: the flow's load, lowered once by delta
+            mod = stress.Constant(s0 - scene.delta)
         else:
             raise RunError(f"the synthetic runner has no {scene.atwood.waveform!r} waveform")
         return stress.letter_protocol(p.ramp_rate, s0, p.t_w, mod)

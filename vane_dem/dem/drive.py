@@ -8,9 +8,13 @@ in numpy for checks, analysis and the contact torque of a record.
 
 ``T(t) = T0 min(t / t_ramp, 1) + [t >= t_m] dT w(t - t_m)``, with
 ``t_m = t_ramp + t_w``, ``dT = r_p rho_w g A z_amp`` and ``w`` a waveform of
-peak 1: ``triangle`` (rising first), ``sine``, or ``narrowband`` (a sum of
+peak 1: ``triangle`` (rising first), ``sine``, ``narrowband`` (a sum of
 eight sines with seeded random frequencies in [0.5, 1.5] f and phases,
-weights summing to one, so the mass never leaves the water).  ``narrowband``
+weights summing to one, so the mass never leaves the water), or ``drop``
+(-1 once the modulation has started: the tank rises once and stays, so the
+load steps down by delta from a flowing state -- the arrest probes of
+:mod:`vane_dem.measure.arrest`; it is 0 at the start itself, so that a run
+forked there shares every step before it).  ``narrowband``
 is a tank motion, not the flat-band noise ``flatband`` of the fluidity
 appendix (:class:`vane_dem.fluidity.stress.BandNoise`).  The immersion is
 ``z_imm = z_mean - z_amp w``: lifting the mass raises the torque.
@@ -72,6 +76,8 @@ def _waveform_text(sc: Scene) -> str:
         return f"(2.0/PI)*asin(sin(2.0*PI*{f!r}*{tau}))"
     if kind == "sine":
         return f"sin(2.0*PI*{f!r}*{tau})"
+    if kind == "drop":
+        return f"(-1.0*({tau}>0.0))"
     w = "+".join(f"{a!r}*sin(2.0*PI*{fk!r}*{tau}+{ph!r})" for a, fk, ph in _narrowband_modes(sc))
     return f"({w})"
 
@@ -125,6 +131,8 @@ def waveform(sc: Scene, tau: np.ndarray) -> np.ndarray:
         return (2 / np.pi) * np.arcsin(np.sin(2 * np.pi * f * tau))
     if kind == "sine":
         return np.sin(2 * np.pi * f * tau)
+    if kind == "drop":
+        return -(tau > 0).astype(float)
     return sum(a * np.sin(2 * np.pi * fk * tau + ph) for a, fk, ph in _narrowband_modes(sc))
 
 

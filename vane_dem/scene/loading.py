@@ -24,7 +24,7 @@ from ..errors import InputError, require_choice, require_int, require_number, re
 from .derived import MAX_RUN_STEPS, duration_field, mean_grain_volume, timestep, vane_mass_inertia
 from .schema import SECTIONS, Scene, _jsonable
 
-BUNDLED = ("default", "tiny", "demo", "letter")
+BUNDLED = ("default", "tiny", "demo", "letter", "threshold")
 _LENGTH_RE = re.compile(r"^\s*([-+0-9.eE]+)\s*d\s*$")
 #: the strings that stand for an infinite float field (as :meth:`Scene.to_dict` and the provenance write it)
 _INF_TEXT = ("inf", "+inf", "-inf")
@@ -361,7 +361,7 @@ def _validate_scene(sc: Scene) -> None:
                                                     f"= {sc.fill_height - v.H0 / 2 - dmax:.6g} m")
     elif v.H0 > c.H:
         raise InputError("vane.H0", v.H0, f"must be <= cell.H = {c.H:.6g} m")
-    if a.amplitude >= a.immersion:
+    if a.amplitude >= a.immersion and a.waveform != "drop":  # a drop lowers the mass deeper: it stays in the water
         raise InputError("atwood.amplitude", a.amplitude, f"takes the mass out of the water: must be < atwood.immersion "
                                                           f"= {a.immersion:.6g} m")
     if p.modulation_time > 0 and a.amplitude > 0 and a.frequency <= 0:

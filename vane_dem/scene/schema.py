@@ -85,9 +85,10 @@ class Atwood:
     immersion: float = _f("length", unit="m", doc="mean immersion depth z_mean")
     amplitude: float = _f("length", 0.0, unit="m", doc="immersion oscillation amplitude z_amp")
     frequency: float = _f("float", 0.0, unit="Hz", doc="oscillation frequency f_sigma")
-    waveform: str = _f("str", "triangle", choices=("triangle", "sine", "narrowband"),
-                       doc="tank motion: triangle, sine, or narrowband (eight seeded sines with frequencies in "
-                           "[0.5, 1.5] f; not the flat-band noise of the fluidity appendix)")
+    waveform: str = _f("str", "triangle", choices=("triangle", "sine", "narrowband", "drop"),
+                       doc="tank motion: triangle, sine, narrowband (eight seeded sines with frequencies in "
+                           "[0.5, 1.5] f; not the flat-band noise of the fluidity appendix), or drop (the tank "
+                           "rises by the amplitude once, at the modulation's start: the load steps down by delta)")
     water_density: float = _f("float", 1000.0, unit="kg/m^3")
     mass: float | None = _f("optfloat", None, unit="kg", doc="hanging mass (derived from sigma0 if absent)")
 

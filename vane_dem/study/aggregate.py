@@ -61,6 +61,9 @@ class Aggregate:
         Medians over replicas of each replica's threshold and fitted parameters (the free fit).
     sigma_D_measured : Interval
         The measured flow thresholds' median over replicas (Pa).
+    sigma_D_arrest, threshold_hysteresis, arrest_history_ratio : Interval
+        The dynamical thresholds from flow (Pa), their ratio to the
+        from-rest ones, and the last flow history's over the first's: medians over replicas.
     fixed_a, fixed_sigma_D : Interval
         The same for the fit with G fixed to each replica's G' (what eta_pred comes from).
     G_free_over_lockin, sigma_D_free_over_fixed : Interval
@@ -79,6 +82,9 @@ class Aggregate:
     r: rp.Interval
     sigma_D: rp.Interval
     sigma_D_measured: rp.Interval
+    sigma_D_arrest: rp.Interval
+    threshold_hysteresis: rp.Interval
+    arrest_history_ratio: rp.Interval
     fixed_a: rp.Interval
     fixed_sigma_D: rp.Interval
     G_free_over_lockin: rp.Interval
@@ -102,7 +108,11 @@ def replica_points(index: int, res: StudyResults) -> list[ReplicaRun]:
         out.append(ReplicaRun(index, run.level, p.sigma0, run.delta_key, p.delta, p.freq, state, gdot, p.R_sigma,
                               _eta_pred(q), sigma_D, periods_held(run, p),
                               *((None,) * 4 if ff is None else
-                                (ff.eta_pred, ff.elastic_drift, ff.elastic_drift_letter, ff.s_factor))))
+                                (ff.eta_pred, ff.elastic_drift, ff.elastic_drift_letter, ff.s_factor)),
+                              windows=() if ff is None else ff.windows, t_obs=None if ff is None else ff.t_obs,
+                              full_length=run.full_length,
+                              avalanches=None if p.avalanches is None else (p.avalanches.count,
+                                                                            p.avalanches.periods)))
     return out
 
 
@@ -136,6 +146,10 @@ def aggregate(spec: StudySpec, replicas: list[ReplicaOutcome]) -> Aggregate:
         sigma_Y=med(lambda r: r.threshold.sigma_Y.value), G=med(lambda r: r.fit.G.value),
         a=med(lambda r: r.fit.a.value), r=med(lambda r: r.fit.r.value), sigma_D=med(lambda r: r.fit.sigma_D.value),
         sigma_D_measured=med(lambda r: None if r.flow_threshold is None else r.flow_threshold.value),
+        sigma_D_arrest=med(lambda r: _finite(r.arrest_threshold, lambda a: a.value)),
+        threshold_hysteresis=med(lambda r: None if r.flow_threshold is None else
+                                 _finite(r.arrest_threshold, lambda a: a.value / r.flow_threshold.value)),
+        arrest_history_ratio=med(lambda r: _finite(r.arrest_threshold, lambda a: a.history_ratio())),
         fixed_a=med(lambda r: _fixed(r, "a")), fixed_sigma_D=med(lambda r: _fixed(r, "sigma_D")),
         G_free_over_lockin=med(lambda r: r.free_over_fixed("G")),
         sigma_D_free_over_fixed=med(lambda r: r.free_over_fixed("sigma_D")))
@@ -148,6 +162,14 @@ def _with_fit_convergence(cs: list[rp.Claim], done: list[ReplicaOutcome]) -> lis
     note = f"; {ok} of {len(fits)} replicas' fits converged" + ("" if ok == len(fits) else
                                                                   " (the others stopped at their budget)")
     return [replace(c, why=c.why + note) if c.name == "eta_ratio_fit" else c for c in cs]
+
+
+def _finite(arrest, get) -> float | None:
+    """``get(arrest)`` where there is a measurement from flow and it is finite, else None."""
+    if arrest is None:
+        return None
+    v = get(arrest)
+    return v if math.isfinite(v) else None
 
 
 def _fixed(res: StudyResults, name: str) -> float | None:

@@ -27,6 +27,8 @@ import numpy as np
 from .. import dem, storage
 from ..measure import creep, fit, threshold
 from ..measure import replicas as rp
+from ..measure import drift_course
+from ..measure.arrest import ArrestThreshold
 from ..measure.flow_threshold import FlowThreshold, at_rest
 from ..errors import InputError, RunError
 from ..fluidity import theory
@@ -162,7 +164,9 @@ def measure_point(run: RunSpec, rec: storage.Record, creep_rec: storage.Record |
     common = dict(name=run.name, sigma0=run.sigma0, delta=run.delta, freq=run.freq, waveform=waveform,
                   R_sigma=theory.r_sigma(run.delta, run.freq), drift=de, sigma_dot_rms=sdot,
                   delta_recorded=float(0.5 * np.ptp(s[sel])) if sel.any() else None,
-                  creep_baseline=base, baseline_held_to=held_to, stopped_periods=stopped)
+                  creep_baseline=base, baseline_held_to=held_to, stopped_periods=stopped,
+                  windows=drift_course.drift_windows(t, g, t_m, 1.0 / run.freq, t_end),
+                  avalanches=drift_course.avalanches(t, g, t_m, 1.0 / run.freq, t_end))
     if de.resolved:
         eta = run.sigma0 / de.gamma_dot_inf
         return ModulatedPoint(**common, eta_dem=eta, eta_dem_stderr=eta * de.stderr / de.gamma_dot_inf,
@@ -499,7 +503,9 @@ def predict_fit_free(point: ModulatedPoint, G: float | None, sigma_D: float | No
     ratio = p.eta_dem / pred.eta if p.eta_dem is not None and math.isfinite(p.eta_dem) else None
     return FitFreePoint(p.name, pred.eta, ratio, drift,
                         theory.elastic_drift(p.sigma0, sigma_D, p.sigma_dot_rms, delta, p.freq),
-                        s / math.sqrt(1.0 - s * s), None if ratio is not None else "no eta_dem (no resolved drift)")
+                        s / math.sqrt(1.0 - s * s), None if ratio is not None else "no eta_dem (no resolved drift)",
+                        windows=tuple((w.start, w.end, w.strain_per_period / (delta / G)) for w in p.windows),
+                        t_obs=sigma_D / delta)  # T_obs in periods (lengths.observation_periods)
 
 
 def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple[Fig3LineFit, ...]:
@@ -523,7 +529,8 @@ def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple
 
 
 def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info: dict[str, RunInfo], *,
-            runs_wall_s: float = 0.0, flow_threshold: FlowThreshold | None = None) -> StudyResults:
+            runs_wall_s: float = 0.0, flow_threshold: FlowThreshold | None = None,
+            arrest_threshold: ArrestThreshold | None = None) -> StudyResults:
     """Read every complete record and run every stage: the study's results.
 
     Parameters
@@ -542,12 +549,16 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
     flow_threshold : FlowThreshold, optional
         The packing's measured sigma_D (its probes ran before): the fit-free
         predictions (:func:`predict_fit_free`) take it.
+    arrest_threshold : ArrestThreshold, optional
+        The packing's sigma_D_arrest, measured from flow: where it has a
+        value, it is the threshold the letter's formula takes
+        (:func:`letter_threshold`), and the fit-free predictions take it instead.
     """
     recs = read_records(runs, run_dir)
     thr = measure_threshold(sc, spec, recs)
     creeps = measure_creep(spec, runs, recs)
     points = measure_points(sc, spec, runs, recs, info)
-    sD_m = flow_threshold.value if flow_threshold is not None else None
+    sD_m = letter_threshold(flow_threshold, arrest_threshold)
     gi, gmax = measure_inphase(runs, recs)
     fixed = (fit_fluidity(sc, spec, runs, recs, thr, creeps, G_fixed=gmax.estimate, sigma_D_measured=sD_m)
              if gmax.estimate > 0 else None)
@@ -559,7 +570,19 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
         points=points, predictions=predict_points(points, use), fit=fs, fig3_lines=fit_fig3_lines(spec, points),
         rearrangements=events.measure_rearrangements(spec, runs, run_dir, recs, fs), runs_wall_s=runs_wall_s,
         inphase=gi, lockin_modulus=gmax, fit_fixed=fixed, profile=sigma_D_profile(fixed, spec) if fixed is not None else None,
-        predictions_free=predict_points(points, fs), flow_threshold=flow_threshold,
-        fit_free=() if flow_threshold is None else tuple(
-            predict_fit_free(p, gmax.estimate, flow_threshold.value) for p in points))
+        predictions_free=predict_points(points, fs), flow_threshold=flow_threshold, arrest_threshold=arrest_threshold,
+        fit_free=() if sD_m is None else tuple(predict_fit_free(p, gmax.estimate, sD_m) for p in points))
+
+
+def letter_threshold(rest: FlowThreshold | None, arrest: ArrestThreshold | None) -> float | None:
+    """The sigma_D the letter's formula takes (Pa): the dynamical one, sigma_D_arrest, where measured, else from rest.
+
+    The letter's sigma_D = G sqrt(a / r) is the stress of the stationary
+    flowing state, below which a flow stops (docs/thresholds.md): what the
+    drops from flow measure.  The from-rest bisection measures the load that
+    starts a flow; the fluidity model makes the two one, a packing need not.
+    """
+    if arrest is not None and math.isfinite(arrest.value):
+        return arrest.value
+    return rest.value if rest is not None else None
 

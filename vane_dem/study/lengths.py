@@ -38,7 +38,8 @@ from .analyse import measure_points, read_records
 from ..dem.fork import Fork
 from .execute import Job, Start, record_path
 from .early_stop import DecidedRule
-from .plan import CREEP, MODULATED, PROBE, RunSpec, creep_name, fork_sample, lengthen, run_length
+from .plan import (ARREST, CREEP, FLOW, MODULATED, PROBE, RunSpec, creep_name, drop_sample, flow_name, fork_sample,
+                   lengthen, run_length)
 from .rest import RestRule, at_rest
 from .results import RunInfo
 from .spec import StudySpec
@@ -88,17 +89,21 @@ class Replica:
         where holds end at rest (:class:`~vane_dem.study.rest.RestRule`).
         """
         stop = None
-        if run.role == MODULATED and self.spec is not None and self.spec.stops_early:
+        if run.role == MODULATED and self.spec is not None and self.spec.stops_early and not run.full_length:
             hold = self.run_dir / f"{creep_name(run.sigma0)}.h5"
             stop = DecidedRule(run, self.spec, str(hold), self.scene.atwood.waveform)
-        elif run.role in (CREEP, PROBE) and self.spec is not None and self.spec.rests:
+        elif run.role in (CREEP, PROBE, ARREST) and self.spec is not None and self.spec.rests:
             stop = RestRule.of(run, self.spec)
         return Job(self.prefix + run.name, run, record_path(self.run_dir, run), self.packing, stop, self._start(run))
 
     def _start(self, run: RunSpec) -> Start | None:
         """With ``[study] fork``: a hold keeps its state at the modulation's start, a modulated run starts there."""
-        if self.spec is None or not self.spec.fork or run.role not in (CREEP, MODULATED):
+        if self.spec is None or not self.spec.fork or run.role not in (CREEP, MODULATED, FLOW, ARREST):
             return None
+        if run.role in (FLOW, ARREST):  # the drop probes of a flow start from its state at the drop
+            n = drop_sample(run.scene, run.level)[0]
+            return (Start(branch_at=n) if run.role == FLOW
+                    else Start(fork=Fork(str(self.run_dir / f"{flow_name(run)}.h5"), n)))
         n = fork_sample(run, self.spec)
         if run.role == CREEP:
             return Start(branch_at=n)
@@ -113,7 +118,8 @@ def waves(pairs: list[tuple[Replica, RunSpec]]) -> list[list[Job]]:
     complete record; otherwise all in one wave.
     """
     jobs = [rep.job(run) for rep, run in pairs]
-    judged = [isinstance(j.stop, DecidedRule) for j in jobs]
+    # a full-length run is not judged, but it forks from its hold's branch as the judged ones do
+    judged = [isinstance(j.stop, DecidedRule) or run.full_length for j, (_, run) in zip(jobs, pairs)]
     first = [j for j, later in zip(jobs, judged) if not later]
     return [w for w in (first, [j for j, later in zip(jobs, judged) if later]) if w]
 
@@ -172,8 +178,8 @@ def to_lengthen(rep: Replica, info: dict[str, RunInfo]) -> list[RunSpec]:
     longer: dict[str, RunSpec] = {}
     for run in rep.runs:
         p = points.get(run.name)
-        if p is None or p.drift is None or judge.decided(judge.run_state(spec, p)):
-            continue  # decided, or failed: a failed run is not made longer
+        if run.full_length or p is None or p.drift is None or judge.decided(judge.run_state(spec, p)):
+            continue  # decided, or failed (a failed run is not made longer), or as long as planned
         new = run_length(run, spec) + spec.segment(run.freq)
         if run.freq * new <= spec.max_periods * (1 + _SLACK):
             longer[run.name] = lengthen(run, spec, new)

@@ -12,6 +12,10 @@
   holds, stopped at ``sigma_D_flow_strain``: does a constant load flow
   (:mod:`vane_dem.measure.flow_threshold`)?  Planned one wave at a time, from
   the probes before it.
+* ``flow_s<load>_t<time>`` and ``arrest_s<load>_t<time>_to<sigma>``: with
+  ``arrest_probes``, a flow at the flow load for the flow time, and drops
+  from it to a lower load, one wave at a time
+  (:mod:`vane_dem.measure.arrest`, :mod:`vane_dem.study.arrest`).
 
 Every modulated run is planned for one segment
 (:meth:`~vane_dem.study.spec.StudySpec.segment`: ``modulation_time``, or
@@ -36,6 +40,8 @@ RAMP = "ramp"
 CREEP = "creep"
 MODULATED = "modulated"
 PROBE = "probe"
+FLOW = "flow"
+ARREST = "arrest"
 
 
 @dataclass(frozen=True)
@@ -47,7 +53,7 @@ class RunSpec:
     name : str
         File stem of its record (``runs/<name>.h5``).
     role : str
-        ``"ramp"``, ``"creep"`` or ``"modulated"``.
+        ``"ramp"``, ``"creep"``, ``"modulated"``, ``"probe"``, ``"flow"`` or ``"arrest"``.
     sigma0 : float
         Mean stress, Pa (the ramp's ceiling for the ramp).
     delta, freq : float
@@ -59,6 +65,9 @@ class RunSpec:
         what groups the runs of different replicas.
     delta_key : float
         delta as the study names it (a fraction of sigma0, or Pa).
+    full_length : bool
+        A modulated run that is not stopped once decided nor lengthened: it
+        lasts :meth:`~vane_dem.study.spec.StudySpec.full_periods` (the drift's time course).
     """
 
     name: str
@@ -69,6 +78,7 @@ class RunSpec:
     scene: scene_mod.Scene
     level: float = 0.0
     delta_key: float = 0.0
+    full_length: bool = False
 
 
 def tag(x: float) -> str:
@@ -99,6 +109,47 @@ def probe_run(sc: scene_mod.Scene, spec: StudySpec, sigma: float) -> RunSpec:
     return RunSpec(f"probe_s{tag(sigma)}", PROBE, sigma, 0.0, 0.0, scene_mod.with_overrides(sc, {
         "protocol.sigma0": sigma, "protocol.t_w": spec.t_w + spec.first_hold(), "protocol.modulation_time": 0.0,
         "protocol.stop_strain": spec.sigma_D_flow_strain, "atwood.amplitude": 0.0}))
+
+
+def drop_sample(sc: scene_mod.Scene, flow_time: float) -> tuple[int, float]:
+    """(n, t_w): the flow run's branch is its sample n, and the load drops at ``ramp_time + t_w`` (s).
+
+    The drop falls half a sample after sample n, the one nearest to
+    ``flow_time`` after the load, so that a drop probe forked there applies,
+    at every step up to the branch, the flow run's own torque.
+    """
+    span = scene_mod.sample_steps(sc) * scene_mod.timestep(sc, run=True)
+    n = max(1, round((sc.ramp_time + flow_time) / span))
+    return n, (n + 0.5) * span - sc.ramp_time
+
+
+def flow_run(sc: scene_mod.Scene, spec: StudySpec, load: float, flow_time: float) -> RunSpec:
+    """The flow a replica's drop probes start from: load to ``load`` (Pa) as the holds are, flow ``flow_time`` (s)."""
+    at = scene_mod.with_overrides(sc, {"protocol.sigma0": load})
+    n, t_w = drop_sample(at, flow_time)
+    return RunSpec(f"flow_s{tag(load)}_t{tag(flow_time)}", FLOW, load, 0.0, 0.0, scene_mod.with_overrides(at, {
+        "protocol.t_w": t_w + 2 * at.sampling.interval, "protocol.modulation_time": 0.0, "protocol.stop_strain": 0.0,
+        "atwood.amplitude": 0.0, "atwood.waveform": "drop"}), level=flow_time)
+
+
+def flow_name(run: RunSpec) -> str:
+    """The flow run a drop probe (or the flow run itself) belongs to."""
+    return run.name.split("_to", 1)[0].replace("arrest_", "flow_", 1)
+
+
+def arrest_run(flow: RunSpec, spec: StudySpec, sigma: float, strain_at_drop: float) -> RunSpec:
+    """A drop probe: the flow ``flow`` continued with its load dropped once to ``sigma`` (Pa) and held.
+
+    It stops once its strain since the drop (``strain_at_drop`` then) passes
+    ``arrest_flow_strain``: it flowed.
+    """
+    sc = flow.scene
+    _, t_w = drop_sample(sc, flow.level)
+    return RunSpec(f"{flow.name.replace('flow_', 'arrest_', 1)}_to{tag(sigma)}", ARREST, sigma, flow.sigma0 - sigma,
+                   0.0, scene_mod.with_overrides(sc, {
+                       "protocol.t_w": t_w, "protocol.modulation_time": spec.arrest_hold,
+                       "protocol.stop_strain": abs(strain_at_drop) + spec.arrest_flow_strain,
+                       "atwood.amplitude": dem.drive.tank_amplitude(sc, flow.sigma0 - sigma)}), level=flow.level)
 
 
 def fork_sample(run: RunSpec, spec: StudySpec) -> int:
@@ -160,11 +211,12 @@ def check_amplitudes(sc: scene_mod.Scene, spec: StudySpec, sigma0_max: float) ->
                                                      f"atwood.area or atwood.immersion")
 
 
-def plan_runs(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
+def plan_runs(sc: scene_mod.Scene, spec: StudySpec, *, full_length: bool = False) -> list[RunSpec]:
     """Every run of the study, validated: an impossible point is refused before anything runs.
 
     With relative stresses not yet resolved (:func:`vane_dem.study.spec.resolve`)
-    the plan is the threshold ramp alone.
+    the plan is the threshold ramp alone.  ``full_length``: this replica runs
+    ``spec.full_length_point`` at full length.
 
     Raises
     ------
@@ -173,11 +225,12 @@ def plan_runs(sc: scene_mod.Scene, spec: StudySpec) -> list[RunSpec]:
     """
     runs = [ramp_run(sc, spec)]
     for s0, level in zip(spec.sigma0, spec.levels()):
-        runs += _level_runs(sc, spec, s0, level)
+        runs += _level_runs(sc, spec, s0, level, full_length)
     return runs
 
 
-def _level_runs(sc: scene_mod.Scene, spec: StudySpec, s0: float, level: float) -> list[RunSpec]:
+def _level_runs(sc: scene_mod.Scene, spec: StudySpec, s0: float, level: float,
+                full_length: bool = False) -> list[RunSpec]:
     """The hold and the modulated runs at one sigma0 (Pa)."""
     if spec.segmented:  # the load's length depends on sigma0 (a finite ramp): align per level
         at = scene_mod.with_overrides(sc, {"protocol.sigma0": s0})
@@ -190,8 +243,10 @@ def _level_runs(sc: scene_mod.Scene, spec: StudySpec, s0: float, level: float) -
     for dk, f in spec.points:
         d = dk * s0 if spec.delta_fraction else dk
         amp = dem.drive.tank_amplitude(sc, d)
+        full = full_length and spec.full_length_point == (dk, f)
+        length = spec.full_periods(level, dk) / f if full else spec.segment(f)
         runs.append(RunSpec(f"mod_s{tag(s0)}_d{tag(d)}_f{tag(f)}", MODULATED, s0, d, f, scene_mod.with_overrides(sc, {
-            "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": spec.segment(f),
+            "protocol.sigma0": s0, "protocol.t_w": spec.t_w, "protocol.modulation_time": length,
             "protocol.stop_strain": 0.0, "atwood.amplitude": amp, "atwood.frequency": f}), level=level,
-            delta_key=dk))
+            delta_key=dk, full_length=full))
     return runs

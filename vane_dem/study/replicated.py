@@ -15,7 +15,10 @@ every replica at once (local pool or Dask):
    :mod:`vane_dem.study.early_stop`);
 4. with ``sigma_D_probes``, waves of flow-threshold probes, one per replica
    each (:func:`measure_flow_thresholds`), the first beside the modulated
-   runs of step 3 (the probes need only the holds);
+   runs of step 3 (the probes need only the holds); with ``arrest_probes``,
+   then the flows and their drops (:mod:`vane_dem.study.arrest`).  With
+   ``sigma0_reference = "sigma_D"`` both come before step 3 instead, and
+   each replica's levels are fractions of its own sigma_D_arrest;
 5. with ``max_periods`` (a segmented study), waves that lengthen the
    undecided runs and their holds (:mod:`vane_dem.study.lengths`).
 
@@ -45,7 +48,9 @@ from ..errors import InputError
 from . import cost, lengths, schema
 from .lengths import Replica
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
+from ..measure.arrest import ArrestThreshold
 from ..measure.flow_threshold import FLOWS, UNDECIDED, Bracket, FlowThreshold, Probe, probe_state
+from .arrest import measure_arrest_thresholds
 from .analyse import analyse, measure_threshold, read_records
 from .execute import execute_jobs, local_pool, prepare_all, record_path
 from .plan import CREEP, RunSpec, plan_runs, probe_run, ramp_run
@@ -77,16 +82,24 @@ def _bare(k: int, sc: scene_mod.Scene, ramp: RunSpec, folder: Path, packing: Any
     return Replica(sc, None, [ramp], folder / "runs", packing, f"r{k:02d}/", k, why)
 
 
-def _plan_replica(bare: Replica, spec: StudySpec) -> Replica:
-    """The replica's resolved spec and full plan from its own ramp, or why it has none."""
+def _plan_replica(bare: Replica, spec: StudySpec, arrest: ArrestThreshold | None = None) -> Replica:
+    """The replica's resolved spec and full plan from its own ramp (or its ``arrest`` threshold), or why it has none."""
     if not spec.relative:
         return replace(bare, spec=spec, runs=plan_runs(bare.scene, spec))
-    thr = measure_threshold(bare.scene, spec, read_records(bare.runs, bare.run_dir))
-    if thr.sigma_Y.value is None:
-        return replace(bare, why=f"no sigma_Y: {thr.sigma_Y.reason}")
+    if spec.by_sigma_D:
+        if arrest is None or not math.isfinite(arrest.value):
+            reason = "no measurement" if arrest is None or arrest.main is None else arrest.main.reason
+            return replace(bare, why=f"no sigma_D_arrest: {reason}")
+        reference = arrest.value
+    else:
+        thr = measure_threshold(bare.scene, spec, read_records(bare.runs, bare.run_dir))
+        if thr.sigma_Y.value is None:
+            return replace(bare, why=f"no sigma_Y: {thr.sigma_Y.reason}")
+        reference = thr.sigma_Y.value
     try:
-        mine = resolve(spec, thr.sigma_Y.value)
-        return replace(bare, spec=mine, runs=plan_runs(bare.scene, mine))
+        mine = resolve(spec, reference)
+        return replace(bare, spec=mine, runs=plan_runs(bare.scene, mine,
+                                                       full_length=bare.index < spec.full_length_replicas))
     except InputError as exc:
         return replace(bare, why=str(exc))
 
@@ -202,7 +215,14 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     bare = [_bare(k, scenes[k], ramps[k], folders[k], packings[k]) for k in range(spec.replicas)]
     if spec.relative:  # each replica's stresses come from its own ramp: the ramps first
         info.update(run_jobs([p.job(p.runs[0]) for p in bare]))
-    plans = [_plan_replica(p, spec) for p in bare]
+    rest: dict[int, FlowThreshold] = {}
+    arrest: dict[int, ArrestThreshold] = {}
+    log = _say if progress else None
+    if spec.by_sigma_D:  # the levels are fractions of each replica's sigma_D_arrest: both thresholds first
+        thresholds_first = [replace(p, spec=spec) for p in bare]
+        rest = measure_flow_thresholds(thresholds_first, spec, run_jobs, info, log=log)
+        arrest = measure_arrest_thresholds(thresholds_first, spec, rest, run_jobs, info, log=log)
+    plans = [_plan_replica(p, spec, arrest.get(p.index)) for p in bare]
     for p in plans:
         if p.spec is None and progress:  # said now, not only in the report: the replica's other runs will not start
             _say(f"replica r{p.index:02d} has no plan: {p.why}")
@@ -216,7 +236,12 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     beside = planned.pop() if len(planned) > 1 else []
     for jobs in planned:
         info.update(run_jobs(jobs))
-    thresholds = measure_flow_thresholds(plans, spec, run_jobs, info, log=_say if progress else None, alongside=beside)
+    if spec.by_sigma_D:
+        for jobs in [beside] if beside else []:
+            info.update(run_jobs(jobs))
+    else:
+        rest = measure_flow_thresholds(plans, spec, run_jobs, info, log=log, alongside=beside)
+        arrest = measure_arrest_thresholds(plans, spec, rest, run_jobs, info, log=log)
     if spec.segmented:
         done = lengths.lengthen_until_decided([p for p in plans if p.spec is not None], run_jobs, info,
                                               log=_say if progress else None)
@@ -227,7 +252,7 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     t_analysis = time.perf_counter()
     tasks = {p.index: AnalysisTask(p.scene, p.spec, p.runs, folders[p.index],
                                    {r.name: info[p.prefix + r.name] for r in p.runs}, wall, figure_formats,
-                                   thresholds.get(p.index)) for p in plans if p.spec is not None}
+                                   rest.get(p.index), arrest.get(p.index)) for p in plans if p.spec is not None}
     results = _analyse_all(tasks, workers=1 if scheduler else workers, progress=progress)
     analysis_wall = time.perf_counter() - t_analysis
     outcomes = [ReplicaOutcome(p.index, seeds[p.index], None, float("nan"), p.why) if p.spec is None
@@ -254,7 +279,8 @@ class AnalysisTask:
     ``info`` maps each run's own name to its :class:`RunInfo`; ``wall`` is the
     study's wall time so far (s); ``figure_formats`` as
     :func:`~vane_dem.study.products.write_all` takes them; ``flow_threshold``
-    the replica's measured sigma_D (None without probes).
+    the replica's measured sigma_D (None without probes), ``arrest_threshold``
+    its sigma_D_arrest (None without drops).
     """
 
     scene: scene_mod.Scene
@@ -265,12 +291,13 @@ class AnalysisTask:
     wall: float
     figure_formats: tuple[str, ...]
     flow_threshold: FlowThreshold | None = None
+    arrest_threshold: ArrestThreshold | None = None
 
 
 def analyse_replica(task: AnalysisTask):
     """One replica analysed as a one-packing study and its products written to its folder; its results."""
     res = analyse(task.scene, task.spec, task.runs, task.folder / "runs", task.info, runs_wall_s=task.wall,
-                  flow_threshold=task.flow_threshold)
+                  flow_threshold=task.flow_threshold, arrest_threshold=task.arrest_threshold)
     write_all(res, task.folder, figure_formats=task.figure_formats)
     return res
 

@@ -83,7 +83,9 @@ def point_json(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None)
         "eta_dem": ps.eta_dem.estimate if drifting else None, "eta_dem_ci": [ps.eta_dem.lo, ps.eta_dem.hi],
         "eta_dem_gmean": ps.eta_dem_gmean.estimate, "eta_pred": eta_pred, "ratio": ratio if drifting else None,
         "periods": _median(periods), "periods_range": [min(periods), max(periods)] if periods else [None, None],
-        "T_obs_periods": _median([observation_periods(r.sigma_D, r.delta) for r in runs]),
+        # T_obs with the letter's threshold where the fit-free prediction has one, else the fit's
+        "T_obs_periods": _median([r.t_obs if r.t_obs else observation_periods(r.sigma_D, r.delta) for r in runs]),
+        **_time_course_json(drifting, runs),
         **_fit_free_json(ps, ratio_measured if drifting else None),
         **_cost_json(ps, pc, agg.spec.target_ci),
         # every run's own state, so that a reader can pair runs across studies on the same packings
@@ -99,6 +101,27 @@ def point_json(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None)
     }
     if not drifting:
         out["reason"] = ps.reason
+    return out
+
+
+def _time_course_json(drifting: list, runs: list) -> dict[str, Any]:
+    """The drift's time course over the drifting replicas (window by window), and the avalanches over all runs."""
+    out: dict[str, Any] = {}
+    by: dict[tuple[int, int], list[float]] = {}
+    for r in drifting:
+        for a, b, x in r.windows:
+            by.setdefault((a, b), []).append(x)
+    if by:
+        wins = []
+        for (a, b), xs in sorted(by.items()):
+            iv = rp.replica_median(xs)
+            wins.append({"start": a, "end": b, "n_replicas": len(xs), "elastic_drift": finite_or_none(float(iv.estimate)),
+                         "ci": finite_or_none([float(iv.lo), float(iv.hi)])})
+        out["drift_windows"] = wins
+    counted = [r.avalanches for r in runs if r.avalanches is not None]
+    if counted:
+        n, periods = sum(c for c, _ in counted), sum(p for _, p in counted)
+        out["avalanches"] = {"count": n, "periods": periods, "per_100": 100.0 * n / periods if periods else None}
     return out
 
 
@@ -166,7 +189,7 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
                      "sigma_Y": None if o.results is None else o.results.threshold.sigma_Y.value,
                      "sigma_D_measured": None if o.results is None or o.results.flow_threshold is None
                      else o.results.flow_threshold.value,
-                     "G_inphase": o.G_inphase, "reason": o.reason})
+                     **_arrest_entry(o), "G_inphase": o.G_inphase, "reason": o.reason})
     pcs = cost.point_costs(costs) if costs is not None else {}
     points = [point_json(agg, ps, pcs.get((ps.level, ps.delta_key, ps.freq)) if costs is not None else None)
               for ps in agg.points]
@@ -177,6 +200,7 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
         **{k: interval_json(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
         "sigma_D_measured": interval_json(agg.sigma_D_measured, "Pa", "each replica's flow threshold by bisection on "
                                                                      "holds (no fit), median over replicas"),
+        **_arrest_over_replicas(agg),
         "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
                                                         "replica's runs, then over replicas"),
         "fit_fixed_G": {"a": interval_json(agg.fixed_a, "1"), "sigma_D": interval_json(agg.fixed_sigma_D, "Pa"),
@@ -259,7 +283,14 @@ def headline(summary: schema.StudySummary) -> list[str]:
         measured = "not measured (study.sigma_D_probes = 0: no fit-free eta_ratio)"
     else:
         measured = _quantity(summary.sigma_D_measured, "Pa")
-    L = [f"sigma_D measured (holds, no fit; the threshold of the verdict) = {measured}",
+    arrest = summary.sigma_D_arrest
+    if arrest is not None:  # the letter's dynamical threshold was measured: the verdict takes it
+        L = [f"sigma_D_arrest (drops from flow, no fit; the threshold of the verdict) = {_quantity(arrest, 'Pa')}",
+             f"sigma_D measured from rest (holds, no fit) = {measured}; "
+             f"hysteresis arrest / rest = {_quantity(summary.threshold_hysteresis, '')}".rstrip()]
+    else:
+        L = [f"sigma_D measured (holds, no fit; the threshold of the verdict) = {measured}"]
+    L += [
          f"lock-in G' = {_quantity(summary.G_inphase, 'Pa')}, sigma_Y (ramp) = {_quantity(summary.sigma_Y, 'Pa')}",
          f"eta_ratio = eta_DEM / eta_pred (fit-free) = {ratio}"]
     note = no_interval_note(summary)
@@ -316,11 +347,18 @@ def _measured(summary: schema.StudySummary) -> str:
         return "sigma_D measured: none (`study.sigma_D_probes` = 0)."
     bound = sum(r.sigma_D_measured is None and r.reason is None for r in summary.replica_list)
     note = f"; {_plural(bound, 'more replica')} gave only a bound (their reports say which)" if bound else ""
+    arrest = ""
+    if summary.sigma_D_arrest is not None:
+        arrest = (f"  sigma_D_arrest is each replica's load at which its flow stops (drops from a flowing state, no "
+                  f"fit; docs/thresholds.md), {_quantity(summary.sigma_D_arrest, 'Pa')}: the letter's dynamical "
+                  f"threshold, which the fit-free eta_pred and the levels take; its ratio to the from-rest threshold "
+                  f"is {_quantity(summary.threshold_hysteresis, '')} and the second flow history's over the first's "
+                  f"{_quantity(summary.arrest_history_ratio, '')}.")
     return (f"sigma_D measured is each replica's constant load above which a hold stops arresting (bisection on "
             f"holds, no fit), the median over {_plural(m.n_replicas, 'replica')}{note}; eta_pred without a fit "
             "(`eta_pred_measured`) takes it with the lock-in modulus and each run's recorded stress rate.  Per "
             "point, `elastic_drift` (strain per cycle over delta / G) against the letter's value of it is in "
-            "summary.json and `fig_elastic_drift`.")
+            "summary.json and `fig_elastic_drift`." + arrest)
 
 
 def _points_markdown(summary: schema.StudySummary) -> list[str]:
@@ -465,6 +503,32 @@ def study_file_tree(sc, agg: Aggregate, summary: schema.StudySummary) -> dict[st
     return {"spec": {"@attrs": {"scene": sc.to_dict(), "study": agg.spec.as_dict()}},
             "summary": {"@attrs": {"json": storage.to_json(summary.as_json(), indent=None)}},
             "points": points, "replicas": replicas}
+
+
+def _arrest_entry(o) -> dict[str, Any]:
+    """A replica's sigma_D_arrest, its bracket and whether its top level sits below the bracket (no keys without one)."""
+    arrest = None if o.results is None else o.results.arrest_threshold
+    if arrest is None or arrest.main is None:
+        return {}
+    m, spec = arrest.main, o.results.spec
+    top = max(spec.sigma0) if spec.sigma0 else None
+    below = None if top is None or not math.isfinite(m.lo) else bool(top < m.lo)
+    return {"sigma_D_arrest": arrest.value, "sigma_D_arrest_ci": [m.lo, m.hi], "top_level_below_bracket": below}
+
+
+def _arrest_over_replicas(agg: Aggregate) -> dict[str, Any]:
+    """The thresholds from flow over replicas, with their ratios (no keys where no replica measured one)."""
+    if not any(o.results is not None and o.results.arrest_threshold is not None for o in agg.replicas):
+        return {}
+    return {"sigma_D_arrest": interval_json(agg.sigma_D_arrest, "Pa", "each replica's dynamical threshold, the load "
+                                                                      "at which its flow stops (drops from a flow, "
+                                                                      "no fit), median over replicas"),
+            "threshold_hysteresis": interval_json(agg.threshold_hysteresis, "1", "sigma_D_arrest / sigma_D_measured "
+                                                                                 "per replica, median over replicas"),
+            "arrest_history_ratio": interval_json(agg.arrest_history_ratio, "1", "the last flow history's "
+                                                                                 "sigma_D_arrest over the first's, per "
+                                                                                 "replica (paired), median over "
+                                                                                 "replicas")}
 
 
 def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *, wall_s: float,

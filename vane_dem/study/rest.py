@@ -49,7 +49,7 @@ import numpy as np
 
 from ..measure.flow_threshold import at_rest
 from ..status import AT_REST
-from .plan import PROBE, RunSpec
+from .plan import ARREST, PROBE, RunSpec
 from .spec import StudySpec
 
 __all__ = ["AT_REST", "RestRule", "at_rest", "rest_bound"]
@@ -85,9 +85,16 @@ class RestRule:
 
     @classmethod
     def of(cls, run: RunSpec, spec: StudySpec) -> RestRule:
-        """The rule of a hold, or of a probe (loaded and held as the holds are, with its own pair where set)."""
-        strain, window = spec.rest_rule(run.role == PROBE)
-        return cls(run.scene.ramp_time + spec.t_w + window, window, strain)
+        """The rule of a hold, or of a probe (loaded and held as the holds are, with its own pair where set).
+
+        A drop probe (:mod:`vane_dem.measure.arrest`) has the probes' pair, counted from its drop.
+        """
+        strain, window = spec.rest_rule(run.role in (PROBE, ARREST))
+        # a drop probe holds its own load from the drop on (its scene's t_w), the others from the modulation's start
+        held = run.scene.protocol.t_w if run.role == ARREST else spec.t_w
+        if run.role == ARREST:  # asked only whether its flow stopped (StudySpec.arrest_rest_strain)
+            strain = max(strain, spec.arrest_rest_strain)
+        return cls(run.scene.ramp_time + held + window, window, strain)
 
     def check_index(self, t: float) -> int:
         """Checks due by time ``t`` (s): quarter windows since :attr:`t_from` (0 before it)."""

@@ -15,6 +15,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..measure.drift_course import Avalanches, DriftWindow
 from .. import scene as scene_mod
 from .. import storage
 from ..status import Outcome
@@ -156,6 +157,11 @@ class ModulatedPoint:
     stopped_periods : float or None
         The whole periods a run ended once decided ran (``decide_every``);
         None for a run that ran its planned length.
+    windows : tuple of DriftWindow
+        The drift's time course: strain per period over windows of periods
+        (:func:`vane_dem.measure.drift_course.drift_windows`).
+    avalanches : Avalanches or None
+        The periods that slipped (:func:`vane_dem.measure.drift_course.avalanches`).
     baseline_held_to : float or None
         Where the hold ended at rest before the run's window did: the time
         its record ends, s (its strain carried on beyond, the floor's
@@ -182,6 +188,8 @@ class ModulatedPoint:
     eta_dem_reason: str | None = None
     stopped_periods: float | None = None
     baseline_held_to: float | None = None
+    windows: tuple[DriftWindow, ...] = ()
+    avalanches: Avalanches | None = None
 
     @property
     def complete(self) -> bool:
@@ -248,6 +256,11 @@ class FitFreePoint:
     s_factor : float or None
         s / sqrt(1 - s^2), s = sigma0 / sigma_D: the letter's stress dependence.
     reason : str or None
+    windows : tuple of (int, int, float)
+        The elastic drift over each window of periods ``[start, end)`` of
+        the run's time course (strain per period over delta / G).
+    t_obs : float or None
+        The theory's settling time T_obs = sigma_D / delta, periods.
     """
 
     name: str
@@ -257,6 +270,8 @@ class FitFreePoint:
     elastic_drift_letter: float | None
     s_factor: float | None
     reason: str | None = None
+    windows: tuple[tuple[int, int, float], ...] = ()
+    t_obs: float | None = None
 
 
 @dataclass(frozen=True)
@@ -489,9 +504,14 @@ class StudyResults:
     flow_threshold : FlowThreshold or None
         The packing's measured sigma_D (Pa; :mod:`vane_dem.measure.flow_threshold`),
         None when the study measures none.
+    arrest_threshold : ArrestThreshold or None
+        The packing's sigma_D_arrest, from flow (Pa; :mod:`vane_dem.measure.arrest`),
+        None when the study measures none.
     fit_free : tuple of FitFreePoint
         Per modulated point, the prediction from :attr:`lockin_modulus` and
-        :attr:`flow_threshold` (empty without a flow threshold).
+        the letter's threshold (:func:`vane_dem.study.analyse.letter_threshold`:
+        :attr:`arrest_threshold` where measured, else :attr:`flow_threshold`;
+        empty without either).
     """
 
     scene: scene_mod.Scene
@@ -513,6 +533,7 @@ class StudyResults:
     profile: SigmaDProfileScan | None = None
     predictions_free: tuple[PointPrediction, ...] = ()
     flow_threshold: Any = None
+    arrest_threshold: Any = None
     fit_free: tuple[FitFreePoint, ...] = ()
 
     def free_over_fixed(self, name: str) -> float | None:

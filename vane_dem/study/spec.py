@@ -40,6 +40,24 @@ Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
     probe_rest_window = 0.1      # all it is asked for, so a shorter window at the same rate bound will do
     fork = true                  # modulated runs start from their hold's state at the modulation's start
 
+The dynamical threshold, from flow (:mod:`vane_dem.measure.arrest`)::
+
+    arrest_probes = 4            # each replica's sigma_D_arrest by 4 bisection drops from a flowing state
+    arrest_flow_load = 1.25      # the flow's load, x the lowest from-rest probe that flowed
+    arrest_flow_times = [0.05, 0.2]  # s of flow before the drop: one bisection per flow history (the first
+                                 # is sigma_D_arrest, the others check that it does not hang on the history)
+    arrest_bracket = 0.25        # the lowest drop, x the flow load
+    arrest_hold = 0.3            # s after the drop, at most (a probe ends at rest before)
+    arrest_flow_strain = 5.0     # a probe past this strain since the drop flowed
+    arrest_rest_strain = 1e-4    # a drop has stopped once its strain stays within 1e-4 over probe_rest_window
+    sigma0_reference = "sigma_D" # sigma0_fraction x each replica's sigma_D_arrest (default "sigma_Y")
+
+The drift's time course (with ``sigma0_reference = "sigma_D"``)::
+
+    full_length_point = [0.12, 40.0]  # this point runs, on the first replicas, without early stop ...
+    full_length_replicas = 4          # ... on replicas 0-3 ...
+    full_length_tobs = 3.0            # ... for >= 3 T_obs = 3 sigma_D / delta periods (whole segments)
+
 With ``sigma_D_probes`` > 0 each replica's flow threshold (the model's
 sigma_D, the load above which a constant stress flows) is measured on its
 own packing, without a fit (:mod:`vane_dem.measure.flow_threshold`): holds
@@ -97,6 +115,7 @@ shared ``t_w`` simulated once per run.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import asdict, dataclass, replace
 from typing import Any, Mapping
@@ -110,13 +129,18 @@ STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate
               "sigma0_fraction",
               "delta_fraction", "target_ci", "run_target_ci", "exponent_tolerance", "ratio_tolerance", "max_periods",
               "segment_periods", "sigma_D_probes", "sigma_D_bracket", "sigma_D_flow_strain", "decide_every",
-              "rest_strain", "rest_window", "probe_rest_strain", "probe_rest_window", "fork")
+              "rest_strain", "rest_window", "probe_rest_strain", "probe_rest_window", "fork",
+              "arrest_probes", "arrest_flow_load", "arrest_flow_times", "arrest_bracket", "arrest_hold",
+              "arrest_flow_strain", "arrest_rest_strain", "sigma0_reference", "full_length_point", "full_length_replicas",
+              "full_length_tobs")
 MAX_REPLICAS = 256
 #: what the fluidity fit compares: every sample, or the mean strain per modulation period (and per log bin of a hold)
 SAMPLES, PERIOD_MEAN = "samples", "period_mean"
 FIT_TARGETS = (SAMPLES, PERIOD_MEAN)
 #: ``events_threshold`` taken from each level's unmodulated hold
 HOLD = "hold"
+#: what ``sigma0_fraction`` is a fraction of: the ramp's threshold, or the dynamical one measured from flow
+SIGMA_Y, SIGMA_D = "sigma_Y", "sigma_D"
 
 
 @dataclass(frozen=True)
@@ -214,6 +238,39 @@ class StudySpec:
     fork : bool
         Modulated runs start from their hold's state at the modulation's
         start (:mod:`vane_dem.dem.fork`; default false: each from t = 0).
+    arrest_probes : int
+        Bisection drops measuring each replica's dynamical threshold
+        sigma_D_arrest from a flowing state (0: none; needs
+        :attr:`sigma_D_probes`, whose lowest flowing load sets the flow's).
+    arrest_flow_load : float
+        The flow's load, a factor (> 1) on the lowest from-rest probe that flowed.
+    arrest_flow_times : tuple of float
+        How long the packing flows before the load drops, s: one flow
+        history each; the first gives sigma_D_arrest.
+    arrest_bracket : float
+        The lowest load a drop may reach, a fraction of the flow load.
+    arrest_hold : float
+        How long a drop probe holds its load at most, s.
+    arrest_flow_strain : float
+        A drop probe whose strain since the drop passes it has flowed.
+    arrest_rest_strain : float
+        A drop probe ends at rest once its strain stays within this over the
+        probes' rest window (a packing stopped after a flow of several strain
+        units still settles by ~1e-5 a tenth of a second: far from a flow of
+        1-100 1/s, but above a hold's rest criterion).
+    sigma0_reference : str
+        What :attr:`sigma0_fraction` is a fraction of: ``"sigma_Y"`` (each
+        replica's ramp threshold, the default) or ``"sigma_D"`` (its
+        sigma_D_arrest, measured first).
+    full_length_point : tuple of float or None
+        A point (as in :attr:`points`) whose runs on the first
+        :attr:`full_length_replicas` replicas are not stopped once decided
+        and last :attr:`full_length_tobs` T_obs: the drift's time course
+        past the theory's settling time (None, the default: none).
+    full_length_replicas : int
+        How many replicas run it so.
+    full_length_tobs : float
+        Its length in T_obs = sigma_D / delta periods (rounded up to whole segments).
     """
 
     sigma0: tuple[float, ...]
@@ -248,6 +305,27 @@ class StudySpec:
     probe_rest_strain: float | None = None
     probe_rest_window: float | None = None
     fork: bool = False
+    arrest_probes: int = 0
+    arrest_flow_load: float = 1.25
+    arrest_flow_times: tuple[float, ...] = (0.05,)
+    arrest_bracket: float = 0.25
+    arrest_hold: float = 0.3
+    arrest_flow_strain: float = 5.0
+    arrest_rest_strain: float = 1e-4
+    sigma0_reference: str = SIGMA_Y
+    full_length_point: tuple[float, float] | None = None
+    full_length_replicas: int = 0
+    full_length_tobs: float = 3.0
+
+    def full_periods(self, level: float, delta_key: float) -> float:
+        """The periods a full-length run at ``level`` (sigma0 / sigma_D) lasts: >= full_length_tobs T_obs, whole segments.
+
+        T_obs = sigma_D / delta = 1 / (level x delta_key) periods at levels
+        of sigma_D and delta given as a fraction of sigma0.
+        """
+        need = self.full_length_tobs / (level * delta_key)
+        seg = self.segment_periods or 1.0
+        return seg * math.ceil(need / seg - 1e-9)
 
     @property
     def rests(self) -> bool:
@@ -285,8 +363,13 @@ class StudySpec:
 
     @property
     def relative(self) -> bool:
-        """sigma0 is set per replica from its own sigma_Y."""
+        """sigma0 is set per replica from its own threshold (:attr:`sigma0_reference`)."""
         return self.sigma0_fraction is not None
+
+    @property
+    def by_sigma_D(self) -> bool:
+        """sigma0 is set per replica from its own sigma_D_arrest (measured before any hold)."""
+        return self.relative and self.sigma0_reference == SIGMA_D
 
     def levels(self) -> tuple[float, ...]:
         """The sigma0 levels as the study names them: fractions of sigma_Y, or Pa."""
@@ -299,11 +382,16 @@ class StudySpec:
         d["points"] = [list(p) for p in self.points]
         d["sigma0_fraction"] = None if self.sigma0_fraction is None else list(self.sigma0_fraction)
         d["sigma_D_bracket"] = list(self.sigma_D_bracket)
+        d["arrest_flow_times"] = list(self.arrest_flow_times)
+        d["full_length_point"] = None if self.full_length_point is None else list(self.full_length_point)
         return d
 
 
 def resolve(spec: StudySpec, sigma_Y: float) -> StudySpec:
-    """The spec of one replica whose packing yields at ``sigma_Y`` (Pa): absolute sigma0 levels.
+    """The spec of one replica whose threshold is ``sigma_Y`` (Pa): absolute sigma0 levels.
+
+    ``sigma_Y`` is the threshold :attr:`StudySpec.sigma0_reference` names:
+    the ramp's, or the replica's sigma_D_arrest.
 
     Raises
     ------
@@ -402,7 +490,7 @@ def _verdict_options(raw: Mapping[str, Any]) -> dict[str, Any]:
             "run_target_ci": (None if raw.get("run_target_ci") is None
                               else require_positive("study.run_target_ci", raw["run_target_ci"])),
             "decide_every": require_int("study.decide_every", raw.get("decide_every", 0), lo=0, hi=10_000),
-            **_rest_options(raw), "fork": _flag(raw, "fork"),
+            **_rest_options(raw), **_arrest_options(raw), "fork": _flag(raw, "fork"),
             "exponent_tolerance": require_positive("study.exponent_tolerance", raw.get("exponent_tolerance", 0.3))}
 
 
@@ -438,6 +526,51 @@ def _rest_options(raw: Mapping[str, Any]) -> dict[str, float | None]:
         opts["probe_rest_strain"] = require_positive("study.probe_rest_strain", raw["probe_rest_strain"])
         opts["probe_rest_window"] = require_positive("study.probe_rest_window", raw["probe_rest_window"])
     return opts
+
+
+def _arrest_options(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """The dynamical threshold's fields (:mod:`vane_dem.measure.arrest`) and what the levels are fractions of."""
+    n = require_int("study.arrest_probes", raw.get("arrest_probes", 0), lo=0, hi=16)
+    if n and not raw.get("sigma_D_probes"):  # absent or 0
+        raise InputError("study.arrest_probes", n, "needs sigma_D_probes > 0: the lowest from-rest probe that flowed "
+                                                   "sets the flow's load")
+    load = require_positive("study.arrest_flow_load", raw.get("arrest_flow_load", 1.25))
+    if load <= 1:
+        raise InputError("study.arrest_flow_load", load, "must be a factor > 1 on the lowest load that flowed")
+    times = raw.get("arrest_flow_times", [0.05])
+    if not isinstance(times, list) or not times:
+        raise InputError("study.arrest_flow_times", times, "must be a non-empty list of flow times in s")
+    times = tuple(require_positive(f"study.arrest_flow_times[{i}]", t) for i, t in enumerate(times))
+    if len(set(times)) != len(times):
+        raise InputError("study.arrest_flow_times", list(times), "must not repeat a flow time")
+    lo = require_positive("study.arrest_bracket", raw.get("arrest_bracket", 0.25))
+    if lo >= 1:
+        raise InputError("study.arrest_bracket", lo, "must be a fraction of the flow load in (0, 1)")
+    ref = raw.get("sigma0_reference", SIGMA_Y)
+    if ref not in (SIGMA_Y, SIGMA_D):
+        raise InputError("study.sigma0_reference", ref, f"one of {SIGMA_Y!r} (the ramp's threshold) or {SIGMA_D!r} "
+                                                        f"(each replica's sigma_D_arrest)")
+    if ref == SIGMA_D and not (n and "sigma0_fraction" in raw):
+        raise InputError("study.sigma0_reference", ref, "needs sigma0_fraction and arrest_probes > 0 (the levels are "
+                                                        "fractions of each replica's measured sigma_D_arrest)")
+    full = raw.get("full_length_point")
+    if full is not None:
+        if ref != SIGMA_D or not raw.get("delta_fraction") or not raw.get("segment_periods"):
+            raise InputError("study.full_length_point", full, "needs sigma0_reference = \"sigma_D\", delta_fraction = "
+                             "true and segment_periods: its length is counted in T_obs = sigma_D / delta periods")
+        if not isinstance(full, list) or [float(x) for x in full] not in [[float(x) for x in p]
+                                                                          for p in raw.get("points") or []]:
+            raise InputError("study.full_length_point", full, "must be one of study.points ([delta, frequency])")
+        full = (float(full[0]), float(full[1]))
+    return {"full_length_point": full,
+            "full_length_replicas": require_int("study.full_length_replicas", raw.get("full_length_replicas", 0), lo=0,
+                                                hi=MAX_REPLICAS),
+            "full_length_tobs": require_positive("study.full_length_tobs", raw.get("full_length_tobs", 3.0)),
+            "arrest_probes": n, "arrest_flow_load": load, "arrest_flow_times": times, "arrest_bracket": lo,
+            "arrest_hold": require_positive("study.arrest_hold", raw.get("arrest_hold", 0.3)),
+            "arrest_flow_strain": require_positive("study.arrest_flow_strain", raw.get("arrest_flow_strain", 5.0)),
+            "arrest_rest_strain": require_positive("study.arrest_rest_strain", raw.get("arrest_rest_strain", 1e-4)),
+            "sigma0_reference": ref}
 
 
 def build_spec(raw: Mapping[str, Any] | None, sc: scene_mod.Scene) -> StudySpec:

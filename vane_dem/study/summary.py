@@ -18,6 +18,7 @@ import numpy as np
 from .. import __version__, storage
 from ..errors import RunError
 from . import schema
+from .analyse import letter_threshold
 from .plan import tag
 from .spec import PERIOD_MEAN
 from .results import (
@@ -125,6 +126,11 @@ def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | 
                    elastic_drift_letter=ff.elastic_drift_letter, s_factor=ff.s_factor)
         if ff.reason is not None:
             out["fit_free_reason"] = ff.reason
+        if ff.windows:
+            out["drift_windows"] = [{"start": a, "end": b, "elastic_drift": x} for a, b, x in ff.windows]
+            out["T_obs_periods"] = ff.t_obs
+    if p.avalanches is not None:
+        out["avalanches"] = {"count": p.avalanches.count, "periods": p.avalanches.periods}
     if p.complete:
         base = p.creep_baseline
         out["creep_baseline"] = None if base is None else {"gamma_dot": base.gamma_dot_inf, "ci": list(base.ci),
@@ -246,6 +252,17 @@ def packing_json(records: Mapping[str, storage.Record]) -> dict[str, Any]:
     return {"packing": {"key": key, "sha256": sha}}
 
 
+def arrest_json(res: StudyResults) -> dict[str, Any]:
+    """``sigma_D_arrest``, its hysteresis against the from-rest threshold and the threshold the letter took."""
+    rest, arrest = res.flow_threshold, res.arrest_threshold
+    letter = letter_threshold(rest, arrest)
+    if arrest is None:
+        return {} if letter is None else {"sigma_D_letter": letter}
+    ratio = (arrest.value / rest.value if rest is not None and math.isfinite(rest.value)
+             and math.isfinite(arrest.value) else None)
+    return {"sigma_D_arrest": arrest.as_dict(), "threshold_hysteresis": ratio, "sigma_D_letter": letter}
+
+
 def summary_json(res: StudyResults) -> schema.ReplicaSummary:
     """One packing's summary (its summary.json), built from its results and validated."""
     fs = res.fit
@@ -255,6 +272,7 @@ def summary_json(res: StudyResults) -> schema.ReplicaSummary:
         "sigma_Y": value_json(res.threshold.sigma_Y), "sigma_D": value_json(fs.sigma_D), "G": value_json(fs.G),
         "a": value_json(fs.a), "r": value_json(fs.r),
         "sigma_D_measured": None if res.flow_threshold is None else res.flow_threshold.as_dict(),
+        **arrest_json(res),
         **packing_json(res.records),
         "points": [point_json(p, q, qf, ff) for (p, q), qf, ff in zip(
             res.compared(), res.predictions_free or (None,) * len(res.points), res.fit_free or (None,) * len(res.points))],

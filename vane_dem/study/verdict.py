@@ -91,6 +91,15 @@ class ReplicaRun:
         The run's strain per cycle over delta / G, and the letter's value of it.
     s_factor : float or None
         s / sqrt(1 - s^2), s = sigma0 / measured sigma_D.
+    windows : tuple of (int, int, float)
+        The elastic drift over windows of periods ``[start, end)``
+        (:mod:`vane_dem.measure.drift_course`).
+    t_obs : float or None
+        T_obs = sigma_D / delta with the letter's threshold, periods.
+    full_length : bool
+        The run was not stopped once decided (the drift's time course).
+    avalanches : (int, int) or None
+        Its periods that slipped, and the increments counted.
     """
 
     replica: int
@@ -109,6 +118,10 @@ class ReplicaRun:
     elastic_drift: float | None = None
     elastic_drift_letter: float | None = None
     s_factor: float | None = None
+    windows: tuple[tuple[int, int, float], ...] = ()
+    t_obs: float | None = None
+    full_length: bool = False
+    avalanches: tuple[int, int] | None = None
 
     @property
     def drifting(self) -> bool:
@@ -222,8 +235,39 @@ def _eta_ratio(runs: list[ReplicaRun], pred=lambda r: r.eta_pred_measured) -> tu
     return rp.geometric_mean([math.exp(np.mean(v)) for v in per.values()]), sum(map(len, per.values()))
 
 
+#: the window the drift's settling is measured from: periods [5, 10) of the modulation
+SETTLE_FROM = (5, 10)
+
+
+def settle_ratio(r: ReplicaRun) -> float | None:
+    """The elastic drift of a run's last window over that of periods [5, 10) (None without both, or a drift <= 0)."""
+    by = {(a, b): x for a, b, x in r.windows}
+    first = by.get(SETTLE_FROM)
+    if first is None or not r.windows or r.windows[-1][0] <= SETTLE_FROM[0]:
+        return None
+    last = r.windows[-1][2]
+    return last / first if first > 0 and last > 0 else None
+
+
+def _drift_settled(runs: list[ReplicaRun]) -> tuple[rp.Interval, int]:
+    """The full-length runs' last-window drift over their periods-5-10 drift: per replica, then over replicas."""
+    per: dict[int, list[float]] = defaultdict(list)
+    for r in runs:
+        q = settle_ratio(r) if r.full_length and r.drifting else None
+        if q is not None:
+            per[r.replica].append(math.log(q))
+    return rp.geometric_mean([math.exp(np.mean(v)) for v in per.values()]), sum(map(len, per.values()))
+
+
 def claims(runs: Iterable[ReplicaRun], *, exponent_tolerance: float = 0.3, ratio_tolerance: float = 2.0) -> list[rp.Claim]:
-    """One :class:`~vane_dem.measure.replicas.Claim` per entry of :data:`CLAIMS`.
+    """One :class:`~vane_dem.measure.replicas.Claim` per entry of :data:`CLAIMS`, and ``drift_settled`` where asked.
+
+    ``drift_settled`` is judged only where the study ran full-length runs
+    (``[study] full_length_point``): their last window's elastic drift over
+    that of periods 5-10 (:func:`settle_ratio`), geometric mean per replica
+    then over replicas; 1 means the drift is there from the first periods
+    and stays (agrees within ``ratio_tolerance``), the secular-drift
+    scenario's stack-up makes it grow over T_obs.
 
     Parameters
     ----------
@@ -247,6 +291,7 @@ def claims(runs: Iterable[ReplicaRun], *, exponent_tolerance: float = 0.3, ratio
     letter_runs = [r for r in runs if r.s_factor and r.elastic_drift]
     s_dep, nsd = _exponent(letter_runs, lambda r: (r.delta_key, r.freq), lambda r: r.s_factor,
                            lambda r: r.elastic_drift)
+    settled, n_settled = _drift_settled(runs)
     decided = [r for r in runs if r.state.state in ("drifting", "arrested")]
     smallest = min((r.delta_key for r in decided), default=math.nan)
     at_small = [r for r in decided if r.delta_key == smallest]
@@ -266,4 +311,6 @@ def claims(runs: Iterable[ReplicaRun], *, exponent_tolerance: float = 0.3, ratio
                  what="eta_DEM / eta_pred of the fit"),
         rp.judge("sigma0_dependence", s_dep, 1.0, tolerance=exponent_tolerance, n_runs=nsd,
                  what="d ln(elastic drift) / d ln(s / sqrt(1 - s^2))"),
-    ]
+    ] + ([] if not any(r.full_length for r in runs) else [
+        rp.judge("drift_settled", settled, 1.0, tolerance=lt, n_runs=n_settled, log=True,
+                 what="elastic drift of the last window over periods 5-10 (full-length runs)")])

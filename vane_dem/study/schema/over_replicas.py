@@ -23,6 +23,10 @@ class ReplicaEntry(ResultNode):
     folder: str
     sigma_Y: Positive
     sigma_D_measured: Positive = None
+    #: the dynamical threshold from flow, its bracket, and whether the study's top level sits below that bracket
+    sigma_D_arrest: Positive = None
+    sigma_D_arrest_ci: Pair | None = None
+    top_level_below_bracket: bool | None = None
     G_inphase: Num
     reason: str | None
 
@@ -45,6 +49,24 @@ class PointRun(ResultNode):
     gamma_dot_inf: Num
     #: (estimate, lo, hi) of the drift beyond the hold's, 1/s
     excess: list[Num]
+
+
+class WindowOverReplicas(ResultNode):
+    """The elastic drift over periods ``[start, end)``: the median over ``n_replicas`` drifting replicas and its CI."""
+
+    start: Count
+    end: Count
+    n_replicas: Count
+    elastic_drift: Num
+    ci: Pair | None
+
+
+class AvalanchesOverRuns(ResultNode):
+    """Period increments over 10 median increments (slips), over every run of a point, and per 100 periods."""
+
+    count: Count
+    periods: Count
+    per_100: Num
 
 
 class StudyPoint(ResultNode):
@@ -80,6 +102,10 @@ class StudyPoint(ResultNode):
     periods: Num = None
     periods_range: Pair | None = None
     T_obs_periods: Num = None
+    #: the drift's time course over the drifting replicas, window by window (median, order-statistic CI)
+    drift_windows: list[WindowOverReplicas] = []
+    #: the periods that slipped, over every run of the point
+    avalanches: AvalanchesOverRuns | None = None
     #: medians over the drifting replicas: strain per cycle over delta / G, the letter's value of it (with
     #: order-statistic intervals), eta_pred without a fit (Pa s), eta_DEM over it
     elastic_drift: Num = None
@@ -157,6 +183,9 @@ class StudySummary(_Summary):
     a: Interval
     r: Interval
     sigma_D_measured: Interval | None = None
+    sigma_D_arrest: Interval | None = None
+    threshold_hysteresis: Interval | None = None
+    arrest_history_ratio: Interval | None = None
     G_inphase: Interval
     fit_fixed_G: FixedFitOverReplicas
     fit_comparison: FitComparisonOverReplicas

@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, PrivateAttr, model_validator
 
-from .leaves import (Count, Num, Pair, Quantity, ResultNode, RunOutcome, RunsInterval, Timing,
+from .leaves import (Count, Num, Pair, Positive, Quantity, ResultNode, RunOutcome, RunsInterval, Timing,
                      VerdictClaim, Version)
 
 # --------------------------------------------------------------------------
@@ -107,6 +107,21 @@ class CreepRate(ResultNode):
     held_to: Num = None
 
 
+class DriftWindowNode(ResultNode):
+    """The elastic drift (strain per period over delta / G) over periods ``[start, end)`` of a run."""
+
+    start: Count
+    end: Count
+    elastic_drift: Num
+
+
+class AvalancheCount(ResultNode):
+    """How many of a run's period increments slipped (over 10 median increments), out of ``periods``."""
+
+    count: Count
+    periods: Count
+
+
 class ReplicaPoint(ResultNode):
     """One modulated run of one packing: what the DEM measured and what the fitted model predicts.
 
@@ -157,6 +172,12 @@ class ReplicaPoint(ResultNode):
     #: s / sqrt(1 - s^2), s = sigma0 / sigma_D measured
     s_factor: Num = None
     fit_free_reason: str | None = None
+    #: the drift's time course: the elastic drift over windows of periods (:mod:`vane_dem.measure.drift_course`)
+    drift_windows: list[DriftWindowNode] = []
+    #: the theory's settling time sigma_D / delta, periods
+    T_obs_periods: Num = None
+    #: the periods that slipped (strain increment > 10 median increments) and the increments counted
+    avalanches: AvalancheCount | None = None
     creep_baseline: CreepRate | None = None
     note: str | None = None
     reason: str | None = None
@@ -190,6 +211,52 @@ class MeasuredThreshold(ResultNode):
     method: str
     probes: list[ThresholdProbe]
     reason: str | None
+
+
+class FlowHistoryUnits(ResultNode):
+    """The units of a :class:`FlowHistory`'s numbers."""
+
+    load: Literal["Pa"] = "Pa"
+    time: Literal["s"] = "s"
+    strain: Literal["1"] = "1"
+    rate: Literal["1/s"] = "1/s"
+
+
+class ArrestHistory(ResultNode):
+    """One flow history and the drops from it (:mod:`vane_dem.measure.arrest`).
+
+    The packing flowed at ``load`` (Pa) for ``time`` (s) and reached
+    ``strain`` at ``rate`` (1/s) by the drop; ``sigma_D_arrest`` (Pa) is the
+    midpoint of ``ci``, the highest drop that came to rest and the lowest
+    that kept flowing.
+    """
+
+    load: Positive
+    time: Positive
+    strain: Num
+    rate: Num
+    flowed: bool
+    units: FlowHistoryUnits
+    sigma_D_arrest: Num
+    ci: Pair
+    probes: list[ThresholdProbe]
+    reason: str | None
+
+
+class ArrestThresholdNode(ResultNode):
+    """A packing's dynamical threshold, measured from flow, no fit (Pa): the first history's bisection.
+
+    ``history_ratio``: the last flow history's threshold over the first's
+    (1 where the threshold does not hang on the history; null with one).
+    """
+
+    value: Num
+    ci: Pair | None
+    units: Literal["Pa"] = "Pa"
+    method: str
+    reason: str | None
+    histories: list[ArrestHistory] = []
+    history_ratio: Num = None
 
 
 class CreepHold(ResultNode):
@@ -390,6 +457,12 @@ class ReplicaSummary(_Summary):
     a: Quantity
     r: Quantity
     sigma_D_measured: MeasuredThreshold | None = None
+    #: the dynamical threshold, from flow (absent for a study that measured none)
+    sigma_D_arrest: ArrestThresholdNode | None = None
+    #: sigma_D_arrest / sigma_D_measured: the threshold's hysteresis (null without both)
+    threshold_hysteresis: Num = None
+    #: the sigma_D the letter's formula took here (Pa): sigma_D_arrest where measured, else sigma_D_measured
+    sigma_D_letter: Num = None
     #: the grains every record of this replica ran on (none for a summary of vane_dem < 0.3)
     packing: PackingId | None = None
     points: list[ReplicaPoint]
