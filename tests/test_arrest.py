@@ -28,7 +28,8 @@ OVERRIDES = {**DEMO_PLAIN, "study.sigma0_fraction": LEVELS, "study.points": [[0.
              "study.delta_fraction": True, "study.replicas": 3, "study.threshold_sigma_max": 40.0, "study.t_w": 0.2,
              "study.sigma_D_probes": 5, "study.arrest_probes": 5, "study.arrest_flow_load": 1.02,
              "study.arrest_flow_times": [0.002, 0.003], "study.arrest_bracket": 0.5,
-             "study.sigma0_reference": "sigma_D"}
+             "study.sigma0_reference": "sigma_D", "study.segment_periods": 8.0,
+             "study.full_length_point": [0.04, 100.0], "study.full_length_replicas": 2, "study.full_length_tobs": 1.0}
 RUNNER = ScatteredRunner(noise=2e-5)
 
 
@@ -121,3 +122,23 @@ def test_a_drop_keeps_the_mass_in_the_water_at_any_amplitude():
         scene.load_scene("letter", {"atwood.amplitude": 5e-3, "protocol.modulation_time": 0.01,
                                     "protocol.sigma0": 30.0})
     assert math.isfinite(float(drive.applied_torque(sc, t)[1]))
+
+
+def test_full_length_runs_follow_the_models_own_transient(by_arrest):
+    """On the model's records the drift windows are the model's: its transient from the hold's state predicts them."""
+    spec, out, s = by_arrest
+    for k in range(2):
+        rep = s.replica(k)
+        for p in rep.points:
+            level = p.sigma0 / rep.sigma_D_arrest.value
+            assert p.drift_windows and p.T_obs_periods == pytest.approx(1 / (level * 0.04), rel=1e-9)
+            assert p.drift_windows[-1].end == spec.full_periods(round(level, 6), 0.04)
+            assert len(p.model_windows) == len(p.drift_windows)
+            for w, m in zip(p.drift_windows[1:], p.model_windows[1:]):
+                assert w.elastic_drift == pytest.approx(m.elastic_drift, rel=0.3), (p.name, w, m)
+    # the replicas past full_length_replicas stopped once decided: shorter, no model windows
+    assert all(not p.model_windows for p in s.replica(2).points)
+    claim = s.verdict["drift_settled"]
+    assert claim.n_runs >= 2 and s.drift_settled_model is not None
+    top = [p for p in s.points if p.drift_windows]
+    assert top and all(w.n_replicas >= 1 for p in top for w in p.drift_windows)

@@ -10,11 +10,11 @@ contacts are new, so it may stop at a lower load than the one that set it
 moving (hysteresis; the letter's sigma_D = 1240 Pa is 0.54 of its Coulomb
 threshold sigma_Y = 2300 Pa).  So it is measured the way it is defined:
 
-1. the prepared packing is loaded (as the study's holds are) to a *flow
-   load* above the from-rest threshold -- ``arrest_flow_load`` times the
-   lowest from-rest probe that flowed -- and flows for a *flow time*: that
-   is the flow history the threshold refers to (its strain and strain rate
-   at the drop are recorded);
+1. the prepared packing is loaded in one step to a *flow load* above the
+   from-rest threshold -- ``arrest_flow_load`` times the lowest from-rest
+   probe that flowed -- and flows for a *flow time*: that is the flow
+   history the threshold refers to (its strain and strain rate at the drop
+   are recorded);
 2. a *drop probe* continues that flow (a fork of the flow run's state,
    :mod:`vane_dem.dem.fork`) with the load stepped down once to a lower load
    (the tank rises: waveform ``drop``, :mod:`vane_dem.dem.drive`) and held;

@@ -112,7 +112,8 @@ def replica_points(index: int, res: StudyResults) -> list[ReplicaRun]:
                               windows=() if ff is None else ff.windows, t_obs=None if ff is None else ff.t_obs,
                               full_length=run.full_length,
                               avalanches=None if p.avalanches is None else (p.avalanches.count,
-                                                                            p.avalanches.periods)))
+                                                                            p.avalanches.periods),
+                              model_windows=() if ff is None else ff.model_windows))
     return out
 
 

@@ -33,7 +33,7 @@ from ..measure.flow_threshold import FlowThreshold, at_rest
 from ..errors import InputError, RunError
 from ..fluidity import theory
 from ..scene import Scene
-from . import events
+from . import events, settling
 from .plan import CREEP, MODULATED, RAMP, RunSpec, creep_name, f0_group
 from .results import (
     NO_FIT_RECORDS,
@@ -571,7 +571,32 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
         rearrangements=events.measure_rearrangements(spec, runs, run_dir, recs, fs), runs_wall_s=runs_wall_s,
         inphase=gi, lockin_modulus=gmax, fit_fixed=fixed, profile=sigma_D_profile(fixed, spec) if fixed is not None else None,
         predictions_free=predict_points(points, fs), flow_threshold=flow_threshold, arrest_threshold=arrest_threshold,
-        fit_free=() if sD_m is None else tuple(predict_fit_free(p, gmax.estimate, sD_m) for p in points))
+        fit_free=() if sD_m is None else with_model_windows(
+            tuple(predict_fit_free(p, gmax.estimate, sD_m) for p in points), points, runs, creeps, spec,
+            gmax.estimate, use.a.value if use is not None else None, sD_m))
+
+
+def with_model_windows(free: tuple[FitFreePoint, ...], points: tuple[ModulatedPoint, ...], runs: list[RunSpec],
+                       creeps: tuple[CreepHoldFit, ...], spec: StudySpec, G: float | None, a: float | None,
+                       sigma_D: float) -> tuple[FitFreePoint, ...]:
+    """The fit-free points, each full-length run's with the model's own drift windows from its hold's state.
+
+    :func:`vane_dem.study.settling.model_windows`: the simple model from the
+    fluidity the hold's creep rate implies at the modulation's start, with
+    the lock-in ``G`` (Pa), the fit's ``a`` and the letter's ``sigma_D`` (Pa).
+    """
+    full = {r.name for r in runs if r.full_length}
+    holds = {c.sigma0: c for c in creeps}
+    out = []
+    for ff, p in zip(free, points):
+        hold = holds.get(p.sigma0)
+        if ff.name in full and p.complete and hold is not None and G and a:
+            f_m = settling.hold_fluidity(G, p.sigma0, hold.log_creep.c1, spec.t_w)
+            delta = p.delta_recorded or p.delta
+            n = max((w.end for w in p.windows), default=0)
+            ff = replace(ff, model_windows=settling.model_windows(G, a, sigma_D, p.sigma0, delta, p.freq, f_m, n))
+        out.append(ff)
+    return tuple(out)
 
 
 def letter_threshold(rest: FlowThreshold | None, arrest: ArrestThreshold | None) -> float | None:

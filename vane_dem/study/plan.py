@@ -124,8 +124,14 @@ def drop_sample(sc: scene_mod.Scene, flow_time: float) -> tuple[int, float]:
 
 
 def flow_run(sc: scene_mod.Scene, spec: StudySpec, load: float, flow_time: float) -> RunSpec:
-    """The flow a replica's drop probes start from: load to ``load`` (Pa) as the holds are, flow ``flow_time`` (s)."""
-    at = scene_mod.with_overrides(sc, {"protocol.sigma0": load})
+    """The flow a replica's drop probes start from: a step load to ``load`` (Pa), flowing ``flow_time`` (s).
+
+    A step, whatever the holds' ramp: a load ramped to a little above the
+    from-rest threshold may slip and jam again on the way (2 of 8 letter
+    packings at 1.25 x the lowest flowing probe, ramped at 200 Pa/s); a step
+    sets the packing flowing at once.
+    """
+    at = scene_mod.with_overrides(sc, {"protocol.sigma0": load, "protocol.ramp_rate": math.inf})
     n, t_w = drop_sample(at, flow_time)
     return RunSpec(f"flow_s{tag(load)}_t{tag(flow_time)}", FLOW, load, 0.0, 0.0, scene_mod.with_overrides(at, {
         "protocol.t_w": t_w + 2 * at.sampling.interval, "protocol.modulation_time": 0.0, "protocol.stop_strain": 0.0,

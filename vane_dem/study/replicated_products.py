@@ -28,6 +28,7 @@ from . import cost, judge, schema
 from ..measure import replicas as rp
 from ..fluidity import theory
 from .aggregate import Aggregate
+from .verdict import drift_settled
 from .lengths import observation_periods
 from .results import RunInfo
 from .summary import finite_or_none
@@ -200,7 +201,7 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
         **{k: interval_json(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
         "sigma_D_measured": interval_json(agg.sigma_D_measured, "Pa", "each replica's flow threshold by bisection on "
                                                                      "holds (no fit), median over replicas"),
-        **_arrest_over_replicas(agg),
+        **_arrest_over_replicas(agg), **_settling_json(agg),
         "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
                                                         "replica's runs, then over replicas"),
         "fit_fixed_G": {"a": interval_json(agg.fixed_a, "1"), "sigma_D": interval_json(agg.fixed_sigma_D, "Pa"),
@@ -503,6 +504,17 @@ def study_file_tree(sc, agg: Aggregate, summary: schema.StudySummary) -> dict[st
     return {"spec": {"@attrs": {"scene": sc.to_dict(), "study": agg.spec.as_dict()}},
             "summary": {"@attrs": {"json": storage.to_json(summary.as_json(), indent=None)}},
             "points": points, "replicas": replicas}
+
+
+def _settling_json(agg: Aggregate) -> dict[str, Any]:
+    """What the fluidity model's transient predicts for ``drift_settled`` (no key without full-length runs)."""
+    if not any(r.full_length for r in agg.runs):
+        return {}
+    iv, n = drift_settled(list(agg.runs), model=True)
+    return {"drift_settled_model": interval_json(iv, "1", "the simple model's last-window elastic drift over its "
+                                                          "periods-5-10 drift, integrated through each full-length "
+                                                          f"run's modulation from its hold's state ({n} runs): "
+                                                          "geometric mean per replica, then over replicas")}
 
 
 def _arrest_entry(o) -> dict[str, Any]:

@@ -261,6 +261,9 @@ class FitFreePoint:
         the run's time course (strain per period over delta / G).
     t_obs : float or None
         The theory's settling time T_obs = sigma_D / delta, periods.
+    model_windows : tuple of (int, int, float)
+        A full-length run's: the same windows of the simple model's drift
+        from the hold's state (:mod:`vane_dem.study.settling`).
     """
 
     name: str
@@ -272,6 +275,7 @@ class FitFreePoint:
     reason: str | None = None
     windows: tuple[tuple[int, int, float], ...] = ()
     t_obs: float | None = None
+    model_windows: tuple[tuple[int, int, float], ...] = ()
 
 
 @dataclass(frozen=True)

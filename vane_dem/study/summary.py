@@ -129,6 +129,8 @@ def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | 
         if ff.windows:
             out["drift_windows"] = [{"start": a, "end": b, "elastic_drift": x} for a, b, x in ff.windows]
             out["T_obs_periods"] = ff.t_obs
+        if ff.model_windows:
+            out["model_windows"] = [{"start": a, "end": b, "elastic_drift": x} for a, b, x in ff.model_windows]
     if p.avalanches is not None:
         out["avalanches"] = {"count": p.avalanches.count, "periods": p.avalanches.periods}
     if p.complete:

@@ -100,6 +100,9 @@ class ReplicaRun:
         The run was not stopped once decided (the drift's time course).
     avalanches : (int, int) or None
         Its periods that slipped, and the increments counted.
+    model_windows : tuple of (int, int, float)
+        A full-length run's: the simple model's elastic drift over the same
+        windows, from the hold's state (:mod:`vane_dem.study.settling`).
     """
 
     replica: int
@@ -122,6 +125,7 @@ class ReplicaRun:
     t_obs: float | None = None
     full_length: bool = False
     avalanches: tuple[int, int] | None = None
+    model_windows: tuple[tuple[int, int, float], ...] = ()
 
     @property
     def drifting(self) -> bool:
@@ -239,21 +243,25 @@ def _eta_ratio(runs: list[ReplicaRun], pred=lambda r: r.eta_pred_measured) -> tu
 SETTLE_FROM = (5, 10)
 
 
-def settle_ratio(r: ReplicaRun) -> float | None:
-    """The elastic drift of a run's last window over that of periods [5, 10) (None without both, or a drift <= 0)."""
-    by = {(a, b): x for a, b, x in r.windows}
+def settle_ratio(r: ReplicaRun, model: bool = False) -> float | None:
+    """The elastic drift of a run's last window over that of periods [5, 10) (None without both, or a drift <= 0).
+
+    ``model``: the same ratio of the model's windows for the run (:attr:`ReplicaRun.model_windows`).
+    """
+    windows = r.model_windows if model else r.windows
+    by = {(a, b): x for a, b, x in windows}
     first = by.get(SETTLE_FROM)
-    if first is None or not r.windows or r.windows[-1][0] <= SETTLE_FROM[0]:
+    if first is None or not windows or windows[-1][0] <= SETTLE_FROM[0]:
         return None
-    last = r.windows[-1][2]
+    last = windows[-1][2]
     return last / first if first > 0 and last > 0 else None
 
 
-def _drift_settled(runs: list[ReplicaRun]) -> tuple[rp.Interval, int]:
-    """The full-length runs' last-window drift over their periods-5-10 drift: per replica, then over replicas."""
+def drift_settled(runs: list[ReplicaRun], model: bool = False) -> tuple[rp.Interval, int]:
+    """The full-length drifting runs' :func:`settle_ratio`: geometric mean per replica, then over replicas."""
     per: dict[int, list[float]] = defaultdict(list)
     for r in runs:
-        q = settle_ratio(r) if r.full_length and r.drifting else None
+        q = settle_ratio(r, model) if r.full_length and r.drifting else None
         if q is not None:
             per[r.replica].append(math.log(q))
     return rp.geometric_mean([math.exp(np.mean(v)) for v in per.values()]), sum(map(len, per.values()))
@@ -291,7 +299,7 @@ def claims(runs: Iterable[ReplicaRun], *, exponent_tolerance: float = 0.3, ratio
     letter_runs = [r for r in runs if r.s_factor and r.elastic_drift]
     s_dep, nsd = _exponent(letter_runs, lambda r: (r.delta_key, r.freq), lambda r: r.s_factor,
                            lambda r: r.elastic_drift)
-    settled, n_settled = _drift_settled(runs)
+    settled, n_settled = drift_settled(runs)
     decided = [r for r in runs if r.state.state in ("drifting", "arrested")]
     smallest = min((r.delta_key for r in decided), default=math.nan)
     at_small = [r for r in decided if r.delta_key == smallest]

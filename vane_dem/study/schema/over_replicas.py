@@ -186,6 +186,8 @@ class StudySummary(_Summary):
     sigma_D_arrest: Interval | None = None
     threshold_hysteresis: Interval | None = None
     arrest_history_ratio: Interval | None = None
+    #: the simple model's own drift_settled from each full-length run's hold state (absent without those runs)
+    drift_settled_model: Interval | None = None
     G_inphase: Interval
     fit_fixed_G: FixedFitOverReplicas
     fit_comparison: FitComparisonOverReplicas

@@ -176,6 +176,8 @@ class ReplicaPoint(ResultNode):
     drift_windows: list[DriftWindowNode] = []
     #: the theory's settling time sigma_D / delta, periods
     T_obs_periods: Num = None
+    #: a full-length run's: the simple model's drift over the same windows, from the hold's state
+    model_windows: list[DriftWindowNode] = []
     #: the periods that slipped (strain increment > 10 median increments) and the increments counted
     avalanches: AvalancheCount | None = None
     creep_baseline: CreepRate | None = None
