@@ -142,3 +142,15 @@ def test_full_length_runs_follow_the_models_own_transient(by_arrest):
     assert claim.n_runs >= 2 and s.drift_settled_model is not None
     top = [p for p in s.points if p.drift_windows]
     assert top and all(w.n_replicas >= 1 for p in top for w in p.drift_windows)
+
+
+def test_a_drop_that_lost_grains_while_flowing_flowed():
+    """A drop that threw grains out of the cell at an undiminished rate kept flowing; one that slowed decided nothing."""
+    from vane_dem.measure.arrest import failed_drop_state
+
+    t = np.linspace(0.0, 0.09, 289)
+    flowing = np.where(t < 0.05, 60 * t, 3.0 + 110 * (t - 0.05))  # r00's drop to 26.8 Pa in the threshold study
+    assert failed_drop_state(t, flowing, 0.05) == "flows"
+    stopping = np.where(t < 0.05, 60 * t, 3.0 + 0.5 * (1 - np.exp(-(t - 0.05) / 0.005)))
+    assert failed_drop_state(t, stopping, 0.05) == "undecided"
+    assert failed_drop_state(t[:163], flowing[:163], 0.05) == "undecided"  # lost at the drop: too few samples

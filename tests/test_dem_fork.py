@@ -124,3 +124,29 @@ def test_the_plan_gives_holds_their_branch_and_runs_their_fork(tmp_path):
     off = lengths.Replica(sc, study.spec.resolve(study.load_study("letter", {"study.fork": False})[1], 11.0), runs,
                           tmp_path, None)
     assert all(off.job(r).start is None for r in runs)
+
+
+@pytest.mark.lammps
+def test_a_drop_probe_forked_from_its_flow_is_the_drop_from_t0_bit_for_bit(tmp_path):
+    """The drops that measure sigma_D_arrest start from their flow's state at the drop: the same physics, exactly."""
+    sc, spec = study.load_study("tiny", {"study.sigma0": [2.0], "study.points": [[0.2, 400.0]], "study.t_w": 0.005,
+                                         "study.modulation_time": 0.03, "study.threshold_sigma_max": 40.0,
+                                         "study.sigma_D_probes": 1, "study.arrest_probes": 1,
+                                         "study.arrest_hold": 0.01, "numerics.checkpoint_interval": 5.0e-4})
+    flow = plan_mod.flow_run(sc, spec, 20.0, 0.005)
+    n, _ = plan_mod.drop_sample(flow.scene, 0.005)
+    packing = dem.prepare(sc)
+    runner = LammpsRunner()
+    runner.run(flow.scene, tmp_path / f"{flow.name}.h5", packing, branch_at=n)
+    strain = float(storage.read_record(tmp_path / f"{flow.name}.h5")["gamma"][n - 1])
+    drop = plan_mod.arrest_run(flow, spec, 5.0, strain)
+    assert fork_problem(drop.scene, Fork(str(tmp_path / f"{flow.name}.h5"), n)) is None
+    runner.run(drop.scene, tmp_path / "forked.h5", packing, fork=Fork(str(tmp_path / f"{flow.name}.h5"), n))
+    runner.run(drop.scene, tmp_path / "scratch.h5", packing)
+    a, b = storage.read_record(tmp_path / "forked.h5"), storage.read_record(tmp_path / "scratch.h5")
+    assert a.status == b.status and len(a) == len(b) > n
+    for k in a.timeseries:
+        if k != "wall_time":
+            assert np.array_equal(a[k], b[k]), k
+    # the load dropped half a sample after the branch, from 20 Pa to 5 Pa, and stayed there
+    assert a["sigma"][n - 1] == pytest.approx(20.0, rel=1e-9) and a["sigma"][n + 1:] == pytest.approx(5.0, rel=1e-9)

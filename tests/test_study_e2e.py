@@ -57,7 +57,7 @@ def test_every_study_folder_has_the_same_top_files(tiny):
     assert s.kind == "study" and s.replicas == 1 and s.replica_list[0].folder == "replicas/r00"
     rep = s.replica(0)
     assert rep.kind == "replica" and rep.path == tiny and rep.sigma_Y.value == s.replica_list[0].sigma_Y
-    assert s.layout_version == rep.layout_version == "2.0"
+    assert s.layout_version == rep.layout_version == "2.1"
     header, row = (top / "points.csv").read_text().splitlines()
     assert header.startswith("name,sigma0_level [1],delta_level [1],sigma0 [Pa]") and row.startswith(
         s.points[0].name + ",")

@@ -83,7 +83,7 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
                            progress=not args.quiet, figure_formats=formats)
     summary = tree.as_json()
     if args.json:
-        output.emit_json(brief(summary, args.out))
+        output.emit_json(brief(tree, args.out))
     else:
         sys.stdout.write("\n".join(brief_text(tree, args.out)) + "\n")
     nothing = unmeasured(summary)
@@ -102,25 +102,33 @@ POINT_KEYS = ("name", "sigma0", "delta", "freq", "states", "gamma_dot_inf", "str
               "eta_dem_ci", "eta_pred_measured", "eta_pred_measured_ci", "ratio_measured")
 
 
-def brief(summary: dict, out: str) -> dict:
+def brief(summary: StudySummary, out: str) -> dict:
     """The machine form of what the study prints: the fit-free headline, the verdict, the points, where it all is.
 
-    ``sigma_D_measured``, ``G_inphase`` and ``sigma_Y`` are summary.json's
-    intervals as they stand; the fit's values appear only as ``fit`` (its
-    sigma_D with G fixed to the lock-in modulus) and per point as
-    ``eta_pred_fit`` and ``ratio_fit``.
+    Read from the result tree, as :func:`brief_text` is.  ``sigma_D_measured``,
+    ``G_inphase`` and ``sigma_Y`` are summary.json's intervals as they stand
+    (with drops from a flow, ``sigma_D_arrest`` and ``threshold_hysteresis``
+    beside them); the fit's values appear only as ``fit`` (its sigma_D with G
+    fixed to the lock-in modulus) and per point as ``eta_pred_fit`` and ``ratio_fit``.
     """
+    def js(node):
+        return None if node is None else node.as_json()
+
     points = []
-    for p in summary["points"]:
-        q = {k: p.get(k) for k in POINT_KEYS}
-        q.update(eta_pred_fit=p.get("eta_pred"), ratio_fit=p.get("ratio"))
+    for p in summary.points:
+        data = p.as_json()
+        q = {k: data.get(k) for k in POINT_KEYS}
+        q.update(eta_pred_fit=data.get("eta_pred"), ratio_fit=data.get("ratio"))
         points.append(q)
-    return {"out": str(out), "report": str(Path(out) / "report.md"), "scene": summary["scene"],
-            "replicas": summary["replicas"], "sigma_D_measured": summary.get("sigma_D_measured"),
-            "G_inphase": summary["G_inphase"], "sigma_Y": summary["sigma_Y"],
-            "verdict": summary.get("verdict") or {}, "points": points,
-            "fit": {"sigma_D": summary["fit_fixed_G"]["sigma_D"], "method": summary["fit_fixed_G"]["method"]},
+    arrest = ({} if summary.sigma_D_arrest is None else
+              {"sigma_D_arrest": js(summary.sigma_D_arrest), "threshold_hysteresis": js(summary.threshold_hysteresis)})
+    return {"out": str(out), "report": str(Path(out) / "report.md"), "scene": summary.scene,
+            "replicas": summary.replicas, "sigma_D_measured": js(summary.sigma_D_measured), **arrest,
+            "G_inphase": js(summary.G_inphase), "sigma_Y": js(summary.sigma_Y),
+            "verdict": {k: js(v) for k, v in summary.verdict.items()}, "points": points,
+            "fit": {"sigma_D": js(summary.fit_fixed_G.sigma_D), "method": summary.fit_fixed_G.method},
             "units": {"sigma_D_measured": "Pa", "G_inphase": "Pa", "sigma_Y": "Pa", "points.sigma0": "Pa",
+                      **({"sigma_D_arrest": "Pa", "threshold_hysteresis": "1"} if arrest else {}),
                       "points.delta": "Pa", "points.freq": "Hz", "points.gamma_dot_inf": "1/s",
                       "points.eta_dem": "Pa s", "points.eta_pred_measured": "Pa s", "points.eta_pred_fit": "Pa s"}}
 

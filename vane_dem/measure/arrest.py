@@ -21,9 +21,11 @@ threshold sigma_Y = 2300 Pa).  So it is measured the way it is defined:
    it *arrests* when the packing comes to rest
    (:class:`vane_dem.study.rest.RestRule`, counted from the drop), *flows*
    when its strain since the drop passes ``arrest_flow_strain`` (a strain no
-   stopping flow reaches: the letter cell stops within 1-2.5 strain units
-   from a flow of ~50 1/s) and is otherwise judged by its strain rate's decay
-   as a from-rest probe is (:func:`~vane_dem.measure.flow_threshold.probe_state`);
+   stopping flow reaches: the letter cell stops within 1-4 strain units
+   from a flow of 50-100 1/s), or when it threw grains out of the cell while
+   still flowing undiminished (:func:`failed_drop_state`), and is otherwise
+   judged by its strain rate's decay as a from-rest probe is
+   (:func:`~vane_dem.measure.flow_threshold.probe_state`);
 3. the drops bisect, in log stress, between ``arrest_bracket`` times the
    flow load (assumed to arrest) and the flow load itself (which flowed:
    the flow run shows it); the geometric midpoint of the highest drop that
@@ -101,6 +103,33 @@ def flow_history(load: float, flow_time: float, t_load: float, t: Any, gamma: An
     strain = float(g[-1])
     mean = (strain - float(np.interp(t_load, t, g))) / max(t[-1] - t_load, 1e-300)
     return FlowHistory(load, flow_time, strain, rate, bool(rate > 0 and rate >= mean))
+
+
+#: a failed drop probe's record since the drop needs this many samples to say that it kept flowing
+MIN_FAILED_SAMPLES = 8
+
+
+def failed_drop_state(t: Any, gamma: Any, t_drop: float) -> str:
+    """The fate of a drop probe whose run failed after the drop (grains lost over the rim, say): ``flows`` or ``undecided``.
+
+    A packing that flows fast enough at the dropped load throws grains out
+    of the cell, and LAMMPS stops the run; its record keeps the samples so
+    far.  It *flowed* when the strain rate over the second half of its
+    samples since the drop is positive and at least half that over the
+    first half (a stopping flow decelerates from the drop on: the letter
+    cell's stops took 20-65 ms from 50-100 1/s), over at least
+    :data:`MIN_FAILED_SAMPLES` samples; anything else decided nothing.
+    """
+    t = np.asarray(t, dtype=float)
+    g = np.asarray(gamma, dtype=float)
+    after = t > t_drop
+    if after.sum() < MIN_FAILED_SAMPLES:
+        return "undecided"
+    ta, ga = t[after], g[after]
+    h = len(ta) // 2
+    r1 = float(np.polyfit(ta[:h], ga[:h], 1)[0])
+    r2 = float(np.polyfit(ta[h:], ga[h:], 1)[0])
+    return "flows" if r2 > 0 and r1 > 0 and r2 >= 0.5 * r1 else "undecided"
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,8 @@ import math
 from typing import Callable
 
 from .. import storage
-from ..measure.arrest import ArrestThreshold, FlowHistory, flow_history
+from ..status import Outcome, outcome
+from ..measure.arrest import ArrestThreshold, FlowHistory, failed_drop_state, flow_history
 from ..measure.flow_threshold import FLOWS, UNDECIDED, Bracket, FlowThreshold, Probe, probe_state
 from .execute import record_path
 from .lengths import Replica
@@ -36,8 +37,10 @@ def _drop_fate(rep: Replica, run: RunSpec, spec: StudySpec, info: dict[str, RunI
         err = info.get(rep.prefix + run.name)
         return FLOWS if err is not None and err.outcome is not None and err.outcome.flowed else UNDECIDED
     t_drop = run.scene.ramp_time + run.scene.protocol.t_w
-    return probe_state(rec.status, rec.timeseries.get("time"), rec.timeseries.get("gamma"), t_load=t_drop,
-                       t_start=t_drop + spec.fit_skip)
+    t, g = rec.timeseries.get("time"), rec.timeseries.get("gamma")
+    if rec.status is not None and outcome(rec.status) is Outcome.FAILED and t is not None:
+        return failed_drop_state(t, g, t_drop)  # an engine's error (grains lost): it may have flowed hard
+    return probe_state(rec.status, t, g, t_load=t_drop, t_start=t_drop + spec.fit_skip)
 
 
 def _history(rep: Replica, run: RunSpec, spec: StudySpec) -> FlowHistory:
@@ -83,8 +86,10 @@ def measure_arrest_thresholds(plans: list[Replica], spec: StudySpec, rest: dict[
         hist = histories[key]
         b = Bracket(spec.arrest_bracket * r.sigma0, r.sigma0, hi_tested=hist.flowed)
         if not hist.flowed:
-            b = Bracket(b.lo, b.hi, stopped=f"the flow at {r.sigma0:.4g} Pa did not flow (strain {hist.strain:.3g} "
-                                            f"at the drop, rate {hist.rate:.3g} 1/s): nothing to stop")
+            ran = info.get(by_index[key[0]].prefix + r.name)
+            why = (f"the flow run failed ({ran.error})" if ran is not None and ran.error
+                   else f"it did not flow (strain {hist.strain:.3g} at the drop, rate {hist.rate:.3g} 1/s)")
+            b = Bracket(b.lo, b.hi, stopped=f"no drops from the flow at {r.sigma0:.4g} Pa for {r.level:g} s: {why}")
         brackets[key] = b
     for wave in range(spec.arrest_probes):
         todo = {key: arrest_run(flows[key], spec, b.next_sigma, histories[key].strain)

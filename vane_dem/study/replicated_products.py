@@ -280,7 +280,7 @@ def headline(summary: schema.StudySummary) -> list[str]:
     v = summary.verdict.get("eta_ratio")
     ratio = ("none" if v is None or v.estimate is None else f"{_cell(v.estimate)}{_ci(v.ci)}") + \
         f": {'not judged' if v is None else v.status}"
-    if summary.study.get("sigma_D_probes") == 0:
+    if summary.study.sigma_D_probes == 0:
         measured = "not measured (study.sigma_D_probes = 0: no fit-free eta_ratio)"
     else:
         measured = _quantity(summary.sigma_D_measured, "Pa")
@@ -433,7 +433,7 @@ def cost_markdown(summary: schema.StudySummary) -> list[str]:
     if decided:
         L.append(f"Core-seconds per decided point: {_median_worst(decided)}; {len(decided)} of {len(pts)} points "
                  f"decided (every replica drifting, arrested or flowing, the drift's geometric mean within "
-                 f"+-{summary.study['target_ci']:.0%}).")
+                 f"+-{summary.study.target_ci:.0%}).")
     else:
         n = sum(bool(p.decided) for p in pts)
         L.append(f"Core-seconds per decided point: none to give ({n} of {len(pts)} points decided"

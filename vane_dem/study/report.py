@@ -95,9 +95,24 @@ def _measured_line(res: StudyResults) -> str:
     probes = ", ".join(f"{p.sigma:.4g} Pa {p.state}" for p in ft.probes)
     head = (f"σ_D measured (no fit) = {fmt(ft.value, 4)} Pa, between {fmt(ft.lo, 4)} and {fmt(ft.hi, 4)} Pa"
             if math.isfinite(ft.value) else f"σ_D measured: undetermined ({ft.reason})")
-    return (f"{head}, beside σ_Y = {fmt(res.threshold.sigma_Y.value, 4)} Pa: bisection on holds as long as the "
-            f"creep holds ({probes}). η_pred without a fit (`eta_pred_measured`) takes it, with |G*|²/G' and each "
-            "run's recorded RMS stress rate.")
+    arrest = res.arrest_threshold
+    if arrest is None or arrest.main is None:
+        return (f"{head}, beside σ_Y = {fmt(res.threshold.sigma_Y.value, 4)} Pa: bisection on holds as long as the "
+                f"creep holds ({probes}). η_pred without a fit (`eta_pred_measured`) takes it, with |G*|²/G' and "
+                "each run's recorded RMS stress rate.")
+    lines = [f"{head}, beside σ_Y = {fmt(res.threshold.sigma_Y.value, 4)} Pa: bisection on holds from rest "
+             f"({probes})."]
+    for h, b in zip(arrest.histories, arrest.bisections):
+        drops = ", ".join(f"{p.sigma:.4g} Pa {p.state}" for p in b.probes)
+        value = (f"{fmt(b.value, 4)} Pa, between {fmt(b.lo, 4)} and {fmt(b.hi, 4)} Pa" if math.isfinite(b.value)
+                 else f"undetermined ({b.reason})")
+        lines.append(f"sigma_D_arrest after a flow at {h.load:.4g} Pa for {h.time:.3g} s (strain {h.strain:.3g} and "
+                     f"{h.rate:.3g} 1/s at the drop) = {value}; drops: {drops}.")
+    if not arrest.histories:
+        lines.append(f"sigma_D_arrest: undetermined ({arrest.main.reason}).")
+    lines.append("η_pred without a fit (`eta_pred_measured`) takes sigma_D_arrest, the letter's dynamical threshold "
+                 "(docs/thresholds.md), with |G*|²/G' and each run's recorded RMS stress rate.")
+    return "  ".join(lines)
 
 
 def _fixed_lines(res: StudyResults) -> list[str]:

@@ -8,7 +8,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 LAYOUT = "vane_dem_study_summary"
 #: the layout version every summary.json written now carries
-LAYOUT_VERSION = "2.0"
+LAYOUT_VERSION = "2.1"
 #: the major versions :func:`read_study` reads (2 now, 1 for the kept studies of earlier versions)
 READABLE_MAJORS = ("1", "2")
 #: the largest summary.json :func:`read_study` reads, bytes (the letter's is ~0.3 MB)
@@ -155,3 +155,58 @@ class VerdictClaim(ResultNode):
     status: ClaimStatus
     n_runs: Count
     why: str
+
+
+class StudyTable(ResultNode):
+    """The ``[study]`` table as run (:meth:`vane_dem.study.spec.StudySpec.as_dict`; validated there, typed here).
+
+    Every field is optional: a summary written before a field existed has no
+    key for it (what it means then is the field's default in
+    :class:`~vane_dem.study.spec.StudySpec`).  Stresses in Pa, times in s,
+    frequencies in Hz; ``points`` are ``[delta, frequency]`` pairs (delta
+    a fraction of sigma0 where ``delta_fraction``).
+    """
+
+    sigma0: list[float] = []
+    points: list[tuple[float, float]] = []
+    t_w: Num = None
+    modulation_time: Num = None
+    threshold_ramp_rate: Num = None
+    threshold_sigma_max: Num = None
+    threshold_strain: Num = None
+    fit_skip: Num = None
+    events_threshold: float | str | None = None
+    events_lag: Count | None = None
+    replicas: Count | None = None
+    sigma0_fraction: list[float] | None = None
+    delta_fraction: bool | None = None
+    target_ci: Num = None
+    run_target_ci: Num = None
+    exponent_tolerance: Num = None
+    ratio_tolerance: Num = None
+    max_periods: Num = None
+    fit_samples: Count | None = None
+    fit_evaluations: Count | None = None
+    fit_target: str | None = None
+    events_tail: Num = None
+    sigma_D_probes: Count | None = None
+    sigma_D_bracket: tuple[float, float] | None = None
+    sigma_D_flow_strain: Num = None
+    segment_periods: Num = None
+    decide_every: Count | None = None
+    rest_strain: Num = None
+    rest_window: Num = None
+    probe_rest_strain: Num = None
+    probe_rest_window: Num = None
+    fork: bool | None = None
+    arrest_probes: Count | None = None
+    arrest_flow_load: Num = None
+    arrest_flow_times: list[float] | None = None
+    arrest_bracket: Num = None
+    arrest_hold: Num = None
+    arrest_flow_strain: Num = None
+    arrest_rest_strain: Num = None
+    sigma0_reference: Literal["sigma_Y", "sigma_D"] | None = None
+    full_length_point: tuple[float, float] | None = None
+    full_length_replicas: Count | None = None
+    full_length_tobs: Num = None

@@ -8,8 +8,8 @@ from pydantic import Field, model_validator
 
 from ...errors import InputError
 from .leaves import (Count, Fraction, Interval, Num, Pair, Positive, ResultNode, RunOutcome,
-                     RunStateName, Timing, VerdictClaim, Version)
-from .replica import ReplicaSummary, _Summary
+                     RunStateName, StudyTable, Timing, VerdictClaim, Version)
+from .replica import CreepHold, Fig3Line, RearrangementRun, ReplicaSummary, _Summary
 
 # --------------------------------------------------------------------------
 # over replicas (the study)
@@ -194,15 +194,16 @@ class StudySummary(_Summary):
     verdict: dict[str, VerdictClaim]
     points: list[StudyPoint]
     replicas_for_target: ReplicasForTarget | None = None
-    creep: list[Any] = []
-    fig3_lines: dict[str, Any] = {}
+    #: empty at the top: each replica has its own holds and fig3 lines (their summaries)
+    creep: list[CreepHold] = []
+    fig3_lines: dict[str, Fig3Line] = {}
     fit: None = None
     fit_error: str | None = None
     #: the study's ``[study]`` table as run (:meth:`vane_dem.study.spec.StudySpec.as_dict`, validated there)
-    study: dict[str, Any]
+    study: StudyTable
     runs: dict[str, RunOutcome]
     timing: Timing
-    rearrangements: list[Any] = []
+    rearrangements: list[RearrangementRun] = []
     unresolved_points: Count
     #: where the result comes from (:func:`vane_dem.provenance.collect`)
     provenance: dict[str, Any] | None = None

@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, PrivateAttr, model_validator
 
-from .leaves import (Count, Num, Pair, Positive, Quantity, ResultNode, RunOutcome, RunsInterval, Timing,
+from .leaves import (Count, Num, Pair, Positive, Quantity, ResultNode, RunOutcome, RunsInterval, StudyTable, Timing,
                      VerdictClaim, Version)
 
 # --------------------------------------------------------------------------
@@ -478,7 +478,7 @@ class ReplicaSummary(_Summary):
     fit_fixed_G_reason: str | None = None
     fit_comparison: FitComparison | None = None
     #: the study's ``[study]`` table as run (:meth:`vane_dem.study.spec.StudySpec.as_dict`, validated there)
-    study: dict[str, Any] = {}
+    study: StudyTable = StudyTable()
     runs: dict[str, RunOutcome] = {}
     timing: Timing | None = None
     rearrangements: list[RearrangementRun] = []
