@@ -87,9 +87,9 @@ def measure_arrest_thresholds(plans: list[Replica], spec: StudySpec, rest: dict[
         b = Bracket(spec.arrest_bracket * r.sigma0, r.sigma0, hi_tested=hist.flowed)
         if not hist.flowed:
             ran = info.get(by_index[key[0]].prefix + r.name)
-            why = (f"the flow run failed ({ran.error})" if ran is not None and ran.error
-                   else f"it did not flow (strain {hist.strain:.3g} at the drop, rate {hist.rate:.3g} 1/s)")
-            b = Bracket(b.lo, b.hi, stopped=f"no drops from the flow at {r.sigma0:.4g} Pa for {r.level:g} s: {why}")
+            cause = (f"the flow run failed ({ran.error})" if ran is not None and ran.error
+                     else f"it did not flow (strain {hist.strain:.3g} at the drop, rate {hist.rate:.3g} 1/s)")
+            b = Bracket(b.lo, b.hi, stopped=f"no drops from the flow at {r.sigma0:.4g} Pa for {r.level:g} s: {cause}")
         brackets[key] = b
     for wave in range(spec.arrest_probes):
         todo = {key: arrest_run(flows[key], spec, b.next_sigma, histories[key].strain)
