@@ -154,3 +154,17 @@ def test_a_drop_that_lost_grains_while_flowing_flowed():
     stopping = np.where(t < 0.05, 60 * t, 3.0 + 0.5 * (1 - np.exp(-(t - 0.05) / 0.005)))
     assert failed_drop_state(t, stopping, 0.05) == "undecided"
     assert failed_drop_state(t[:163], flowing[:163], 0.05) == "undecided"  # lost at the drop: too few samples
+
+
+def test_a_flow_that_fails_leaves_its_history_without_drops_and_says_why(tmp_path):
+    """The second flow history diverges (the model's blow-up, as a DEM flow may lose grains): the first still measures."""
+    over = {**OVERRIDES, "study.replicas": 1, "study.arrest_flow_times": [0.002, 0.05], "study.full_length_point": None,
+            "study.full_length_replicas": 0}
+    sc, spec = study.load_study("demo", over)
+    s = study.run_study(sc, spec, tmp_path, runner=RUNNER, workers=1, progress=False, figure_formats=())
+    arrest = s.replica(0).sigma_D_arrest
+    first, second = arrest.histories
+    assert first.flowed and abs(arrest.value / RUNNER.for_seed(s.replica_list[0].seed).sigma_D - 1) < 0.1
+    assert not second.flowed and second.probes == [] and second.sigma_D_arrest is None
+    assert second.reason.startswith("no drops from the flow at") and "the flow run failed" in second.reason
+    assert arrest.history_ratio is None

@@ -41,10 +41,11 @@ def test_a_drift_that_builds_up_grows_window_by_window():
     assert wins[-1].strain_per_period > 5 * wins[0].strain_per_period
 
 
-def test_a_short_rest_joins_the_window_before_it_and_a_short_run_has_none():
-    assert dc.window_edges(41) == [2, 5, 10, 20, 41]  # [40, 41) is one period: it joins [20, 40)
+def test_runs_share_whole_windows_and_a_short_rest_is_left_out():
+    assert dc.window_edges(41) == [2, 5, 10, 20, 40]  # [40, 41) is one period: left out
     assert dc.window_edges(43) == [2, 5, 10, 20, 40, 43]
-    assert dc.window_edges(2) == []
+    assert dc.window_edges(7) == [2, 5] and dc.window_edges(8) == [2, 5, 8] and dc.window_edges(10) == [2, 5, 10]
+    assert dc.window_edges(4) == []
     t, g = record(4, lambda k: 1e-5)
     assert dc.drift_windows(t, g, 0.1, P) == ()
 

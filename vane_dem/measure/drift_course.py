@@ -8,7 +8,8 @@ the first periods and stays is another mechanism's signature.  So each run's
 drift is measured over windows of periods -- [2, 5), [5, 10), [10, 20),
 [20, 40), ... doubling, and the rest of the run as a last window -- as the
 least-squares slope of its period-mean strain over the window's periods
-(:func:`vane_dem.measure.creep.period_means`).  Period 0 is the first
+(:func:`vane_dem.measure.creep.period_means`): the whole windows inside the
+run, and its rest where that holds three periods or more.  Period 0 is the first
 period of the modulation; the first two are left out (the load's and the
 modulation's own transients).
 
@@ -60,17 +61,17 @@ class Avalanches:
 
 
 def window_edges(n: int) -> list[int]:
-    """The window edges of a run of ``n`` whole periods: the doubling edges inside it, then ``n``.
+    """The window edges of a run of ``n`` whole periods: the doubling edges up to ``n``, then ``n``.
 
-    The last window is the rest of the run; a rest shorter than
-    :data:`MIN_WINDOW` joins the window before it.
+    Every whole window of :data:`WINDOW_EDGES` inside the run, so that runs
+    of different lengths share them (the statistics over replicas are window
+    by window), and the rest of the run as a last window where it holds
+    :data:`MIN_WINDOW` periods or more (it is left out otherwise).
     """
-    edges = [e for e in WINDOW_EDGES if e < n]
-    if not edges:
-        return []
-    if n - edges[-1] < MIN_WINDOW and len(edges) > 1:
-        edges.pop()
-    return edges + [n]
+    edges = [e for e in WINDOW_EDGES if e <= n]
+    if edges and n - edges[-1] >= MIN_WINDOW:
+        edges.append(n)
+    return edges if len(edges) > 1 else []
 
 
 def drift_windows(t, gamma, t_start: float, period: float, t_end: float | None = None) -> tuple[DriftWindow, ...]:

@@ -38,9 +38,11 @@ _MARKERS = ("o", "s", "^", "D", "v", "P")
 
 
 def level_text(agg: Aggregate, level: float) -> str:
-    """A sigma0 level in the letter's terms: ``σ0 = 0.45 σ_Y`` (relative study) or ``σ0 = 4 Pa``."""
+    """A sigma0 level in the letter's terms: ``σ0 = 0.45 σ_Y`` or ``σ0 = 0.9 σ_D`` (relative study), ``σ0 = 4 Pa``."""
     # an Aggregate without its spec (assembled by hand) reads as the letter's: levels relative to sigma_Y
-    return f"σ0 = {level:g} σ_Y" if getattr(agg.spec, "relative", True) else f"σ0 = {level:g} Pa"
+    if not getattr(agg.spec, "relative", True):
+        return f"σ0 = {level:g} Pa"
+    return f"σ0 = {level:g} {'σ_D' if getattr(agg.spec, 'by_sigma_D', False) else 'σ_Y'}"
 
 
 def delta_text(agg: Aggregate, delta_key: float) -> str:

@@ -407,13 +407,21 @@ def replicated_report(summary: schema.StudySummary, *, figures: Sequence[FigureP
         L += ["", *f.markdown()[:-1]]
     L += ["", *cost_markdown(summary)]
     # sigma_D measured beside sigma_Y, replica by replica: the model's threshold against the ramp's
-    L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | sigma_D measured (Pa) | sigma_D / sigma_Y | "
-          "G' (Pa) | report |", "|---|---|---|---|---|---|---|"]
+    arrest = summary.sigma_D_arrest is not None
+    extra = " sigma_D_arrest (Pa) [bracket] | top level below the bracket |" if arrest else ""
+    L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | sigma_D measured (Pa) | sigma_D / sigma_Y |"
+          f"{extra} G' (Pa) | report |", "|---" * (7 + 2 * arrest) + "|"]
     for r in summary.replica_list:
         rep = f"[report]({r.folder}/report.md)" if r.reason is None else r.reason
         sy, sd = r.sigma_Y, r.sigma_D_measured
         ratio = sd / sy if sd is not None and sy else None
-        L.append(f"| {r.index} | {r.seed} | {_cell(sy)} | {_cell(sd)} | {_cell(ratio, '.2f')} | "
+        cells = ""
+        if arrest:
+            ci = r.sigma_D_arrest_ci
+            bracket = f" [{_cell(ci[0])}, {_cell(ci[1])}]" if ci is not None else ""
+            below = {True: "yes", False: "no", None: "-"}[r.top_level_below_bracket]
+            cells = f" {_cell(r.sigma_D_arrest)}{bracket} | {below} |"
+        L.append(f"| {r.index} | {r.seed} | {_cell(sy)} | {_cell(sd)} | {_cell(ratio, '.2f')} |{cells} "
                  f"{_cell(r.G_inphase)} | {rep} |")
     return "\n".join(L) + "\n"
 
