@@ -15,9 +15,9 @@ of the ``letter`` and ``threshold`` studies and writes, into ``--out``
   replicas with their intervals, and the letter's line for a triangle,
   4 s / sqrt(1 - s^2);
 * ``fig_drift_windows.png`` -- the full-length runs' elastic drift window by
-  window against periods / T_obs, median over replicas with its interval, one
-  line per level, and the simple model's transient from each hold's state
-  (dashed, median over the same runs).
+  window against periods / T_obs (windows that two runs or more share),
+  median and range over replicas, one line per level, and the simple
+  model's transient from each hold's state (dashed, median over the same runs).
 
 Every number comes from the summaries; nothing is recomputed.
 """
@@ -108,6 +108,7 @@ def fig_drift_windows(top: dict, reps: list[dict], out: Path) -> Path | None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
     full = top["study"].get("full_length_point")
     if not full:
@@ -117,39 +118,42 @@ def fig_drift_windows(top: dict, reps: list[dict], out: Path) -> Path | None:
     cmap = plt.get_cmap("viridis")
     levels = top["study"]["sigma0_fraction"]
     for i, lv in enumerate(levels):
-        pts = [p for p in top["points"] if p["sigma0_level"] == lv and p["delta_level"] == dk and p["freq"] == f]
-        if not pts or not pts[0].get("drift_windows") or not pts[0].get("T_obs_periods"):
+        # the full-length runs (those with the model's windows beside their own) at this level, replica by replica
+        runs = [q for rep in reps for q in rep["points"]
+                if q.get("model_windows") and _level(q, rep, top) == lv and abs(q["delta"] / q["sigma0"] - dk) < 1e-6]
+        if not runs:
             continue
-        p = pts[0]
-        tobs = p["T_obs_periods"]
-        wins = [w for w in p["drift_windows"] if w["elastic_drift"] is not None]
-        xc = np.array([0.5 * (w["start"] + w["end"]) / tobs for w in wins])
-        y = np.array([w["elastic_drift"] for w in wins])
-        lo = np.array([w["ci"][0] if w["ci"] and w["ci"][0] is not None else np.nan for w in wins])
-        hi = np.array([w["ci"][1] if w["ci"] and w["ci"][1] is not None else np.nan for w in wins])
-        c = cmap(i / max(1, len(levels) - 1))
-        ax.errorbar(xc, y, yerr=[np.where(np.isnan(lo), 0, y - lo), np.where(np.isnan(hi), 0, hi - y)], fmt="-o",
-                    color=c, ms=4, lw=1.2, capsize=2, label=f"s = {lv:g} (T_obs = {tobs:.0f} periods)")
-        # the model's transient from each hold's state, over the same windows (median over the full-length runs)
+        tobs = float(np.median([q["T_obs_periods"] for q in runs]))
+        meas: dict[tuple[int, int], list[float]] = {}
         model: dict[tuple[int, int], list[float]] = {}
-        for rep in reps:
-            for q in rep["points"]:
-                if q.get("model_windows") and abs(q["sigma0"] - p["sigma0"]) / p["sigma0"] < 0.5 \
-                        and abs(q["delta"] / q["sigma0"] - dk) < 1e-6 and _level(q, rep, top) == lv:
-                    for w in q["model_windows"]:
-                        model.setdefault((w["start"], w["end"]), []).append(w["elastic_drift"])
-        if model:
-            keys = sorted(model)
-            ax.plot([0.5 * (a + b) / tobs for a, b in keys], [np.median(model[k]) for k in keys], "--", color=c,
-                    lw=1)
+        for q in runs:
+            for w in q["drift_windows"]:
+                if w["elastic_drift"] is not None:
+                    meas.setdefault((w["start"], w["end"]), []).append(w["elastic_drift"])
+            for w in q["model_windows"]:
+                model.setdefault((w["start"], w["end"]), []).append(w["elastic_drift"])
+        keys = [k for k in sorted(meas) if len(meas[k]) >= 2]
+        xc = np.array([0.5 * (a + b) / tobs for a, b in keys])
+        y = np.array([np.median(meas[k]) for k in keys])
+        lo = np.array([min(meas[k]) for k in keys])
+        hi = np.array([max(meas[k]) for k in keys])
+        c = cmap(i / max(1, len(levels) - 1))
+        ax.errorbar(xc, y, yerr=[y - lo, hi - y], fmt="-o", color=c, ms=4, lw=1.2, capsize=2,
+                    label=f"s = {lv:g}: {len(runs)} runs, T_obs = {tobs:.0f} periods")
+        mk = sorted(model)
+        ax.plot([0.5 * (a + b) / tobs for a, b in mk], [np.median(model[k]) for k in mk], "--", color=c, lw=1)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(NullFormatter())
     ax.axvline(1.0, color="0.6", lw=0.8, ls=":")
     ax.set_xlabel("periods since the modulation started / T_obs  (window centres)")
     ax.set_ylabel("elastic drift: strain per period / (δ / G)")
-    ax.set_title(f"The drift's time course, δ/σ0 = {dk:g} at {f:g} Hz (dashed: the model from the hold's state)",
-                 fontsize=9)
-    ax.legend(fontsize=7)
+    ax.set_title(f"The drift's time course, full-length runs, δ/σ0 = {dk:g} at {f:g} Hz\n"
+                 "median and range over replicas; dashed: the fluidity model from each hold's state", fontsize=9)
+    ax.legend(fontsize=7, loc="lower left")
     path = out / "fig_drift_windows.png"
     fig.savefig(path, dpi=140)
     plt.close(fig)

@@ -57,10 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     from vane_dem import cli
 
     t0 = time.perf_counter()
+    rc = 0
     if not args.no_run:
         sets = [x for kv in args.set for x in ("--set", kv)]
         rc = cli.main(["study", args.scene, "--out", str(args.out), "--workers", str(args.workers), *sets])
-        if rc:
+        # exit 1 with a summary written: some runs failed (the summary and report say which); keep it all the same
+        if rc and not (rc == 1 and (args.out / "summary.json").is_file()):
             return rc
     wall = time.perf_counter() - t0
     args.dest.mkdir(parents=True, exist_ok=True)
@@ -70,11 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     timing = args.dest / "timing.json"
     log = json.loads(timing.read_text()) if timing.exists() else []
     if not args.no_run:
-        log.append({"wall_s": wall, "workers": args.workers, "set": args.set,
+        log.append({"wall_s": wall, "workers": args.workers, "set": args.set, "exit_code": rc,
                     "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
         timing.write_text(json.dumps(log, indent=1) + "\n")
     sys.stderr.write(f"{args.scene}: {len(files)} files kept in {args.dest} ({wall:.0f} s)\n")
-    return 0
+    return rc
 
 
 if __name__ == "__main__":

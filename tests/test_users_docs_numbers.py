@@ -111,6 +111,24 @@ def test_findings_quote_the_letter_study_as_its_summary_has_it():
         assert quote in text, quote
 
 
+def test_readme_and_findings_quote_the_threshold_study_as_its_summary_has_it():
+    s = _summary("threshold")
+    v = s["verdict"]
+    drift = [p["elastic_drift"] for p in s["points"]]
+    for page in (flat(README), flat(FINDINGS)):
+        for quote in (f"{iv(s['sigma_D_arrest'], 'Pa')}", iv(s["threshold_hysteresis"]),
+                      f"`sigma0_dependence` = {claim(v['sigma0_dependence'], 2)}", f"{claim(v['eta_ratio'])}",
+                      f"`drift_settled` = {claim(v['drift_settled'], 2)}"):
+            assert quote in page, quote
+    assert v["sigma0_dependence"]["status"] == "disagrees" and v["drift_settled"]["status"] == "agrees"
+    # the elastic drift range the findings quote, at every level and amplitude
+    assert f"the elastic drift stays at {g(min(drift), 1)}-{g(max(drift), 2)}" in flat(FINDINGS)
+    assert iv(s["sigma_D_measured"], "Pa").replace(" Pa", "") in flat(FINDINGS).replace(" Pa", "")
+    # the wall time quoted: the whole study's invocations from a fresh cache, as its timing log has them
+    log = json.loads((ROOT / "analysis" / "threshold" / "timing.json").read_text())
+    assert f"{round((log[0]['wall_s'] + log[1]['wall_s']) / 60)} min" in flat(FINDINGS)
+
+
 @pytest.mark.parametrize("page", ["faults.md", "contact-law.md", "verdict.md", "cost.md"])
 def test_what_left_the_readme_is_linked_from_it(page):
     assert (ROOT / "docs" / page).is_file()
@@ -124,7 +142,7 @@ def test_the_fault_table_lives_in_docs_faults():
     assert "| fault | what vane_dem does | cases |" not in README
 
 
-@pytest.mark.parametrize("name", ["letter", "demo_run", "letter_R0_3d", "sigma_D_demo"])
+@pytest.mark.parametrize("name", ["letter", "demo_run", "letter_R0_3d", "sigma_D_demo", "threshold"])
 def test_a_kept_study_report_is_what_its_summary_renders(name):
     """The top report.md is rendered from the result tree alone: read back from the kept summary.json, the report
     code gives the kept report to the character (its figures, kept beside it, named as the report links them)."""
