@@ -158,8 +158,9 @@ def test_a_drop_that_lost_grains_while_flowing_flowed():
 
 def test_a_flow_that_fails_leaves_its_history_without_drops_and_says_why(tmp_path):
     """The second flow history diverges (the model's blow-up, as a DEM flow may lose grains): the first still measures."""
+    # one replica, one level, and a token fit: the test is about the thresholds
     over = {**OVERRIDES, "study.replicas": 1, "study.arrest_flow_times": [0.002, 0.05], "study.full_length_point": None,
-            "study.full_length_replicas": 0}
+            "study.full_length_replicas": 0, "study.sigma0_fraction": [0.3], "study.fit_evaluations": 10}
     sc, spec = study.load_study("demo", over)
     s = study.run_study(sc, spec, tmp_path, runner=RUNNER, workers=1, progress=False, figure_formats=())
     arrest = s.replica(0).sigma_D_arrest

@@ -137,7 +137,7 @@ def test_replica_figure_draws_each_replica_and_the_median():
     runs = _population(_letter, n_rep=4)
     runs[0] = replace(runs[0], state=_state("arrested", 0.0), gamma_dot_inf=0.0)
     nan = rp.Interval(math.nan, math.nan, math.nan)
-    agg = Aggregate(None, (), tuple(runs), tuple(vd.point_stats(runs)), (), *([nan] * 11))
+    agg = Aggregate(None, (), tuple(runs), tuple(vd.point_stats(runs)), (), *([nan] * 14))
     fig = replica_figure(agg)
     ax = fig.axes[0]
     lv, f = LEVELS[0], FREQS[0]

@@ -178,3 +178,16 @@ class ArrestThreshold:
                                "probes": [{"sigma": p.sigma, "state": p.state} for p in b.probes], "reason": b.reason}
                               for h, b in zip(self.histories, self.bisections)],
                 "history_ratio": self.history_ratio()}
+
+
+def letter_threshold(rest: FlowThreshold | None, arrest: ArrestThreshold | None) -> float | None:
+    """The sigma_D the letter's formula takes (Pa): the dynamical one, sigma_D_arrest, where measured, else from rest.
+
+    The letter's sigma_D = G sqrt(a / r) is the stress of the stationary
+    flowing state, below which a flow stops (docs/thresholds.md): what the
+    drops from flow measure.  The from-rest bisection measures the load that
+    starts a flow; the fluidity model makes the two one, a packing need not.
+    """
+    if arrest is not None and math.isfinite(arrest.value):
+        return arrest.value
+    return rest.value if rest is not None else None

@@ -28,7 +28,7 @@ from .. import dem, storage
 from ..measure import creep, fit, threshold
 from ..measure import replicas as rp
 from ..measure import drift_course
-from ..measure.arrest import ArrestThreshold
+from ..measure.arrest import ArrestThreshold, letter_threshold
 from ..measure.flow_threshold import FlowThreshold, at_rest
 from ..errors import InputError, RunError
 from ..fluidity import theory
@@ -552,7 +552,7 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
     arrest_threshold : ArrestThreshold, optional
         The packing's sigma_D_arrest, measured from flow: where it has a
         value, it is the threshold the letter's formula takes
-        (:func:`letter_threshold`), and the fit-free predictions take it instead.
+        (:func:`vane_dem.measure.arrest.letter_threshold`), and the fit-free predictions take it instead.
     """
     recs = read_records(runs, run_dir)
     thr = measure_threshold(sc, spec, recs)
@@ -571,43 +571,8 @@ def analyse(sc: Scene, spec: StudySpec, runs: list[RunSpec], run_dir: Path, info
         rearrangements=events.measure_rearrangements(spec, runs, run_dir, recs, fs), runs_wall_s=runs_wall_s,
         inphase=gi, lockin_modulus=gmax, fit_fixed=fixed, profile=sigma_D_profile(fixed, spec) if fixed is not None else None,
         predictions_free=predict_points(points, fs), flow_threshold=flow_threshold, arrest_threshold=arrest_threshold,
-        fit_free=() if sD_m is None else with_model_windows(
+        fit_free=() if sD_m is None else settling.with_model_windows(
             tuple(predict_fit_free(p, gmax.estimate, sD_m) for p in points), points, runs, creeps, spec,
             gmax.estimate, use.a.value if use is not None else None, sD_m))
 
-
-def with_model_windows(free: tuple[FitFreePoint, ...], points: tuple[ModulatedPoint, ...], runs: list[RunSpec],
-                       creeps: tuple[CreepHoldFit, ...], spec: StudySpec, G: float | None, a: float | None,
-                       sigma_D: float) -> tuple[FitFreePoint, ...]:
-    """The fit-free points, each full-length run's with the model's own drift windows from its hold's state.
-
-    :func:`vane_dem.study.settling.model_windows`: the simple model from the
-    fluidity the hold's creep rate implies at the modulation's start, with
-    the lock-in ``G`` (Pa), the fit's ``a`` and the letter's ``sigma_D`` (Pa).
-    """
-    full = {r.name for r in runs if r.full_length}
-    holds = {c.sigma0: c for c in creeps}
-    out = []
-    for ff, p in zip(free, points):
-        hold = holds.get(p.sigma0)
-        if ff.name in full and p.complete and hold is not None and G and a:
-            f_m = settling.hold_fluidity(G, p.sigma0, hold.log_creep.c1, spec.t_w)
-            delta = p.delta_recorded or p.delta
-            n = max((w.end for w in p.windows), default=0)
-            ff = replace(ff, model_windows=settling.model_windows(G, a, sigma_D, p.sigma0, delta, p.freq, f_m, n))
-        out.append(ff)
-    return tuple(out)
-
-
-def letter_threshold(rest: FlowThreshold | None, arrest: ArrestThreshold | None) -> float | None:
-    """The sigma_D the letter's formula takes (Pa): the dynamical one, sigma_D_arrest, where measured, else from rest.
-
-    The letter's sigma_D = G sqrt(a / r) is the stress of the stationary
-    flowing state, below which a flow stops (docs/thresholds.md): what the
-    drops from flow measure.  The from-rest bisection measures the load that
-    starts a flow; the fluidity model makes the two one, a packing need not.
-    """
-    if arrest is not None and math.isfinite(arrest.value):
-        return arrest.value
-    return rest.value if rest is not None else None
 

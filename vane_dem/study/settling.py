@@ -18,12 +18,16 @@ Pure; SI units (Pa, Hz, 1/s).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from ..fluidity import riccati, stress
 from ..fluidity.models import SimpleModel
 from ..measure import drift_course
+from .plan import RunSpec
+from .results import CreepHoldFit, FitFreePoint, ModulatedPoint
+from .spec import StudySpec
 
 #: steps per period of the model's integration (>= 32 for 1e-8, :func:`~vane_dem.fluidity.riccati.integrate_simple`)
 STEPS_PER_PERIOD = 32
@@ -55,3 +59,26 @@ def model_windows(G: float, a: float, sigma_D: float, sigma0: float, delta: floa
         return ()
     wins = drift_course.drift_windows(np.concatenate([[0.0], tr.t]), np.concatenate([[0.0], tr.gamma]), 0.0, period)
     return tuple((w.start, w.end, w.strain_per_period / (delta / G)) for w in wins)
+
+
+def with_model_windows(free: tuple[FitFreePoint, ...], points: tuple[ModulatedPoint, ...], runs: list[RunSpec],
+                       creeps: tuple[CreepHoldFit, ...], spec: StudySpec, G: float | None, a: float | None,
+                       sigma_D: float) -> tuple[FitFreePoint, ...]:
+    """The fit-free points, each full-length run's with the model's own drift windows from its hold's state.
+
+    :func:`vane_dem.study.settling.model_windows`: the simple model from the
+    fluidity the hold's creep rate implies at the modulation's start, with
+    the lock-in ``G`` (Pa), the fit's ``a`` and the letter's ``sigma_D`` (Pa).
+    """
+    full = {r.name for r in runs if r.full_length}
+    holds = {c.sigma0: c for c in creeps}
+    out = []
+    for ff, p in zip(free, points):
+        hold = holds.get(p.sigma0)
+        if ff.name in full and p.complete and hold is not None and G and a:
+            f_m = hold_fluidity(G, p.sigma0, hold.log_creep.c1, spec.t_w)
+            delta = p.delta_recorded or p.delta
+            n = max((w.end for w in p.windows), default=0)
+            ff = replace(ff, model_windows=model_windows(G, a, sigma_D, p.sigma0, delta, p.freq, f_m, n))
+        out.append(ff)
+    return tuple(out)

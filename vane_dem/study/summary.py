@@ -18,7 +18,7 @@ import numpy as np
 from .. import __version__, storage
 from ..errors import RunError
 from . import schema
-from .analyse import letter_threshold
+from ..measure.arrest import letter_threshold
 from .plan import tag
 from .spec import PERIOD_MEAN
 from .results import (
