@@ -352,12 +352,15 @@ def _measured(summary: schema.StudySummary) -> str:
     if summary.sigma_D_arrest is not None:
         arrest = (f"  sigma_D_arrest is each replica's load at which its flow stops (drops from a flowing state, no "
                   f"fit; docs/thresholds.md), {_quantity(summary.sigma_D_arrest, 'Pa')}: the letter's dynamical "
-                  f"threshold, which the fit-free eta_pred and the levels take; its ratio to the from-rest threshold "
-                  f"is {_quantity(summary.threshold_hysteresis, '')} and the second flow history's over the first's "
-                  f"{_quantity(summary.arrest_history_ratio, '')}.")
+                  f"threshold, which the fit-free eta_pred (with the lock-in modulus and each run's recorded stress "
+                  f"rate) and the levels take; its ratio to the from-rest threshold "
+                  f"is {_quantity(summary.threshold_hysteresis, '')} and the last flow history's over the first's "
+                  f"{_quantity(summary.arrest_history_ratio, '')} (over "
+                  f"{_plural(summary.arrest_history_ratio.n_replicas, 'replica')}).")
+    takes = ("" if arrest else "; eta_pred without a fit (`eta_pred_measured`) takes it with the lock-in modulus and "
+                               "each run's recorded stress rate")
     return (f"sigma_D measured is each replica's constant load above which a hold stops arresting (bisection on "
-            f"holds, no fit), the median over {_plural(m.n_replicas, 'replica')}{note}; eta_pred without a fit "
-            "(`eta_pred_measured`) takes it with the lock-in modulus and each run's recorded stress rate.  Per "
+            f"holds, no fit), the median over {_plural(m.n_replicas, 'replica')}{note}{takes}.  Per "
             "point, `elastic_drift` (strain per cycle over delta / G) against the letter's value of it is in "
             "summary.json and `fig_elastic_drift`." + arrest)
 
