@@ -59,6 +59,8 @@ def test_avalanches_are_the_periods_that_slip():
     assert av.per_100 == pytest.approx(100 * av.count / 39)
     t, g = record(40, lambda k: 1e-5, ripple=0.0)
     assert dc.avalanches(t, g, 0.1, P).count == 0
+    t, g = record(40, lambda k: 1e-3 if k in slips else 1e-5, ripple=0.0)
+    assert dc.time_course(t, g, 0.1, P) == (dc.drift_windows(t, g, 0.1, P), av)  # the two, means taken once
 
 
 def _run(replica, windows, full=True):

@@ -74,9 +74,11 @@ def window_edges(n: int) -> list[int]:
     return edges if len(edges) > 1 else []
 
 
-def drift_windows(t, gamma, t_start: float, period: float, t_end: float | None = None) -> tuple[DriftWindow, ...]:
-    """The run's strain per period over each window of :func:`window_edges` (empty for a run under 5 periods)."""
-    _, m = period_means(np.asarray(t, dtype=float), np.asarray(gamma, dtype=float), t_start, period, t_end)
+def _means(t, gamma, t_start: float, period: float, t_end: float | None) -> np.ndarray:
+    return period_means(np.asarray(t, dtype=float), np.asarray(gamma, dtype=float), t_start, period, t_end)[1]
+
+
+def _windows(m: np.ndarray) -> tuple[DriftWindow, ...]:
     edges = window_edges(len(m))
     out = []
     for a, b in zip(edges, edges[1:]):
@@ -87,9 +89,7 @@ def drift_windows(t, gamma, t_start: float, period: float, t_end: float | None =
     return tuple(out)
 
 
-def avalanches(t, gamma, t_start: float, period: float, t_end: float | None = None) -> Avalanches:
-    """The avalanches among a run's period-to-period increments of its period-mean strain."""
-    _, m = period_means(np.asarray(t, dtype=float), np.asarray(gamma, dtype=float), t_start, period, t_end)
+def _avalanches(m: np.ndarray) -> Avalanches:
     d = np.diff(m)
     if d.size < 2:
         return Avalanches(0, int(d.size))
@@ -97,3 +97,20 @@ def avalanches(t, gamma, t_start: float, period: float, t_end: float | None = No
     if med <= 0:
         return Avalanches(0, int(d.size))
     return Avalanches(int(np.sum(d > AVALANCHE_FACTOR * med)), int(d.size))
+
+
+def drift_windows(t, gamma, t_start: float, period: float, t_end: float | None = None) -> tuple[DriftWindow, ...]:
+    """The run's strain per period over each window of :func:`window_edges` (empty for a run under 5 periods)."""
+    return _windows(_means(t, gamma, t_start, period, t_end))
+
+
+def avalanches(t, gamma, t_start: float, period: float, t_end: float | None = None) -> Avalanches:
+    """The avalanches among a run's period-to-period increments of its period-mean strain."""
+    return _avalanches(_means(t, gamma, t_start, period, t_end))
+
+
+def time_course(t, gamma, t_start: float, period: float,
+                t_end: float | None = None) -> tuple[tuple[DriftWindow, ...], Avalanches]:
+    """:func:`drift_windows` and :func:`avalanches` of one run, its period means taken once."""
+    m = _means(t, gamma, t_start, period, t_end)
+    return _windows(m), _avalanches(m)

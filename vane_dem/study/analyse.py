@@ -161,12 +161,12 @@ def measure_point(run: RunSpec, rec: storage.Record, creep_rec: storage.Record |
     # a complete record reaches its planned end to within a sample; one stopped once decided ends a period short
     stopped = float(n_per) if t[-1] < t_end - 2.0 * run.scene.sampling.interval else None
     base, held_to = baseline(run, creep_rec, de, spec)
+    windows, slips = drift_course.time_course(t, g, t_m, 1.0 / run.freq, t_end)
     common = dict(name=run.name, sigma0=run.sigma0, delta=run.delta, freq=run.freq, waveform=waveform,
                   R_sigma=theory.r_sigma(run.delta, run.freq), drift=de, sigma_dot_rms=sdot,
                   delta_recorded=float(0.5 * np.ptp(s[sel])) if sel.any() else None,
                   creep_baseline=base, baseline_held_to=held_to, stopped_periods=stopped,
-                  windows=drift_course.drift_windows(t, g, t_m, 1.0 / run.freq, t_end),
-                  avalanches=drift_course.avalanches(t, g, t_m, 1.0 / run.freq, t_end))
+                  windows=windows, avalanches=slips)
     if de.resolved:
         eta = run.sigma0 / de.gamma_dot_inf
         return ModulatedPoint(**common, eta_dem=eta, eta_dem_stderr=eta * de.stderr / de.gamma_dot_inf,

@@ -30,17 +30,24 @@ def _read(rep: Replica, run: RunSpec):
         return None
 
 
-def _drop_fate(rep: Replica, run: RunSpec, spec: StudySpec, info: dict[str, RunInfo]) -> str:
-    """Whether a drop probe came to rest or kept flowing, from its record (or its run's error)."""
+def probe_fate(rep: Replica, run: RunSpec, spec: StudySpec, info: dict[str, RunInfo], t_load: float, *,
+               dropped: bool = False) -> str:
+    """Whether a probe's load (held from ``t_load``, s) flowed or arrested, from its record or its run's error.
+
+    A from-rest probe (or a hold) is held from the end of its load, a drop
+    probe (``dropped``) from its drop; the load's ringing lasts ``fit_skip``.
+    Without a record a runaway vane flowed and any other failure decided
+    nothing; a drop whose engine failed after it (grains thrown out) is
+    judged on the samples it kept (:func:`~vane_dem.measure.arrest.failed_drop_state`).
+    """
     rec = _read(rep, run)
     if rec is None:
         err = info.get(rep.prefix + run.name)
         return FLOWS if err is not None and err.outcome is not None and err.outcome.flowed else UNDECIDED
-    t_drop = run.scene.ramp_time + run.scene.protocol.t_w
     t, g = rec.timeseries.get("time"), rec.timeseries.get("gamma")
-    if rec.status is not None and outcome(rec.status) is Outcome.FAILED and t is not None:
-        return failed_drop_state(t, g, t_drop)  # an engine's error (grains lost): it may have flowed hard
-    return probe_state(rec.status, t, g, t_load=t_drop, t_start=t_drop + spec.fit_skip)
+    if dropped and rec.status is not None and outcome(rec.status) is Outcome.FAILED and t is not None:
+        return failed_drop_state(t, g, t_load)
+    return probe_state(rec.status, t, g, t_load=t_load, t_start=t_load + spec.fit_skip)
 
 
 def _history(rep: Replica, run: RunSpec, spec: StudySpec) -> FlowHistory:
@@ -100,7 +107,9 @@ def measure_arrest_thresholds(plans: list[Replica], spec: StudySpec, rest: dict[
             log(f"measuring sigma_D_arrest: drop {wave + 1} of {spec.arrest_probes} on {len(todo)} flows")
         info.update(run_jobs([by_index[k].job(r) for (k, _), r in todo.items()]))
         for key, r in todo.items():
-            brackets[key] = brackets[key].after(Probe(r.sigma0, _drop_fate(by_index[key[0]], r, spec, info)))
+            t_drop = r.scene.ramp_time + r.scene.protocol.t_w
+            brackets[key] = brackets[key].after(Probe(r.sigma0, probe_fate(by_index[key[0]], r, spec, info, t_drop,
+                                                                          dropped=True)))
     out: dict[int, ArrestThreshold] = {}
     for p in plans:
         if p.spec is None:

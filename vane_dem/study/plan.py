@@ -62,7 +62,9 @@ class RunSpec:
         The scene the run executes.
     level : float
         The sigma0 level as the study names it (a fraction of sigma_Y, or Pa);
-        what groups the runs of different replicas.
+        what groups the runs of different replicas.  A flow run and its drops
+        hold their flow time here instead (s, as ``arrest_flow_times`` names
+        it): what groups them is their flow history.
     delta_key : float
         delta as the study names it (a fraction of sigma0, or Pa).
     full_length : bool

@@ -49,10 +49,10 @@ from . import cost, lengths, schema
 from .lengths import Replica
 from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from ..measure.arrest import ArrestThreshold
-from ..measure.flow_threshold import FLOWS, UNDECIDED, Bracket, FlowThreshold, Probe, probe_state
-from .arrest import measure_arrest_thresholds
+from ..measure.flow_threshold import Bracket, FlowThreshold, Probe
+from .arrest import measure_arrest_thresholds, probe_fate
 from .analyse import analyse, measure_threshold, read_records
-from .execute import execute_jobs, local_pool, prepare_all, record_path
+from .execute import execute_jobs, local_pool, prepare_all
 from .plan import CREEP, RunSpec, plan_runs, probe_run, ramp_run
 from .products import write_all
 from .replicated_products import write_replicated
@@ -123,21 +123,6 @@ def adopt_one_packing_folder(out: Path, *, progress: bool = True) -> bool:
     return True
 
 
-def _probe_fate(rep: Replica, run: RunSpec, spec: StudySpec, info: dict[str, RunInfo]) -> str:
-    """Whether a probe's (or a hold's) load flowed or arrested, from its record (or its run's error)."""
-    try:
-        rec = storage.read_record(record_path(rep.run_dir, run))
-    except (OSError, ValueError, KeyError):
-        err = info.get(rep.prefix + run.name)
-        if err is None or err.error is None:
-            return probe_state(None)
-        # no record, but the run's typed outcome: a runaway vane flowed, any other failure decided nothing
-        return FLOWS if err.outcome is not None and err.outcome.flowed else UNDECIDED
-    load = run.scene.ramp_time  # the hold starts when the load is complete; its ringing lasts fit_skip
-    return probe_state(rec.status, rec.timeseries.get("time"), rec.timeseries.get("gamma"), t_load=load,
-                       t_start=load + spec.fit_skip)
-
-
 def measure_flow_thresholds(plans: list[Replica], spec: StudySpec, run_jobs, info: dict[str, RunInfo], *,
                             log=None, alongside: list | None = None) -> dict[int, FlowThreshold]:
     """Each planned replica's flow threshold (Pa): ``spec.sigma_D_probes`` bisection holds, in waves over replicas.
@@ -171,7 +156,7 @@ def measure_flow_thresholds(plans: list[Replica], spec: StudySpec, run_jobs, inf
         b = Bracket(lo * sy, hi * sy)
         for hold in sorted((r for r in p.runs if r.role == CREEP), key=lambda r: r.sigma0):
             if b.lo < hold.sigma0 < b.hi:
-                b = b.after(Probe(hold.sigma0, _probe_fate(p, hold, p.spec, info)))
+                b = b.after(Probe(hold.sigma0, probe_fate(p, hold, p.spec, info, hold.scene.ramp_time)))
         brackets[p.index] = b
     by_index = {p.index: p for p in plans}
     for wave in range(spec.sigma_D_probes):
@@ -184,7 +169,7 @@ def measure_flow_thresholds(plans: list[Replica], spec: StudySpec, run_jobs, inf
         info.update(run_jobs([by_index[k].job(r) for k, r in todo.items()] + extra))
         extra = []
         for k, r in todo.items():
-            brackets[k] = brackets[k].after(Probe(r.sigma0, _probe_fate(by_index[k], r, spec, info)))
+            brackets[k] = brackets[k].after(Probe(r.sigma0, probe_fate(by_index[k], r, spec, info, r.scene.ramp_time)))
     if extra:  # no replica had a probe to run
         info.update(run_jobs(extra))
     return {k: b.result() for k, b in brackets.items()}
@@ -237,8 +222,8 @@ def run_replicated(sc: scene_mod.Scene, spec: StudySpec, out: Path, runner: Runn
     for jobs in planned:
         info.update(run_jobs(jobs))
     if spec.by_sigma_D:
-        for jobs in [beside] if beside else []:
-            info.update(run_jobs(jobs))
+        if beside:
+            info.update(run_jobs(beside))
     else:
         rest = measure_flow_thresholds(plans, spec, run_jobs, info, log=log, alongside=beside)
         arrest = measure_arrest_thresholds(plans, spec, rest, run_jobs, info, log=log)

@@ -49,7 +49,7 @@ def model_windows(G: float, a: float, sigma_D: float, sigma0: float, delta: floa
     """
     if not all(x is not None and math.isfinite(x) and x > 0 for x in (G, a, sigma_D, sigma0, delta, freq)):
         return ()
-    if f_start is None or not math.isfinite(f_start) or sigma0 + delta >= 2 * sigma_D or sigma0 >= sigma_D:
+    if f_start is None or not math.isfinite(f_start) or sigma0 >= sigma_D:
         return ()
     period = 1.0 / freq
     t = period * np.arange(1, n_periods * STEPS_PER_PERIOD + 1) / STEPS_PER_PERIOD
