@@ -58,7 +58,7 @@ PARTS = {
     "Recorder": "HDF5 record (buffered append, flush, close)",
     "Guards": "guards (finite values, runaway, atom count)",
     "Progress": "progress bar (disabled here)",
-    "StopCondition": "stop condition",
+    "StopWhen": "stop rules (the strain stop, a study's decided or rest rule), where set",
     "Checkpointer": "checkpoints (write_restart, body re-read, json)",
     "unaccounted": "the rest of the wall time",
 }

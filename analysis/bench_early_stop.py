@@ -34,7 +34,7 @@ HERE = Path(__file__).resolve().parent / "bench_early_stop"
 def runs_of(out: Path) -> dict[str, dict]:
     """Every modulated record of a study: samples, core-seconds (the study's own costing), status (``rNN/name``)."""
     from vane_dem import storage
-    from vane_dem.study.cost import record_cost
+    from vane_dem.study.over_replicas.cost import record_cost
 
     rows = {}
     for f in sorted(out.glob("replicas/*/runs/mod_*.h5")):

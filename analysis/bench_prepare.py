@@ -46,10 +46,10 @@ import vane_dem
 from vane_dem import dem, scene
 from vane_dem.measure.threshold import threshold_stress
 from vane_dem.study.replicated import replica_seed
-from vane_dem.study.spec import load_study, resolve
+from vane_dem.study.specify.spec import load_study, resolve
 
-# the module, not the function vane_dem.study.plan that shadows it as an attribute
-from vane_dem.study import plan as plan_mod
+# the module, not the function vane_dem.study.specify.plan that shadows it as an attribute
+from vane_dem.study.specify import plan as plan_mod
 
 #: packing statistics kept per replica (present in every version of the cache's json)
 STATS = ("phi", "coordination", "n_grains", "settle_time", "resettle_time")

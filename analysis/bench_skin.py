@@ -62,7 +62,7 @@ import numpy as np
 import outputs
 from baseline import BareRun
 from vane_dem import dem, scene, storage
-from vane_dem.study import plan, spec as spec_mod
+from vane_dem.study.specify import plan, spec as spec_mod
 
 ROOT = Path(__file__).resolve().parent
 

@@ -13,8 +13,8 @@ letter study's median, so that no threshold ramp is needed;
 every packing before the runs start, so with few jobs per worker the wait
 for the slowest one shows in the ratio: a study has many runs per replica
 (19 in the letter's), and so should this benchmark.  K replicas go through the study's own machinery
-(:func:`vane_dem.study.execute.prepare_all`, then
-:func:`~vane_dem.study.execute.execute_jobs`) four ways: the local pool of
+(:func:`vane_dem.study.running.execute.prepare_all`, then
+:func:`~vane_dem.study.running.execute.execute_jobs`) four ways: the local pool of
 spawned processes with 1 and 2 workers, and a Dask ``LocalCluster`` on
 loopback with 1 and 2 single-threaded worker processes (started before the
 clock, as a user's cluster would be).  The order of the four rotates from
@@ -39,13 +39,13 @@ from pathlib import Path
 
 import vane_dem
 from vane_dem import scene
-from vane_dem.study.execute import Job, execute_jobs, prepare_all, record_path
+from vane_dem.study.running.execute import Job, execute_jobs, prepare_all, record_path
 from vane_dem.study.replicated import replica_seed
-from vane_dem.study.runner import LammpsRunner
-from vane_dem.study.spec import load_study, resolve
+from vane_dem.study.running.runner import LammpsRunner
+from vane_dem.study.specify.spec import load_study, resolve
 
-# the module, not the function vane_dem.study.plan that shadows it as an attribute
-from vane_dem.study import plan as plan_mod
+# the module, not the function vane_dem.study.specify.plan that shadows it as an attribute
+from vane_dem.study.specify import plan as plan_mod
 
 MODES = (("pool", 1), ("pool", 2), ("dask", 1), ("dask", 2))
 

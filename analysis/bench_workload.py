@@ -12,7 +12,7 @@ hold runs once first, keeping its branch at the modulation's start, as in a
 study with ``fork = true``. Each repeat then times, interleaved:
 
 * **emulator**: what a study's worker does for that run
-  (:class:`vane_dem.study.runner.LammpsRunner`: the fork from the hold's
+  (:class:`vane_dem.study.running.runner.LammpsRunner`: the fork from the hold's
   branch, then :func:`vane_dem.dem.run` -- LAMMPS in chunks of one sample,
   the thermo read back and the row built every sample, the HDF5 record,
   checkpoints at the study's cadence, guards), from the call to its return;
@@ -50,9 +50,9 @@ from vane_dem.dem.checkpoint import Start, read_checkpoint
 from vane_dem.dem.driven import VaneRun
 from vane_dem.dem.fork import Fork
 from vane_dem.dem.profile import Lammps
-from vane_dem.study.plan import CREEP, MODULATED, fork_sample, lengthen
-from vane_dem.study.runner import LammpsRunner
-from vane_dem.study.spec import resolve
+from vane_dem.study.specify.plan import CREEP, MODULATED, fork_sample, lengthen
+from vane_dem.study.running.runner import LammpsRunner
+from vane_dem.study.specify.spec import resolve
 
 
 def workload(name: str, sigma_Y: float, freq: float, periods: float):

@@ -11,7 +11,7 @@ period, from a copy of each checkpoint's state; the run is its unobserved twin b
 * ``x_measured``: the run's strain per period over the same window (period means, a straight line) less
   its hold's over the same window (the excess the modulation makes), times the run's own lock-in
   modulus G' there over delta;
-* the run's state against its hold, as a study judges it (:func:`vane_dem.study.judge.run_state`).
+* the run's state against its hold, as a study judges it (:func:`vane_dem.study.judging.judge.run_state`).
 
 Controls, on the same packings at the same absolute sigma0 and delta (their own ramp and hold):
 ``mindlin_force`` (``run_contact.tangential = mindlin/force``: no rescaling, predicted loss 0 by
@@ -45,16 +45,16 @@ from vane_dem import scene as scene_mod
 from vane_dem.measure import contact_account as ca
 from vane_dem.measure.creep import period_means
 from vane_dem.measure.replicas import geometric_mean, judge, lock_in, replica_mean, replica_median
-from vane_dem.study import judge as study_judge
-from vane_dem.study.analyse import carried_on, measure_point
-from vane_dem.study.execute import Job, Start, execute_jobs, record_path
-from vane_dem.study.plan import CREEP, MODULATED, RunSpec, creep_name, fork_sample, plan_runs
-from vane_dem.study.lengths import adopt_lengths
-from vane_dem.study.rest import RestRule
-from vane_dem.study.summary import finite_or_none
+from vane_dem.study.judging import judge as study_judge
+from vane_dem.study.per_replica.analyse import carried_on, measure_point
+from vane_dem.study.running.execute import Job, Start, execute_jobs, record_path
+from vane_dem.study.specify.plan import CREEP, MODULATED, RunSpec, creep_name, fork_sample, plan_runs
+from vane_dem.study.running.lengths import adopt_lengths
+from vane_dem.study.running.rest import RestRule
+from vane_dem.study.products.summary import finite_or_none
 from vane_dem.study.replicated import replica_seed
-from vane_dem.study.runner import LammpsRunner
-from vane_dem.study.spec import StudySpec, load_study, resolve
+from vane_dem.study.running.runner import LammpsRunner
+from vane_dem.study.specify.spec import StudySpec, load_study, resolve
 from vane_dem.dem.fork import Fork
 
 #: the law under test and the two controls: run_contact overrides
@@ -157,7 +157,7 @@ def _slope_per_period(t: np.ndarray, gamma: np.ndarray, t0: float, t1: float, fr
 
 def _hold_per_period(hold: storage.Record | None, t0: float, t1: float, freq: float, dt: float) -> float:
     """The hold's own creep over the window, strain per period, its strain carried on where it came to rest
-    before the window's end (as the study judges it, :func:`vane_dem.study.analyse.carried_on`); NaN without a
+    before the window's end (as the study judges it, :func:`vane_dem.study.per_replica.analyse.carried_on`); NaN without a
     hold or with one that ended early otherwise."""
     if hold is None:
         return math.nan

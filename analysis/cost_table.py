@@ -28,7 +28,7 @@ the work scales with their number):
   first runs beside the first segment and the others before the
   lengthenings, so counting them all makes the chain an upper bound),
   each record's own cost with every lengthening
-  (:func:`vane_dem.study.cost.record_cost`; one core per record, as the
+  (:func:`vane_dem.study.over_replicas.cost.record_cost`; one core per record, as the
   bundled studies run), plus its analysis.  On 2 cores the first term
   rules, on a 64-core cluster it may be the second.
 
@@ -48,7 +48,7 @@ from typing import Any
 
 from vane_dem import storage
 from vane_dem.scene import loading
-from vane_dem.study import cost
+from vane_dem.study.over_replicas import cost
 
 HERE = Path(__file__).resolve().parent / "cost_table"
 #: the study size the table projects to, replicas

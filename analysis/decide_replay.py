@@ -18,7 +18,7 @@ from the records' ``wall_time`` at the replayed stop), and what it does to
 the points: the replica scatter of log(excess drift) over the drifting runs
 against the recorded one, each run's own log-error, and how far each point's
 geometric-mean drift moves.  Under the rule
-:class:`vane_dem.study.early_stop.DecidedRule`, the study's own.
+:class:`vane_dem.study.running.early_stop.DecidedRule`, the study's own.
 
     python analysis/decide_replay.py STUDY_DIR --out analysis/decide_replay
 
@@ -36,9 +36,11 @@ import numpy as np
 
 import outputs
 from vane_dem import scene, storage
-from vane_dem.study import analyse, judge, spec as spec_mod
-from vane_dem.study.early_stop import DecidedRule, first_stop
-from vane_dem.study.plan import MODULATED, RunSpec, creep_name
+from vane_dem.study.per_replica import analyse
+from vane_dem.study.judging import judge
+from vane_dem.study.specify import spec as spec_mod
+from vane_dem.study.running.early_stop import DecidedRule, first_stop
+from vane_dem.study.specify.plan import MODULATED, RunSpec, creep_name
 
 #: (name, run_target_ci, decide_every); the first is the recorded study's own rule
 SETTINGS = (("recorded: +-30 %, every 2", 0.3, 2), ("+-30 %, every period", 0.3, 1), ("+-40 %, every 2", 0.4, 2),

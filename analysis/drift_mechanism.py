@@ -55,7 +55,7 @@ from scipy import stats
 from vane_dem import read_study, storage
 from vane_dem.measure import rearrangements as rea
 from vane_dem.measure import replicas as rp
-from vane_dem.study.summary import finite_or_none
+from vane_dem.study.products.summary import finite_or_none
 
 _NAME = re.compile(r"^(creep|mod)_s([-+.\deE]+)(?:_d([-+.\deE]+)_f([-+.\deE]+))?$")
 

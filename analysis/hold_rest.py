@@ -2,12 +2,12 @@
 
 Reads every unmodulated record of a study folder that ran its whole length
 without flowing (the creep holds, and the probes that did not stop at their
-flow strain), applies :class:`vane_dem.study.rest.RestRule` to it offline
+flow strain), applies :class:`vane_dem.study.running.rest.RestRule` to it offline
 for a grid of (``rest_window``, ``rest_strain``), and reports for each
 setting: how many records would have ended at rest, the simulated time that
 saves, and the fastest strain rate any of them showed after its rest point
 over any later stretch of at least one window -- what the carried-on floor
-must bound (:func:`vane_dem.study.rest.rest_bound` = strain / window).
+must bound (:func:`vane_dem.study.running.rest.rest_bound` = strain / window).
 Only holds that ran on past their rest point can answer that, so the input
 is a study run *without* the rule (here the ``letter`` study of commit
 1d23961, every hold at its full length).
@@ -26,8 +26,8 @@ import numpy as np
 
 import outputs
 from vane_dem import scene, storage
-from vane_dem.study.early_stop import first_stop
-from vane_dem.study.rest import RestRule
+from vane_dem.study.running.early_stop import first_stop
+from vane_dem.study.running.rest import RestRule
 
 WINDOWS = (0.05, 0.1, 0.2)  # s
 STRAINS = (1e-7, 2e-7, 3e-7, 1e-6)

@@ -40,11 +40,11 @@ import outputs
 from vane_dem import scene as scene_mod
 from vane_dem import storage
 from vane_dem.measure.flow_threshold import at_rest, probe_state
-from vane_dem.study import cost
-from vane_dem.study.execute import Job, execute_jobs, record_path
-from vane_dem.study.plan import probe_run
-from vane_dem.study.runner import LammpsRunner
-from vane_dem.study.spec import load_study, resolve
+from vane_dem.study.over_replicas import cost
+from vane_dem.study.running.execute import Job, execute_jobs, record_path
+from vane_dem.study.specify.plan import probe_run
+from vane_dem.study.running.runner import LammpsRunner
+from vane_dem.study.specify.spec import load_study, resolve
 
 
 def rested_probes(study_dir: Path) -> list[dict]:

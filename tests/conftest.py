@@ -21,12 +21,12 @@ def no_lammps(monkeypatch):
     """LAMMPS must not start, nor a study prepare a packing: either raises AssertionError.
 
     Patches :func:`vane_dem.dem.profile.new_lammps` (where every LAMMPS
-    instance is made) and :meth:`vane_dem.study.runner.LammpsRunner.prepare`.
+    instance is made) and :meth:`vane_dem.study.running.runner.LammpsRunner.prepare`.
     Returns the list of what was attempted (``"new_lammps"`` or ``"prepare"``,
     one entry per attempt): empty when nothing tried to start.
     """
     from vane_dem.dem import profile
-    from vane_dem.study import runner
+    from vane_dem.study.running import runner
 
     calls = []
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from vane_dem import cli, scene, storage, study
-from vane_dem.study import analyse
-from vane_dem.study import plan as plan_mod
+from vane_dem.study.per_replica import analyse
+from vane_dem.study.specify import plan as plan_mod
 from synthetic_runner import DEMO_PLAIN
 
 # the tiny scene with one sigma0 and one fast modulation point: three short LAMMPS runs

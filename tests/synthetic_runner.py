@@ -43,7 +43,7 @@ from vane_dem.fluidity import riccati, stress
 from vane_dem.fluidity.models import SimpleModel
 from vane_dem.dem.observers import stopped
 from vane_dem.scene import Scene
-from vane_dem.study.early_stop import first_stop
+from vane_dem.study.running.early_stop import first_stop
 
 #: the ``demo`` scene's [study] without its run-length, sigma_D and fit-target settings (segments of 16 periods,
 #: judged every 2, 2 probes in [1, 4] sigma_Y, period means fitted): the synthetic studies of the tests are designed on the demo's table as it was before
@@ -276,7 +276,7 @@ class TimedRunner(ScatteredRunner):
 
     @staticmethod
     def role(scene: Scene) -> str:
-        """The study's role of the run ``scene`` describes (as :mod:`vane_dem.study.plan` builds them)."""
+        """The study's role of the run ``scene`` describes (as :mod:`vane_dem.study.specify.plan` builds them)."""
         p = scene.protocol
         if p.stop_strain > 0:
             return "probe" if p.t_w > 0 else "ramp"

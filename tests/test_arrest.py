@@ -18,7 +18,7 @@ from vane_dem import scene, study
 from vane_dem.dem import drive
 from vane_dem.errors import InputError
 from vane_dem.measure.arrest import flow_history
-from vane_dem.study import plan
+from vane_dem.study.specify import plan
 from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 
 LEVELS = [0.3, 0.8]

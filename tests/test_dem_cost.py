@@ -9,7 +9,7 @@ from vane_dem import scene, storage
 from vane_dem import dem
 from vane_dem.dem import observers, templates
 from vane_dem.dem.checkpoint import Start
-from vane_dem.dem.driven import VaneRun
+from vane_dem.dem.driven import Sample, VaneRun
 from vane_dem.dem.profile import Lammps
 
 import baseline
@@ -154,9 +154,8 @@ class _Run:
     n_samples = 10
 
 
-class _Sample:
-    def __init__(self, done):
-        self.done, self.row = done, {"a": float(done)}
+def _sample(done):
+    return Sample(done=done, total=_Run.n_samples, time=0.1 * done, before=0.1 * (done - 1), row={"a": float(done)})
 
 
 def _recorder(flush_every):
@@ -169,7 +168,7 @@ def test_recorder_writes_at_checkpoint_samples_and_at_the_end(monkeypatch):
     monkeypatch.setattr(observers.Recorder, "FLUSH_SECONDS", 1e9)
     rec = _recorder(4)
     for k in range(1, 8):
-        rec.act(_Run(), _Sample(k))
+        rec.act(_Run(), _sample(k))
     assert rec.writer.appends == [[1.0, 2.0, 3.0, 4.0]]  # the checkpoint after sample 4 finds them on disk
     rec.finish("complete")
     assert rec.writer.appends[-1] == [5.0, 6.0, 7.0] and rec.writer.status == "complete"
@@ -179,7 +178,7 @@ def test_recorder_keeps_the_failing_sample(monkeypatch):
     monkeypatch.setattr(observers.Recorder, "FLUSH_SECONDS", 1e9)
     rec = _recorder(0)
     for k in range(1, 4):
-        rec.act(_Run(), _Sample(k))
+        rec.act(_Run(), _sample(k))
     assert rec.writer.appends == []
     rec.fail(RuntimeError("vane runaway"))
     assert rec.writer.appends == [[1.0, 2.0, 3.0]] and rec.writer.status.startswith("failed")
@@ -189,7 +188,7 @@ def test_recorder_writes_by_wall_time(monkeypatch):
     monkeypatch.setattr(observers.Recorder, "FLUSH_SECONDS", 0.0)
     rec = _recorder(0)
     for k in range(1, 4):
-        rec.act(_Run(), _Sample(k))
+        rec.act(_Run(), _sample(k))
     assert rec.writer.appends == [[1.0], [2.0], [3.0]]
 
 
@@ -207,8 +206,8 @@ def test_the_workload_baseline_is_the_same_run_as_the_study_worker(tmp_path):
     import bench_workload
     from vane_dem.dem.checkpoint import read_checkpoint
     from vane_dem.dem.fork import Fork
-    from vane_dem.study.plan import fork_sample
-    from vane_dem.study.runner import LammpsRunner
+    from vane_dem.study.specify.plan import fork_sample
+    from vane_dem.study.running.runner import LammpsRunner
 
     def no_checkpoints(sc):
         return dataclasses.replace(sc, numerics=dataclasses.replace(sc.numerics, checkpoint_interval=1.0))

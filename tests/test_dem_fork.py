@@ -20,10 +20,11 @@ import pytest
 
 from vane_dem import dem, scene, storage, study
 from vane_dem.dem.fork import Fork, branch_dir, fork_problem, fork_record
-from vane_dem.study import lengths
-from vane_dem.study import plan as plan_mod
-from vane_dem.study.execute import record_path
-from vane_dem.study.runner import LammpsRunner
+from vane_dem.study.running import lengths
+from vane_dem.study.specify import plan as plan_mod
+from vane_dem.study.specify import spec as spec_mod
+from vane_dem.study.running.execute import record_path
+from vane_dem.study.running.runner import LammpsRunner
 
 #: a checkpoint every sample: the hold's branch sample is one of the run's checkpoints too
 BASE = {"protocol.sigma0": 5.0, "protocol.ramp_rate": math.inf, "numerics.checkpoint_interval": 5.0e-4}
@@ -103,7 +104,7 @@ def test_no_branch_no_fork_and_a_fresh_hold_drops_its_old_branch(hold, tmp_path)
 
 def test_the_plan_gives_holds_their_branch_and_runs_their_fork(tmp_path):
     sc, spec = study.load_study("letter", {"study.replicas": 1})
-    spec = study.spec.resolve(spec, 11.0)
+    spec = spec_mod.resolve(spec, 11.0)
     runs = plan_mod.plan_runs(sc, spec)
     rep = lengths.Replica(sc, spec, runs, tmp_path, None)
     holds = {r.sigma0: r for r in runs if r.role == plan_mod.CREEP}
@@ -121,7 +122,7 @@ def test_the_plan_gives_holds_their_branch_and_runs_their_fork(tmp_path):
     span = scene.sample_steps(r.scene) * scene.timestep(r.scene, run=True)
     t_m = dem.drive.modulation_start(r.scene)
     assert t_m - span < plan_mod.fork_sample(r, spec) * span <= t_m + 1e-12
-    off = lengths.Replica(sc, study.spec.resolve(study.load_study("letter", {"study.fork": False})[1], 11.0), runs,
+    off = lengths.Replica(sc, spec_mod.resolve(study.load_study("letter", {"study.fork": False})[1], 11.0), runs,
                           tmp_path, None)
     assert all(off.job(r).start is None for r in runs)
 

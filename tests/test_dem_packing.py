@@ -167,7 +167,7 @@ def test_a_runs_skin_is_its_own_on_the_shared_packing(tmp_path):
 def test_records_of_another_packing_are_neither_resumed_nor_reused(tmp_path, monkeypatch):
     from vane_dem.errors import InputError
     from vane_dem.scene import derived
-    from vane_dem.study import execute
+    from vane_dem.study.running import execute
 
     sc = scene.load_scene("tiny", {"protocol.sigma0": 2.0, "protocol.t_w": 0.005})
     out = dem.run(sc, tmp_path / "r.h5")

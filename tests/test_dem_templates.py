@@ -7,7 +7,7 @@ import pytest
 
 from vane_dem import dem, scene
 from vane_dem.dem import profile, templates
-from vane_dem.dem.observers import Periodic
+from vane_dem.dem.triggers import Grid, Periodic, Tick
 from vane_dem.errors import RunError
 
 FILE_STAGES = [templates.PACK, templates.VANE, templates.RUN, templates.RESUME, templates.STAGE, templates.RECORD,
@@ -162,8 +162,27 @@ def test_thermo_lacking_a_declared_column_is_refused(fake):
             lmp.thermo()
 
 
+def _fired(trigger, n=12, dt=0.1):
+    return [k for k in range(1, n + 1) if trigger(Tick(done=k, total=n, time=k * dt, before=(k - 1) * dt))]
+
+
 def test_periodic_trigger():
-    every4 = Periodic(4, last=False)
-    assert [k for k in range(1, 13) if every4(k, 12)] == [4, 8]
-    assert [k for k in range(1, 13) if Periodic(4)(k, 12)] == [4, 8, 12]
-    assert not any(Periodic(0)(k, 12) for k in range(1, 13))
+    assert _fired(Periodic(4, last=False)) == [4, 8]
+    assert _fired(Periodic(4)) == [4, 8, 12]
+    assert _fired(Periodic(4, last=False, end=True, also=3)) == [3, 4, 8, 12]
+    assert _fired(Periodic(0)) == []
+
+
+def test_grid_trigger_fires_at_the_first_sample_at_or_after_each_point():
+    # samples every 0.1 s; points at 0.25, 0.55, 0.85, 1.15: the first samples at or after them are 3, 6, 9, 12
+    assert _fired(Grid(0.25, 0.3)) == [3, 6, 9, 12]
+    # a point on a sample fires there, within float rounding of sums of the sampling interval
+    assert _fired(Grid(0.3, 0.3)) == [3, 6, 9, 12]
+    # points closer than a sample: one firing per sample that passes any
+    assert _fired(Grid(0.0, 0.04)) == list(range(1, 13))
+    # a resumed run (its first tick's before is the checkpoint's time) fires where the whole run does
+    whole = _fired(Grid(0.25, 0.3))
+    resumed = [k for k in range(6, 13) if Grid(0.25, 0.3)(Tick(done=k, total=12, time=k * 0.1, before=(k - 1) * 0.1))]
+    assert resumed == [k for k in whole if k >= 6]
+    with pytest.raises(ValueError, match="spacing"):
+        Grid(0.0, 0.0)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vane_dem.measure import drift_course as dc
-from vane_dem.study.verdict import ReplicaRun, claims, settle_ratio
+from vane_dem.study.judging.verdict import ReplicaRun, claims, settle_ratio
 from vane_dem.measure import replicas as rp
 
 F = 40.0  # Hz

@@ -109,8 +109,8 @@ def test_stiffness_trend_reads_the_models_reference_and_fits_across_kappa(tmp_pa
 def test_a_scaled_cell_can_drive_the_letters_amplitudes(name):
     """The tank's area grows with the torque per stress: the scaled cells' 0.24 sigma0 needs the base's immersion."""
     from vane_dem import study
-    from vane_dem.study.plan import plan_runs
-    from vane_dem.study.spec import resolve
+    from vane_dem.study.specify.plan import plan_runs
+    from vane_dem.study.specify.spec import resolve
 
     (v,) = drift_origin.select(["size"], [name])
     s = v.overrides["atwood.area"] / 1e-7

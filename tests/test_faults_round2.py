@@ -28,7 +28,7 @@ import pytest
 import vane_dem
 from vane_dem import cli, dem, scene, storage, study
 from vane_dem.errors import DamagedFileError, DiskFullError, InputError, NewerLayoutError
-from vane_dem.study import execute
+from vane_dem.study.running import execute
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner
 from test_faults_disk import small_disk
 
@@ -95,7 +95,7 @@ def test_a_rerun_on_grains_prepared_again_runs_every_record_again_and_says_so(tm
 
 def test_a_replica_whose_records_name_two_packings_is_refused():
     from vane_dem.errors import RunError
-    from vane_dem.study.summary import packing_json
+    from vane_dem.study.products.summary import packing_json
 
     def rec(sha):
         return storage.Record(Path("x.h5"), "dem_run", "1.2", "complete", {"packing": {"key": "k", "data_sha256": sha}},

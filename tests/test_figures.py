@@ -20,9 +20,9 @@ from matplotlib.figure import Figure
 from vane_dem import cli, dem, study
 from vane_dem.measure import creep, event_maps, replicas
 from vane_dem.errors import InputError
-from vane_dem.study import figure_index, figures, products, report, run_figures
-from vane_dem.study.analyse import analyse
-from vane_dem.study.results import RunInfo
+from vane_dem.study.products import figure_index, figures, per_replica as products, report, run_figures
+from vane_dem.study.per_replica.analyse import analyse
+from vane_dem.study.per_replica.results import RunInfo
 from synthetic_runner import DEMO_PLAIN, DEMO_PLAIN_SET, SyntheticRunner
 
 # one packing at absolute stresses (the demo's own [study] is two replicas at relative ones)

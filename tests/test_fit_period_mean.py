@@ -123,7 +123,7 @@ def test_a_start_at_another_fits_optimum_ends_no_higher():
 
 
 def test_late_increment_ratio_says_a_hold_arrests_faster_than_the_logarithm():
-    from vane_dem.study.report import late_increment_ratio
+    from vane_dem.study.products.report import late_increment_ratio
 
     t = np.linspace(0.01, 1.0, 400)
     model = 1e-3 * np.log(t / 0.01)                      # the model's logarithmic creep

@@ -1,4 +1,4 @@
-"""The one judge (vane_dem.study.judge) and the typed run outcome it reads (vane_dem.status).
+"""The one judge (vane_dem.study.judging.judge) and the typed run outcome it reads (vane_dem.status).
 
 A run's outcome is read from its record's status in one place, against the
 grammar the writers use; flow is an attribute of that outcome, so a message
@@ -13,9 +13,9 @@ from vane_dem import storage, study
 from vane_dem.errors import RunawayError, RunError
 from vane_dem import status
 from vane_dem.status import Outcome
-from vane_dem.study import judge
-from vane_dem.study.results import ModulatedPoint, RunInfo
-from vane_dem.study import execute
+from vane_dem.study.judging import judge
+from vane_dem.study.per_replica.results import ModulatedPoint, RunInfo
+from vane_dem.study.running import execute
 from synthetic_runner import DEMO_PLAIN
 
 

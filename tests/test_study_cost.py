@@ -3,7 +3,7 @@
 The timed synthetic runner writes records whose ``wall_time`` grows by a
 known amount a sample for each role, run on a known number of MPI ranks,
 from a packing of known preparation time; every point's ``core_seconds``
-must be the sum the module :mod:`vane_dem.study.cost` describes, computed
+must be the sum the module :mod:`vane_dem.study.over_replicas.cost` describes, computed
 here from those numbers and the records' lengths alone.
 """
 
@@ -14,8 +14,9 @@ import statistics
 import pytest
 
 from vane_dem import storage, study
-from vane_dem.study import cost, judge
-from vane_dem.study.plan import CREEP, MODULATED, RAMP
+from vane_dem.study.over_replicas import cost
+from vane_dem.study.judging import judge
+from vane_dem.study.specify.plan import CREEP, MODULATED, RAMP
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner, TimedRunner
 
 import cost_table
@@ -125,8 +126,8 @@ def test_a_rerun_reads_the_same_cost_from_the_records(timed):
 
 def test_a_record_without_wall_times_leaves_the_cost_unknown(tmp_path):
     sc, spec = study.load_study("demo", OVER)
-    from vane_dem.study.spec import resolve
-    from vane_dem.study.plan import plan_runs
+    from vane_dem.study.specify.spec import resolve
+    from vane_dem.study.specify.plan import plan_runs
 
     mine = resolve(spec, 12.0)
     runs = [r for r in plan_runs(sc, mine) if r.role in (RAMP, CREEP, MODULATED)]

@@ -20,10 +20,12 @@ import numpy as np
 import pytest
 
 from vane_dem import dem, scene, storage, study
+from vane_dem.dem.triggers import Grid
 from vane_dem.errors import InputError
-from vane_dem.study import analyse, judge
-from vane_dem.study import plan as plan_mod
-from vane_dem.study.early_stop import DecidedRule
+from vane_dem.study.per_replica import analyse
+from vane_dem.study.judging import judge
+from vane_dem.study.specify import plan as plan_mod
+from vane_dem.study.running.early_stop import DecidedRule
 from vane_dem.study.replicated import replica_seed
 from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 from study_helpers import summary_differences
@@ -192,12 +194,13 @@ class RowsRule:
     interrupt_at: int = 0  # a check at which to raise KeyboardInterrupt (0: never)
     columns = ("time", "gamma")
 
-    def check_index(self, t: float) -> int:
-        return math.floor(t / self.every + 1e-9)
+    @property
+    def trigger(self):
+        return Grid(self.every, self.every)
 
     def __call__(self, cols):
         n = len(cols["time"])
-        if self.interrupt_at and self.check_index(cols["time"][-1]) >= self.interrupt_at:
+        if self.interrupt_at and self.trigger.index(cols["time"][-1]) >= self.interrupt_at:
             raise KeyboardInterrupt
         assert np.all(np.diff(cols["time"]) > 0)
         return f"{n} rows" if n >= self.rows else None

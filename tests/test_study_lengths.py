@@ -12,8 +12,8 @@ from dataclasses import replace
 import pytest
 
 from vane_dem import storage, study
-from vane_dem.study import lengths
-from vane_dem.study import plan as plan_mod
+from vane_dem.study.running import lengths
+from vane_dem.study.specify import plan as plan_mod
 from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 from study_helpers import summary_differences
 
@@ -74,10 +74,10 @@ def test_a_rerun_continues_from_the_lengths_reached(lengthened):
 
 def test_to_lengthen_skips_decided_runs_and_respects_the_cap(lengthened):
     from vane_dem import scene as scene_mod
-    from vane_dem.study import judge
-    from vane_dem.study.analyse import measure_points, read_records
-    from vane_dem.study.results import RunInfo
-    from vane_dem.study.spec import resolve
+    from vane_dem.study.judging import judge
+    from vane_dem.study.per_replica.analyse import measure_points, read_records
+    from vane_dem.study.per_replica.results import RunInfo
+    from vane_dem.study.specify.spec import resolve
 
     sc, spec, out, s = lengthened
     k, prefix, run_dir = 0, "r00/", out / "replicas/r00/runs"

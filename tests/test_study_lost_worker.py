@@ -24,7 +24,7 @@ import pytest
 
 import vane_dem.study
 from vane_dem import cli, storage
-from vane_dem.study.execute import WORKER_LOST
+from vane_dem.study.running.execute import WORKER_LOST
 from losing_runner import LosingRunner
 from study_helpers import TINY, assert_same_one_packing_study, local_tiny_study, summary_differences
 from synthetic_runner import DEMO_PLAIN_SET

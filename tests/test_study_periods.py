@@ -13,9 +13,9 @@ import pytest
 from vane_dem import scene as scene_mod
 from vane_dem import storage, study
 from vane_dem.errors import InputError
-from vane_dem.study import lengths
-from vane_dem.study import plan as plan_mod
-from vane_dem.study.spec import resolve
+from vane_dem.study.running import lengths
+from vane_dem.study.specify import plan as plan_mod
+from vane_dem.study.specify.spec import resolve
 from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 from study_helpers import summary_differences
 

@@ -15,7 +15,7 @@ import vane_dem
 from vane_dem import study
 from vane_dem.measure import replicas as rp
 from vane_dem.study import replicated
-from vane_dem.study import verdict as vd
+from vane_dem.study.judging import verdict as vd
 from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 
 # small modulations, where the letter's leading order holds: the exact model's own drift exponent in delta is

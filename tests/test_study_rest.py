@@ -21,11 +21,12 @@ import pytest
 from vane_dem import dem, scene, storage, study
 from vane_dem.errors import InputError
 from vane_dem.measure import flow_threshold as ft
-from vane_dem.study import judge, lengths
-from vane_dem.study import plan as plan_mod
-from vane_dem.study import spec as spec_mod
-from vane_dem.study.early_stop import first_stop
-from vane_dem.study.rest import AT_REST, RestRule, at_rest, rest_bound
+from vane_dem.study.judging import judge
+from vane_dem.study.running import lengths
+from vane_dem.study.specify import plan as plan_mod
+from vane_dem.study.specify import spec as spec_mod
+from vane_dem.study.running.early_stop import first_stop
+from vane_dem.study.running.rest import AT_REST, RestRule, at_rest, rest_bound
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner
 from study_helpers import steady_point
 

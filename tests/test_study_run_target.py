@@ -19,7 +19,7 @@ import pytest
 
 from vane_dem import storage, study
 from vane_dem.errors import InputError
-from vane_dem.study import judge
+from vane_dem.study.judging import judge
 from synthetic_runner import DEMO_PLAIN
 from study_helpers import STEADY_DRIFT, steady_point
 

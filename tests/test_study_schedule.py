@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import pytest
 
 from vane_dem import scene, study
-from vane_dem.study.execute import Job, execute_jobs
-from vane_dem.study.plan import MODULATED, RunSpec
-from vane_dem.study.results import RunInfo
+from vane_dem.study.running.execute import Job, execute_jobs
+from vane_dem.study.specify.plan import MODULATED, RunSpec
+from vane_dem.study.per_replica.results import RunInfo
 from synthetic_runner import DEMO_PLAIN, ScatteredRunner
 
 OVER = {**DEMO_PLAIN, "study.sigma0_fraction": [0.25], "study.points": [[0.02, 50.0], [0.01, 200.0]],
@@ -93,7 +93,7 @@ def test_execute_jobs_submits_longest_first(tmp_path, monkeypatch):
         for j in todo:
             done(j.key, RunInfo(False, True, 0.0, None))
 
-    monkeypatch.setattr("vane_dem.study.execute._local", fake_local)
+    monkeypatch.setattr("vane_dem.study.running.execute._local", fake_local)
     info = execute_jobs(jobs, runner=None, workers=1, progress=False)
     assert seen == ["r5", "a3", "b3", "r2", "r1"]  # longest first; equals in the order asked
     assert list(info) == [j.key for j in jobs]  # the answer keeps the order asked

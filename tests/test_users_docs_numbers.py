@@ -17,8 +17,8 @@ import pytest
 
 import vane_dem
 from vane_dem.cli.study import brief_text
-from vane_dem.study.figure_index import REPLICA_FIGURES
-from vane_dem.study.replicated_products import replicated_report
+from vane_dem.study.products.figure_index import REPLICA_FIGURES
+from vane_dem.study.products.over_replicas import replicated_report
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()

@@ -9,7 +9,7 @@ import pytest
 
 from vane_dem import cli
 from vane_dem.errors import InputError
-from vane_dem.study.execute import check_scheduler
+from vane_dem.study.running.execute import check_scheduler
 
 pytest.importorskip("distributed")
 

@@ -7,8 +7,8 @@ import pytest
 
 from vane_dem.fluidity import theory
 from vane_dem.measure import replicas as rp
-from vane_dem.study import replicated_products as rp_products
-from vane_dem.study import verdict as vd
+from vane_dem.study.products import over_replicas as rp_products
+from vane_dem.study.judging import verdict as vd
 
 G, SIGMA_D = 2.0e4, 10.0
 LEVELS = (0.4, 0.6)          # sigma0 / sigma_Y
@@ -131,8 +131,8 @@ def test_replica_figure_draws_each_replica_and_the_median():
     """The figure's median dots are the medians over replicas; arrested runs are not drawn; axes carry units."""
     from dataclasses import replace
 
-    from vane_dem.study.aggregate import Aggregate
-    from vane_dem.study.replica_figures import replica_figure
+    from vane_dem.study.over_replicas.aggregate import Aggregate
+    from vane_dem.study.products.replica_figures import replica_figure
 
     runs = _population(_letter, n_rep=4)
     runs[0] = replace(runs[0], state=_state("arrested", 0.0), gamma_dot_inf=0.0)

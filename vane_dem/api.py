@@ -46,7 +46,7 @@ def run_study(scene: str | os.PathLike | scene_mod.Scene, out_dir: str | os.Path
         Progress on stderr.
     runner : Runner, optional
         What turns a run's scene into a record (default: LAMMPS);
-        see :mod:`vane_dem.study.runner`.
+        see :mod:`vane_dem.study.running.runner`.
 
     Returns
     -------
@@ -61,7 +61,7 @@ def run_study(scene: str | os.PathLike | scene_mod.Scene, out_dir: str | os.Path
         The packing could not be prepared.
     """
     from . import study
-    from .study.execute import check_scheduler
+    from .study.running.execute import check_scheduler
 
     sc, table = _scene_and_spec(scene, overrides, spec)
     if workers is not None:
@@ -74,7 +74,7 @@ def run_study(scene: str | os.PathLike | scene_mod.Scene, out_dir: str | os.Path
 
 def _scene_and_spec(scene, overrides, spec):
     """The scene and its validated study table, from whichever form the caller gave."""
-    from .study.spec import StudySpec, build_spec, load_study
+    from .study.specify.spec import StudySpec, build_spec, load_study
 
     if isinstance(scene, scene_mod.Scene):
         if overrides:

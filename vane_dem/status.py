@@ -26,15 +26,15 @@ STOPPED_PREFIX = "complete (stopped: "
 FAILED_PREFIX = "failed: "
 #: the ``why`` of a run stopped at its stop strain (``protocol.stop_strain``: the packing flowed)
 STOP_STRAIN = "gamma > protocol.stop_strain"
-#: the ``why`` of a hold ended at rest (:mod:`vane_dem.study.rest`)
+#: the ``why`` of a hold ended at rest (:mod:`vane_dem.study.running.rest`)
 AT_REST = "at rest"
-#: the ``why`` of a modulated run ended once its state was decided (:mod:`vane_dem.study.early_stop`)
+#: the ``why`` of a modulated run ended once its state was decided (:mod:`vane_dem.study.running.early_stop`)
 DECIDED = "decided"
 #: how the runaway guard's message starts (:class:`vane_dem.errors.RunawayError`)
 RUNAWAY = "vane runaway"
 INTERRUPTED = "interrupted"
 DISK_FULL = "no space left on device"
-#: a pool or Dask worker died under the run, twice (:mod:`vane_dem.study.execute`)
+#: a pool or Dask worker died under the run, twice (:mod:`vane_dem.study.running.execute`)
 WORKER_LOST = "worker lost"
 
 

@@ -115,7 +115,7 @@ def _study_table(args: argparse.Namespace) -> dict | None:
     raw, _ = scene_mod.read_raw(args.scene, overrides)
     if "study" not in raw:
         return None
-    from ..study.spec import load_study
+    from ..study.specify.spec import load_study
 
     return load_study(args.scene, overrides)[1].as_dict()
 

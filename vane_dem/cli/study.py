@@ -55,7 +55,7 @@ def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
 
 def _formats(text: str) -> tuple[str, ...]:
     """``--format svg,pdf`` -> ``("svg", "pdf")``; an unknown format is refused at parse time (exit 2)."""
-    from ..study.products import FIGURE_FORMATS
+    from ..study.products.per_replica import FIGURE_FORMATS
 
     out = tuple(f.strip().lower() for f in text.split(",") if f.strip())
     bad = [f for f in out if f not in FIGURE_FORMATS]
@@ -75,7 +75,7 @@ def _go(scene_name: str, args: argparse.Namespace) -> int:
     formats = ("png", *(f for group in args.formats or () for f in group))
     scheduler = None
     if args.scheduler is not None:
-        from ..study.execute import check_scheduler
+        from ..study.running.execute import check_scheduler
 
         # before the packing: a wrong address must not cost a pour and a settling first
         scheduler = check_scheduler(args.scheduler)
@@ -136,9 +136,9 @@ def brief(summary: StudySummary, out: str) -> dict:
 def brief_text(summary: StudySummary, out: str) -> list[str]:
     """What the study prints on stdout: the fit-free headline and the verdict table (at most 30 lines).
 
-    Read from the result tree, as report.md is (:func:`vane_dem.study.replicated_products.headline`).
+    Read from the result tree, as report.md is (:func:`vane_dem.study.products.over_replicas.headline`).
     """
-    from ..study.replicated_products import headline, verdict_text
+    from ..study.products.over_replicas import headline, verdict_text
 
     n_points, n = len(summary.points), summary.replicas
     return [f"study of scene `{summary.scene}`: {n} replica{'' if n == 1 else 's'}, "

@@ -29,7 +29,7 @@ import os
 import shutil
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -44,31 +44,28 @@ from .contact import SLIDING_COMPUTE, contact_variables, run_friction, sliding_f
 from .packing import Packing, cached_packing, prepare
 from .profile import Lammps, check_log_path, lammps_path, mpi_rank, mpi_size
 from .templates import RECORD, RESUME, RUN, STAGE, Formula
+from .triggers import Tick
 
 
 @dataclass(frozen=True)
-class Sample:
-    """One sample just taken.
+class Sample(Tick):
+    """One sample just taken: the :class:`~vane_dem.dem.triggers.Tick` every trigger is asked with, and its data.
 
     Attributes
     ----------
-    done : int
-        Samples in the record with this one (1-based index).
+    done, total, time, before
+        As in :class:`~vane_dem.dem.triggers.Tick` (``time`` and ``before`` in s).
     step : int
         LAMMPS step.
-    time : float
-        Simulated time, s.
     atoms : int
         Atoms in the box.
     row : dict
         The record's row (:data:`vane_dem.dem.observers.COLUMNS`).
     """
 
-    done: int
-    step: int
-    time: float
-    atoms: int
-    row: dict[str, float]
+    step: int = 0
+    atoms: int = 0
+    row: dict[str, float] = field(default_factory=dict)
 
 
 class VaneRun:
@@ -132,6 +129,7 @@ class VaneRun:
             lmp.command(SLIDING_COMPUTE)
         self.dump_path = self._open_dump()
         self.done, self.step = self.start.samples, self.start.step
+        self.t_last = self.start.time  # s, the time of the sample before the next: a trigger's Tick.before
         self.alpha, self.prev_raw = self.start.alpha, self.start.prev_raw
         self.setup_next = True
         self.summaries = False
@@ -246,7 +244,9 @@ class VaneRun:
         self.seconds["lammps"] += t1 - t0
         self.seconds["thermo"] += t2 - t1
         self.seconds["row"] += t3 - t2
-        return Sample(self.done, self.step, tnow, int(th["Atoms"]), row)
+        before, self.t_last = self.t_last, tnow
+        return Sample(done=self.done, total=self.n_samples, time=tnow, before=before, step=self.step,
+                      atoms=int(th["Atoms"]), row=row)
 
     def execute(self) -> str:
         """Run the samples left, letting the observers act; the final status (``complete ...``)."""
@@ -270,7 +270,7 @@ class VaneRun:
         for _ in range(self.start.samples, self.n_samples):
             sample = self.advance()
             for obs in self.observers:
-                if obs.trigger(sample.done, self.n_samples) and (status := obs.act(self, sample)):
+                if obs.trigger(sample) and (status := obs.act(self, sample)):
                     return status
         return "complete"
 
@@ -340,7 +340,7 @@ def run(sc: Scene, out_path: str | os.PathLike, *, progress: bool = False, overw
         Ends the run early, complete (``complete (stopped: <why> ...)``), at
         the first check at which it gives a reason
         (:class:`vane_dem.dem.observers.StopWhen`; a study's modulated run
-        that is decided, :class:`vane_dem.study.early_stop.DecidedRule`).  A
+        that is decided, :class:`vane_dem.study.running.early_stop.DecidedRule`).  A
         run stopped so keeps no final checkpoint: it cannot be extended.
     branch_at : int
         Also checkpoint after this sample (> 0) and keep that checkpoint as

@@ -13,18 +13,21 @@ standard set (:func:`standard`), in this order:
 * :class:`Guards`: non-finite values, a runaway vane, a changed atom count:
   :class:`RunError` with advice (a runaway vane :class:`RunawayError`), every sample;
 * :class:`Progress`: the tqdm bar (simulated time, steps/s), every sample;
-* :class:`StopCondition`: ``protocol.stop_strain`` reached ends the run as
-  complete, every sample when set;
+* :class:`StopWhen` of :class:`StrainReached`: ``protocol.stop_strain``
+  reached ends the run as complete, every sample, when set;
 * :class:`StopWhen`: a caller's stop rule (a study's modulated run that is
-  decided, :mod:`vane_dem.study.early_stop`) ends the run as complete, at
-  the checks the rule asks for, when given;
+  decided, :mod:`vane_dem.study.running.early_stop`; a hold at rest,
+  :mod:`vane_dem.study.running.rest`) ends the run as complete, where the
+  rule's trigger fires, when given;
 * :class:`Checkpointer`: every ``Scene.checkpoint_samples`` samples but not
   after the last (see :mod:`vane_dem.dem.checkpoint`);
 * :class:`ContactObserver`: within
   ``sampling.contacts_from/to`` only, every sample (positions) and at each
   checkpoint (the contacts' forces, read from its restart).
 
-Adding an observer never touches the loop.  An observer's :meth:`~Observer.act`
+Every "when" is a trigger of one kind (:mod:`vane_dem.dem.triggers`):
+an observer's :attr:`~Observer.trigger` and a stop rule's own.  Adding an
+observer never touches the loop.  An observer's :meth:`~Observer.act`
 returns a status string to end the run as complete with that status, or None.
 When the run ends, each observer's :meth:`~Observer.finish` (with the status)
 or :meth:`~Observer.fail` (with the exception) is called, in order.
@@ -48,6 +51,7 @@ from ..progress import progress
 from .checkpoint import checkpoint_dir, write_checkpoint
 from .contact_forces import scene_contact_forces
 from .fork import keep_branch
+from .triggers import Periodic, Tick, Trigger
 
 if TYPE_CHECKING:
     from .driven import Sample, VaneRun
@@ -90,31 +94,10 @@ def columns(sc) -> dict[str, str]:
     return {**COLUMNS, "sliding_fraction": "1"} if sc.sampling.sliding else dict(COLUMNS)
 
 
-@dataclass(frozen=True)
-class Periodic:
-    """Fires after every ``period``-th sample, counted from t = 0 (``period`` 0: never).
-
-    ``last=False`` keeps it from firing after the run's last sample;
-    ``end=True`` makes it fire there whatever the period; ``also`` > 0
-    makes it fire after that sample too (before the last).
-    """
-
-    period: int = 1
-    last: bool = True
-    end: bool = False
-    also: int = 0
-
-    def __call__(self, done: int, total: int) -> bool:
-        """Whether to act after sample ``done`` (1-based) of ``total``."""
-        if done == total:
-            return self.end or (self.last and self.period > 0 and done % self.period == 0)
-        return (self.period > 0 and done % self.period == 0) or (self.also > 0 and done == self.also)
-
-
 class Observer:
     """Base of the observers: acts when :attr:`trigger` fires; hooks at the end of the run."""
 
-    trigger: Periodic = Periodic()
+    trigger: Trigger = Periodic()
 
     def act(self, run: VaneRun, sample: Sample) -> str | None:
         """Act on the sample just taken; a string ends the run as complete with that status."""
@@ -192,7 +175,7 @@ class Recorder(Observer):
         if self.writer is None:
             return
         self.pending.append(sample.row)
-        if self.flush_on(sample.done, run.n_samples) or time.perf_counter() - self.flushed_at >= self.FLUSH_SECONDS:
+        if self.flush_on(sample) or time.perf_counter() - self.flushed_at >= self.FLUSH_SECONDS:
             self.flush()
 
     def flush(self) -> None:
@@ -257,36 +240,62 @@ class Progress(Observer):
         self.bar.close()
 
 
-class StopCondition(Observer):
-    """End the run, complete, once |gamma| exceeds ``protocol.stop_strain`` (a threshold search)."""
+@dataclass(frozen=True)
+class StrainReached:
+    """Stop rule: the run ends, complete, once |gamma| exceeds ``stop_strain`` (``protocol.stop_strain``: a threshold search).
 
-    def __init__(self, stop_strain: float):
-        self.stop_strain = stop_strain
-        self.trigger = Periodic(1 if stop_strain > 0 else 0)
+    Asked at every sample; it reads the sample's own strain only.
+    """
 
-    def act(self, run: VaneRun, sample: Sample) -> str | None:
-        if abs(sample.row["gamma"]) > self.stop_strain:
-            return stopped(f"{record_status.STOP_STRAIN} = {self.stop_strain}", sample.time)
+    stop_strain: float
+
+    #: the record's columns the rule reads
+    columns = ("gamma",)
+    trigger = Periodic(1)
+
+    def __call__(self, cols: Mapping[str, np.ndarray]) -> str | None:
+        if abs(cols["gamma"][-1]) > self.stop_strain:
+            return f"{record_status.STOP_STRAIN} = {self.stop_strain}"
         return None
 
 
 class StopRule(Protocol):
-    """What :class:`StopWhen` asks: which check a sample time falls in, and whether the record so far may stop."""
+    """What :class:`StopWhen` asks: the columns it reads, when to ask (a trigger), and whether the record so far may stop."""
 
-    columns: Sequence[str]  # the record's columns it reads, ``time`` among them
-
-    def check_index(self, t: float) -> int:
-        """Checks due by time ``t`` (s); the rule is asked when this grows."""
+    columns: Sequence[str]  # the record's columns it reads
+    trigger: Trigger  # when it is asked (vane_dem.dem.triggers): at each tick it fires
 
     def __call__(self, cols: Mapping[str, np.ndarray]) -> str | None:
         """Why the run may stop now, given its record so far (``columns`` as arrays), or None."""
 
 
-class StopWhen(Observer):
-    """End the run, complete, once ``rule`` says why; asked each time :meth:`StopRule.check_index` grows.
+class _Columns:
+    """A rule's columns so far, grown in place (amortised O(1) a row), read as array views without a copy."""
 
-    Every rank keeps the rule's columns and asks it alike (the rows are
-    global thermo values), so all ranks stop at the same sample.
+    def __init__(self, names: Sequence[str], before: Mapping[str, np.ndarray] | None):
+        first = {k: np.asarray((before or {}).get(k, ()), dtype=float) for k in names}
+        self.n = min((len(v) for v in first.values()), default=0)
+        self.data = {k: np.empty(max(64, 2 * self.n)) for k in names}
+        for k, v in first.items():
+            self.data[k][:self.n] = v[:self.n]
+
+    def append(self, row: Mapping[str, float]) -> None:
+        if self.n == len(next(iter(self.data.values()))):
+            self.data = {k: np.concatenate([v, np.empty(len(v))]) for k, v in self.data.items()}
+        for k, v in self.data.items():
+            v[self.n] = row[k]
+        self.n += 1
+
+    def view(self) -> dict[str, np.ndarray]:
+        return {k: v[:self.n] for k, v in self.data.items()}
+
+
+class StopWhen(Observer):
+    """End the run, complete, once ``rule`` says why; asked at each sample its trigger fires at.
+
+    It takes the rule's columns at every sample; every rank keeps them and
+    asks it alike (the rows are global thermo values), so all ranks stop at
+    the same sample.
 
     Parameters
     ----------
@@ -299,23 +308,16 @@ class StopWhen(Observer):
 
     def __init__(self, rule: StopRule, before: Mapping[str, np.ndarray] | None = None):
         self.rule = rule
-        self.cols: dict[str, list[float]] = {k: [float(x) for x in (before or {}).get(k, ())] for k in rule.columns}
-        t = self.cols["time"]
-        self.last = rule.check_index(t[-1]) if t else 0
+        self.cols = _Columns(rule.columns, before)
 
     def act(self, run: VaneRun, sample: Sample) -> str | None:
-        why = self.offer(sample.time, sample.row)
+        why = self.offer(sample, sample.row)
         return stopped(why, sample.time) if why else None
 
-    def offer(self, t: float, row: Mapping[str, float]) -> str | None:
-        """Take one more sample (time ``t`` s, its row); why the run stops there, where a check is due and says so."""
-        for k, v in self.cols.items():
-            v.append(row[k])
-        k = self.rule.check_index(t)
-        if k <= self.last:
-            return None
-        self.last = k
-        return self.rule({name: np.asarray(v) for name, v in self.cols.items()})
+    def offer(self, tick: Tick, row: Mapping[str, float]) -> str | None:
+        """Take one more sample (its tick, its row); why the run stops there, where the rule is asked and says so."""
+        self.cols.append(row)
+        return self.rule(self.cols.view()) if self.rule.trigger(tick) else None
 
 
 class Checkpointer(Observer):
@@ -411,6 +413,6 @@ def standard(run: VaneRun, *, overwrite: bool, progress: bool, keep_checkpoint: 
     checkpoints = Checkpointer(run, every, keep=keep_checkpoint, branch_at=branch_at)
     # the contact observer comes after the checkpoints: it reads the forces from the one just written
     contacts = [ContactObserver(run, checkpoints)] if run.sc.sampling.contacts_to > 0 else []
+    strain = [StopWhen(StrainReached(run.sc.protocol.stop_strain))] if run.sc.protocol.stop_strain > 0 else []
     return [Recorder(run, overwrite=overwrite, flush_every=every), Guards(), Progress(run, enabled=progress),
-            StopCondition(run.sc.protocol.stop_strain), *([stop] if stop is not None else []), checkpoints,
-            *contacts]
+            *strain, *([stop] if stop is not None else []), checkpoints, *contacts]

@@ -19,7 +19,7 @@ threshold sigma_Y = 2300 Pa).  So it is measured the way it is defined:
    :mod:`vane_dem.dem.fork`) with the load stepped down once to a lower load
    (the tank rises: waveform ``drop``, :mod:`vane_dem.dem.drive`) and held;
    it *arrests* when the packing comes to rest
-   (:class:`vane_dem.study.rest.RestRule`, counted from the drop), *flows*
+   (:class:`vane_dem.study.running.rest.RestRule`, counted from the drop), *flows*
    when its strain since the drop passes ``arrest_flow_strain`` (a strain no
    stopping flow reaches: the letter cell stops within 1-4 strain units
    from a flow of 50-100 1/s), or when it threw grains out of the cell while

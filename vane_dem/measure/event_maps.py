@@ -61,7 +61,7 @@ def plot_event_maps(results, path, *, title: str | None = None):
     """:func:`event_maps_figure` saved to ``path`` (format from the suffix) through :func:`vane_dem.storage.save_figure`.
 
     For scripts that want the file at once; the study draws with
-    :func:`event_maps_figure` and lets :mod:`vane_dem.study.products` save.
+    :func:`event_maps_figure` and lets :mod:`vane_dem.study.products.per_replica` save.
 
     Returns
     -------

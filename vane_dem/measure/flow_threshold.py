@@ -104,7 +104,7 @@ def probe_state(status: str | None, t: Any = None, gamma: Any = None, *, t_load:
     """
     if status is None:
         return UNDECIDED
-    if at_rest(status):  # ended at rest (:mod:`vane_dem.study.rest`): nothing moved over a whole window
+    if at_rest(status):  # ended at rest (:mod:`vane_dem.study.running.rest`): nothing moved over a whole window
         return ARRESTS
     end = outcome(status)
     if end.flowed:

@@ -36,7 +36,7 @@ from scipy import stats
 LEVEL = 0.95
 MIN_REPLICAS = 3  # fewer give no honest interval from their scatter
 
-#: run states (decided by :func:`vane_dem.study.judge.run_state`)
+#: run states (decided by :func:`vane_dem.study.judging.judge.run_state`)
 STATES = ("arrested", "drifting", "flowing", "undecided")
 #: verdict statuses (see :func:`judge`)
 STATUSES = ("agrees", "disagrees", "unresolved")

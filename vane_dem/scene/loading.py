@@ -32,7 +32,7 @@ _INF_TEXT = ("inf", "+inf", "-inf")
 #: densest packing fraction a pour can reach (random close packing of spheres, ~0.64): more grains do not fit
 PHI_MAX = 0.64
 
-#: fewest samples per modulation period: the study's bound (vane_dem.study.spec), so that a run is refused where a
+#: fewest samples per modulation period: the study's bound (vane_dem.study.specify.spec), so that a run is refused where a
 #: study point would be; fewer and the recorded signal aliases
 MIN_SAMPLES_PER_PERIOD = 4
 

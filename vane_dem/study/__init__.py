@@ -1,15 +1,15 @@
 """The study: sigma_Y, creep holds, modulated runs, the fluidity fit and the secular-drift comparison.
 
-A study is a scene with a ``[study]`` table (:mod:`~vane_dem.study.spec`).
-:func:`run_study` plans its runs (:mod:`~vane_dem.study.plan`), runs what is
-not already complete through a runner (:mod:`~vane_dem.study.runner`,
-:mod:`~vane_dem.study.execute`), analyses the records in stages that each
-return a typed result (:mod:`~vane_dem.study.analyse`,
-:mod:`~vane_dem.study.events`, :mod:`~vane_dem.study.results`) and writes the
-products from those results (:mod:`~vane_dem.study.products`).  Over
+A study is a scene with a ``[study]`` table (:mod:`~vane_dem.study.specify.spec`).
+:func:`run_study` plans its runs (:mod:`~vane_dem.study.specify.plan`), runs what is
+not already complete through a runner (:mod:`~vane_dem.study.running.runner`,
+:mod:`~vane_dem.study.running.execute`), analyses the records in stages that each
+return a typed result (:mod:`~vane_dem.study.per_replica.analyse`,
+:mod:`~vane_dem.study.per_replica.events`, :mod:`~vane_dem.study.per_replica.results`) and writes the
+products from those results (:mod:`~vane_dem.study.products.per_replica`).  Over
 several packings, :mod:`~vane_dem.study.replicated` runs every replica and
-:mod:`~vane_dem.study.aggregate` and :mod:`~vane_dem.study.verdict` judge the
-letter's claims; with ``max_periods`` :mod:`~vane_dem.study.lengths`
+:mod:`~vane_dem.study.over_replicas.aggregate` and :mod:`~vane_dem.study.judging.verdict` judge the
+letter's claims; with ``max_periods`` :mod:`~vane_dem.study.running.lengths`
 lengthens undecided runs until their state is decided.
 
 Outputs in DIR, the same for one packing as for many: at the top
@@ -28,11 +28,11 @@ creep / modulated run, its space-time maps (``fig_events_<name>.png``,
 """
 
 from .pipeline import run_study
-from .plan import RunSpec, plan_runs
-from .results import StudyResults
-from .runner import LammpsRunner, Runner
+from .specify.plan import RunSpec, plan_runs
+from .per_replica.results import StudyResults
+from .running.runner import LammpsRunner, Runner
 from .schema import ReplicaSummary, StudySummary, read_study
-from .spec import StudySpec, build_spec, load_study
+from .specify.spec import StudySpec, build_spec, load_study
 
 __all__ = ["LammpsRunner", "ReplicaSummary", "RunSpec", "Runner", "StudyResults", "StudySpec", "StudySummary",
            "build_spec", "load_study", "plan_runs", "read_study", "run_study"]

@@ -15,11 +15,11 @@ from pathlib import Path
 
 from .. import scene as scene_mod
 from .. import storage
-from .execute import check_scheduler
+from .running.execute import check_scheduler
 from .replicated import check_out, run_replicated
-from .runner import LammpsRunner, Runner, stops_early
+from .running.runner import LammpsRunner, Runner, stops_early
 from .schema import StudySummary
-from .spec import StudySpec
+from .specify.spec import StudySpec
 
 
 def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, *, runner: Runner | None = None,
@@ -38,8 +38,8 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
         ``out_dir/replicas/rNN/runs`` are reused.
     runner : Runner, optional
         What turns each run's scene into a record
-        (:class:`~vane_dem.study.runner.Runner`); default
-        :class:`~vane_dem.study.runner.LammpsRunner`.  Prepared once here,
+        (:class:`~vane_dem.study.running.runner.Runner`); default
+        :class:`~vane_dem.study.running.runner.LammpsRunner`.  Prepared once here,
         then run in worker processes: it must be picklable.
     workers : int, optional
         Local worker processes (default: the cores).
@@ -49,7 +49,7 @@ def run_study(sc: scene_mod.Scene, spec: StudySpec, out_dir: str | os.PathLike, 
         Progress on stderr.
     figure_formats : tuple of str
         Figure formats (``png``, ``svg``, ``pdf``); PNG is always written
-        (:func:`vane_dem.study.products.write_figures`); ``()``: no figures
+        (:func:`vane_dem.study.products.per_replica.write_figures`); ``()``: no figures
         (the numbers alone, quicker).
 
     Returns

@@ -8,24 +8,24 @@ every replica at once (local pool or Dask):
 1. the packings are prepared;
 2. at relative stresses, every replica's threshold ramp runs, and each
    replica's holds and modulated runs are planned from its own sigma_Y
-   (:func:`vane_dem.study.spec.resolve`: sigma0 = fraction x sigma_Y); at
+   (:func:`vane_dem.study.specify.spec.resolve`: sigma0 = fraction x sigma_Y); at
    absolute stresses the ramp joins the next wave;
 3. every hold and modulated run (with ``decide_every``, the holds a wave
    before the modulated runs, which then end once decided:
-   :mod:`vane_dem.study.early_stop`);
+   :mod:`vane_dem.study.running.early_stop`);
 4. with ``sigma_D_probes``, waves of flow-threshold probes, one per replica
    each (:func:`measure_flow_thresholds`), the first beside the modulated
    runs of step 3 (the probes need only the holds); with ``arrest_probes``,
-   then the flows and their drops (:mod:`vane_dem.study.arrest`).  With
+   then the flows and their drops (:mod:`vane_dem.study.running.arrest`).  With
    ``sigma0_reference = "sigma_D"`` both come before step 3 instead, and
    each replica's levels are fractions of its own sigma_D_arrest;
 5. with ``max_periods`` (a segmented study), waves that lengthen the
-   undecided runs and their holds (:mod:`vane_dem.study.lengths`).
+   undecided runs and their holds (:mod:`vane_dem.study.running.lengths`).
 
 Each replica is then analysed as a single-packing study and written to
 ``replicas/rNN/`` (its own summary.json, report.md, study.h5, figures and
 CSVs, with records in ``replicas/rNN/runs/``); the top level holds the
-replica-level summary and the verdict (:mod:`vane_dem.study.aggregate`).  A
+replica-level summary and the verdict (:mod:`vane_dem.study.over_replicas.aggregate`).  A
 rerun reuses every complete record.
 """
 
@@ -45,21 +45,23 @@ from typing import Any
 from .. import scene as scene_mod
 from .. import storage
 from ..errors import InputError
-from . import cost, lengths, schema
-from .lengths import Replica
-from .aggregate import ReplicaOutcome, aggregate, inphase_modulus
+from .over_replicas import cost
+from .running import lengths
+from . import schema
+from .running.lengths import Replica
+from .over_replicas.aggregate import ReplicaOutcome, aggregate, inphase_modulus
 from ..measure.arrest import ArrestThreshold
 from ..measure.flow_threshold import Bracket, FlowThreshold, Probe
-from .arrest import measure_arrest_thresholds, probe_fate
-from .analyse import analyse, measure_threshold, read_records
-from .execute import execute_jobs, local_pool, prepare_all
-from .plan import CREEP, RunSpec, plan_runs, probe_run, ramp_run
-from .products import write_all
-from .replicated_products import write_replicated
-from .results import RunInfo
-from .runner import Runner
+from .running.arrest import measure_arrest_thresholds, probe_fate
+from .per_replica.analyse import analyse, measure_threshold, read_records
+from .running.execute import execute_jobs, local_pool, prepare_all
+from .specify.plan import CREEP, RunSpec, plan_runs, probe_run, ramp_run
+from .products.per_replica import write_all
+from .products.over_replicas import write_replicated
+from .per_replica.results import RunInfo
+from .running.runner import Runner
 from .schema import StudySummary
-from .spec import StudySpec, resolve
+from .specify.spec import StudySpec, resolve
 
 REPLICA_DIR = "replicas"
 
@@ -263,7 +265,7 @@ class AnalysisTask:
 
     ``info`` maps each run's own name to its :class:`RunInfo`; ``wall`` is the
     study's wall time so far (s); ``figure_formats`` as
-    :func:`~vane_dem.study.products.write_all` takes them; ``flow_threshold``
+    :func:`~vane_dem.study.products.per_replica.write_all` takes them; ``flow_threshold``
     the replica's measured sigma_D (None without probes), ``arrest_threshold``
     its sigma_D_arrest (None without drops).
     """

@@ -158,11 +158,11 @@ class VerdictClaim(ResultNode):
 
 
 class StudyTable(ResultNode):
-    """The ``[study]`` table as run (:meth:`vane_dem.study.spec.StudySpec.as_dict`; validated there, typed here).
+    """The ``[study]`` table as run (:meth:`vane_dem.study.specify.spec.StudySpec.as_dict`; validated there, typed here).
 
     Every field is optional: a summary written before a field existed has no
     key for it (what it means then is the field's default in
-    :class:`~vane_dem.study.spec.StudySpec`).  Stresses in Pa, times in s,
+    :class:`~vane_dem.study.specify.spec.StudySpec`).  Stresses in Pa, times in s,
     frequencies in Hz; ``points`` are ``[delta, frequency]`` pairs (delta
     a fraction of sigma0 where ``delta_fraction``).
     """

@@ -117,7 +117,7 @@ class StudyPoint(ResultNode):
     ratio_measured: Num = None
     #: replicas whose run here is decided (drifting, arrested or flowing)
     decided_replicas: Count | None = None
-    #: every replica decided and the drift's geometric mean within +-target_ci (:func:`vane_dem.study.judge.point_decided`)
+    #: every replica decided and the drift's geometric mean within +-target_ci (:func:`vane_dem.study.judging.judge.point_decided`)
     decided: bool | None = None
     #: what the point cost over its replicas (core-s, from the records' wall times), its parts, or why unknown
     core_seconds: Num = None
@@ -199,7 +199,7 @@ class StudySummary(_Summary):
     fig3_lines: dict[str, Fig3Line] = {}
     fit: None = None
     fit_error: str | None = None
-    #: the study's ``[study]`` table as run (:meth:`vane_dem.study.spec.StudySpec.as_dict`, validated there)
+    #: the study's ``[study]`` table as run (:meth:`vane_dem.study.specify.spec.StudySpec.as_dict`, validated there)
     study: StudyTable
     runs: dict[str, RunOutcome]
     timing: Timing

@@ -46,7 +46,7 @@ class LogCreepFit(ResultNode):
 
 
 class FitStart(ResultNode):
-    """Where the fluidity fit started and why there (:class:`vane_dem.study.results.FitStartInfo`): Pa, s."""
+    """Where the fluidity fit started and why there (:class:`vane_dem.study.per_replica.results.FitStartInfo`): Pa, s."""
 
     G0: Num
     sigma_D0: Num
@@ -477,7 +477,7 @@ class ReplicaSummary(_Summary):
     fit_fixed_G: FixedFit | None = None
     fit_fixed_G_reason: str | None = None
     fit_comparison: FitComparison | None = None
-    #: the study's ``[study]`` table as run (:meth:`vane_dem.study.spec.StudySpec.as_dict`, validated there)
+    #: the study's ``[study]`` table as run (:meth:`vane_dem.study.specify.spec.StudySpec.as_dict`, validated there)
     study: StudyTable = StudyTable()
     runs: dict[str, RunOutcome] = {}
     timing: Timing | None = None

@@ -2,7 +2,7 @@
 
 Input: one :class:`ReplicaRun` per modulated run (a replica's packing at
 one sigma0 level, one delta, one frequency), already classified
-(:func:`vane_dem.study.judge.run_state`).  Output: per-point
+(:func:`vane_dem.study.judging.judge.run_state`).  Output: per-point
 statistics over replicas (:class:`PointStats`) and one
 :class:`~vane_dem.measure.replicas.Claim` per claim.  Pure functions; SI
 units (Pa, Hz, 1/s, Pa s).
@@ -47,7 +47,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from ..measure import replicas as rp
+from ...measure import replicas as rp
 
 #: claim names, in the order of the report's table
 CLAIMS = ("linear_in_R_sigma", "delta_exponent", "omega_exponent", "eta_star_collapse", "eta_ratio", "no_threshold",
@@ -102,7 +102,7 @@ class ReplicaRun:
         Its periods that slipped, and the increments counted.
     model_windows : tuple of (int, int, float)
         A full-length run's: the simple model's elastic drift over the same
-        windows, from the hold's state (:mod:`vane_dem.study.settling`).
+        windows, from the hold's state (:mod:`vane_dem.study.per_replica.settling`).
     """
 
     replica: int

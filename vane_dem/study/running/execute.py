@@ -41,13 +41,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from .. import scene as scene_mod
-from .. import signals, storage
-from .. import status
-from ..errors import DamagedFileError, InputError, NewerLayoutError
-from ..progress import progress as progress_bar
-from .plan import RunSpec
-from .results import RunInfo
+from ... import scene as scene_mod
+from ... import signals, storage
+from ... import status
+from ...errors import DamagedFileError, InputError, NewerLayoutError
+from ...progress import progress as progress_bar
+from ..specify.plan import RunSpec
+from ..per_replica.results import RunInfo
 from .runner import Runner, costly_prepare, forks, fresh_process, stops_early
 
 

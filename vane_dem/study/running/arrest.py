@@ -12,15 +12,15 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-from .. import storage
-from ..status import Outcome, outcome
-from ..measure.arrest import ArrestThreshold, FlowHistory, failed_drop_state, flow_history
-from ..measure.flow_threshold import FLOWS, UNDECIDED, Bracket, FlowThreshold, Probe, probe_state
+from ... import storage
+from ...status import Outcome, outcome
+from ...measure.arrest import ArrestThreshold, FlowHistory, failed_drop_state, flow_history
+from ...measure.flow_threshold import FLOWS, UNDECIDED, Bracket, FlowThreshold, Probe, probe_state
 from .execute import record_path
 from .lengths import Replica
-from .plan import RunSpec, arrest_run, drop_sample, flow_run
-from .results import RunInfo
-from .spec import StudySpec
+from ..specify.plan import RunSpec, arrest_run, drop_sample, flow_run
+from ..per_replica.results import RunInfo
+from ..specify.spec import StudySpec
 
 
 def _read(rep: Replica, run: RunSpec):

@@ -1,6 +1,6 @@
 """The study's typed results: one frozen dataclass per stage, and :class:`StudyResults` holding them all.
 
-Each stage of :mod:`vane_dem.study.analyse` returns one of these; the
+Each stage of :mod:`vane_dem.study.per_replica.analyse` returns one of these; the
 products (``summary.json``, ``study.h5``, ``report.md``, figures) are each
 built from one :class:`StudyResults`.  Live objects the figures need (the
 fit, its records, the rearrangement results) are typed fields here, never
@@ -15,14 +15,14 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..measure.drift_course import Avalanches, DriftWindow
-from .. import scene as scene_mod
-from .. import storage
-from ..status import Outcome
-from ..measure import creep, fit
-from ..fluidity import riccati, theory
-from .plan import RunSpec
-from .spec import StudySpec
+from ...measure.drift_course import Avalanches, DriftWindow
+from ... import scene as scene_mod
+from ... import storage
+from ...status import Outcome
+from ...measure import creep, fit
+from ...fluidity import riccati, theory
+from ..specify.plan import RunSpec
+from ..specify.spec import StudySpec
 
 #: why there are no fitted parameters when the fit did not fail but had nothing to fit
 NO_FIT_RECORDS = "no complete creep or modulated record to fit"
@@ -165,7 +165,7 @@ class ModulatedPoint:
     baseline_held_to : float or None
         Where the hold ended at rest before the run's window did: the time
         its record ends, s (its strain carried on beyond, the floor's
-        interval widened: :func:`vane_dem.study.analyse.baseline`); None
+        interval widened: :func:`vane_dem.study.per_replica.analyse.baseline`); None
         where the hold covered the window.
     """
 
@@ -263,7 +263,7 @@ class FitFreePoint:
         The theory's settling time T_obs = sigma_D / delta, periods.
     model_windows : tuple of (int, int, float)
         A full-length run's: the same windows of the simple model's drift
-        from the hold's state (:mod:`vane_dem.study.settling`).
+        from the hold's state (:mod:`vane_dem.study.per_replica.settling`).
     """
 
     name: str
@@ -513,7 +513,7 @@ class StudyResults:
         None when the study measures none.
     fit_free : tuple of FitFreePoint
         Per modulated point, the prediction from :attr:`lockin_modulus` and
-        the letter's threshold (:func:`vane_dem.study.analyse.letter_threshold`:
+        the letter's threshold (:func:`vane_dem.study.per_replica.analyse.letter_threshold`:
         :attr:`arrest_threshold` where measured, else :attr:`flow_threshold`;
         empty without either).
     """

@@ -1,9 +1,9 @@
 """The one judge: the state of a modulated run, and whether a point over replicas is decided.
 
 Every part of a study that asks "is this run decided?" asks here: the
-early-stop rule while a run runs (:mod:`.early_stop`), the lengthening of
-undecided runs between waves (:mod:`.lengths`), the aggregation over
-replicas (:mod:`.aggregate`), and the cost table's "decided point"
+early-stop rule while a run runs (:mod:`vane_dem.study.running.early_stop`), the lengthening of
+undecided runs between waves (:mod:`vane_dem.study.running.lengths`), the aggregation over
+replicas (:mod:`vane_dem.study.over_replicas.aggregate`), and the cost table's "decided point"
 (:func:`point_decided`, written into ``summary.json``).  Change how a run is
 judged here, and every one of them changes with it.
 
@@ -26,10 +26,10 @@ import math
 from dataclasses import replace
 from typing import Mapping, Sequence
 
-from ..measure.replicas import LEVEL, Interval, RunState
-from ..status import Outcome
-from .results import ModulatedPoint
-from .spec import StudySpec
+from ...measure.replicas import LEVEL, Interval, RunState
+from ...status import Outcome
+from ..per_replica.results import ModulatedPoint
+from ..specify.spec import StudySpec
 
 _NO_DRIFT = Interval(math.nan, math.nan, math.nan)
 

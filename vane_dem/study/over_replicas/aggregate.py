@@ -2,9 +2,9 @@
 
 Each replica is a complete single-packing study (:class:`StudyResults`).
 Here every modulated run is classified against its own replica's hold
-(:func:`vane_dem.study.judge.run_state`), the in-phase modulus of
+(:func:`vane_dem.study.judging.judge.run_state`), the in-phase modulus of
 each replica is measured by a lock-in at the modulation frequency, and the
-verdict (:mod:`vane_dem.study.verdict`) is taken over replicas.  Pure
+verdict (:mod:`vane_dem.study.judging.verdict`) is taken over replicas.  Pure
 functions of results; SI units.
 """
 
@@ -14,12 +14,12 @@ import math
 from dataclasses import dataclass, replace
 
 
-from ..measure import replicas as rp
-from . import judge
-from .plan import RunSpec
-from .results import ModulatedPoint, PointPrediction, StudyResults
-from .spec import StudySpec
-from .verdict import PointStats, ReplicaRun, claims, point_stats
+from ...measure import replicas as rp
+from ..judging import judge
+from ..specify.plan import RunSpec
+from ..per_replica.results import ModulatedPoint, PointPrediction, StudyResults
+from ..specify.spec import StudySpec
+from ..judging.verdict import PointStats, ReplicaRun, claims, point_stats
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,7 @@ def _eta_pred(q: PointPrediction) -> float | None:
 
 
 def inphase_modulus(res: StudyResults) -> float:
-    """A replica's in-phase modulus G' (Pa): median over its modulated runs (:func:`.analyse.measure_inphase`)."""
+    """A replica's in-phase modulus G' (Pa): median over its modulated runs (:func:`vane_dem.study.per_replica.analyse.measure_inphase`)."""
     return res.inphase.estimate if res.inphase is not None else math.nan
 
 

@@ -18,7 +18,7 @@
     events_tail = 1e-3                   # with "hold": the share of the hold's D2min values above the threshold
     events_lag = 2                       # D2min window, dump frames
 
-Replicas and relative stresses (the verdict, :mod:`vane_dem.study.verdict`)::
+Replicas and relative stresses (the verdict, :mod:`vane_dem.study.judging.verdict`)::
 
     replicas = 4                 # independent packings, seeds derived from the scene's seed
     sigma0_fraction = [0.4, 0.6] # sigma0 / sigma_Y of each replica's own packing (instead of sigma0)
@@ -75,7 +75,7 @@ With ``max_periods`` > 0 the run length is set by the state, not fixed:
 every modulated run first lasts one segment; a run whose state is still
 undecided is extended by one more segment from its final checkpoint, as
 long as it then holds at most ``max_periods`` periods, and its replica's
-hold at the same sigma0 is extended alike (:mod:`vane_dem.study.lengths`).
+hold at the same sigma0 is extended alike (:mod:`vane_dem.study.running.lengths`).
 
 A segment is ``segment_periods`` periods of the run's own frequency when
 that is given (> 0), else ``modulation_time`` seconds at every frequency;
@@ -88,7 +88,7 @@ points (:meth:`StudySpec.first_hold`).
 
 With ``decide_every`` = k > 0 a modulated run is judged while it runs,
 every k whole periods of its modulation, by the same rule the study judges
-it with afterwards (:mod:`vane_dem.study.early_stop`), and it ends as soon
+it with afterwards (:mod:`vane_dem.study.running.early_stop`), and it ends as soon
 as it is decided (arrested, drifting to ``target_ci``, or flowing) instead
 of at the end of its segment.  Its replica's hold at the same sigma0 then
 runs a wave before it, so that the run is compared with the hold over its
@@ -99,7 +99,7 @@ at rest.
 With ``rest_strain`` > 0 a hold (and a probe) ends once its packing is at
 rest: its strain stayed within ``rest_strain`` over the last
 ``rest_window`` seconds, counted from the modulation's start at the
-earliest (:mod:`vane_dem.study.rest`).  A hold at rest is not lengthened;
+earliest (:mod:`vane_dem.study.running.rest`).  A hold at rest is not lengthened;
 a run longer than it is judged against its strain carried on, with the
 floor's interval widened to ``rest_strain / rest_window`` (1/s), and its
 point says so.  A probe is asked only whether it flows, not for a floor:
@@ -120,9 +120,9 @@ import os
 from dataclasses import asdict, dataclass, replace
 from typing import Any, Mapping
 
-from .. import scene as scene_mod
-from ..errors import InputError, require_int, require_positive
-from .spec_options import SIGMA_D, SIGMA_Y, verdict_options
+from ... import scene as scene_mod
+from ...errors import InputError, require_int, require_positive
+from .options import SIGMA_D, SIGMA_Y, verdict_options
 
 #: the fields a ``[study]`` table may hold
 STUDY_KEYS = ("sigma0", "points", "t_w", "modulation_time", "threshold_ramp_rate", "threshold_sigma_max",
@@ -175,7 +175,7 @@ class StudySpec:
         (every sample of the fit window) or ``"period_mean"`` (the mean
         strain of each modulation period, and of log-spaced bins of each
         hold: the secular drift and the creep the model claims to describe,
-        not the within-period response; :func:`vane_dem.study.analyse.fit_bins`).
+        not the within-period response; :func:`vane_dem.study.per_replica.analyse.fit_bins`).
     events_threshold : float or str
         D2min event threshold: in squared grain diameters, or ``"hold"``
         (the default): per sigma0, the value that the level's unmodulated
@@ -327,7 +327,7 @@ class StudySpec:
 
     @property
     def rests(self) -> bool:
-        """Holds and probes end once at rest (:attr:`rest_strain` > 0, :mod:`vane_dem.study.rest`)."""
+        """Holds and probes end once at rest (:attr:`rest_strain` > 0, :mod:`vane_dem.study.running.rest`)."""
         return self.rest_strain > 0
 
     def rest_rule(self, probe: bool) -> tuple[float, float]:

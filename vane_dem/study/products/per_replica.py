@@ -1,9 +1,9 @@
-"""Write every product of a study into its folder, from one :class:`~vane_dem.study.results.StudyResults`.
+"""Write every product of a study into its folder, from one :class:`~vane_dem.study.per_replica.results.StudyResults`.
 
-``summary.json`` (:func:`vane_dem.study.summary.summary_json`), ``study.h5``
-(:func:`vane_dem.study.summary.study_tree`), ``report.md``
-(:func:`vane_dem.study.report.render_markdown`), the figures of
-:data:`vane_dem.study.figure_index.FIGURES` (with each rearrangement run's space-time maps
+``summary.json`` (:func:`vane_dem.study.products.summary.summary_json`), ``study.h5``
+(:func:`vane_dem.study.products.summary.study_tree`), ``report.md``
+(:func:`vane_dem.study.products.report.render_markdown`), the figures of
+:data:`vane_dem.study.products.figure_index.FIGURES` (with each rearrangement run's space-time maps
 ``fig_events_<name>``), as PNG and optionally SVG / PDF beside it, and
 ``csv/<name>.csv`` per complete record, ``points.csv`` (one row per modulated point).
 Everything goes through :mod:`vane_dem.storage` (atomic).
@@ -13,11 +13,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .. import export, storage
-from ..errors import InputError
+from ... import export, storage
+from ...errors import InputError
 from .figure_index import FIGURES
 from .report import render_markdown
-from .results import StudyResults
+from ..per_replica.results import StudyResults
 from .summary import point_columns, study_tree, summary_json
 
 def write_csvs(res: StudyResults, out: Path) -> list[Path]:
@@ -67,11 +67,11 @@ def save_figure(fig, out: Path, stem: str, dpi: int, formats=("png",)) -> list[P
 def write_figures(res: StudyResults, out: Path, formats=("png",)) -> list[Path]:
     """Every figure of the study that has something to draw, into ``out`` in each of ``formats`` (PNG always).
 
-    The file names are those of :data:`~vane_dem.study.figure_index.FIGURES` and each rearrangement
+    The file names are those of :data:`~vane_dem.study.products.figure_index.FIGURES` and each rearrangement
     run's ``fig_events_<name>``; a figure with nothing to draw (no creep
     hold, no complete modulated run, no fit) is not written.
     """
-    from ..measure import event_maps
+    from ...measure import event_maps
 
     formats = figure_formats(formats)
     paths = []

@@ -23,16 +23,18 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
-from .. import __version__, provenance, storage
-from . import cost, judge, schema
-from ..measure import replicas as rp
-from ..fluidity import theory
-from .aggregate import Aggregate
-from .verdict import drift_settled
-from .lengths import observation_periods
-from .results import RunInfo
+from ... import __version__, provenance, storage
+from ..over_replicas import cost
+from ..judging import judge
+from .. import schema
+from ...measure import replicas as rp
+from ...fluidity import theory
+from ..over_replicas.aggregate import Aggregate
+from ..judging.verdict import drift_settled
+from ..running.lengths import observation_periods
+from ..per_replica.results import RunInfo
 from .summary import finite_or_none
-from .verdict import PointStats
+from ..judging.verdict import PointStats
 
 if TYPE_CHECKING:
     from .figure_index import FigureProduct
@@ -180,7 +182,7 @@ def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: flo
     """The top-level summary.json of a study over replicas, built and validated.
 
     ``wall_s`` is the wall time until the analysis started (s); ``costs``
-    every replica's records costed (:func:`vane_dem.study.cost.replica_cost`;
+    every replica's records costed (:func:`vane_dem.study.over_replicas.cost.replica_cost`;
     None: no point is costed); ``timing`` the rest of ``timing``
     (``wall_s``, ``analysis_wall_s``, ``workers``).
     """
@@ -570,7 +572,7 @@ def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *,
     drawn = []
     if figure_formats:
         from .figure_index import REPLICA_FIGURES
-        from .products import save_figure
+        from .per_replica import save_figure
 
         for f in REPLICA_FIGURES:
             fig = f.draw(agg)

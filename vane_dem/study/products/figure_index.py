@@ -1,8 +1,8 @@
 """A study's figures, one object each: file, drawing function, when it draws, caption.
 
 One packing's (:data:`FIGURES`): the writer
-(:func:`vane_dem.study.products.write_figures`) and the report
-(:mod:`vane_dem.study.report`) both read them, and a figure's
+(:func:`vane_dem.study.products.per_replica.write_figures`) and the report
+(:mod:`vane_dem.study.products.report`) both read them, and a figure's
 :attr:`FigureProduct.shows` is the one existence check, so the report links
 exactly the figures the writer drew, each with its caption from here.  Over
 replicas (:data:`REPLICA_FIGURES`): the writer draws each and the top report
@@ -21,7 +21,7 @@ from .run_figures import LISSAJOUS_PERIODS
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from .results import StudyResults
+    from ..per_replica.results import StudyResults
 
 
 def _always(res: StudyResults) -> bool:
@@ -137,7 +137,7 @@ FIGURES = (
 )
 
 
-#: the figures over replicas (``draw(agg)`` of an :class:`~vane_dem.study.aggregate.Aggregate`; each returns None
+#: the figures over replicas (``draw(agg)`` of an :class:`~vane_dem.study.over_replicas.aggregate.Aggregate`; each returns None
 #: where it has nothing to draw), in the order the top report.md shows them
 REPLICA_FIGURES = (
     FigureProduct("fig_replicas", replica_figures.replica_figure, 120, "over replicas",

@@ -1,6 +1,6 @@
 """The option groups of a ``[study]`` table, each validated on its own: replicas and verdict, holds at rest, thresholds.
 
-:func:`vane_dem.study.spec.build_spec` calls :func:`verdict_options`, which
+:func:`vane_dem.study.specify.spec.build_spec` calls :func:`verdict_options`, which
 gathers the others; each names the field, the value and what is allowed
 when it refuses one.  SI units (Pa, s).
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from ..errors import InputError, require_int, require_positive
+from ...errors import InputError, require_int, require_positive
 
 MAX_REPLICAS = 256
 #: what ``sigma0_fraction`` is a fraction of: the ramp's threshold, or the dynamical one measured from flow

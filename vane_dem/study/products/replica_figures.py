@@ -1,7 +1,7 @@
 """The figures of a study over replicas: the letter's scalings seen through the packing-to-packing scatter.
 
 One figure, ``fig_replicas``, four panels, from the classified runs of
-:class:`vane_dem.study.aggregate.Aggregate` (pure drawing, SI units):
+:class:`vane_dem.study.over_replicas.aggregate.Aggregate` (pure drawing, SI units):
 
 1. strain per cycle against delta (as the study names it: delta / sigma0
    or Pa) at the lowest frequency with several amplitudes, one thin line per replica
@@ -29,7 +29,7 @@ from collections import defaultdict
 import numpy as np
 from matplotlib.figure import Figure
 
-from .aggregate import Aggregate
+from ..over_replicas.aggregate import Aggregate
 from .figures import RATE, R_SIGMA, legend_beside, legend_below, note, panels, tidy_log_ticks
 
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")

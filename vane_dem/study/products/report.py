@@ -1,4 +1,4 @@
-"""report.md: the study in words and tables, built from :class:`~vane_dem.study.results.StudyResults`.
+"""report.md: the study in words and tables, built from :class:`~vane_dem.study.per_replica.results.StudyResults`.
 
 :func:`render_markdown` is the one entry point; each section is a function
 returning its lines.  Numbers are those of summary.json (an undetermined one
@@ -11,11 +11,11 @@ import math
 
 import numpy as np
 
-from ..measure import fit
+from ...measure import fit
 from . import figure_index
-from .results import FitFreePoint, FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
-from .plan import CREEP, MODULATED
-from .spec import HOLD, PERIOD_MEAN
+from ..per_replica.results import FitFreePoint, FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
+from ..specify.plan import CREEP, MODULATED
+from ..specify.spec import HOLD, PERIOD_MEAN
 
 
 def unbounded(value: float | None, stderr: float | None) -> bool:
@@ -342,7 +342,7 @@ def _points_section(res: StudyResults) -> list[str]:
 
 
 def _figures_section(res: StudyResults) -> list[str]:
-    """Each figure the study drew (:data:`vane_dem.study.figure_index.FIGURES`), linked, with its caption."""
+    """Each figure the study drew (:data:`vane_dem.study.products.figure_index.FIGURES`), linked, with its caption."""
     L = ["## Figures", "",
          "PNG files; a study run with `--format svg` (or `pdf`) has a vector copy of each beside it. "
          "Strain is dimensionless; panels are titled by σ0, δ and f.", ""]

@@ -10,7 +10,7 @@ holds up to 1.65 s long.
 
 :class:`RestRule` is the stop rule of such a hold (asked by the run's
 observer, :class:`vane_dem.dem.observers.StopWhen`, as a modulated run's
-:class:`~vane_dem.study.early_stop.DecidedRule` is): once the modulation of
+:class:`~vane_dem.study.running.early_stop.DecidedRule` is): once the modulation of
 the level's runs has started and ``rest_window`` seconds have passed, the
 hold ends at the first check at which its strain has stayed within
 ``rest_strain`` over the last ``rest_window``.  Its status then says so
@@ -21,7 +21,7 @@ than its hold is compared with the hold's strain carried on, constant,
 from the hold's last sample, and the hold's rate there is known only to
 the rest criterion's resolution, :func:`rest_bound` = ``rest_strain /
 rest_window`` (1/s): the floor's interval is widened to at least that
-(:func:`vane_dem.study.analyse.baseline`).  The run's point says that its
+(:func:`vane_dem.study.per_replica.analyse.baseline`).  The run's point says that its
 floor was carried on (``ModulatedPoint.baseline_held_to``).  The bound was
 checked on the letter study's 40 unmodulated records that ran their whole
 length without flowing (24 creep holds and 16 probes, up to 1.65 s, run
@@ -41,16 +41,16 @@ Pure and picklable (the rule travels with the run to a worker).  SI units.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
-from ..measure.flow_threshold import at_rest
-from ..status import AT_REST
-from .plan import ARREST, PROBE, RunSpec
-from .spec import StudySpec
+from ...dem.triggers import Grid
+from ...measure.flow_threshold import at_rest
+from ...status import AT_REST
+from ..specify.plan import ARREST, PROBE, RunSpec
+from ..specify.spec import StudySpec
 
 __all__ = ["AT_REST", "RestRule", "at_rest", "rest_bound"]
 
@@ -96,11 +96,10 @@ class RestRule:
             strain = max(strain, spec.arrest_rest_strain)
         return cls(run.scene.ramp_time + held + window, window, strain)
 
-    def check_index(self, t: float) -> int:
-        """Checks due by time ``t`` (s): quarter windows since :attr:`t_from` (0 before it)."""
-        if t < self.t_from - 1e-12:
-            return 0
-        return 1 + math.floor((t - self.t_from) / (0.25 * self.window) + 1e-9)
+    @property
+    def trigger(self) -> Grid:
+        """Asked at the first sample at or after :attr:`t_from`, then every quarter of the window."""
+        return Grid(self.t_from, 0.25 * self.window)
 
     def __call__(self, cols: Mapping[str, np.ndarray]) -> str | None:
         """Why the hold recorded so far as ``cols`` (``time`` s, ``gamma``) may end; None while it moves."""

@@ -12,7 +12,7 @@ Stages, in order (:func:`analyse` runs them all):
 5. :func:`predict_points` -- the secular-drift prediction (from the fixed-G fit where there is
    one, from the free fit too for comparison) and the ratio eta_DEM / eta_pred;
 6. :func:`fit_fig3_lines` -- gamma_dot_inf versus R_sigma per sigma0;
-7. :func:`vane_dem.study.events.measure_rearrangements` -- D2min events, where the runs dumped grains.
+7. :func:`vane_dem.study.per_replica.events.measure_rearrangements` -- D2min events, where the runs dumped grains.
 """
 
 from __future__ import annotations
@@ -24,17 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import dem, storage
-from ..measure import creep, fit, threshold
-from ..measure import replicas as rp
-from ..measure import drift_course
-from ..measure.arrest import ArrestThreshold, letter_threshold
-from ..measure.flow_threshold import FlowThreshold, at_rest
-from ..errors import InputError, RunError
-from ..fluidity import theory
-from ..scene import Scene
+from ... import dem, storage
+from ...measure import creep, fit, threshold
+from ...measure import replicas as rp
+from ...measure import drift_course
+from ...measure.arrest import ArrestThreshold, letter_threshold
+from ...measure.flow_threshold import FlowThreshold, at_rest
+from ...errors import InputError, RunError
+from ...fluidity import theory
+from ...scene import Scene
 from . import events, settling
-from .plan import CREEP, MODULATED, RAMP, RunSpec, creep_name, f0_group
+from ..specify.plan import CREEP, MODULATED, RAMP, RunSpec, creep_name, f0_group
 from .results import (
     NO_FIT_RECORDS,
     CreepHoldFit,
@@ -50,8 +50,8 @@ from .results import (
     Threshold,
     Value,
 )
-from .rest import rest_bound
-from .spec import PERIOD_MEAN, StudySpec
+from ..running.rest import rest_bound
+from ..specify.spec import PERIOD_MEAN, StudySpec
 
 Records = dict[str, storage.Record]
 
@@ -124,10 +124,10 @@ def baseline(run: RunSpec, cr: storage.Record | None, de: creep.DriftEstimate,
              spec: StudySpec) -> tuple[creep.DriftEstimate | None, float | None]:
     """The creep hold's drift over the modulated run's window: what logarithmic creep alone gives there.
 
-    Where the hold ended at rest (:mod:`vane_dem.study.rest`) before the
+    Where the hold ended at rest (:mod:`vane_dem.study.running.rest`) before the
     window does, its strain is carried on, constant, from its last sample,
     and the floor's interval is widened to at least
-    :func:`~vane_dem.study.rest.rest_bound` (1/s) about its rate.
+    :func:`~vane_dem.study.running.rest.rest_bound` (1/s) about its rate.
 
     Returns
     -------

@@ -1,4 +1,4 @@
-"""The study's data products built from :class:`~vane_dem.study.results.StudyResults`: summary.json and study.h5.
+"""The study's data products built from :class:`~vane_dem.study.per_replica.results.StudyResults`: summary.json and study.h5.
 
 :func:`summary_json` builds the plain-data summary (``summary.json``, layout
 ``vane_dem_study_summary`` 1.0) and :func:`study_tree` the tree of
@@ -15,13 +15,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .. import __version__, storage
-from ..errors import RunError
-from . import schema
-from ..measure.arrest import letter_threshold
-from .plan import tag
-from .spec import PERIOD_MEAN
-from .results import (
+from ... import __version__, storage
+from ...errors import RunError
+from .. import schema
+from ...measure.arrest import letter_threshold
+from ..specify.plan import tag
+from ..specify.spec import PERIOD_MEAN
+from ..per_replica.results import (
     ratio_or_none,
     CreepHoldFit,
     FitFreePoint,

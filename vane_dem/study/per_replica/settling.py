@@ -22,12 +22,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..fluidity import riccati, stress
-from ..fluidity.models import SimpleModel
-from ..measure import drift_course
-from .plan import RunSpec
+from ...fluidity import riccati, stress
+from ...fluidity.models import SimpleModel
+from ...measure import drift_course
+from ..specify.plan import RunSpec
 from .results import CreepHoldFit, FitFreePoint, ModulatedPoint
-from .spec import StudySpec
+from ..specify.spec import StudySpec
 
 #: steps per period of the model's integration (>= 32 for 1e-8, :func:`~vane_dem.fluidity.riccati.integrate_simple`)
 STEPS_PER_PERIOD = 32
@@ -66,7 +66,7 @@ def with_model_windows(free: tuple[FitFreePoint, ...], points: tuple[ModulatedPo
                        sigma_D: float) -> tuple[FitFreePoint, ...]:
     """The fit-free points, each full-length run's with the model's own drift windows from its hold's state.
 
-    :func:`vane_dem.study.settling.model_windows`: the simple model from the
+    :func:`vane_dem.study.per_replica.settling.model_windows`: the simple model from the
     fluidity the hold's creep rate implies at the modulation's start, with
     the lock-in ``G`` (Pa), the fit's ``a`` and the letter's ``sigma_D`` (Pa).
     """

@@ -35,8 +35,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
-from .. import storage
-from .plan import CREEP, MODULATED, RAMP, RunSpec
+from ... import storage
+from ..specify.plan import CREEP, MODULATED, RAMP, RunSpec
 
 #: the parts of a point's cost, in the order the report gives them
 PARTS = ("runs", "holds", "ramps", "probes", "packings")

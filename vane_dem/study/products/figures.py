@@ -1,9 +1,9 @@
-"""The study's figures, drawn from :class:`~vane_dem.study.results.StudyResults`.
+"""The study's figures, drawn from :class:`~vane_dem.study.per_replica.results.StudyResults`.
 
 Every function here draws into what it is given -- an Axes for a one-panel
 figure, a Figure to fill with panels -- or, given nothing, into a new
 :class:`matplotlib.figure.Figure` (no pyplot state), and returns that Figure;
-none saves anything: :mod:`vane_dem.study.products` decides file names and
+none saves anything: :mod:`vane_dem.study.products.per_replica` decides file names and
 formats.  A function returns None where the study has nothing to draw.
 Axis labels name the quantity in words and carry its SI unit in brackets; a
 dimensionless one (strain, a ratio, not %) has no bracket.  Legends stand
@@ -11,7 +11,7 @@ beside or below the axes, never over the data (:func:`legend_beside`,
 :func:`figure_legend`), and a panel is titled in the letter's terms (sigma0,
 delta, f), not by its run's file name (:func:`run_title`).
 
-Study-wide figures (the per-run ones are in :mod:`vane_dem.study.run_figures`):
+Study-wide figures (the per-run ones are in :mod:`vane_dem.study.products.run_figures`):
 
 * :func:`strain_figure` -- strain versus time at each sigma0, the creep hold
   and the modulated runs, modulation shaded (the letter's Fig. 2);
@@ -34,8 +34,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
-from .plan import CREEP, RAMP
-from .results import StudyResults
+from ..specify.plan import CREEP, RAMP
+from ..per_replica.results import StudyResults
 
 TIME = "time t [s]"
 STRAIN = "strain γ"

@@ -9,7 +9,7 @@ A runner has two methods:
   ``scene`` to ``out_path`` (layout of :class:`vane_dem.storage.RecordWriter`,
   kind ``dem_run``, ``meta["scene"] = scene.to_dict()``) or raises.  A
   runner whose ``stops_early`` is True also takes ``stop=``: a stop rule
-  (:class:`vane_dem.study.early_stop.DecidedRule`) that ends a modulated run
+  (:class:`vane_dem.study.running.early_stop.DecidedRule`) that ends a modulated run
   once it is decided, its status then ``complete (stopped: ...)``; the
   study gives one where ``[study] decide_every`` > 0 (a runner without it
   runs every segment to its end).  A runner whose ``forks`` is True also
@@ -40,9 +40,9 @@ import os
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from .. import dem
-from .. import scene as scene_mod
-from ..errors import InputError
+from ... import dem
+from ... import scene as scene_mod
+from ...errors import InputError
 
 
 @runtime_checkable

@@ -4,7 +4,7 @@
   ``threshold_strain`` -> sigma_Y (:func:`vane_dem.measure.threshold.threshold_stress`);
 * ``creep_s<sigma0>``: load as the scene's protocol says, then hold for
   ``t_w`` plus the longest first segment of the points
-  (:meth:`~vane_dem.study.spec.StudySpec.first_hold`: as long as the
+  (:meth:`~vane_dem.study.specify.spec.StudySpec.first_hold`: as long as the
   longest modulated run);
 * ``mod_s<sigma0>_d<delta>_f<freq>``: load, hold ``t_w``, modulate.  The
   tank amplitude is derived from delta (:func:`vane_dem.dem.drive.tank_amplitude`);
@@ -15,10 +15,10 @@
 * ``flow_s<load>_t<time>`` and ``arrest_s<load>_t<time>_to<sigma>``: with
   ``arrest_probes``, a flow at the flow load for the flow time, and drops
   from it to a lower load, one wave at a time
-  (:mod:`vane_dem.measure.arrest`, :mod:`vane_dem.study.arrest`).
+  (:mod:`vane_dem.measure.arrest`, :mod:`vane_dem.study.running.arrest`).
 
 Every modulated run is planned for one segment
-(:meth:`~vane_dem.study.spec.StudySpec.segment`: ``modulation_time``, or
+(:meth:`~vane_dem.study.specify.spec.StudySpec.segment`: ``modulation_time``, or
 ``segment_periods`` of its own periods); in a segmented study
 (``max_periods`` > 0) a run is lengthened by :func:`lengthen`.  Its holds and modulated runs then
 checkpoint every :func:`segment_checkpoint_interval`, so that every
@@ -31,9 +31,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .. import dem
-from .. import scene as scene_mod
-from ..errors import InputError
+from ... import dem
+from ... import scene as scene_mod
+from ...errors import InputError
 from .spec import StudySpec
 
 RAMP = "ramp"
@@ -69,7 +69,7 @@ class RunSpec:
         delta as the study names it (a fraction of sigma0, or Pa).
     full_length : bool
         A modulated run that is not stopped once decided nor lengthened: it
-        lasts :meth:`~vane_dem.study.spec.StudySpec.full_periods` (the drift's time course).
+        lasts :meth:`~vane_dem.study.specify.spec.StudySpec.full_periods` (the drift's time course).
     """
 
     name: str
@@ -222,7 +222,7 @@ def check_amplitudes(sc: scene_mod.Scene, spec: StudySpec, sigma0_max: float) ->
 def plan_runs(sc: scene_mod.Scene, spec: StudySpec, *, full_length: bool = False) -> list[RunSpec]:
     """Every run of the study, validated: an impossible point is refused before anything runs.
 
-    With relative stresses not yet resolved (:func:`vane_dem.study.spec.resolve`)
+    With relative stresses not yet resolved (:func:`vane_dem.study.specify.spec.resolve`)
     the plan is the threshold ramp alone.  ``full_length``: this replica runs
     ``spec.full_length_point`` at full length.
 

@@ -16,17 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from .. import storage
-from ..errors import InputError
-from ..fluidity import riccati
-from .plan import CREEP, RAMP, RunSpec
+from ... import storage
+from ...errors import InputError
+from ...fluidity import riccati
+from ..specify.plan import CREEP, RAMP, RunSpec
 from .results import FitSummary, Rearrangement
-from .spec import HOLD, StudySpec
+from ..specify.spec import HOLD, StudySpec
 
 
 def _correlate(base: dict, res, fs: FitSummary, run: RunSpec) -> Rearrangement:
     """The rate of a finished analysis against the fitted model's f(t) over that run's fit window."""
-    from ..measure import rearrangements as rea
+    from ...measure import rearrangements as rea
 
     fr = next((x for x in fs.records if x.name == run.name), None)
     if fs.result is None or fr is None:
@@ -46,7 +46,7 @@ def _correlate(base: dict, res, fs: FitSummary, run: RunSpec) -> Rearrangement:
 def _analyse(spec: StudySpec, run: RunSpec, dump: Path, rec: storage.Record, threshold: float,
              keep_values: bool = False):
     """:class:`~vane_dem.measure.rearrangements.Rearrangements` of one run's dump over the sheared annulus, run."""
-    from ..measure import rearrangements as rea
+    from ...measure import rearrangements as rea
 
     sc = run.scene
     shell = rea.Shell(r_in=sc.vane.R0, r_out=sc.cell.R, z_lo=0.0, z_hi=sc.fill_height)
@@ -65,7 +65,7 @@ def hold_threshold(spec: StudySpec, hold: RunSpec, dump: Path, rec: storage.Reco
     rattlers and creep, and an event is a D2min beyond it
     (:func:`vane_dem.measure.rearrangements.reference_threshold`, in d^2).
     """
-    from ..measure import rearrangements as rea
+    from ...measure import rearrangements as rea
 
     ana = _analyse(spec, hold, dump, rec, threshold=1.0, keep_values=True)
     t_from = hold.scene.ramp_time + spec.t_w

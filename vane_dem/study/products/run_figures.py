@@ -1,6 +1,6 @@
-"""The study's per-run figures: one panel per modulated run (or per run), drawn from :class:`~vane_dem.study.results.StudyResults`.
+"""The study's per-run figures: one panel per modulated run (or per run), drawn from :class:`~vane_dem.study.per_replica.results.StudyResults`.
 
-As in :mod:`vane_dem.study.figures`, each ``*_figure`` function fills the
+As in :mod:`vane_dem.study.products.figures`, each ``*_figure`` function fills the
 Figure it is given or a new one and returns it (None with nothing to draw);
 each ``draw_*`` function draws one run's data on one Axes.  Nothing is saved
 here.  SI units; strain is dimensionless.
@@ -21,11 +21,11 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from .. import dem, storage
-from ..measure import creep, replicas
+from ... import dem, storage
+from ...measure import creep, replicas
 from .figures import STRAIN, STRESS, TIME, figure_legend, panels, run_title
-from .plan import RunSpec, creep_name
-from .results import ModulatedPoint, StudyResults
+from ..specify.plan import RunSpec, creep_name
+from ..per_replica.results import ModulatedPoint, StudyResults
 
 #: whole periods at the end of each modulated run drawn as a Lissajous loop
 LISSAJOUS_PERIODS = 3

@@ -1,21 +1,21 @@
 """Run length set by the state: lengthen undecided runs a segment at a time (``[study] max_periods`` > 0).
 
 Every modulated run first modulates one segment
-(:meth:`~vane_dem.study.spec.StudySpec.segment`: ``modulation_time``, or
+(:meth:`~vane_dem.study.specify.spec.StudySpec.segment`: ``modulation_time``, or
 ``segment_periods`` periods of its own frequency).  After
 each wave its state is read against its replica's hold over the same window
-(:func:`vane_dem.study.judge.run_state`): ``arrested``, ``drifting``
+(:func:`vane_dem.study.judging.judge.run_state`): ``arrested``, ``drifting``
 (a steady linear creep whose excess over the hold is known to
 ``run_target_ci``), ``flowing``, or ``undecided``.  An undecided run whose next
 segment keeps it within ``max_periods`` periods is lengthened by one segment
-(:func:`vane_dem.study.plan.lengthen`); the runner extends its record from
+(:func:`vane_dem.study.specify.plan.lengthen`); the runner extends its record from
 the kept final checkpoint, so the earlier segments are never run again.
 Where runs stop once decided (``decide_every``), a lengthening wave runs
 the holds first, then the runs (:func:`waves`): a run may stop within its
 new segment, judged against its hold's new length.
 The replica's hold at the same sigma0 is lengthened to the longest of its
 modulated runs, so that every run is still compared with the hold over its
-own window -- unless the hold ended at rest (:mod:`vane_dem.study.rest`):
+own window -- unless the hold ended at rest (:mod:`vane_dem.study.running.rest`):
 its strain is then carried on.  The loop ends when nothing is left to lengthen.
 
 A study that is run again picks every record up at the length it reached
@@ -31,18 +31,18 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
-from .. import scene as scene_mod
-from .. import storage
-from . import judge
-from .analyse import measure_points, read_records
-from ..dem.fork import Fork
+from ... import scene as scene_mod
+from ... import storage
+from ..judging import judge
+from ..per_replica.analyse import measure_points, read_records
+from ...dem.fork import Fork
 from .execute import Job, Start, record_path
 from .early_stop import DecidedRule
-from .plan import (ARREST, CREEP, FLOW, MODULATED, PROBE, RunSpec, creep_name, drop_sample, flow_name, fork_sample,
+from ..specify.plan import (ARREST, CREEP, FLOW, MODULATED, PROBE, RunSpec, creep_name, drop_sample, flow_name, fork_sample,
                    lengthen, run_length)
 from .rest import RestRule, at_rest
-from .results import RunInfo
-from .spec import StudySpec
+from ..per_replica.results import RunInfo
+from ..specify.spec import StudySpec
 
 #: a lengthened run may hold at most max_periods periods, to this relative slack (a float's round-off)
 _SLACK = 1e-9
@@ -85,8 +85,8 @@ class Replica:
         """The execution job of one of its runs, with its stop rule.
 
         A modulated run gets one where runs stop once decided
-        (:class:`~vane_dem.study.early_stop.DecidedRule`), a hold or a probe
-        where holds end at rest (:class:`~vane_dem.study.rest.RestRule`).
+        (:class:`~vane_dem.study.running.early_stop.DecidedRule`), a hold or a probe
+        where holds end at rest (:class:`~vane_dem.study.running.rest.RestRule`).
         """
         stop = None
         if run.role == MODULATED and self.spec is not None and self.spec.stops_early and not run.full_length:
@@ -205,7 +205,7 @@ def lengthen_until_decided(replicas: list[Replica], execute: Callable[[list[Job]
     replicas : list of Replica
         Their plans as they stand (see :func:`adopt_lengths`).
     execute : callable
-        Runs a list of :class:`~vane_dem.study.execute.Job` (the runner
+        Runs a list of :class:`~vane_dem.study.running.execute.Job` (the runner
         extends each record) and returns their ``{key: RunInfo}``.
     info : dict
         The study's ``{key: RunInfo}``, updated in place.

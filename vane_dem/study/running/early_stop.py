@@ -1,7 +1,7 @@
 """Ending a modulated run once its state is decided (``[study] decide_every`` > 0).
 
 A study judges each modulated run against its replica's hold at the same
-sigma0 over the run's own window (:func:`vane_dem.study.judge.run_state`:
+sigma0 over the run's own window (:func:`vane_dem.study.judging.judge.run_state`:
 arrested, drifting with its excess drift known to ``run_target_ci``, flowing, or
 undecided).  :class:`DecidedRule` is that same judgement, asked while the run
 runs: every ``decide_every`` whole periods of its modulation, on the record
@@ -16,9 +16,9 @@ runs the holds a wave before the modulated runs they judge) and never judges
 a run past the hold's last sample; such a run goes on to its segment's end
 and is judged after the wave, against the hold lengthened with it, as
 without early stopping.  A hold that ended at rest
-(:mod:`vane_dem.study.rest`) is the exception: it is not lengthened, and a
+(:mod:`vane_dem.study.running.rest`) is the exception: it is not lengthened, and a
 run past its end is judged against its strain carried on, the floor's
-interval widened (:func:`vane_dem.study.analyse.baseline`).
+interval widened (:func:`vane_dem.study.per_replica.analyse.baseline`).
 
 A rule is picklable (it travels with the run to a spawned or Dask worker)
 and pure: the run's observer (:class:`vane_dem.dem.observers.StopWhen`) or
@@ -35,14 +35,15 @@ from typing import Mapping
 
 import numpy as np
 
-from .. import dem, storage
-from ..dem.observers import StopWhen
-from ..errors import InputError
-from ..measure.flow_threshold import at_rest
-from . import judge
-from .analyse import measure_point
-from .plan import RunSpec
-from .spec import StudySpec
+from ... import dem, storage
+from ...dem.observers import StopWhen
+from ...dem.triggers import Grid, Tick
+from ...errors import InputError
+from ...measure.flow_threshold import at_rest
+from ..judging import judge
+from ..per_replica.analyse import measure_point
+from ..specify.plan import RunSpec
+from ..specify.spec import StudySpec
 
 
 @dataclass(frozen=True)
@@ -78,9 +79,11 @@ class DecidedRule:
         """Whole periods of modulation by time ``t`` (s); negative before the modulation starts."""
         return math.floor((t - self.t_start) * self.run.freq + 1e-9)
 
-    def check_index(self, t: float) -> int:
-        """Checks due by time ``t`` (s): whole periods of modulation over ``decide_every`` (0 before the first)."""
-        return max(self.periods(t), 0) // max(self.spec.decide_every, 1)
+    @property
+    def trigger(self) -> Grid:
+        """Asked at the first sample after every ``decide_every`` whole periods of modulation."""
+        every = max(self.spec.decide_every, 1) / self.run.freq
+        return Grid(self.t_start + every, every)
 
     @cached_property
     def hold_record(self) -> storage.Record | None:
@@ -117,7 +120,8 @@ def first_stop(rule: DecidedRule, cols: Mapping[str, np.ndarray]) -> tuple[int, 
     observer = StopWhen(rule)
     t = np.asarray(cols["time"], dtype=float)
     for i in range(len(t)):
-        why = observer.offer(float(t[i]), {name: cols[name][i] for name in rule.columns})
+        tick = Tick(done=i + 1, total=len(t), time=float(t[i]), before=float(t[i - 1]) if i else 0.0)
+        why = observer.offer(tick, {name: cols[name][i] for name in rule.columns})
         if why:
             return i + 1, why
     return None

@@ -1,0 +1,1 @@
+"""The analysis of one packing: stages on the records (:mod:`.analyse`, :mod:`.settling`, :mod:`.events`) that each return a typed result (:mod:`.results`)."""
