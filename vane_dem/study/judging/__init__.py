@@ -1,1 +1,5 @@
-"""Judging: the state of a run against its hold and whether a point is decided (:mod:`.judge`, the one judge), and the verdict on the letter's claims (:mod:`.verdict`)."""
+"""Judging.
+
+:mod:`.judge`: the one judge, the state of a run against its hold and whether
+a point is decided; :mod:`.verdict`: the verdict on the letter's claims.
+"""

@@ -1,1 +1,5 @@
-"""The analysis over replicas: every replica's runs classified and reduced (:mod:`.aggregate`), and what each point cost (:mod:`.cost`)."""
+"""The analysis over replicas.
+
+:mod:`.aggregate`: every replica's runs classified and reduced;
+:mod:`.cost`: what each point cost, from the records.
+"""

@@ -1,1 +1,5 @@
-"""What a study asks for: the ``[study]`` table (:mod:`.spec`, its option groups in :mod:`.options`) and its runs (:mod:`.plan`)."""
+"""What a study asks for.
+
+:mod:`.spec`: the ``[study]`` table (its option groups in :mod:`.options`);
+:mod:`.plan`: its runs, each a scene of its own.
+"""
