@@ -9,6 +9,7 @@ from vane_dem.fluidity import theory
 from vane_dem.measure import replicas as rp
 from vane_dem.study.products import over_replicas as rp_products
 from vane_dem.study.judging import verdict as vd
+from vane_dem.study.over_replicas.reducers import point_stats
 
 G, SIGMA_D = 2.0e4, 10.0
 LEVELS = (0.4, 0.6)          # sigma0 / sigma_Y
@@ -64,7 +65,7 @@ def test_the_letters_drift_agrees_with_every_claim():
         assert c.n_runs > 0
     assert out["eta_ratio"].ci[0] <= 1.0 <= out["eta_ratio"].ci[1]
     assert out["delta_exponent"].estimate == pytest.approx(1.0, abs=0.1)
-    stats = vd.point_stats(runs)
+    stats = point_stats(runs)
     assert len(stats) == len(_points()) and all(s.fraction_drifting.estimate == 1.0 for s in stats)
     assert all(s.strain_per_cycle.finite and s.n_replicas == 6 for s in stats)
 
@@ -92,7 +93,7 @@ def test_half_the_replicas_arrested():
     runs = [r if r.replica % 2 == 0 else vd.ReplicaRun(r.replica, r.level, r.sigma0, r.delta_key, r.delta, r.freq,
                                                        _state("arrested"), 0.0, r.R_sigma, r.eta_pred, r.sigma_D)
             for r in half]
-    for s in vd.point_stats(runs):
+    for s in point_stats(runs):
         assert s.fraction_drifting.estimate == pytest.approx(0.5)
         assert s.fraction_drifting.contains(0.5) and s.fraction_drifting.n == 12
         assert s.states == {"arrested": 6, "drifting": 6, "flowing": 0, "undecided": 0}
@@ -105,7 +106,7 @@ def test_the_replicas_a_target_needs_count_the_arrested_ones_too():
     runs = [r if r.replica % 2 == 0 else vd.ReplicaRun(r.replica, r.level, r.sigma0, r.delta_key, r.delta, r.freq,
                                                        _state("arrested"), 0.0, r.R_sigma, r.eta_pred, r.sigma_D)
             for r in half]
-    stats = vd.point_stats(runs, target=0.3)
+    stats = point_stats(runs, target=0.3)
     for s in stats:  # each point's need is its six drifting replicas' own scatter's
         here = (s.level, s.delta_key, s.freq)
         spc = [r.strain_per_cycle for r in runs if r.drifting and (r.level, r.delta_key, r.freq) == here]
@@ -137,7 +138,7 @@ def test_replica_figure_draws_each_replica_and_the_median():
     runs = _population(_letter, n_rep=4)
     runs[0] = replace(runs[0], state=_state("arrested", 0.0), gamma_dot_inf=0.0)
     nan = rp.Interval(math.nan, math.nan, math.nan)
-    agg = Aggregate(None, (), tuple(runs), tuple(vd.point_stats(runs)), (), *([nan] * 14))
+    agg = Aggregate(None, (), tuple(runs), tuple(point_stats(runs)), (), *([nan] * 14))
     fig = replica_figure(agg)
     ax = fig.axes[0]
     lv, f = LEVELS[0], FREQS[0]

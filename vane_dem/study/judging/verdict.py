@@ -2,9 +2,10 @@
 
 Input: one :class:`ReplicaRun` per modulated run (a replica's packing at
 one sigma0 level, one delta, one frequency), already classified
-(:func:`vane_dem.study.judging.judge.run_state`).  Output: per-point
-statistics over replicas (:class:`PointStats`) and one
-:class:`~vane_dem.measure.replicas.Claim` per claim.  Pure functions; SI
+(:func:`vane_dem.study.judging.judge.run_state`).  Output: one
+:class:`~vane_dem.measure.replicas.Claim` per claim (the per-point
+statistics over replicas are declared in
+:mod:`vane_dem.study.over_replicas.reducers`).  Pure functions; SI
 units (Pa, Hz, 1/s, Pa s).
 
 How each claim is measured (replicas are the independent unit throughout;
@@ -42,8 +43,8 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from dataclasses import asdict, dataclass
-from typing import Any, Iterable
+from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 
@@ -140,60 +141,6 @@ class ReplicaRun:
     def eta(self) -> float:
         """sigma0 / gamma_dot_inf, Pa s (NaN unless drifting)."""
         return self.sigma0 / self.gamma_dot_inf if self.drifting else math.nan
-
-
-@dataclass(frozen=True)
-class PointStats:
-    """One modulation point over replicas (``summary.json`` ``points[*]`` replica fields)."""
-
-    level: float
-    delta_key: float
-    freq: float
-    n_replicas: int
-    states: dict[str, int]
-    fraction_drifting: rp.Interval
-    strain_per_cycle: rp.Interval
-    strain_per_cycle_gmean: rp.Interval
-    eta_dem: rp.Interval
-    eta_dem_gmean: rp.Interval
-    reason: str | None
-    #: drifting replicas the strain per cycle's geometric-mean interval needs for +-``target`` (None: < 3 drift)
-    drifting_replicas_needed: int | None = None
-    #: over the drifting replicas: the strain per cycle over delta / G, the letter's value of it, eta_pred unfitted
-    elastic_drift: rp.Interval | None = None
-    elastic_drift_letter: rp.Interval | None = None
-    eta_pred_measured: rp.Interval | None = None
-
-    def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-
-def point_stats(runs: Iterable[ReplicaRun], *, target: float = 0.3) -> list[PointStats]:
-    """Per-point statistics over replicas, one entry per (level, delta, frequency).
-
-    ``target`` is the relative half-width wanted of each drifting point's
-    strain per cycle (geometric mean); :attr:`PointStats.drifting_replicas_needed`
-    says how many drifting replicas would give it at the scatter seen
-    (:func:`vane_dem.measure.replicas.replicas_for_width`).
-    """
-    groups: dict[tuple, list[ReplicaRun]] = defaultdict(list)
-    for r in runs:
-        groups[(r.level, r.delta_key, r.freq)].append(r)
-    out = []
-    for (level, dk, f), rs in sorted(groups.items()):
-        states = {s: sum(r.state.state == s for r in rs) for s in rp.STATES}
-        decided = states["drifting"] + states["arrested"]
-        drifting = [r for r in rs if r.drifting]
-        spc = [r.strain_per_cycle for r in drifting]
-        eta = [r.eta for r in drifting]
-        reason = None if drifting else "no replica drifts at this point: no drift statistics"
-        out.append(PointStats(level, dk, f, len(rs), states, rp.fraction_ci(states["drifting"], decided),
-                              rp.replica_median(spc), rp.geometric_mean(spc),
-                              rp.replica_median(eta), rp.geometric_mean(eta), reason,
-                              rp.replicas_for_width(spc, target),
-                              *(rp.replica_median([v for r in drifting if (v := getattr(r, k)) is not None])
-                                for k in ("elastic_drift", "elastic_drift_letter", "eta_pred_measured"))))
-    return out
 
 
 def _exponent(runs: list[ReplicaRun], fixed, x, y) -> tuple[rp.Interval, int]:

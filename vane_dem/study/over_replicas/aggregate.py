@@ -19,7 +19,8 @@ from ..judging import judge
 from ..specify.plan import RunSpec
 from ..per_replica.results import ModulatedPoint, PointPrediction, StudyResults
 from ..specify.spec import StudySpec
-from ..judging.verdict import PointStats, ReplicaRun, claims, point_stats
+from ..judging.verdict import ReplicaRun, claims
+from .reducers import PointStats, point_stats, reduce_replicas
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,9 @@ class ReplicaOutcome:
 @dataclass(frozen=True)
 class Aggregate:
     """Everything the top-level summary and report say about the replicas.
+
+    The intervals are the study's fields over its replicas, each reduced as
+    :data:`vane_dem.study.over_replicas.reducers.REPLICA_FIELDS` declares.
 
     Attributes
     ----------
@@ -136,24 +140,11 @@ def aggregate(spec: StudySpec, replicas: list[ReplicaOutcome]) -> Aggregate:
     done = [o for o in replicas if o.results is not None]
     runs = [rp_ for o in done for rp_ in replica_points(o.index, o.results)]
 
-    def med(get) -> rp.Interval:
-        return rp.replica_median([get(o.results) for o in done if get(o.results) is not None])
-
     return Aggregate(
         spec=spec, replicas=tuple(replicas), runs=tuple(runs), points=tuple(point_stats(runs, target=spec.target_ci)),
         claims=tuple(_with_fit_convergence(claims(runs, exponent_tolerance=spec.exponent_tolerance,
                                                   ratio_tolerance=spec.ratio_tolerance), done)),
-        G_inphase=rp.replica_median([o.G_inphase for o in done]),
-        sigma_Y=med(lambda r: r.threshold.sigma_Y.value), G=med(lambda r: r.fit.G.value),
-        a=med(lambda r: r.fit.a.value), r=med(lambda r: r.fit.r.value), sigma_D=med(lambda r: r.fit.sigma_D.value),
-        sigma_D_measured=med(lambda r: None if r.flow_threshold is None else r.flow_threshold.value),
-        sigma_D_arrest=med(lambda r: _finite(r.arrest_threshold, lambda a: a.value)),
-        threshold_hysteresis=med(lambda r: None if r.flow_threshold is None else
-                                 _finite(r.arrest_threshold, lambda a: a.value / r.flow_threshold.value)),
-        arrest_history_ratio=med(lambda r: _finite(r.arrest_threshold, lambda a: a.history_ratio())),
-        fixed_a=med(lambda r: _fixed(r, "a")), fixed_sigma_D=med(lambda r: _fixed(r, "sigma_D")),
-        G_free_over_lockin=med(lambda r: r.free_over_fixed("G")),
-        sigma_D_free_over_fixed=med(lambda r: r.free_over_fixed("sigma_D")))
+        **reduce_replicas(done))
 
 
 def _with_fit_convergence(cs: list[rp.Claim], done: list[ReplicaOutcome]) -> list[rp.Claim]:
@@ -163,16 +154,3 @@ def _with_fit_convergence(cs: list[rp.Claim], done: list[ReplicaOutcome]) -> lis
     note = f"; {ok} of {len(fits)} replicas' fits converged" + ("" if ok == len(fits) else
                                                                   " (the others stopped at their budget)")
     return [replace(c, why=c.why + note) if c.name == "eta_ratio_fit" else c for c in cs]
-
-
-def _finite(arrest, get) -> float | None:
-    """``get(arrest)`` where there is a measurement from flow and it is finite, else None."""
-    if arrest is None:
-        return None
-    v = get(arrest)
-    return v if math.isfinite(v) else None
-
-
-def _fixed(res: StudyResults, name: str) -> float | None:
-    ff = res.fit_fixed
-    return None if ff is None or ff.result is None else getattr(ff, name).value

@@ -31,10 +31,9 @@ from ...measure import replicas as rp
 from ...fluidity import theory
 from ..over_replicas.aggregate import Aggregate
 from ..judging.verdict import drift_settled
-from ..running.lengths import observation_periods
 from ..per_replica.results import RunInfo
 from .summary import finite_or_none
-from ..judging.verdict import PointStats
+from ..over_replicas.reducers import PointStats
 
 if TYPE_CHECKING:
     from .figure_index import FigureProduct
@@ -56,40 +55,31 @@ def verdict_json(agg: Aggregate) -> dict[str, dict]:
     return {c.name: {k: v for k, v in c.as_dict().items() if k != "name"} for c in agg.claims}
 
 
-def _median(vals: list[float]) -> float | None:
-    vals = [v for v in vals if v is not None and math.isfinite(v)]
-    return float(np.median(vals)) if vals else None
-
-
 def point_json(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None) -> dict[str, Any]:
-    """One point over replicas: the single-packing keys at replica level, the replica statistics, its cost (``pc``)."""
+    """One point over replicas: the single-packing keys at replica level, the replica statistics, its cost (``pc``).
+
+    Every number over replicas is a field of ``ps``, reduced as
+    :data:`vane_dem.study.over_replicas.reducers.POINT_FIELDS` declares; here it is only laid out.
+    """
     runs = [r for r in agg.runs if (r.level, r.delta_key, r.freq) == (ps.level, ps.delta_key, ps.freq)]
-    drifting = [r for r in runs if r.drifting]
-    gdot = _median([r.gamma_dot_inf for r in drifting])
-    ratio_measured = _median([r.eta / r.eta_pred_measured for r in drifting if r.eta_pred_measured])
-    eta_pred = _median([r.eta_pred for r in drifting])
-    ratio = _median([r.eta / r.eta_pred for r in drifting if r.eta_pred])
-    delta = _median([r.delta for r in runs])
-    periods = [r.periods for r in runs if math.isfinite(r.periods)]
+    drifting = ps.n_drifting > 0
     out = {
         "name": f"level{ps.level:g}_delta{ps.delta_key:g}_f{ps.freq:g}", "sigma0_level": ps.level,
-        "sigma0": _median([r.sigma0 for r in runs]), "delta_level": ps.delta_key, "delta": delta, "freq": ps.freq,
-        "R_sigma": theory.r_sigma(delta, ps.freq) if delta else None, "status": "complete" if drifting else "no drift",
+        "sigma0": ps.sigma0, "delta_level": ps.delta_key, "delta": ps.delta, "freq": ps.freq,
+        "R_sigma": theory.r_sigma(ps.delta, ps.freq) if ps.delta else None,
+        "status": "complete" if drifting else "no drift",
         "n_replicas": ps.n_replicas, "states": ps.states,
-        "fraction_drifting": ps.fraction_drifting.estimate,
-        "fraction_drifting_ci": [ps.fraction_drifting.lo, ps.fraction_drifting.hi],
-        "gamma_dot_inf": gdot, "strain_per_cycle": ps.strain_per_cycle.estimate,
-        "strain_per_cycle_ci": [ps.strain_per_cycle.lo, ps.strain_per_cycle.hi],
-        "strain_per_cycle_gmean": ps.strain_per_cycle_gmean.estimate,
-        "strain_per_cycle_gmean_ci": [ps.strain_per_cycle_gmean.lo, ps.strain_per_cycle_gmean.hi],
+        **_with_ci("fraction_drifting", ps.fraction_drifting),
+        "gamma_dot_inf": ps.gamma_dot_inf, **_with_ci("strain_per_cycle", ps.strain_per_cycle),
+        **_with_ci("strain_per_cycle_gmean", ps.strain_per_cycle_gmean),
         "drifting_replicas_needed": ps.drifting_replicas_needed,
         "eta_dem": ps.eta_dem.estimate if drifting else None, "eta_dem_ci": [ps.eta_dem.lo, ps.eta_dem.hi],
-        "eta_dem_gmean": ps.eta_dem_gmean.estimate, "eta_pred": eta_pred, "ratio": ratio if drifting else None,
-        "periods": _median(periods), "periods_range": [min(periods), max(periods)] if periods else [None, None],
-        # T_obs with the letter's threshold where the fit-free prediction has one, else the fit's
-        "T_obs_periods": _median([r.t_obs if r.t_obs else observation_periods(r.sigma_D, r.delta) for r in runs]),
-        **_time_course_json(drifting, runs),
-        **_fit_free_json(ps, ratio_measured if drifting else None),
+        "eta_dem_gmean": ps.eta_dem_gmean.estimate, "eta_pred": ps.eta_pred, "ratio": ps.ratio if drifting else None,
+        "periods": ps.periods, "periods_range": ps.periods_range, "T_obs_periods": ps.T_obs_periods,
+        **_time_course_json(ps),
+        **{k: v for name in ("elastic_drift", "elastic_drift_letter", "eta_pred_measured")
+           for k, v in _with_ci(name, getattr(ps, name)).items()},
+        "ratio_measured": ps.ratio_measured if drifting else None,
         **_cost_json(ps, pc, agg.spec.target_ci),
         # every run's own state, so that a reader can pair runs across studies on the same packings
         "runs": [{"replica": r.replica, "state": r.state.state, "why": r.state.why,
@@ -107,23 +97,19 @@ def point_json(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None)
     return out
 
 
-def _time_course_json(drifting: list, runs: list) -> dict[str, Any]:
+def _with_ci(name: str, iv: rp.Interval) -> dict[str, Any]:
+    """``name``: the interval's estimate, ``name_ci``: its bounds."""
+    return {name: iv.estimate, f"{name}_ci": [iv.lo, iv.hi]}
+
+
+def _time_course_json(ps: PointStats) -> dict[str, Any]:
     """The drift's time course over the drifting replicas (window by window), and the avalanches over all runs."""
     out: dict[str, Any] = {}
-    by: dict[tuple[int, int], list[float]] = {}
-    for r in drifting:
-        for a, b, x in r.windows:
-            by.setdefault((a, b), []).append(x)
-    if by:
-        wins = []
-        for (a, b), xs in sorted(by.items()):
-            iv = rp.replica_median(xs)
-            wins.append({"start": a, "end": b, "n_replicas": len(xs), "elastic_drift": finite_or_none(float(iv.estimate)),
-                         "ci": finite_or_none([float(iv.lo), float(iv.hi)])})
-        out["drift_windows"] = wins
-    counted = [r.avalanches for r in runs if r.avalanches is not None]
-    if counted:
-        n, periods = sum(c for c, _ in counted), sum(p for _, p in counted)
+    if ps.drift_windows:
+        out["drift_windows"] = [{"start": a, "end": b, "n_replicas": n, "elastic_drift": finite_or_none(float(iv.estimate)),
+                                 "ci": finite_or_none([float(iv.lo), float(iv.hi)])} for a, b, n, iv in ps.drift_windows]
+    if ps.avalanches is not None:
+        n, periods = ps.avalanches
         out["avalanches"] = {"count": n, "periods": periods, "per_100": 100.0 * n / periods if periods else None}
     return out
 
@@ -141,17 +127,6 @@ def _cost_json(ps: PointStats, pc: cost.PointCost | None, target: float) -> dict
     out.update(core_seconds=pc.core_s, core_seconds_parts=dict(pc.parts))
     if pc.reason is not None:
         out["core_seconds_reason"] = pc.reason
-    return out
-
-
-def _fit_free_json(ps: PointStats, ratio: float | None) -> dict[str, Any]:
-    """A point's drift in the letter's units and its prediction without a fit (medians over drifting replicas)."""
-    out: dict[str, Any] = {}
-    for k in ("elastic_drift", "elastic_drift_letter", "eta_pred_measured"):
-        iv = getattr(ps, k)
-        out[k] = None if iv is None else iv.estimate
-        out[f"{k}_ci"] = [None, None] if iv is None else [iv.lo, iv.hi]
-    out["ratio_measured"] = ratio
     return out
 
 
