@@ -1,6 +1,7 @@
 """The verdict on synthetic replica populations with known answers (no LAMMPS)."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -111,16 +112,19 @@ def test_the_replicas_a_target_needs_count_the_arrested_ones_too():
         here = (s.level, s.delta_key, s.freq)
         spc = [r.strain_per_cycle for r in runs if r.drifting and (r.level, r.delta_key, r.freq) == here]
         assert len(spc) == 6 and s.drifting_replicas_needed == rp.replicas_for_width(spc, 0.3)
-    points = [{"name": f"p{i}", "drifting_replicas_needed": s.drifting_replicas_needed, "states": s.states,
-               "n_replicas": s.n_replicas} for i, s in enumerate(stats)]
+    def point(name, needed, states, n):  # the fields of a StudyPoint the plan reads
+        return SimpleNamespace(name=name, drifting_replicas_needed=needed, states=SimpleNamespace(**states), n_replicas=n)
+
+    points = [point(f"p{i}", s.drifting_replicas_needed, s.states, s.n_replicas) for i, s in enumerate(stats)]
     need = rp_products.replicas_for_target(points, 0.3)
     worst = max(s.drifting_replicas_needed for s in stats)
-    assert need["replicas"] == 2 * worst and need["per_point"][need["point"]] == 2 * worst  # half arrest
+    assert need.replicas == 2 * worst and need.per_point[need.point] == 2 * worst  # half arrest
     # undecided replicas add nothing either: 6 drifting of 12 with the other six undecided needs as much
-    undecided = dict(points[0], states={"drifting": 6, "arrested": 0, "flowing": 0, "undecided": 6})
-    assert rp_products.replicas_for_target([undecided], 0.3)["replicas"] == 2 * points[0]["drifting_replicas_needed"]
-    none = {"name": "p", "drifting_replicas_needed": None, "states": {"drifting": 0}, "n_replicas": 4}
-    assert rp_products.replicas_for_target([none], 0.3)["replicas"] is None
+    undecided = point("p0", points[0].drifting_replicas_needed, {"drifting": 6, "arrested": 0, "flowing": 0,
+                                                                  "undecided": 6}, 12)
+    assert rp_products.replicas_for_target([undecided], 0.3).replicas == 2 * points[0].drifting_replicas_needed
+    none = point("p", None, {"drifting": 0}, 4)
+    assert rp_products.replicas_for_target([none], 0.3).replicas is None
 
 
 def test_too_few_replicas_are_unresolved_not_agreeing():

@@ -41,21 +41,33 @@ if TYPE_CHECKING:
 UNITS = {"sigma_Y": "Pa", "G": "Pa", "a": "1", "r": "1", "sigma_D": "Pa", "G_inphase": "Pa"}
 
 
-def interval_json(iv: rp.Interval, units: str, method: str | None = None) -> dict[str, Any]:
-    """A replica-level value: estimate, interval, units, how many replicas, and how."""
-    out = {"value": iv.estimate, "ci": [iv.lo, iv.hi], "level": iv.level, "n_replicas": iv.n, "units": units,
-           "method": method or iv.method}
-    if not iv.finite:
-        out["reason"] = iv.method or "not determined"
-    return out
+def typed(cls: type[schema.ResultNode], **fields: Any) -> Any:
+    """A node of the result tree from its fields, non-finite numbers as null (JSON has no NaN); a field left out is absent."""
+    return cls(**finite_or_none(fields))
 
 
-def verdict_json(agg: Aggregate) -> dict[str, dict]:
-    """``summary.json`` ``verdict``: one entry per claim (estimate, ci, expected, status, n_runs, why)."""
-    return {c.name: {k: v for k, v in c.as_dict().items() if k != "name"} for c in agg.claims}
+def interval(iv: rp.Interval, units: str, method: str | None = None) -> schema.Interval:
+    """A replica-level value: estimate, interval, units, how many replicas, and how (and why, where undetermined)."""
+    why = {} if iv.finite else {"reason": iv.method or "not determined"}
+    return typed(schema.Interval, value=iv.estimate, ci=[iv.lo, iv.hi], level=iv.level, n_replicas=iv.n, units=units,
+                 method=method or iv.method, **why)
 
 
-def point_json(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None) -> dict[str, Any]:
+def verdict(agg: Aggregate) -> dict[str, schema.VerdictClaim]:
+    """``summary.json`` ``verdict``: one claim each (estimate, ci, expected, status, n_runs, why)."""
+    return {c.name: typed(schema.VerdictClaim, estimate=c.estimate, ci=list(c.ci), expected=c.expected, status=c.status,
+                          n_runs=c.n_runs, why=c.why) for c in agg.claims}
+
+
+#: the units of a point's fields over replicas (``points[*].units``)
+POINT_UNITS = {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
+               "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
+               "periods": "1", "T_obs_periods": "1", "runs.gamma_dot_inf": "1/s", "runs.excess": "1/s",
+               "elastic_drift": "1", "elastic_drift_letter": "1", "eta_pred_measured": "Pa s",
+               "ratio_measured": "1", "core_seconds": "s", "core_seconds_parts": "s"}
+
+
+def study_point(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None) -> schema.StudyPoint:
     """One point over replicas: the single-packing keys at replica level, the replica statistics, its cost (``pc``).
 
     Every number over replicas is a field of ``ps``, reduced as
@@ -63,74 +75,48 @@ def point_json(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None)
     """
     runs = [r for r in agg.runs if (r.level, r.delta_key, r.freq) == (ps.level, ps.delta_key, ps.freq)]
     drifting = ps.n_drifting > 0
-    out = {
-        "name": f"level{ps.level:g}_delta{ps.delta_key:g}_f{ps.freq:g}", "sigma0_level": ps.level,
-        "sigma0": ps.sigma0, "delta_level": ps.delta_key, "delta": ps.delta, "freq": ps.freq,
-        "R_sigma": theory.r_sigma(ps.delta, ps.freq) if ps.delta else None,
-        "status": "complete" if drifting else "no drift",
-        "n_replicas": ps.n_replicas, "states": ps.states,
-        **_with_ci("fraction_drifting", ps.fraction_drifting),
-        "gamma_dot_inf": ps.gamma_dot_inf, **_with_ci("strain_per_cycle", ps.strain_per_cycle),
-        **_with_ci("strain_per_cycle_gmean", ps.strain_per_cycle_gmean),
-        "drifting_replicas_needed": ps.drifting_replicas_needed,
-        "eta_dem": ps.eta_dem.estimate if drifting else None, "eta_dem_ci": [ps.eta_dem.lo, ps.eta_dem.hi],
-        "eta_dem_gmean": ps.eta_dem_gmean.estimate, "eta_pred": ps.eta_pred, "ratio": ps.ratio if drifting else None,
-        "periods": ps.periods, "periods_range": ps.periods_range, "T_obs_periods": ps.T_obs_periods,
-        **_time_course_json(ps),
-        **{k: v for name in ("elastic_drift", "elastic_drift_letter", "eta_pred_measured")
-           for k, v in _with_ci(name, getattr(ps, name)).items()},
-        "ratio_measured": ps.ratio_measured if drifting else None,
-        **_cost_json(ps, pc, agg.spec.target_ci),
-        # every run's own state, so that a reader can pair runs across studies on the same packings
-        "runs": [{"replica": r.replica, "state": r.state.state, "why": r.state.why,
-                  "gamma_dot_inf": finite_or_none(float(r.gamma_dot_inf)),
-                  "excess": finite_or_none([float(r.state.excess.estimate), float(r.state.excess.lo),
-                                            float(r.state.excess.hi)])} for r in runs],
-        "units": {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
-                  "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
-                  "periods": "1", "T_obs_periods": "1", "runs.gamma_dot_inf": "1/s", "runs.excess": "1/s",
-                  "elastic_drift": "1", "elastic_drift_letter": "1", "eta_pred_measured": "Pa s",
-                  "ratio_measured": "1", "core_seconds": "s", "core_seconds_parts": "s"},
-    }
-    if not drifting:
-        out["reason"] = ps.reason
-    return out
-
-
-def _with_ci(name: str, iv: rp.Interval) -> dict[str, Any]:
-    """``name``: the interval's estimate, ``name_ci``: its bounds."""
-    return {name: iv.estimate, f"{name}_ci": [iv.lo, iv.hi]}
-
-
-def _time_course_json(ps: PointStats) -> dict[str, Any]:
-    """The drift's time course over the drifting replicas (window by window), and the avalanches over all runs."""
-    out: dict[str, Any] = {}
-    if ps.drift_windows:
-        out["drift_windows"] = [{"start": a, "end": b, "n_replicas": n, "elastic_drift": finite_or_none(float(iv.estimate)),
-                                 "ci": finite_or_none([float(iv.lo), float(iv.hi)])} for a, b, n, iv in ps.drift_windows]
-    if ps.avalanches is not None:
-        n, periods = ps.avalanches
-        out["avalanches"] = {"count": n, "periods": periods, "per_100": 100.0 * n / periods if periods else None}
-    return out
-
-
-def _cost_json(ps: PointStats, pc: cost.PointCost | None, target: float) -> dict[str, Any]:
-    """Whether the point is decided, on how many replicas, and what it cost (core-s, from the records)."""
     gm = ps.strain_per_cycle_gmean
-    out: dict[str, Any] = {
-        "decided_replicas": ps.n_replicas - ps.states.get("undecided", 0),
-        "decided": judge.point_decided(ps.states, ps.n_replicas, finite_or_none(float(gm.estimate)),
-                                      finite_or_none([float(gm.lo), float(gm.hi)]), target)}
+    ci = {f"{name}_ci": [iv.lo, iv.hi] for name in ("fraction_drifting", "strain_per_cycle", "strain_per_cycle_gmean",
+                                                     "eta_dem", "elastic_drift", "elastic_drift_letter",
+                                                     "eta_pred_measured") if (iv := getattr(ps, name)) is not None}
+    windows = {} if not ps.drift_windows else {"drift_windows": [
+        typed(schema.WindowOverReplicas, start=a, end=b, n_replicas=n, elastic_drift=iv.estimate, ci=[iv.lo, iv.hi])
+        for a, b, n, iv in ps.drift_windows]}
+    slips = {} if ps.avalanches is None else {"avalanches": typed(
+        schema.AvalanchesOverRuns, count=ps.avalanches[0], periods=ps.avalanches[1],
+        per_100=100.0 * ps.avalanches[0] / ps.avalanches[1] if ps.avalanches[1] else None)}
     if pc is None:
-        out.update(core_seconds=None, core_seconds_reason="not costed")
-        return out
-    out.update(core_seconds=pc.core_s, core_seconds_parts=dict(pc.parts))
-    if pc.reason is not None:
-        out["core_seconds_reason"] = pc.reason
-    return out
+        costed = {"core_seconds": None, "core_seconds_reason": "not costed"}
+    else:
+        costed = {"core_seconds": pc.core_s, "core_seconds_parts": dict(pc.parts),
+                  **({} if pc.reason is None else {"core_seconds_reason": pc.reason})}
+    return typed(
+        schema.StudyPoint,
+        name=f"level{ps.level:g}_delta{ps.delta_key:g}_f{ps.freq:g}", sigma0_level=ps.level, sigma0=ps.sigma0,
+        delta_level=ps.delta_key, delta=ps.delta, freq=ps.freq,
+        R_sigma=theory.r_sigma(ps.delta, ps.freq) if ps.delta else None, status="complete" if drifting else "no drift",
+        n_replicas=ps.n_replicas, states=schema.PointStates(**ps.states),
+        fraction_drifting=ps.fraction_drifting.estimate, gamma_dot_inf=ps.gamma_dot_inf,
+        strain_per_cycle=ps.strain_per_cycle.estimate, strain_per_cycle_gmean=gm.estimate,
+        drifting_replicas_needed=ps.drifting_replicas_needed,
+        eta_dem=ps.eta_dem.estimate if drifting else None, eta_dem_gmean=ps.eta_dem_gmean.estimate,
+        eta_pred=ps.eta_pred, ratio=ps.ratio if drifting else None,
+        periods=ps.periods, periods_range=ps.periods_range, T_obs_periods=ps.T_obs_periods, **windows, **slips,
+        elastic_drift=ps.elastic_drift.estimate, elastic_drift_letter=ps.elastic_drift_letter.estimate,
+        eta_pred_measured=ps.eta_pred_measured.estimate, ratio_measured=ps.ratio_measured if drifting else None,
+        decided_replicas=ps.n_replicas - ps.states.get("undecided", 0),
+        decided=judge.point_decided(ps.states, ps.n_replicas, finite_or_none(float(gm.estimate)),
+                                    finite_or_none([float(gm.lo), float(gm.hi)]), agg.spec.target_ci),
+        **costed, **ci,
+        # every run's own state, so that a reader can pair runs across studies on the same packings
+        runs=[typed(schema.PointRun, replica=r.replica, state=r.state.state, why=r.state.why,
+                    gamma_dot_inf=float(r.gamma_dot_inf),
+                    excess=[float(r.state.excess.estimate), float(r.state.excess.lo), float(r.state.excess.hi)])
+              for r in runs],
+        units=dict(POINT_UNITS), **({} if drifting else {"reason": ps.reason}))
 
 
-def replicas_for_target(points: list[dict], target: float) -> dict[str, Any]:
+def replicas_for_target(points: Sequence[schema.StudyPoint], target: float) -> schema.ReplicasForTarget:
     """The replicas a study would need for every drifting point's strain per cycle to reach +-``target``.
 
     Per point, the drifting replicas its geometric mean's interval needs at
@@ -142,74 +128,71 @@ def replicas_for_target(points: list[dict], target: float) -> dict[str, Any]:
     """
     need = {}
     for p in points:
-        n, drifting, of = p.get("drifting_replicas_needed"), p["states"]["drifting"], p["n_replicas"]
+        n, drifting = p.drifting_replicas_needed, p.states.drifting
         if n is not None and drifting:
-            need[p["name"]] = math.ceil(n * of / drifting)
+            need[p.name] = math.ceil(n * p.n_replicas / drifting)
     worst = max(need, key=need.get) if need else None
-    return {"target": target, "replicas": need.get(worst), "point": worst, "per_point": need,
-            "method": "geometric mean's t interval of the drifting replicas' strain per cycle, at their present "
-                      "log-scatter, over the share of the point's replicas that drift; largest over the points"}
+    return typed(
+        schema.ReplicasForTarget, target=target, replicas=need.get(worst), point=worst, per_point=need,
+        method="geometric mean's t interval of the drifting replicas' strain per cycle, at their present "
+               "log-scatter, over the share of the point's replicas that drift; largest over the points")
 
 
 def replicated_summary(sc, agg: Aggregate, info: dict[str, RunInfo], wall_s: float, *,
                        costs: list[cost.ReplicaCost] | None = None,
                        timing: dict[str, Any] | None = None) -> schema.StudySummary:
-    """The top-level summary.json of a study over replicas, built and validated.
+    """The top-level summary.json of a study over replicas, built node by node of its typed tree.
 
     ``wall_s`` is the wall time until the analysis started (s); ``costs``
     every replica's records costed (:func:`vane_dem.study.over_replicas.cost.replica_cost`;
     None: no point is costed); ``timing`` the rest of ``timing``
     (``wall_s``, ``analysis_wall_s``, ``workers``).
     """
-    reps = []
-    for o in agg.replicas:
-        reps.append({"index": o.index, "seed": o.seed, "folder": f"replicas/r{o.index:02d}",
-                     "sigma_Y": None if o.results is None else o.results.threshold.sigma_Y.value,
-                     "sigma_D_measured": None if o.results is None or o.results.flow_threshold is None
-                     else o.results.flow_threshold.value,
-                     **_arrest_entry(o), "G_inphase": o.G_inphase, "reason": o.reason})
+    reps = [typed(schema.ReplicaEntry, index=o.index, seed=o.seed, folder=f"replicas/r{o.index:02d}",
+                  sigma_Y=None if o.results is None else o.results.threshold.sigma_Y.value,
+                  sigma_D_measured=None if o.results is None or o.results.flow_threshold is None
+                  else o.results.flow_threshold.value,
+                  **_arrest_entry(o), G_inphase=o.G_inphase, reason=o.reason) for o in agg.replicas]
     pcs = cost.point_costs(costs) if costs is not None else {}
-    points = [point_json(agg, ps, pcs.get((ps.level, ps.delta_key, ps.freq)) if costs is not None else None)
+    points = [study_point(agg, ps, pcs.get((ps.level, ps.delta_key, ps.freq)) if costs is not None else None)
               for ps in agg.points]
-    summary = {
-        "layout": schema.LAYOUT, "layout_version": schema.LAYOUT_VERSION, "kind": "study", "vane_dem": __version__,
-        "scene": sc.name,
-        "units_system": "SI", "replicas": len(agg.replicas), "replica_list": reps,
-        **{k: interval_json(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
-        "sigma_D_measured": interval_json(agg.sigma_D_measured, "Pa", "each replica's flow threshold by bisection on "
-                                                                     "holds (no fit), median over replicas"),
-        **_arrest_over_replicas(agg), **_settling_json(agg),
-        "G_inphase": interval_json(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
-                                                        "replica's runs, then over replicas"),
-        "fit_fixed_G": {"a": interval_json(agg.fixed_a, "1"), "sigma_D": interval_json(agg.fixed_sigma_D, "Pa"),
-                        "method": "each replica's fit with G fixed to its own lock-in modulus |G*|^2/G' "
-                                  "(eta_pred comes from it); medians over replicas"},
-        "fit_comparison": {
-            "G_free_over_G_lockin": interval_json(agg.G_free_over_lockin, "1"),
-            "sigma_D_free_over_fixed": interval_json(agg.sigma_D_free_over_fixed, "1"),
-            "eta_pred_from": "fit_fixed_G"},
-        "verdict": verdict_json(agg), "points": points,
-        "replicas_for_target": replicas_for_target(points, agg.spec.target_ci),
-        "creep": [], "fig3_lines": {}, "fit": None,
-        "fit_error": "one fit per replica: see replicas/rNN/summary.json (medians above)",
-        "study": agg.spec.as_dict(),
-        "runs": {k: {"reused": v.reused, "ok": v.ok, "wall_s": v.wall_s, "error": v.error} for k, v in info.items()},
-        "timing": _timing_json(wall_s, costs, timing), "rearrangements": [],
-        "unresolved_points": sum(1 for p in points if p["status"] != "complete"),
-        "provenance": provenance.collect(scene=sc),
-    }
-    return schema.build(finite_or_none(summary))
+    return typed(
+        schema.StudySummary, layout=schema.LAYOUT, layout_version=schema.LAYOUT_VERSION, kind="study", vane_dem=__version__,
+        scene=sc.name, units_system="SI", replicas=len(agg.replicas), replica_list=reps,
+        **{k: interval(getattr(agg, k), UNITS[k]) for k in ("sigma_Y", "sigma_D", "G", "a", "r")},
+        sigma_D_measured=interval(agg.sigma_D_measured, "Pa", "each replica's flow threshold by bisection on "
+                                                              "holds (no fit), median over replicas"),
+        **_arrest_over_replicas(agg), **_settling(agg),
+        G_inphase=interval(agg.G_inphase, "Pa", "lock-in G' at the modulation frequency, median over each "
+                                                "replica's runs, then over replicas"),
+        fit_fixed_G=schema.FixedFitOverReplicas(
+            a=interval(agg.fixed_a, "1"), sigma_D=interval(agg.fixed_sigma_D, "Pa"),
+            method="each replica's fit with G fixed to its own lock-in modulus |G*|^2/G' "
+                   "(eta_pred comes from it); medians over replicas"),
+        fit_comparison=schema.FitComparisonOverReplicas(
+            G_free_over_G_lockin=interval(agg.G_free_over_lockin, "1"),
+            sigma_D_free_over_fixed=interval(agg.sigma_D_free_over_fixed, "1"), eta_pred_from="fit_fixed_G"),
+        verdict=verdict(agg), points=points,
+        replicas_for_target=replicas_for_target(points, agg.spec.target_ci),
+        creep=[], fig3_lines={}, fit=None,
+        fit_error="one fit per replica: see replicas/rNN/summary.json (medians above)",
+        study=agg.spec.as_dict(),
+        runs={k: typed(schema.RunOutcome, reused=v.reused, ok=v.ok, wall_s=v.wall_s, error=v.error)
+              for k, v in info.items()},
+        timing=_timing(wall_s, costs, timing), rearrangements=[],
+        unresolved_points=sum(1 for p in points if p.status != "complete"),
+        provenance=provenance.collect(scene=sc))
 
 
-def _timing_json(runs_wall_s: float, costs: list[cost.ReplicaCost] | None, timing: dict | None) -> dict[str, Any]:
+def _timing(runs_wall_s: float, costs: list[cost.ReplicaCost] | None, timing: dict | None) -> schema.Timing:
     """``timing``: wall times of the invocation (s) and, where costed, every record's and packing's core-s."""
-    out: dict[str, Any] = {"runs_wall_s": runs_wall_s, **(timing or {})}
+    core = {}
     if costs is not None:
         runs = [c.runs_core_s for c in costs]
         packs = [c.packing_core_s for c in costs]
-        out["runs_core_s"] = None if any(v is None for v in runs) else float(sum(runs))
-        out["packings_core_s"] = None if any(v is None for v in packs) else float(sum(packs))
-    return out
+        core = {"runs_core_s": None if any(v is None for v in runs) else float(sum(runs)),
+                "packings_core_s": None if any(v is None for v in packs) else float(sum(packs))}
+    return typed(schema.Timing, runs_wall_s=runs_wall_s, **(timing or {}), **core)
 
 
 def _cell(x: Any, fmt: str = ".3g") -> str:
@@ -494,19 +477,19 @@ def study_file_tree(sc, agg: Aggregate, summary: schema.StudySummary) -> dict[st
             "points": points, "replicas": replicas}
 
 
-def _settling_json(agg: Aggregate) -> dict[str, Any]:
-    """What the fluidity model's transient predicts for ``drift_settled`` (no key without full-length runs)."""
+def _settling(agg: Aggregate) -> dict[str, schema.Interval]:
+    """What the fluidity model's transient predicts for ``drift_settled`` (no field without full-length runs)."""
     if not any(r.full_length for r in agg.runs):
         return {}
     iv, n = drift_settled(list(agg.runs), model=True)
-    return {"drift_settled_model": interval_json(iv, "1", "the simple model's last-window elastic drift over its "
-                                                          "periods-5-10 drift, integrated through each full-length "
-                                                          f"run's modulation from its hold's state ({n} runs): "
-                                                          "geometric mean per replica, then over replicas")}
+    return {"drift_settled_model": interval(iv, "1", "the simple model's last-window elastic drift over its "
+                                                     "periods-5-10 drift, integrated through each full-length "
+                                                     f"run's modulation from its hold's state ({n} runs): "
+                                                     "geometric mean per replica, then over replicas")}
 
 
 def _arrest_entry(o) -> dict[str, Any]:
-    """A replica's sigma_D_arrest, its bracket and whether its top level sits below the bracket (no keys without one)."""
+    """A replica's sigma_D_arrest, its bracket and whether its top level sits below the bracket (no fields without one)."""
     arrest = None if o.results is None else o.results.arrest_threshold
     if arrest is None or arrest.main is None:
         return {}
@@ -516,19 +499,19 @@ def _arrest_entry(o) -> dict[str, Any]:
     return {"sigma_D_arrest": arrest.value, "sigma_D_arrest_ci": [m.lo, m.hi], "top_level_below_bracket": below}
 
 
-def _arrest_over_replicas(agg: Aggregate) -> dict[str, Any]:
-    """The thresholds from flow over replicas, with their ratios (no keys where no replica measured one)."""
+def _arrest_over_replicas(agg: Aggregate) -> dict[str, schema.Interval]:
+    """The thresholds from flow over replicas, with their ratios (no fields where no replica measured one)."""
     if not any(o.results is not None and o.results.arrest_threshold is not None for o in agg.replicas):
         return {}
-    return {"sigma_D_arrest": interval_json(agg.sigma_D_arrest, "Pa", "each replica's dynamical threshold, the load "
-                                                                      "at which its flow stops (drops from a flow, "
-                                                                      "no fit), median over replicas"),
-            "threshold_hysteresis": interval_json(agg.threshold_hysteresis, "1", "sigma_D_arrest / sigma_D_measured "
-                                                                                 "per replica, median over replicas"),
-            "arrest_history_ratio": interval_json(agg.arrest_history_ratio, "1", "the last flow history's "
-                                                                                 "sigma_D_arrest over the first's, per "
-                                                                                 "replica (paired), median over "
-                                                                                 "replicas")}
+    return {"sigma_D_arrest": interval(agg.sigma_D_arrest, "Pa", "each replica's dynamical threshold, the load "
+                                                                 "at which its flow stops (drops from a flow, "
+                                                                 "no fit), median over replicas"),
+            "threshold_hysteresis": interval(agg.threshold_hysteresis, "1", "sigma_D_arrest / sigma_D_measured "
+                                                                            "per replica, median over replicas"),
+            "arrest_history_ratio": interval(agg.arrest_history_ratio, "1", "the last flow history's "
+                                                                            "sigma_D_arrest over the first's, per "
+                                                                            "replica (paired), median over "
+                                                                            "replicas")}
 
 
 def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *, wall_s: float,

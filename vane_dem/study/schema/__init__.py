@@ -30,16 +30,16 @@ kind is told by the key ``replica_list``.
 
 from .leaves import (LAYOUT, LAYOUT_VERSION, MAX_SUMMARY_BYTES, MAX_SUMMARY_DEPTH, READABLE_MAJORS, Interval,
                      Quantity, ResultNode, RunOutcome, RunsInterval, Timing, VerdictClaim)
-from .over_replicas import (FitComparisonOverReplicas, FixedFitOverReplicas, PointRun, PointStates, ReplicaEntry,
-                            ReplicasForTarget, StudyPoint, StudySummary)
+from .over_replicas import (AvalanchesOverRuns, FitComparisonOverReplicas, FixedFitOverReplicas, PointRun, PointStates,
+                            ReplicaEntry, ReplicasForTarget, StudyPoint, StudySummary, WindowOverReplicas)
 from .reading import SCHEMA_FILE, Summary, build, check_version, json_schema, read_study, write_schema
 from .replica import (CreepHold, CreepRate, Fig3Line, FitComparison, FixedFit, FreeFit, MeasuredThreshold,
                       PackingId, RearrangementRun, ReplicaPoint, ReplicaSummary, SigmaDProfile, ThresholdProbe)
 
-__all__ = ["CreepHold", "CreepRate", "Fig3Line", "FitComparison", "FitComparisonOverReplicas", "FixedFit",
+__all__ = ["AvalanchesOverRuns", "CreepHold", "CreepRate", "Fig3Line", "FitComparison", "FitComparisonOverReplicas", "FixedFit",
            "FixedFitOverReplicas", "FreeFit", "Interval", "LAYOUT", "LAYOUT_VERSION", "MAX_SUMMARY_BYTES",
            "MAX_SUMMARY_DEPTH", "MeasuredThreshold", "PackingId", "PointRun", "PointStates", "Quantity",
            "READABLE_MAJORS", "RearrangementRun", "ReplicaEntry", "ReplicaPoint", "ReplicaSummary",
            "ReplicasForTarget", "ResultNode", "RunOutcome", "RunsInterval", "SCHEMA_FILE", "SigmaDProfile",
-           "StudyPoint", "StudySummary", "Summary", "ThresholdProbe", "Timing", "VerdictClaim", "build",
+           "StudyPoint", "StudySummary", "Summary", "ThresholdProbe", "Timing", "VerdictClaim", "WindowOverReplicas", "build",
            "check_version", "json_schema", "read_study", "write_schema"]
