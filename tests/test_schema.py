@@ -5,6 +5,7 @@ and hand-made summaries are read through :mod:`vane_dem.study.schema`.
 """
 
 import json
+import math
 from pathlib import Path
 
 import jsonschema
@@ -150,3 +151,83 @@ def test_the_schema_refuses_what_the_classes_refuse(validator):
     assert not validator.is_valid({**raw, "bogus": 1})
     assert not validator.is_valid({**raw, "replicas": "eight"})
     assert not validator.is_valid({k: v for k, v in raw.items() if k != "points"})
+
+
+def _rearrangement_entries():
+    """rearrangement_json of a complete run (threshold from its hold), a fixed-threshold one and two failed ones."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from vane_dem.fluidity.riccati import Trajectory
+    from vane_dem.measure.fluidity_correlation import FluidityCorrelation
+    from vane_dem.study.per_replica.results import Rearrangement
+    from vane_dem.study.products.summary import rearrangement_json
+
+    t = np.array([0.01, 0.02, 0.03])
+    analysis = {"diameter_m": 2e-4, "cutoff_m": 5e-4, "threshold_d2": 1e-5, "threshold_m2": 4e-13,
+                "per_neighbour": False, "lag_frames": 2, "window_s": 0.001,
+                "shell": {"r_in": 4e-4, "r_out": 9e-4, "z_lo": 0.0, "z_hi": 1.4e-3, "axis": (0.0, 0.0)},
+                "shell_volume_m3": 3e-9, "n_windows": 2, "events_total": 7.0, "mean_rate_per_m3_s": 1.5e12}
+    hold = {"basis": "hold", "reference": "creep_s2", "set_by": "quantile", "threshold": 1e-5, "p": 0.01, "n": 900,
+            "below_floor": 0.8, "median": 1e-8, "threshold_m2": 4e-13, "floor_d2": 1e-9, "t_from": -math.inf,
+            "n_windows": 12}
+    base = dict(name="mod", role="modulated", sigma0=2.0, delta=0.4, freq=400.0, dump="runs/mod.dump")
+    done = Rearrangement(**base, status="complete", threshold=hold, analysis=analysis,
+                         results=SimpleNamespace(times=t, rate=np.array([np.nan, 1e12, 2e12])),
+                         fluidity=Trajectory(t=t, sigma=t, f=np.array([1.0, 2.0, 3.0]), gamma=t, gamma_dot=t),
+                         f0=1.0, correlation=FluidityCorrelation(math.nan, math.nan, 1e-12, 1e-13, 5e-14, 0.3, 3, 1.6),
+                         correlation_reason="constant rate or fluidity over the common times: no Pearson r")
+    fixed = Rearrangement(**base, status="complete", threshold={"basis": "fixed", "threshold": 1e-5},
+                          analysis=analysis, results=SimpleNamespace(times=t, rate=t),
+                          correlation_reason="no fitted fluidity for this run")
+    failed = Rearrangement(**base, status="failed", threshold={"basis": "fixed", "threshold": 1e-5},
+                           reason="rearrangement analysis failed: OSError: gone")
+    no_hold = Rearrangement(**base, status="failed", reason="no threshold: the hold at this sigma0 has no grain dump")
+    return [rearrangement_json(e) for e in (done, fixed, failed, no_hold)]
+
+
+def test_rearrangement_entries_are_typed_and_written_as_built(validator):
+    from vane_dem.study.products.summary import finite_or_none
+
+    raw = json.loads((ROOT / "analysis" / "letter_rescale" / "replicas" / "r00" / "summary.json").read_text())
+    entries = finite_or_none(_rearrangement_entries())
+    s = schema.build({**raw, "rearrangements": entries})
+    done, fixed, failed, no_hold = s.rearrangements
+    assert isinstance(done.threshold, schema.EventThreshold) and done.threshold.t_from is None
+    assert isinstance(done.analysis, schema.EventAnalysis) and done.analysis.shell.axis == (0.0, 0.0)
+    assert isinstance(done.fluidity, schema.RunFluidity) and done.fluidity.blowup_time is None
+    assert isinstance(done.correlation, schema.RateFluidityCorrelation) and done.correlation.pearson_r is None
+    assert fixed.fluidity is None and fixed.correlation is None and no_hold.threshold is None
+    # the same JSON as the plain entries (no key added or dropped, a fixed threshold without the hold's keys)
+    assert _differences(json.loads(json.dumps(entries)), s.as_json()["rearrangements"]) == []
+    assert set(s.as_json()["rearrangements"][1]["threshold"]) == {"basis", "threshold"}
+    assert "fluidity" not in s.as_json()["rearrangements"][1] and "analysis" not in s.as_json()["rearrangements"][2]
+    validator.validate(s.as_json())
+    with pytest.raises(Exception, match="threshold.basis"):
+        schema.build({**raw, "rearrangements": [{**entries[1], "threshold": {"basis": "other", "threshold": 1.0}}]})
+    with pytest.raises(Exception, match="analysis.bogus"):
+        schema.build({**raw, "rearrangements": [{**entries[1], "analysis": {**entries[1]["analysis"], "bogus": 1}}]})
+
+
+def test_provenance_is_typed_and_written_as_collected(validator):
+    from vane_dem import provenance
+    from vane_dem.scene import load_scene
+
+    raw = json.loads((ROOT / "analysis" / "letter_rescale" / "summary.json").read_text())
+    provenance.note_invocation(["study", "tiny"], {"study.points": [[0.2, 400.0]], "protocol.ramp_rate": math.inf,
+                                                   "study.replicas": 2, "numerics.fork": True, "run.tangential": "mdr"})
+    try:
+        prov = json.loads(json.dumps(provenance.collect(scene=load_scene("tiny"))))
+    finally:
+        provenance.note_invocation([], {})
+    s = schema.build({**raw, "provenance": prov})
+    assert isinstance(s.provenance, schema.Provenance) and isinstance(s.provenance.scene, schema.ProvenanceScene)
+    assert s.provenance.overrides["protocol.ramp_rate"] == "inf" and s.provenance.overrides["study.replicas"] == 2
+    out = s.as_json()["provenance"]
+    assert _differences(prov, out) == [] and isinstance(out["overrides"]["numerics.fork"], bool)
+    validator.validate(s.as_json())
+    without_scene = {k: v for k, v in prov.items() if k != "scene"}  # collect() without a scene (vane-dem theory)
+    assert "scene" not in schema.build({**raw, "provenance": without_scene}).as_json()["provenance"]
+    with pytest.raises(Exception, match="provenance.bogus"):
+        schema.build({**raw, "provenance": {**prov, "bogus": 1}})

@@ -32,14 +32,18 @@ from .leaves import (LAYOUT, LAYOUT_VERSION, MAX_SUMMARY_BYTES, MAX_SUMMARY_DEPT
                      Quantity, ResultNode, RunOutcome, RunsInterval, Timing, VerdictClaim)
 from .over_replicas import (FitComparisonOverReplicas, FixedFitOverReplicas, PointRun, PointStates, ReplicaEntry,
                             ReplicasForTarget, StudyPoint, StudySummary)
+from .provenance import Provenance, ProvenanceScene, TomlValue
 from .reading import SCHEMA_FILE, Summary, build, check_version, json_schema, read_study, write_schema
+from .rearrangements import (EventAnalysis, EventShell, EventThreshold, RateFluidityCorrelation, RearrangementRun,
+                             RunFluidity)
 from .replica import (CreepHold, CreepRate, Fig3Line, FitComparison, FixedFit, FreeFit, MeasuredThreshold,
-                      PackingId, RearrangementRun, ReplicaPoint, ReplicaSummary, SigmaDProfile, ThresholdProbe)
+                      PackingId, ReplicaPoint, ReplicaSummary, SigmaDProfile, ThresholdProbe)
 
-__all__ = ["CreepHold", "CreepRate", "Fig3Line", "FitComparison", "FitComparisonOverReplicas", "FixedFit",
-           "FixedFitOverReplicas", "FreeFit", "Interval", "LAYOUT", "LAYOUT_VERSION", "MAX_SUMMARY_BYTES",
-           "MAX_SUMMARY_DEPTH", "MeasuredThreshold", "PackingId", "PointRun", "PointStates", "Quantity",
-           "READABLE_MAJORS", "RearrangementRun", "ReplicaEntry", "ReplicaPoint", "ReplicaSummary",
-           "ReplicasForTarget", "ResultNode", "RunOutcome", "RunsInterval", "SCHEMA_FILE", "SigmaDProfile",
-           "StudyPoint", "StudySummary", "Summary", "ThresholdProbe", "Timing", "VerdictClaim", "build",
-           "check_version", "json_schema", "read_study", "write_schema"]
+__all__ = ["CreepHold", "CreepRate", "EventAnalysis", "EventShell", "EventThreshold", "Fig3Line", "FitComparison",
+           "FitComparisonOverReplicas", "FixedFit", "FixedFitOverReplicas", "FreeFit", "Interval", "LAYOUT",
+           "LAYOUT_VERSION", "MAX_SUMMARY_BYTES", "MAX_SUMMARY_DEPTH", "MeasuredThreshold", "PackingId", "PointRun",
+           "PointStates", "Provenance", "ProvenanceScene", "Quantity", "READABLE_MAJORS", "RateFluidityCorrelation",
+           "RearrangementRun", "ReplicaEntry", "ReplicaPoint", "ReplicaSummary", "ReplicasForTarget", "ResultNode",
+           "RunFluidity", "RunOutcome", "RunsInterval", "SCHEMA_FILE", "SigmaDProfile", "StudyPoint", "StudySummary",
+           "Summary", "ThresholdProbe", "Timing", "TomlValue", "VerdictClaim", "build", "check_version", "json_schema",
+           "read_study", "write_schema"]

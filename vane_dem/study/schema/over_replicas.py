@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
 from ...errors import InputError
 from .leaves import (Count, Fraction, Interval, Num, Pair, Positive, ResultNode, RunOutcome,
                      RunStateName, StudyTable, Timing, VerdictClaim, Version)
-from .replica import CreepHold, Fig3Line, RearrangementRun, ReplicaSummary, _Summary
+from .provenance import Provenance
+from .rearrangements import RearrangementRun
+from .replica import CreepHold, Fig3Line, ReplicaSummary, _Summary
 
 # --------------------------------------------------------------------------
 # over replicas (the study)
@@ -206,7 +208,7 @@ class StudySummary(_Summary):
     rearrangements: list[RearrangementRun] = []
     unresolved_points: Count
     #: where the result comes from (:func:`vane_dem.provenance.collect`)
-    provenance: dict[str, Any] | None = None
+    provenance: Provenance | None = None
 
     @model_validator(mode="after")
     def _points_where_replicas_have_results(self):

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, PrivateAttr, model_validator
 
 from .leaves import (Count, Num, Pair, Positive, Quantity, ResultNode, RunOutcome, RunsInterval, StudyTable, Timing,
                      VerdictClaim, Version)
+from .provenance import Provenance
+from .rearrangements import RearrangementRun
 
 # --------------------------------------------------------------------------
 # one packing (a replica)
@@ -371,28 +373,6 @@ class FitComparison(ResultNode):
     eta_pred_from: str
 
 
-class RearrangementRun(ResultNode):
-    """One run's rearrangement events (D2min): the analysis, the rate (1/(m^3 s)), the fluidity beside it."""
-
-    name: str
-    role: str
-    sigma0: Num
-    delta: Num
-    freq: Num
-    dump: str | None
-    units: dict[str, str]
-    status: str
-    threshold: Any = None
-    reason: str | None = None
-    analysis: dict[str, Any] | None = None
-    times: list[Num] | None = None
-    rate: list[Num] | None = None
-    fluidity: dict[str, Any] | None = None
-    correlation: dict[str, Any] | None = None
-    correlation_reason: str | None = None
-    maps_figure: str | None = None
-
-
 class PackingId(ResultNode):
     """The grains a replica's records ran on: the packing cache's key (its recipe) and its data file's SHA-256.
 
@@ -486,7 +466,7 @@ class ReplicaSummary(_Summary):
     replicas: Annotated[int, Field(ge=1)] | None = None
     verdict: dict[str, VerdictClaim] | None = None
     #: where the result comes from (:func:`vane_dem.provenance.collect`)
-    provenance: dict[str, Any] | None = None
+    provenance: Provenance | None = None
 
     @property
     def fit_converged(self) -> bool | None:
