@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
+import vane_dem
 from vane_dem import cli, storage
+from vane_dem.study import schema
 from vane_dem.measure.rearrangements import Rearrangements, Shell
 
 pytestmark = pytest.mark.lammps
@@ -75,6 +77,10 @@ def test_tiny_study_with_dumps_reports_rearrangements(tiny_events):
     s = json.loads((out / "summary.json").read_text())
     rea = {e["name"]: e for e in s["rearrangements"]}
     assert set(rea) == {"creep_s2", "mod_s2_d0.2_f400"}
+    typed = vane_dem.read_study(out)  # read back strictly into the typed tree, every entry as written
+    assert typed.as_json()["rearrangements"] == s["rearrangements"]
+    assert all(isinstance(e.threshold, schema.EventThreshold) and e.threshold.basis == "fixed"
+               and isinstance(e.analysis, schema.EventAnalysis) for e in typed.rearrangements)
     text = (out / "report.md").read_text()
     assert "## Rearrangements" in text
     assert (out / "fig_events_rate.png").stat().st_size > 0
@@ -117,6 +123,9 @@ def test_the_default_threshold_is_each_levels_hold_tail(tiny_events, tmp_path, c
     thr = hold["threshold"]
     assert thr["basis"] == "hold" and thr["reference"] == "creep_s2" and mod["threshold"] == thr
     assert hold["analysis"]["threshold_d2"] == mod["analysis"]["threshold_d2"] == thr["threshold"]
+    typed = vane_dem.read_study(out)
+    assert typed.as_json()["rearrangements"] == s["rearrangements"]
+    assert typed.rearrangements[0].threshold.set_by in ("quantile", "floor")
     # recomputed here from the hold's dump, in float64, from the modulation's start (ramp 0: a step load; t_w)
     rec = storage.read_record(out / "runs" / "creep_s2.h5")
     ana = Rearrangements.from_dump(out / "runs" / "creep_s2.dump", timestep=rec.meta["run"]["dt"], selection="type 1",
