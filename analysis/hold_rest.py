@@ -7,7 +7,7 @@ for a grid of (``rest_window``, ``rest_strain``), and reports for each
 setting: how many records would have ended at rest, the simulated time that
 saves, and the fastest strain rate any of them showed after its rest point
 over any later stretch of at least one window -- what the carried-on floor
-must bound (:func:`vane_dem.study.running.rest.rest_bound` = strain / window).
+must bound (:attr:`vane_dem.study.specify.spec.StudySpec.rest_bound` = strain / window).
 Only holds that ran on past their rest point can answer that, so the input
 is a study run *without* the rule (here the ``letter`` study of commit
 1d23961, every hold at its full length).

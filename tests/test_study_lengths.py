@@ -12,6 +12,7 @@ from dataclasses import replace
 import pytest
 
 from vane_dem import storage, study
+from vane_dem.fluidity import theory
 from vane_dem.study.running import lengths
 from vane_dem.study.specify import plan as plan_mod
 from synthetic_runner import DEMO_PLAIN, ScatteredRunner
@@ -98,8 +99,8 @@ def test_to_lengthen_skips_decided_runs_and_respects_the_cap(lengthened):
         if r.role == plan_mod.CREEP:
             assert final[r.name] == pytest.approx(max(final[m.name] for m in runs
                                                       if m.role == plan_mod.MODULATED and m.sigma0 == r.sigma0))
-    assert lengths.observation_periods(10.0, 0.1) == pytest.approx(100.0)
-    assert math.isnan(lengths.observation_periods(None, 0.1))
+    assert theory.observation_periods(10.0, 0.1) == pytest.approx(100.0)
+    assert math.isnan(theory.observation_periods(None, 0.1))
 
 
 def test_the_replica_figure_is_written_and_linked(lengthened):

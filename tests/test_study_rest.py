@@ -26,7 +26,7 @@ from vane_dem.study.running import lengths
 from vane_dem.study.specify import plan as plan_mod
 from vane_dem.study.specify import spec as spec_mod
 from vane_dem.study.running.early_stop import first_stop
-from vane_dem.study.running.rest import AT_REST, RestRule, at_rest, rest_bound
+from vane_dem.study.running.rest import AT_REST, RestRule, at_rest
 from synthetic_runner import DEMO_PLAIN, SyntheticRunner
 from study_helpers import steady_point
 
@@ -98,7 +98,7 @@ def test_a_probe_rests_by_its_own_rule_and_a_hold_by_the_holds():
                                                                                   0.2, 2e-7)
     assert RestRule.of(probe, holds_only) == RestRule(start + 0.2, 0.2, 2e-7)  # unset: the holds' rule
     # the floor a hold at rest stands for is the holds' bound alone
-    assert rest_bound(spec) == rest_bound(holds_only) == pytest.approx(1e-6)
+    assert spec.rest_bound == holds_only.rest_bound == pytest.approx(1e-6)
     # a probe that came to rest over 0.1 s ends there; under the holds' rule it would run a window more
     cols = _hold(moves_until=0.02, t_end=1.0)
     n_probe, _ = first_stop(RestRule.of(probe, spec), cols)
@@ -111,7 +111,7 @@ def test_a_run_past_a_hold_at_rest_is_judged_against_its_strain_carried_on_and_s
     hold = _hold(moves_until=0.05, t_end=0.3)
     stopped = f"complete (stopped: {AT_REST}: ... at t = 0.3 s)"
     p = steady_point(spec, hold, run_end=0.6, status=stopped)
-    bound = rest_bound(spec)
+    bound = spec.rest_bound
     assert bound == pytest.approx(1e-6)
     assert p.baseline_held_to == pytest.approx(0.3)
     base = p.creep_baseline

@@ -125,6 +125,18 @@ def r_sigma(delta: float, freq: float) -> float:
     return 2.0 * (2.0 * math.pi * freq) * delta / math.pi
 
 
+def observation_periods(sigma_D: float | None, delta: float) -> float:
+    """The secular drift's settling time T_obs in modulation periods: sigma_D / delta (NaN without a threshold).
+
+    The fluidity stacks up to its secular value f* over the slow time of
+    order sigma_D / delta periods (the letter's T_obs); ``sigma_D`` and
+    ``delta`` in Pa.
+    """
+    if sigma_D is None or not (math.isfinite(sigma_D) and sigma_D > 0 and delta > 0):
+        return math.nan
+    return sigma_D / delta
+
+
 def envelope_rate(f0, a: float, sigma_D: float, sigma0: float, sigma_dot: float):
     """Right-hand side of the averaged (envelope) equation, 1/s^2."""
     s2 = (sigma0 / sigma_D) ** 2

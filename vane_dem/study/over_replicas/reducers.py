@@ -30,9 +30,9 @@ from typing import Any, Callable, Iterable, Literal
 
 import numpy as np
 
+from ...fluidity.theory import observation_periods
 from ...measure import replicas as rp
 from ..judging.verdict import ReplicaRun
-from ..running.lengths import observation_periods
 
 #: the runs a point's field is taken over
 Over = Literal["runs", "drifting"]

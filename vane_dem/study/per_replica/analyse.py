@@ -50,7 +50,6 @@ from .results import (
     Threshold,
     Value,
 )
-from ..running.rest import rest_bound
 from ..specify.spec import PERIOD_MEAN, StudySpec
 
 Records = dict[str, storage.Record]
@@ -127,7 +126,7 @@ def baseline(run: RunSpec, cr: storage.Record | None, de: creep.DriftEstimate,
     Where the hold ended at rest (:mod:`vane_dem.study.running.rest`) before the
     window does, its strain is carried on, constant, from its last sample,
     and the floor's interval is widened to at least
-    :func:`~vane_dem.study.running.rest.rest_bound` (1/s) about its rate.
+    :attr:`~vane_dem.study.specify.spec.StudySpec.rest_bound` (1/s) about its rate.
 
     Returns
     -------
@@ -144,7 +143,7 @@ def baseline(run: RunSpec, cr: storage.Record | None, de: creep.DriftEstimate,
     except InputError:
         return None, held_to
     if held_to is not None:
-        bound = rest_bound(spec)
+        bound = spec.rest_bound
         half = max(0.5 * (base.ci[1] - base.ci[0]), bound)
         base = replace(base, ci=(base.gamma_dot_inf - half, base.gamma_dot_inf + half), resolution=half,
                        resolved=False, note=f"the hold ended at rest at t = {held_to:.4g} s; its strain carried on, "
@@ -510,7 +509,7 @@ def predict_fit_free(point: ModulatedPoint, G: float | None, sigma_D: float | No
                         theory.elastic_drift(p.sigma0, sigma_D, p.sigma_dot_rms, delta, p.freq),
                         s / math.sqrt(1.0 - s * s), None if ratio is not None else "no eta_dem (no resolved drift)",
                         windows=tuple((w.start, w.end, w.strain_per_period / (delta / G)) for w in p.windows),
-                        t_obs=sigma_D / delta)  # T_obs in periods (lengths.observation_periods)
+                        t_obs=sigma_D / delta)  # T_obs in periods (fluidity.theory.observation_periods)
 
 
 def fit_fig3_lines(spec: StudySpec, points: tuple[ModulatedPoint, ...]) -> tuple[Fig3LineFit, ...]:

@@ -26,7 +26,6 @@ passes in (local pool or Dask, like every other wave).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
@@ -233,11 +232,3 @@ def lengthen_until_decided(replicas: list[Replica], execute: Callable[[list[Job]
         for rep, run in todo:
             by_rep.setdefault(id(rep), {})[run.name] = run
         reps = [replace(rep, runs=[by_rep.get(id(rep), {}).get(r.name, r) for r in rep.runs]) for rep in reps]
-
-
-def observation_periods(sigma_D: float | None, delta: float) -> float:
-    """The theory's T_obs in periods: sigma_D / delta (NaN without a threshold), how long the drift takes to settle."""
-    if sigma_D is None or not (math.isfinite(sigma_D) and sigma_D > 0 and delta > 0):
-        return math.nan
-    return sigma_D / delta
-

@@ -19,7 +19,7 @@ hold ends at the first check at which its strain has stayed within
 What a hold at rest stands for beyond its end: a modulated run longer
 than its hold is compared with the hold's strain carried on, constant,
 from the hold's last sample, and the hold's rate there is known only to
-the rest criterion's resolution, :func:`rest_bound` = ``rest_strain /
+the rest criterion's resolution, :attr:`~vane_dem.study.specify.spec.StudySpec.rest_bound` = ``rest_strain /
 rest_window`` (1/s): the floor's interval is widened to at least that
 (:func:`vane_dem.study.per_replica.analyse.baseline`).  The run's point says that its
 floor was carried on (``ModulatedPoint.baseline_held_to``).  The bound was
@@ -52,12 +52,7 @@ from ...status import AT_REST
 from ..specify.plan import ARREST, PROBE, RunSpec
 from ..specify.spec import StudySpec
 
-__all__ = ["AT_REST", "RestRule", "at_rest", "rest_bound"]
-
-
-def rest_bound(spec: StudySpec) -> float:
-    """The resolution of "at rest" as a strain rate, 1/s: ``rest_strain / rest_window`` (0 without the rule)."""
-    return spec.rest_strain / spec.rest_window if spec.rests else 0.0
+__all__ = ["AT_REST", "RestRule", "at_rest"]
 
 
 @dataclass(frozen=True)

@@ -330,6 +330,11 @@ class StudySpec:
         """Holds and probes end once at rest (:attr:`rest_strain` > 0, :mod:`vane_dem.study.running.rest`)."""
         return self.rest_strain > 0
 
+    @property
+    def rest_bound(self) -> float:
+        """The resolution of "at rest" as a strain rate, 1/s: ``rest_strain / rest_window`` (0 without the rule)."""
+        return self.rest_strain / self.rest_window if self.rests else 0.0
+
     def rest_rule(self, probe: bool) -> tuple[float, float]:
         """The at-rest strain and window (s) of a probe (``probe``) or a hold."""
         if probe and self.probe_rest_strain is not None:
