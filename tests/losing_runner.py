@@ -3,9 +3,11 @@
 :class:`LosingRunner` is a :class:`synthetic_runner.ScatteredRunner` whose
 runs with :attr:`LosingRunner.lose` in their record's path begin a record
 (status ``running``, a few samples) and then SIGKILL their own process, on
-their first :attr:`LosingRunner.times` attempts, once another run has
-started; every other run first waits :attr:`LosingRunner.pause` seconds, so
-that it is going when the worker beside it dies.  Starts and attempts are
+their first :attr:`LosingRunner.times` attempts, once the run beside it
+(:attr:`LosingRunner.beside`, or any other) has started; every other run
+first waits :attr:`LosingRunner.pause` seconds, and the run beside it waits
+for the lost run's first attempt before that, so that it is still going
+when the worker beside it dies (however slowly that worker was spawned).  Starts and attempts are
 counted by files in :attr:`LosingRunner.marks` (each attempt is a fresh
 process).
 
@@ -43,12 +45,17 @@ class LosingRunner(ScatteredRunner):
         ``attempt.*``); "" none (then no run is lost).
     pause : float
         Seconds every run that is not lost waits before it starts, so that the runs overlap.
+    beside : str
+        A substring of the path of the run the lost one shares its wave with (``"r00/runs/creep_"``): the lost
+        run dies once that one has started, and that one waits (up to 30 s) for the lost run's first attempt
+        before its pause; "" any other run that has started, no wait.
     """
 
     lose: str = ""
     times: int = 1
     marks: str = ""
     pause: float = 0.0
+    beside: str = ""
 
     def run(self, scene: Scene, out_path: str | os.PathLike, packing, *, stop=None) -> None:
         tag = Path(out_path).as_posix().replace("/", "_")
@@ -57,15 +64,16 @@ class LosingRunner(ScatteredRunner):
             marks.mkdir(parents=True, exist_ok=True)
             (marks / f"started.{tag}.{os.getpid()}").touch()
         if not (self.lose and self.lose in Path(out_path).as_posix()):
+            if self.beside and self.beside in Path(out_path).as_posix() and marks is not None:
+                _wait_for(lambda: list(marks.glob("attempt.*")))
             time.sleep(self.pause)  # in a pool worker a SIGTERM (the broken pool's end) interrupts this sleep
         elif marks is not None:
             attempt = len(list(marks.glob(f"attempt.{tag}.*")))
             (marks / f"attempt.{tag}.{attempt}").touch()
             if attempt < self.times:
-                # die while another run is going (one has started, and pauses), so that the broken pool cuts it
-                deadline = time.monotonic() + 30.0
-                while time.monotonic() < deadline and not [p for p in marks.glob("started.*") if tag not in p.name]:
-                    time.sleep(0.01)
+                # die while another run is going (it has started, and pauses), so that the broken pool cuts it
+                beside = self.beside.replace("/", "_")
+                _wait_for(lambda: [p for p in marks.glob("started.*") if tag not in p.name and beside in p.name])
                 self._die_mid_run(scene, out_path)
         super().run(scene, out_path, packing, stop=stop)
 
@@ -77,3 +85,10 @@ class LosingRunner(ScatteredRunner):
         t = np.arange(1, 5) * scene.sampling.interval
         w.append({k: t if k == "time" else np.zeros_like(t) for k in COLUMNS})  # flushed: on disk before the kill
         os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _wait_for(ready, seconds: float = 30.0) -> None:
+    """Poll ``ready()`` every 10 ms until it is true or ``seconds`` have passed."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and not ready():
+        time.sleep(0.01)

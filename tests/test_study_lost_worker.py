@@ -38,6 +38,8 @@ PRODUCTS = ("summary.json", "report.md", "study.h5", "points.csv")
 
 #: the run whose worker dies: the modulated run, which shares its wave with the hold
 VICTIM = "r00/runs/mod_"
+#: the hold, going when the victim's worker dies (it waits for the victim's first attempt)
+BESIDE = "r00/runs/creep_"
 
 
 @pytest.fixture
@@ -69,7 +71,7 @@ def test_a_worker_killed_mid_run_is_retried_and_the_study_completes(with_runner,
     with_runner(LosingRunner(pause=1.0))
     rc, err = _study(capsys, tmp_path / "reference")
     assert rc == 0 and err == [], err
-    with_runner(LosingRunner(lose=VICTIM, times=1, marks=str(tmp_path / "marks"), pause=1.0))
+    with_runner(LosingRunner(lose=VICTIM, times=1, marks=str(tmp_path / "marks"), pause=1.0, beside=BESIDE))
     out = tmp_path / "study"
     rc, err = _study(capsys, out)
     assert rc == 0, err
@@ -91,7 +93,7 @@ def test_a_worker_killed_mid_run_is_retried_and_the_study_completes(with_runner,
 
 
 def test_a_run_whose_worker_always_dies_fails_and_the_study_still_writes(with_runner, no_lammps, capsys, tmp_path):
-    with_runner(LosingRunner(lose=VICTIM, times=99, marks=str(tmp_path / "marks"), pause=1.0))
+    with_runner(LosingRunner(lose=VICTIM, times=99, marks=str(tmp_path / "marks"), pause=1.0, beside=BESIDE))
     out = tmp_path / "study"
     rc, err = _study(capsys, out)
     assert rc == 1, err  # a run failed, as any failed run makes it
