@@ -95,15 +95,16 @@ def test_a_rerun_on_grains_prepared_again_runs_every_record_again_and_says_so(tm
 
 def test_a_replica_whose_records_name_two_packings_is_refused():
     from vane_dem.errors import RunError
-    from vane_dem.study.products.summary import packing_json
+    from vane_dem.study import schema
+    from vane_dem.study.products.summary import packing_id
 
     def rec(sha):
         return storage.Record(Path("x.h5"), "dem_run", "1.2", "complete", {"packing": {"key": "k", "data_sha256": sha}},
                               {}, {})
 
-    assert packing_json({"a": rec("1" * 64), "b": rec("1" * 64)}) == {"packing": {"key": "k", "sha256": "1" * 64}}
+    assert packing_id({"a": rec("1" * 64), "b": rec("1" * 64)}) == schema.PackingId(key="k", sha256="1" * 64)
     with pytest.raises(RunError, match="2 packings"):
-        packing_json({"a": rec("1" * 64), "b": rec("2" * 64)})
+        packing_id({"a": rec("1" * 64), "b": rec("2" * 64)})
 
 
 def test_resume_refuses_a_record_of_other_grains(tmp_path):

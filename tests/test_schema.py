@@ -154,7 +154,7 @@ def test_the_schema_refuses_what_the_classes_refuse(validator):
 
 
 def _rearrangement_entries():
-    """rearrangement_json of a complete run (threshold from its hold), a fixed-threshold one and two failed ones."""
+    """The rearrangement entries (as JSON) of a complete run (threshold from its hold), a fixed-threshold one and two failed ones."""
     from types import SimpleNamespace
 
     import numpy as np
@@ -162,7 +162,7 @@ def _rearrangement_entries():
     from vane_dem.fluidity.riccati import Trajectory
     from vane_dem.measure.fluidity_correlation import FluidityCorrelation
     from vane_dem.study.per_replica.results import Rearrangement
-    from vane_dem.study.products.summary import rearrangement_json
+    from vane_dem.study.products.summary import rearrangement_run
 
     t = np.array([0.01, 0.02, 0.03])
     analysis = {"diameter_m": 2e-4, "cutoff_m": 5e-4, "threshold_d2": 1e-5, "threshold_m2": 4e-13,
@@ -184,7 +184,7 @@ def _rearrangement_entries():
     failed = Rearrangement(**base, status="failed", threshold={"basis": "fixed", "threshold": 1e-5},
                            reason="rearrangement analysis failed: OSError: gone")
     no_hold = Rearrangement(**base, status="failed", reason="no threshold: the hold at this sigma0 has no grain dump")
-    return [rearrangement_json(e) for e in (done, fixed, failed, no_hold)]
+    return [rearrangement_run(e).as_json() for e in (done, fixed, failed, no_hold)]
 
 
 def test_rearrangement_entries_are_typed_and_written_as_built(validator):

@@ -67,174 +67,159 @@ def finite_or_none(obj: Any) -> Any:
     return obj
 
 
-def value_json(v: Value) -> dict:
-    """``{value, stderr, units}``, then ``reason`` where undetermined and ``method`` where given."""
-    out: dict[str, Any] = {"value": v.value, "stderr": v.stderr, "units": v.units}
-    if v.reason is not None:
-        out["reason"] = v.reason
-    if v.method is not None:
-        out["method"] = v.method
-    return out
+def typed(cls: type[schema.ResultNode], **fields: Any) -> Any:
+    """A node of the result tree from its fields, non-finite numbers as null (JSON has no NaN).
+
+    A field left out is absent from the file (the tree writes set fields
+    only), so a key that is there only sometimes is passed only then.
+    """
+    return cls(**finite_or_none(fields))
 
 
-def _drift_json(p: ModulatedPoint) -> dict:
-    """The measured part of a complete point."""
+def _given(**fields: Any) -> dict[str, Any]:
+    """The fields whose value is not None: the optional keys a node carries only when they say something."""
+    return {k: v for k, v in fields.items() if v is not None}
+
+
+def quantity(v: Value) -> schema.Quantity:
+    """A number of one packing: value, stderr, units, then ``reason`` where undetermined and ``method`` where given."""
+    return typed(schema.Quantity, value=v.value, stderr=v.stderr, units=v.units, **_given(reason=v.reason, method=v.method))
+
+
+def _drift_fields(p: ModulatedPoint) -> dict[str, Any]:
+    """The measured fields of a complete point."""
     de = p.drift
-    out: dict[str, Any] = {"sigma_dot_rms": p.sigma_dot_rms, "delta_recorded": p.delta_recorded,
-                           "gamma_dot_inf": de.gamma_dot_inf, "gamma_dot_inf_stderr": de.stderr,
-                           "gamma_dot_inf_ci": list(de.ci), "resolved": de.resolved, "linear": de.linear,
-                           "resolution": de.resolution, "eta_dem": p.eta_dem}
-    if de.resolved:
-        out.update(eta_dem_stderr=p.eta_dem_stderr, eta_dem_ci=list(p.eta_dem_ci))
-    else:
-        out.update(eta_dem_lower_bound=p.eta_dem_lower_bound, eta_dem_reason=p.eta_dem_reason)
-    return out
+    known = (dict(eta_dem_stderr=p.eta_dem_stderr, eta_dem_ci=list(p.eta_dem_ci)) if de.resolved else
+             dict(eta_dem_lower_bound=p.eta_dem_lower_bound, eta_dem_reason=p.eta_dem_reason))
+    return dict(sigma_dot_rms=p.sigma_dot_rms, delta_recorded=p.delta_recorded, gamma_dot_inf=de.gamma_dot_inf,
+                gamma_dot_inf_stderr=de.stderr, gamma_dot_inf_ci=list(de.ci), resolved=de.resolved, linear=de.linear,
+                resolution=de.resolution, eta_dem=p.eta_dem, **known)
 
 
-def _prediction_json(q: PointPrediction) -> dict:
-    out: dict[str, Any] = {"eta_pred": q.eta_pred}
-    if q.eta_pred is not None:
-        out["eta_pred_stderr"] = q.eta_pred_stderr
-    else:
-        out["eta_pred_reason"] = q.eta_pred_reason
-    if q.prediction is not None:
-        out.update(gamma_dot_inf_pred=q.prediction.gamma_dot_inf, regime_pred=q.prediction.regime)
-    out["ratio"] = q.ratio
-    if q.ratio is not None:
-        out["ratio_stderr"] = q.ratio_stderr
-    else:
-        out["ratio_reason"] = q.ratio_reason
-    if q.prediction is not None:
-        out["eta_star"] = q.eta_star
-    return out
+def _prediction_fields(q: PointPrediction) -> dict[str, Any]:
+    """The model's prediction at a point (the predicting fit's), or why there is none."""
+    pred = q.prediction
+    return dict(eta_pred=q.eta_pred,
+                **({"eta_pred_stderr": q.eta_pred_stderr} if q.eta_pred is not None else
+                   {"eta_pred_reason": q.eta_pred_reason}),
+                **({} if pred is None else {"gamma_dot_inf_pred": pred.gamma_dot_inf, "regime_pred": pred.regime}),
+                ratio=q.ratio,
+                **({"ratio_stderr": q.ratio_stderr} if q.ratio is not None else {"ratio_reason": q.ratio_reason}),
+                **({} if pred is None else {"eta_star": q.eta_star}))
 
 
-def point_json(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | None = None,
-               ff: FitFreePoint | None = None) -> dict:
+def _windows(windows) -> list[schema.DriftWindowNode]:
+    return [schema.DriftWindowNode(start=a, end=b, elastic_drift=finite_or_none(x)) for a, b, x in windows]
+
+
+def _fit_free_fields(ff: FitFreePoint) -> dict[str, Any]:
+    """A point's prediction without a fit (the measured G and sigma_D) and the drift's time course."""
+    return dict(eta_pred_measured=ff.eta_pred, ratio_measured=ff.ratio, elastic_drift=ff.elastic_drift,
+                elastic_drift_letter=ff.elastic_drift_letter, s_factor=ff.s_factor, **_given(fit_free_reason=ff.reason),
+                **({"drift_windows": _windows(ff.windows), "T_obs_periods": ff.t_obs} if ff.windows else {}),
+                **({"model_windows": _windows(ff.model_windows)} if ff.model_windows else {}))
+
+
+def replica_point(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction | None = None,
+                  ff: FitFreePoint | None = None) -> schema.ReplicaPoint:
     """One modulated point of summary.json: what was measured, what the model predicts, the units."""
-    out: dict[str, Any] = {"name": p.name, "sigma0": p.sigma0, "delta": p.delta, "freq": p.freq,
-                           "waveform": p.waveform, "R_sigma": p.R_sigma, "status": p.status}
-    if p.complete:
-        out.update(_drift_json(p))
-    else:
-        out.update(gamma_dot_inf=None, gamma_dot_inf_ci=None, eta_dem=None)
-    out.update(_prediction_json(q))
-    if q_free is not None:  # the free fit's prediction beside the fixed-G fit's
-        out.update(eta_pred_free=q_free.eta_pred, ratio_free=q_free.ratio)
-    if ff is not None:  # without a fit: the measured G and sigma_D
-        out.update(eta_pred_measured=ff.eta_pred, ratio_measured=ff.ratio, elastic_drift=ff.elastic_drift,
-                   elastic_drift_letter=ff.elastic_drift_letter, s_factor=ff.s_factor)
-        if ff.reason is not None:
-            out["fit_free_reason"] = ff.reason
-        if ff.windows:
-            out["drift_windows"] = [{"start": a, "end": b, "elastic_drift": x} for a, b, x in ff.windows]
-            out["T_obs_periods"] = ff.t_obs
-        if ff.model_windows:
-            out["model_windows"] = [{"start": a, "end": b, "elastic_drift": x} for a, b, x in ff.model_windows]
-    if p.avalanches is not None:
-        out["avalanches"] = {"count": p.avalanches.count, "periods": p.avalanches.periods}
     if p.complete:
         base = p.creep_baseline
-        out["creep_baseline"] = None if base is None else {"gamma_dot": base.gamma_dot_inf, "ci": list(base.ci),
-                                                           "held_to": p.baseline_held_to}
-        out["note"] = p.drift.note
+        measured = dict(**_drift_fields(p))
+        after = dict(creep_baseline=None if base is None else schema.CreepRate(
+            gamma_dot=finite_or_none(base.gamma_dot_inf), ci=finite_or_none(list(base.ci)), held_to=p.baseline_held_to),
+            note=p.drift.note, drift=p.drift.as_dict())
     else:
-        out["reason"] = p.reason
-    if p.complete:
-        out["drift"] = p.drift.as_dict()
-    out["units"] = dict(POINT_UNITS, **(FIT_FREE_UNITS if ff is not None else {}))
-    return out
+        measured = dict(gamma_dot_inf=None, gamma_dot_inf_ci=None, eta_dem=None)
+        after = dict(reason=p.reason)
+    return typed(
+        schema.ReplicaPoint, name=p.name, sigma0=p.sigma0, delta=p.delta, freq=p.freq, waveform=p.waveform,
+        R_sigma=p.R_sigma, status=p.status, **measured, **_prediction_fields(q),
+        # the free fit's prediction beside the fixed-G fit's
+        **({} if q_free is None else {"eta_pred_free": q_free.eta_pred, "ratio_free": q_free.ratio}),
+        **({} if ff is None else _fit_free_fields(ff)),
+        **({} if p.avalanches is None else {"avalanches": schema.AvalancheCount(count=p.avalanches.count,
+                                                                               periods=p.avalanches.periods)}),
+        **after, units=dict(POINT_UNITS, **(FIT_FREE_UNITS if ff is not None else {})))
 
 
-def creep_json(c: CreepHoldFit) -> dict:
-    return {"name": c.name, "sigma0": c.sigma0, "log_creep": c.log_creep.as_dict(), "gamma_end": c.gamma_end,
-            "gamma_at_modulation_start": c.gamma_at_modulation_start}
+def creep_hold(c: CreepHoldFit) -> schema.CreepHold:
+    return typed(schema.CreepHold, name=c.name, sigma0=c.sigma0, log_creep=c.log_creep.as_dict(), gamma_end=c.gamma_end,
+                 gamma_at_modulation_start=c.gamma_at_modulation_start)
 
 
-def fit_json(fs: FitSummary) -> dict | None:
+def free_fit(fs: FitSummary) -> schema.FreeFit | None:
     """The fit block of summary.json (None without a fit)."""
     f = fs.result
     if f is None:
         return None
-    return {
-        "method": FIT_METHOD + (PERIOD_MEAN_METHOD if fs.target == PERIOD_MEAN else ""), "success": f.success,
-        "converged": f.success, "message": f.message, "nfev": f.nfev,
-        "njev": f.njev, "wall_s": f.wall_s, "n_starts": f.n_starts, "nfev_all_starts": f.nfev_all_starts,
-        "wall_s_all_starts": f.wall_s_all_starts, "analysis_fit_wall_s": fs.wall_s,
-        "n_samples": f.n_samples, "dof": f.dof, "chi2_red": f.chi2_red,
-        "stderr_inflation": f.inflation, "residual_lag1_correlation": f.rho_lag1,
-        "f0": f.f0, "f0_groups": f.f0_groups, "rms_residual": f.rms_residual,
-        "noise_scale": f.noise_scale, "start": asdict(fs.start),
-        "cov_log": f.cov_log.tolist(),
-        "corr_ln_G_a_r": np.asarray(f.corr_G_a_r).tolist(),
-        "corr_ln_G_a_sigmaD": np.asarray(f.corr_G_a_sigmaD).tolist(),
-        "cond_corr": f.cond_corr,
-        "local_minima": [m.as_dict() for m in f.local_minima],
-        "uncertainty": f.uncertainty, "target": fs.target, "criterion": fs.criterion,
-        "at_bound": list(f.at_bound),
-    }
+    return typed(
+        schema.FreeFit, method=FIT_METHOD + (PERIOD_MEAN_METHOD if fs.target == PERIOD_MEAN else ""),
+        success=f.success, converged=f.success, message=f.message, nfev=f.nfev, njev=f.njev, wall_s=f.wall_s,
+        n_starts=f.n_starts, nfev_all_starts=f.nfev_all_starts, wall_s_all_starts=f.wall_s_all_starts,
+        analysis_fit_wall_s=fs.wall_s, n_samples=f.n_samples, dof=f.dof, chi2_red=f.chi2_red,
+        stderr_inflation=f.inflation, residual_lag1_correlation=f.rho_lag1, f0=f.f0, f0_groups=f.f0_groups,
+        rms_residual=f.rms_residual, noise_scale=f.noise_scale, start=asdict(fs.start), cov_log=f.cov_log.tolist(),
+        corr_ln_G_a_r=np.asarray(f.corr_G_a_r).tolist(), corr_ln_G_a_sigmaD=np.asarray(f.corr_G_a_sigmaD).tolist(),
+        cond_corr=f.cond_corr, local_minima=[m.as_dict() for m in f.local_minima], uncertainty=f.uncertainty,
+        target=fs.target, criterion=fs.criterion, at_bound=list(f.at_bound))
 
 
-def fixed_fit_json(res: StudyResults) -> dict:
-    """``G_inphase``, ``G_lockin``, ``fit_fixed_G`` (with ``sigma_D_profile``), ``fit_comparison``: summary.json."""
-    def iv(x) -> dict | None:
-        return None if x is None else {"value": x.estimate, "ci": [x.lo, x.hi], "level": x.level, "n_runs": x.n,
-                                       "units": "Pa", "method": x.method}
+def _over_runs(x) -> schema.RunsInterval | None:
+    """A modulus of one packing over its runs (Pa), or None."""
+    return None if x is None else typed(schema.RunsInterval, value=x.estimate, ci=[x.lo, x.hi], level=x.level,
+                                        n_runs=x.n, units="Pa", method=x.method)
 
-    out: dict[str, Any] = {"G_inphase": iv(res.inphase), "G_lockin": iv(res.lockin_modulus)}
+
+def _sigma_D_profile(pr) -> schema.SigmaDProfile:
+    return typed(schema.SigmaDProfile, G=pr.G, sigma_D=list(pr.sigma_D), cost=list(pr.cost), delta_cost=pr.delta_cost,
+                 ci=list(pr.ci), level=0.95, units={"G": "Pa", "sigma_D": "Pa", "cost": "1"},
+                 method="cost minimised over a and f0 at each sigma_D, G fixed; interval where "
+                        "it stays within 1.92 chi2_red inflation^2 of the minimum")
+
+
+def fixed_fit_fields(res: StudyResults) -> dict[str, Any]:
+    """``G_inphase``, ``G_lockin``, ``fit_fixed_G`` (with ``sigma_D_profile``), ``fit_comparison`` of summary.json."""
+    moduli = dict(G_inphase=_over_runs(res.inphase), G_lockin=_over_runs(res.lockin_modulus))
     ff = res.fit_fixed
     if ff is None or ff.result is None:
-        out["fit_fixed_G"] = None
-        out["fit_fixed_G_reason"] = "no in-phase modulus" if ff is None else ff.reason
-        return out
+        return dict(**moduli, fit_fixed_G=None, fit_fixed_G_reason="no in-phase modulus" if ff is None else ff.reason)
     f, free = ff.result, res.fit.result
-    block = {k: value_json(getattr(ff, k)) for k in ("G", "a", "r", "sigma_D")}
-    block.update(fixed=list(f.fixed), chi2_red=f.chi2_red, cost=f.cost, dof=f.dof, success=f.success,
-                 n_starts=f.n_starts, uncertainty=f.uncertainty, start=asdict(ff.start),
-                 local_minima=[m.as_dict() for m in f.local_minima], analysis_fit_wall_s=ff.wall_s,
-                 note="G held at G_lockin; standard errors given G (its own interval is not propagated)",
-                 target=ff.target, criterion=ff.criterion, message=f.message, nfev=f.nfev,
-                 nfev_all_starts=f.nfev_all_starts, at_bound=list(f.at_bound))
-    pr = res.profile
-    if pr is not None:
-        block["sigma_D_profile"] = {"G": pr.G, "sigma_D": list(pr.sigma_D), "cost": list(pr.cost),
-                                    "delta_cost": pr.delta_cost, "ci": list(pr.ci), "level": 0.95,
-                                    "units": {"G": "Pa", "sigma_D": "Pa", "cost": "1"},
-                                    "method": "cost minimised over a and f0 at each sigma_D, G fixed; interval where "
-                                              "it stays within 1.92 chi2_red inflation^2 of the minimum"}
-    out["fit_fixed_G"] = block
+    fixed = typed(
+        schema.FixedFit, **{k: quantity(getattr(ff, k)) for k in ("G", "a", "r", "sigma_D")},
+        fixed=list(f.fixed), chi2_red=f.chi2_red, cost=f.cost, dof=f.dof, success=f.success, n_starts=f.n_starts,
+        uncertainty=f.uncertainty, start=asdict(ff.start), local_minima=[m.as_dict() for m in f.local_minima],
+        analysis_fit_wall_s=ff.wall_s, note="G held at G_lockin; standard errors given G (its own interval is not "
+                                            "propagated)",
+        target=ff.target, criterion=ff.criterion, message=f.message, nfev=f.nfev, nfev_all_starts=f.nfev_all_starts,
+        at_bound=list(f.at_bound), **({} if res.profile is None else {"sigma_D_profile": _sigma_D_profile(res.profile)}))
     etas = [ratio_or_none(q.eta_pred, qf.eta_pred) for q, qf in zip(res.predictions, res.predictions_free)]
     etas = [x for x in etas if x is not None]
-    out["fit_comparison"] = None if free is None else {
-        "G_free_over_G_lockin": res.free_over_fixed("G"), "sigma_D_free_over_fixed": res.free_over_fixed("sigma_D"),
-        "a_free_over_fixed": res.free_over_fixed("a"), "chi2_red_free": free.chi2_red, "chi2_red_fixed": f.chi2_red,
-        "eta_pred_free_over_fixed_median": float(np.median(etas)) if etas else None,
-        "eta_pred_from": "fit_fixed_G"}
-    return out
+    comparison = None if free is None else typed(
+        schema.FitComparison, G_free_over_G_lockin=res.free_over_fixed("G"),
+        sigma_D_free_over_fixed=res.free_over_fixed("sigma_D"), a_free_over_fixed=res.free_over_fixed("a"),
+        chi2_red_free=free.chi2_red, chi2_red_fixed=f.chi2_red,
+        eta_pred_free_over_fixed_median=float(np.median(etas)) if etas else None, eta_pred_from="fit_fixed_G")
+    return dict(**moduli, fit_fixed_G=fixed, fit_comparison=comparison)
 
 
-def rearrangement_json(e: Rearrangement) -> dict:
+def rearrangement_run(e: Rearrangement) -> schema.RearrangementRun:
     """One run's rearrangements: the analysis, the rate, the fitted f(t) and their correlation."""
-    out: dict[str, Any] = {"name": e.name, "role": e.role, "sigma0": e.sigma0, "delta": e.delta, "freq": e.freq,
-                           "dump": e.dump, "units": dict(REARRANGEMENT_UNITS), "status": e.status,
-                           "threshold": e.threshold}
+    head = dict(name=e.name, role=e.role, sigma0=e.sigma0, delta=e.delta, freq=e.freq, dump=e.dump,
+                units=dict(REARRANGEMENT_UNITS), status=e.status, threshold=e.threshold)
     if e.status != "complete":
-        out["reason"] = e.reason
-        return out
-    out.update(analysis=e.analysis, times=np.asarray(e.results.times).tolist(),
-               rate=np.asarray(e.results.rate).tolist())
-    if e.fluidity is not None:
-        out["fluidity"] = {"times": np.asarray(e.fluidity.t).tolist(), "f": np.asarray(e.fluidity.f).tolist(),
-                           "f0": e.f0, "blowup_time": e.fluidity.blowup_time}
-    out["correlation"] = None if e.correlation is None else e.correlation.as_dict()
-    if e.correlation_reason is not None:
-        out["correlation_reason"] = e.correlation_reason
-    out["maps_figure"] = e.maps_figure
-    return out
+        return typed(schema.RearrangementRun, **head, reason=e.reason)
+    fluidity = {} if e.fluidity is None else {"fluidity": typed(
+        schema.RunFluidity, times=np.asarray(e.fluidity.t).tolist(), f=np.asarray(e.fluidity.f).tolist(), f0=e.f0,
+        blowup_time=e.fluidity.blowup_time)}
+    return typed(schema.RearrangementRun, **head, analysis=e.analysis, times=np.asarray(e.results.times).tolist(),
+                 rate=np.asarray(e.results.rate).tolist(), **fluidity,
+                 correlation=None if e.correlation is None else e.correlation.as_dict(),
+                 **_given(correlation_reason=e.correlation_reason), maps_figure=e.maps_figure)
 
 
-def packing_json(records: Mapping[str, storage.Record]) -> dict[str, Any]:
-    """``{"packing": {key, sha256}}``: the grains every one of a replica's records ran on ({} for non-DEM records).
+def packing_id(records: Mapping[str, storage.Record]) -> schema.PackingId | None:
+    """The grains every one of a replica's records ran on: key and sha256 (None for non-DEM records).
 
     Raises
     ------
@@ -246,53 +231,47 @@ def packing_json(records: Mapping[str, storage.Record]) -> dict[str, Any]:
     seen = {(pk.get("key"), pk.get("data_sha256")) for rec in records.values()
             if isinstance(pk := rec.meta.get("packing"), dict) and pk.get("key")}
     if not seen:
-        return {}
+        return None
     if len(seen) > 1:
         names = ", ".join(sorted(f"{k}/{(h or '?')[:12]}" for k, h in seen))
         raise RunError(f"the records of one replica ran on {len(seen)} packings ({names}); run the study again")
     key, sha = seen.pop()
-    return {"packing": {"key": key, "sha256": sha}}
+    return schema.PackingId(key=key, sha256=sha)
 
 
-def arrest_json(res: StudyResults) -> dict[str, Any]:
+def arrest_fields(res: StudyResults) -> dict[str, Any]:
     """``sigma_D_arrest``, its hysteresis against the from-rest threshold and the threshold the letter took."""
     rest, arrest = res.flow_threshold, res.arrest_threshold
     letter = letter_threshold(rest, arrest)
     if arrest is None:
-        return {} if letter is None else {"sigma_D_letter": letter}
+        return _given(sigma_D_letter=letter)
     ratio = (arrest.value / rest.value if rest is not None and math.isfinite(rest.value)
              and math.isfinite(arrest.value) else None)
-    return {"sigma_D_arrest": arrest.as_dict(), "threshold_hysteresis": ratio, "sigma_D_letter": letter}
+    return dict(sigma_D_arrest=arrest.as_dict(), threshold_hysteresis=ratio, sigma_D_letter=letter)
 
 
 def summary_json(res: StudyResults) -> schema.ReplicaSummary:
-    """One packing's summary (its summary.json), built from its results and validated."""
+    """One packing's summary (its summary.json), built node by node of its typed tree."""
     fs = res.fit
-    summary = {
-        "layout": schema.LAYOUT, "layout_version": schema.LAYOUT_VERSION, "kind": "replica", "vane_dem": __version__,
-        "scene": res.scene.name, "units_system": "SI",
-        "sigma_Y": value_json(res.threshold.sigma_Y), "sigma_D": value_json(fs.sigma_D), "G": value_json(fs.G),
-        "a": value_json(fs.a), "r": value_json(fs.r),
-        "sigma_D_measured": None if res.flow_threshold is None else res.flow_threshold.as_dict(),
-        **arrest_json(res),
-        **packing_json(res.records),
-        "points": [point_json(p, q, qf, ff) for (p, q), qf, ff in zip(
+    packing = packing_id(res.records)
+    return typed(
+        schema.ReplicaSummary, layout=schema.LAYOUT, layout_version=schema.LAYOUT_VERSION, kind="replica",
+        vane_dem=__version__, scene=res.scene.name, units_system="SI",
+        sigma_Y=quantity(res.threshold.sigma_Y), sigma_D=quantity(fs.sigma_D), G=quantity(fs.G), a=quantity(fs.a),
+        r=quantity(fs.r), sigma_D_measured=None if res.flow_threshold is None else res.flow_threshold.as_dict(),
+        **arrest_fields(res), **({} if packing is None else {"packing": packing}),
+        points=[replica_point(p, q, qf, ff) for (p, q), qf, ff in zip(
             res.compared(), res.predictions_free or (None,) * len(res.points), res.fit_free or (None,) * len(res.points))],
-        "creep": [creep_json(c) for c in res.creep],
-        "fig3_lines": {tag(ln.sigma0): {"sigma0": ln.sigma0, "slope": ln.slope, "slope_stderr": ln.slope_stderr,
-                                        "intercept": ln.intercept, "intercept_stderr": ln.intercept_stderr,
-                                        "units": {"slope": "1/Pa", "intercept": "1/s"}} for ln in res.fig3_lines},
-        "fit": fit_json(fs),
-        "fit_error": fs.error,
-        **fixed_fit_json(res),
-        "study": res.spec.as_dict(),
-        "runs": {k: {"reused": v.reused, "ok": v.ok, "wall_s": v.wall_s, "error": v.error}
-                 for k, v in res.run_info.items()},
-        "timing": {"runs_wall_s": res.runs_wall_s},
-        "rearrangements": [rearrangement_json(e) for e in res.rearrangements],
-        "unresolved_points": sum(1 for p in res.points if p.complete and not p.drift.resolved),
-    }
-    return schema.build(finite_or_none(summary))
+        creep=[creep_hold(c) for c in res.creep],
+        fig3_lines={tag(ln.sigma0): typed(schema.Fig3Line, sigma0=ln.sigma0, slope=ln.slope, slope_stderr=ln.slope_stderr,
+                                          intercept=ln.intercept, intercept_stderr=ln.intercept_stderr,
+                                          units={"slope": "1/Pa", "intercept": "1/s"}) for ln in res.fig3_lines},
+        fit=free_fit(fs), fit_error=fs.error, **fixed_fit_fields(res), study=res.spec.as_dict(),
+        runs={k: typed(schema.RunOutcome, reused=v.reused, ok=v.ok, wall_s=v.wall_s, error=v.error)
+              for k, v in res.run_info.items()},
+        timing=typed(schema.Timing, runs_wall_s=res.runs_wall_s),
+        rearrangements=[rearrangement_run(e) for e in res.rearrangements],
+        unresolved_points=sum(1 for p in res.points if p.complete and not p.drift.resolved))
 
 
 #: the columns of /analysis/points and their units

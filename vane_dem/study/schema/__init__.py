@@ -36,10 +36,10 @@ from .provenance import Provenance, ProvenanceScene, TomlValue
 from .reading import SCHEMA_FILE, Summary, build, check_version, json_schema, read_study, write_schema
 from .rearrangements import (EventAnalysis, EventShell, EventThreshold, RateFluidityCorrelation, RearrangementRun,
                              RunFluidity)
-from .replica import (CreepHold, CreepRate, Fig3Line, FitComparison, FixedFit, FreeFit, MeasuredThreshold,
+from .replica import (AvalancheCount, CreepHold, CreepRate, DriftWindowNode, Fig3Line, FitComparison, FixedFit, FreeFit, MeasuredThreshold,
                       PackingId, ReplicaPoint, ReplicaSummary, SigmaDProfile, ThresholdProbe)
 
-__all__ = ["AvalanchesOverRuns", "CreepHold", "CreepRate", "EventAnalysis", "EventShell", "EventThreshold", "Fig3Line",
+__all__ = ["AvalancheCount", "AvalanchesOverRuns", "CreepHold", "CreepRate", "DriftWindowNode", "EventAnalysis", "EventShell", "EventThreshold", "Fig3Line",
            "FitComparison", "FitComparisonOverReplicas", "FixedFit", "FixedFitOverReplicas", "FreeFit", "Interval",
            "LAYOUT", "LAYOUT_VERSION", "MAX_SUMMARY_BYTES", "MAX_SUMMARY_DEPTH", "MeasuredThreshold", "PackingId",
            "PointRun", "PointStates", "Provenance", "ProvenanceScene", "Quantity", "READABLE_MAJORS",
