@@ -12,7 +12,9 @@ theory's ``T_obs_periods`` = sigma_D / delta (median over replicas).  Each repli
 products are in ``replicas/rNN/``.  The summary is a
 :class:`~vane_dem.study.schema.StudySummary`; ``study.h5`` holds it, the
 points over replicas as columns and an external link to each replica's own
-``study.h5``; ``points.csv`` the same columns.
+``study.h5``; ``points.csv`` the same columns.  The report's tables and the
+points' file columns are those of
+:data:`vane_dem.study.products.tables.REPLICA_TABLES`.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ from ..running.lengths import observation_periods
 from ..per_replica.results import RunInfo
 from .summary import finite_or_none
 from ..judging.verdict import PointStats
+from .cells import cell as _cell, ci as _ci
+from .tables import COST, REPLICA_LIST, STUDY_POINTS, VERDICT
 
 if TYPE_CHECKING:
     from .figure_index import FigureProduct
@@ -237,19 +241,6 @@ def _timing_json(runs_wall_s: float, costs: list[cost.ReplicaCost] | None, timin
     return out
 
 
-def _cell(x: Any, fmt: str = ".3g") -> str:
-    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
-
-
-def _has_ci(ci: Any) -> bool:
-    return bool(ci) and all(v is not None and math.isfinite(v) for v in ci)
-
-
-def _ci(ci: Any, fmt: str = ".3g") -> str:
-    """`` [lo, hi]`` where both ends are known, else nothing (the report says once why there is no interval)."""
-    return f" [{_cell(ci[0], fmt)}, {_cell(ci[1], fmt)}]" if _has_ci(ci) else ""
-
-
 def _plural(n: int, word: str) -> str:
     """``1 replica``, ``2 replicas``."""
     return f"{n} {word}{'' if n == 1 else 's'}"
@@ -309,15 +300,8 @@ def verdict_text(verdict: Mapping[str, schema.VerdictClaim]) -> list[str]:
 
 
 def verdict_markdown(verdict: Mapping[str, schema.VerdictClaim]) -> list[str]:
-    """The verdict table a report opens with (its interval column only where some claim has an interval)."""
-    with_ci = any(_has_ci(c.ci) for c in verdict.values())
-    head = "| claim | estimate |" + (" 95 % CI |" if with_ci else "") + " expected | status | runs | why |"
-    lines = ["## Verdict", "", head, "|" + "---|" * (7 if with_ci else 6)]
-    for name, c in verdict.items():
-        ci = f" {_ci(c.ci).strip() or 'none'} |" if with_ci else ""
-        lines.append(f"| `{name}` | {_cell(c.estimate)} |{ci} {_cell(c.expected, 'g')} "
-                     f"| **{c.status}** | {c.n_runs} | {c.why} |")
-    return lines + [""]
+    """The verdict table a report opens with (:data:`~vane_dem.study.products.tables.VERDICT`)."""
+    return ["## Verdict", "", *VERDICT.markdown(verdict), ""]
 
 
 def _fit_comparison_lines(summary: schema.StudySummary) -> list[str]:
@@ -367,28 +351,6 @@ def _measured(summary: schema.StudySummary) -> str:
             "summary.json and `fig_elastic_drift`." + arrest)
 
 
-def _points_markdown(summary: schema.StudySummary) -> list[str]:
-    """The points table: fit-free eta_pred and ``ratio_measured`` first, the fit's in columns named so."""
-    target = summary.replicas_for_target.target
-    L = ["| sigma0 level | delta level | f (Hz) | replicas | drifting / arrested / flowing / undecided | "
-         "fraction drifting | strain per cycle | eta_DEM (Pa s) | eta_pred, fit-free (Pa s) | ratio_measured | "
-         "eta_pred of the fit (Pa s) | ratio of the fit | periods run (T_obs) | "
-         f"drifting replicas for +-{target:.0%} |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for p in summary.points:
-        st = p.states
-        L.append(f"| {p.sigma0_level:g} | {p.delta_level:g} | {p.freq:g} | {p.n_replicas} | "
-                 f"{st.drifting} / {st.arrested} / {st.flowing} / {st.undecided} | "
-                 f"{_cell(p.fraction_drifting, '.2f')}{_ci(p.fraction_drifting_ci, '.2f')} | "
-                 f"{_cell(p.strain_per_cycle)}{_ci(p.strain_per_cycle_ci)} | "
-                 f"{_cell(p.eta_dem)}{_ci(p.eta_dem_ci)} | "
-                 f"{_cell(p.eta_pred_measured)}{_ci(p.eta_pred_measured_ci or (None, None))} | "
-                 f"{_cell(p.ratio_measured)} | {_cell(p.eta_pred)} | {_cell(p.ratio)} | "
-                 f"{_cell(p.periods, '.0f')} ({_cell(p.T_obs_periods, '.0f')}) | "
-                 f"{_cell(p.drifting_replicas_needed, 'd')} |")
-    return L
-
-
 def replicated_report(summary: schema.StudySummary, *, figures: Sequence[FigureProduct] = ()) -> str:
     """report.md of a study over replicas: the fit-free headline and the verdict first, then the points, the replicas.
 
@@ -399,35 +361,13 @@ def replicated_report(summary: schema.StudySummary, *, figures: Sequence[FigureP
          "## Headline (fit-free)", "", *(f"- {line}" for line in headline(summary)), ""]
     L += verdict_markdown(summary.verdict)
     L += [_measured(summary), "", *_fit_comparison_lines(summary), "",
-          "## Points over replicas", "",
-          "Drift statistics over the drifting replicas only; the fraction drifting is over decided runs "
-          "(drifting or arrested), with a Wilson interval; brackets are 95 % intervals over replicas.  "
-          "`ratio_measured` is eta_DEM / eta_pred without a fit (the median over drifting replicas of each run's "
-          "ratio, so it need not equal the quotient of the two medians beside it); the fit's eta_pred and ratio "
-          "are the last columns.  Periods run: the median over replicas of the modulation periods each run held "
-          "(a segmented study lengthens undecided runs up to `max_periods`); T_obs = sigma_D / delta periods is "
-          "the theory's time for the drift to settle.", "", *_points_markdown(summary)]
+          "## Points over replicas", "", *STUDY_POINTS.markdown(summary)]
     L += ["", _replicas_line(summary.replicas_for_target, summary.replicas)]
     for f in figures:
         L += ["", *f.markdown()[:-1]]
     L += ["", *cost_markdown(summary)]
     # sigma_D measured beside sigma_Y, replica by replica: the model's threshold against the ramp's
-    arrest = summary.sigma_D_arrest is not None
-    extra = " sigma_D_arrest (Pa) [bracket] | top level below the bracket |" if arrest else ""
-    L += ["", "## Replicas", "", "| replica | seed | sigma_Y (Pa) | sigma_D measured (Pa) | sigma_D / sigma_Y |"
-          f"{extra} G' (Pa) | report |", "|---" * (7 + 2 * arrest) + "|"]
-    for r in summary.replica_list:
-        rep = f"[report]({r.folder}/report.md)" if r.reason is None else r.reason
-        sy, sd = r.sigma_Y, r.sigma_D_measured
-        ratio = sd / sy if sd is not None and sy else None
-        cells = ""
-        if arrest:
-            ci = r.sigma_D_arrest_ci
-            bracket = f" [{_cell(ci[0])}, {_cell(ci[1])}]" if ci is not None else ""
-            below = {True: "yes", False: "no", None: "-"}[r.top_level_below_bracket]
-            cells = f" {_cell(r.sigma_D_arrest)}{bracket} | {below} |"
-        L.append(f"| {r.index} | {r.seed} | {_cell(sy)} | {_cell(sd)} | {_cell(ratio, '.2f')} |{cells} "
-                 f"{_cell(r.G_inphase)} | {rep} |")
+    L += ["", "## Replicas", "", *REPLICA_LIST.markdown(summary)]
     return "\n".join(L) + "\n"
 
 
@@ -457,18 +397,7 @@ def cost_markdown(summary: schema.StudySummary) -> list[str]:
     if every:
         L.append(f"Core-seconds per point decided on every replica (the drift's interval aside): "
                  f"{_median_worst(every)}; {len(every)} of {len(pts)} points.")
-    L += ["", "A point's cost is its replicas' modulated runs plus its share of their holds (a hold divided among "
-          "its level's points) and of their ramps, sigma_D probes and packings (divided among all their modulated "
-          "runs), each from the record's own wall time times its cores.", "",
-          "| point | decided replicas | decided | core-s | runs | holds | ramps | probes | packings | periods run |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
-    for p in pts:
-        parts = p.core_seconds_parts or {}
-        total = _cell(p.core_seconds, ".4g") if p.core_seconds is not None else \
-            f"- ({p.core_seconds_reason or 'not costed'})"
-        L.append(f"| `{p.name}` | {_cell(p.decided_replicas, 'd')} / {p.n_replicas} | "
-                 f"{'yes' if p.decided else 'no'} | {total} | "
-                 + " | ".join(_cell(parts.get(k), ".4g") for k in cost.PARTS) + f" | {_cell(p.periods, '.0f')} |")
+    L += ["", *COST.markdown(summary)]
     tm = summary.timing
     n = tm.workers
     on = "a Dask cluster's workers" if n is None else f"{n} local worker{'' if n == 1 else 's'}"
@@ -480,38 +409,9 @@ def cost_markdown(summary: schema.StudySummary) -> list[str]:
     return L
 
 
-#: the columns of points.csv and of study.h5's /points (a point over replicas), and their units
-#: (counts of replicas and runs have no unit: "", a bare column name in points.csv)
-STUDY_POINT_COLUMNS = {"sigma0_level": "1", "delta_level": "1", "sigma0": "Pa", "delta": "Pa", "freq": "Hz",
-                 "R_sigma": "Pa/s", "n_replicas": "", "drifting": "", "arrested": "", "flowing": "",
-                 "undecided": "", "fraction_drifting": "1", "fraction_drifting_lo": "1", "fraction_drifting_hi": "1",
-                 "gamma_dot_inf": "1/s", "strain_per_cycle": "1", "strain_per_cycle_lo": "1",
-                 "strain_per_cycle_hi": "1", "eta_dem": "Pa s", "eta_dem_lo": "Pa s", "eta_dem_hi": "Pa s",
-                 "eta_pred": "Pa s", "ratio": "1", "periods": "1", "T_obs_periods": "1", "eta_pred_measured": "Pa s",
-                 "ratio_measured": "1", "elastic_drift": "1", "elastic_drift_letter": "1"}
-
-
-def point_columns(summary: schema.StudySummary) -> dict[str, np.ndarray]:
-    """The points over replicas as columns of :data:`STUDY_POINT_COLUMNS` (NaN where summary.json says null)."""
-    def num(x) -> float:
-        return np.nan if x is None else float(x)
-
-    rows = []
-    for p in summary.points:
-        st = p.states
-        rows.append([p.sigma0_level, p.delta_level, p.sigma0, p.delta, p.freq, p.R_sigma, p.n_replicas, st.drifting,
-                     st.arrested, st.flowing, st.undecided, p.fraction_drifting, *p.fraction_drifting_ci,
-                     p.gamma_dot_inf, p.strain_per_cycle, *p.strain_per_cycle_ci, p.eta_dem, *p.eta_dem_ci,
-                     p.eta_pred, p.ratio, p.periods, p.T_obs_periods, p.eta_pred_measured, p.ratio_measured,
-                     p.elastic_drift, p.elastic_drift_letter])
-    return {k: np.array([num(r[i]) for r in rows], dtype=float) for i, k in enumerate(STUDY_POINT_COLUMNS)}
-
-
 def study_file_tree(sc, agg: Aggregate, summary: schema.StudySummary) -> dict[str, Any]:
     """The tree of the study's own study.h5: spec, summary, the points, and each replica's study.h5 linked."""
-    cols = point_columns(summary)
-    points: dict[str, Any] = {k: (v, STUDY_POINT_COLUMNS[k]) for k, v in cols.items()}
-    points["@attrs"] = {"names": [p.name for p in summary.points]}
+    points = STUDY_POINTS.node(summary)
     replicas = {f"r{e.index:02d}": storage.ExternalLink(f"{e.folder}/study.h5", "/")
                 for e in summary.replica_list if e.reason is None}
     return {"spec": {"@attrs": {"scene": sc.to_dict(), "study": agg.spec.as_dict()}},
@@ -566,8 +466,7 @@ def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *,
     summary = replicated_summary(sc, agg, info, wall_s, costs=costs, timing=timing)
     data = summary.as_json()
     storage.write_tree(out / "study.h5", study_file_tree(sc, agg, summary))
-    storage.write_csv(out / "points.csv", {"name": [p.name for p in summary.points], **point_columns(summary)},
-                      STUDY_POINT_COLUMNS)
+    STUDY_POINTS.write_csv(summary, out)
     storage.write_json(out / "summary.json", data)
     drawn = []
     if figure_formats:

@@ -5,7 +5,8 @@
 (:func:`vane_dem.study.products.report.render_markdown`), the figures of
 :data:`vane_dem.study.products.figure_index.FIGURES` (with each rearrangement run's space-time maps
 ``fig_events_<name>``), as PNG and optionally SVG / PDF beside it, and
-``csv/<name>.csv`` per complete record, ``points.csv`` (one row per modulated point).
+``csv/<name>.csv`` per complete record, ``points.csv`` (one row per modulated point, the columns of
+:data:`vane_dem.study.products.tables.POINTS`).
 Everything goes through :mod:`vane_dem.storage` (atomic).
 """
 
@@ -18,7 +19,8 @@ from ...errors import InputError
 from .figure_index import FIGURES
 from .report import render_markdown
 from ..per_replica.results import StudyResults
-from .summary import point_columns, study_tree, summary_json
+from .summary import study_tree, summary_json
+from .tables import POINTS
 
 def write_csvs(res: StudyResults, out: Path) -> list[Path]:
     """``csv/<name>.csv`` of every complete record, in the rheometer format of ``vane-dem export``."""
@@ -103,8 +105,7 @@ def write_all(res: StudyResults, out: str | Path, *, figure_formats: tuple[str, 
     if figure_formats:
         write_figures(res, out, figure_formats)
     storage.write_tree(out / "study.h5", study_tree(res, summary))
-    cols, units = point_columns(res)
-    storage.write_csv(out / "points.csv", {"name": [p.name for p in res.points], **cols}, units)
+    POINTS.write_csv(res, out)
     storage.write_json(out / "summary.json", summary.as_json())
     storage.write_text(out / "report.md", render_markdown(res))
     return summary

@@ -1,8 +1,10 @@
 """report.md: the study in words and tables, built from :class:`~vane_dem.study.per_replica.results.StudyResults`.
 
 :func:`render_markdown` is the one entry point; each section is a function
-returning its lines.  Numbers are those of summary.json (an undetermined one
-reads "—" or "n/a (reason)"); units are SI.
+returning its lines.  The tables of holds, points and rearrangements are
+those of :data:`vane_dem.study.products.tables.TABLES` (the points' columns
+the same objects as points.csv's).  Numbers are those of summary.json (an
+undetermined one reads "—" or "n/a (reason)"); units are SI.
 """
 
 from __future__ import annotations
@@ -13,30 +15,11 @@ import numpy as np
 
 from ...measure import fit
 from . import figure_index
-from ..per_replica.results import FitFreePoint, FitSummary, ModulatedPoint, PointPrediction, StudyResults, Value
+from .cells import finite as _finite, fmt, unbounded
+from ..per_replica.results import FitSummary, StudyResults, Value
 from ..specify.plan import CREEP, MODULATED
-from ..specify.spec import HOLD, PERIOD_MEAN
-
-
-def unbounded(value: float | None, stderr: float | None) -> bool:
-    """Whether a standard error bounds nothing: not finite, or at least the value itself.
-
-    At a relative error of 100 % the 95 % interval value ± 2 stderr reaches
-    below zero, so for a positive quantity (every fitted parameter, every
-    viscosity) it says no more than "somewhere above zero"; a number such as
-    ± 5e8 on 5e4 Pa would only look like a measurement.
-    """
-    if value is None or stderr is None:
-        return False
-    return not (math.isfinite(stderr) and math.isfinite(value)) or abs(stderr) >= abs(value) > 0
-
-
-def pm(value: float, stderr: float | None, digits: int = 3) -> str:
-    """``value ± stderr``; ``value (unbounded)`` where the error bounds nothing; ``value`` without one."""
-    s = f"{value:.{digits}g}"
-    if stderr is None or (isinstance(stderr, float) and math.isnan(stderr)):
-        return s
-    return s + (" (unbounded)" if unbounded(value, stderr) else f" ± {stderr:.2g}")
+from ..specify.spec import PERIOD_MEAN
+from .tables import CREEP as CREEP_TABLE, EVENTS, POINTS
 
 
 def fmt_value(v: Value, digits: int = 3) -> str:
@@ -50,15 +33,6 @@ def fmt_value(v: Value, digits: int = 3) -> str:
     if v.stderr is not None and not math.isnan(v.stderr):
         s += f" ± {v.stderr:.2g}"
     return s + u
-
-
-def fmt(x: float | None, digits: int = 3) -> str:
-    """``x`` to ``digits`` significant figures; "—" where undetermined (None or not finite)."""
-    return "—" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
-
-
-def _finite(x: float | None) -> float | None:
-    return x if x is not None and math.isfinite(x) else None
 
 
 def _parameters(res: StudyResults) -> list[str]:
@@ -271,57 +245,11 @@ def _fit_section(fs: FitSummary) -> list[str]:
 
 
 def _creep_section(res: StudyResults) -> list[str]:
-    L = ["## Creep holds (no modulation)", "",
-         "| σ0 (Pa) | log-creep coefficient dγ/d ln t | R² log law | R² straight line | γ at end |",
-         "|---|---|---|---|---|"]
-    for c in res.creep:
-        lc = c.log_creep
-        L.append(f"| {c.sigma0:g} | {fmt(lc.c1)} ± {fmt(lc.c1_stderr, 2)} | {fmt(lc.r2_log)} | "
-                 f"{fmt(lc.r2_lin)} | {fmt(c.gamma_end)} |")
-    return L + [""]
-
-
-def _point_row(p: ModulatedPoint, q: PointPrediction, ff: FitFreePoint | None) -> str:
-    head = f"| {p.sigma0:.4g} | {p.delta:.3g} | {p.freq:g} | {p.R_sigma:.3g} | "
-    if not p.complete:
-        return head + f"{p.reason or 'failed'} | | | | | | | |"
-    de = p.drift
-    if p.eta_dem is not None:
-        eta_d = pm(p.eta_dem, _finite(p.eta_dem_stderr))
-    else:
-        eta_d = f"> {p.eta_dem_lower_bound:.3g}" if p.eta_dem_lower_bound else "unresolved"
-    if q.eta_pred is not None:
-        eta_p = pm(q.eta_pred, _finite(q.eta_pred_stderr)) if _finite(q.eta_pred) is not None else fmt(q.eta_pred)
-    else:
-        eta_p = "flow" if q.prediction is not None and q.prediction.regime == "flow" else "—"
-    ratio = pm(q.ratio, q.ratio_stderr) if q.ratio is not None else "—"
-    free_eta = fmt(ff.eta_pred) if ff is not None and ff.eta_pred is not None else "—"
-    free_ratio = fmt(ff.ratio) if ff is not None and ff.ratio is not None else "—"
-    return (head + f"{de.gamma_dot_inf:.3g} ± {de.stderr:.2g} | [{de.ci[0]:.3g}, {de.ci[1]:.3g}] | "
-            f"{_floor(p)} | {eta_d} | {free_eta} | {free_ratio} | {eta_p} | {ratio} |")
-
-
-def _floor(p: ModulatedPoint) -> str:
-    """The hold's rate over a point's window; marked where the hold ended at rest earlier (its strain carried on)."""
-    base = p.creep_baseline
-    if base is None:
-        return "—"
-    return fmt(base.gamma_dot_inf) + ("" if p.baseline_held_to is None else f" (at rest from {p.baseline_held_to:.3g} s)")
+    return ["## Creep holds (no modulation)", "", *CREEP_TABLE.markdown(res), ""]
 
 
 def _points_section(res: StudyResults) -> list[str]:
-    L = ["## Modulated points", "",
-         "γ̇∞ is the slope of the per-period mean strain over the automatically detected linear-creep window; "
-         "the interval is a 95 % circular-block-bootstrap interval over whole periods. η_DEM = σ0/γ̇∞; "
-         "η_pred = G/f* with the RMS stress rate of the recorded modulation: fit-free (`eta_pred_measured`, "
-         "`ratio_measured`) from the lock-in modulus and σ_D measured by holds, and, as a cross-check, "
-         "from the fit's G and σ_D.", "",
-         "| σ0 (Pa) | δ (Pa) | f (Hz) | R_σ (Pa/s) | γ̇∞ (1/s) | 95 % CI | hold alone (1/s) | η_DEM (Pa s) "
-         "| η_pred, fit-free (Pa s) | ratio_measured | η_pred of the fit (Pa s) | ratio of the fit |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    free = res.fit_free or (None,) * len(res.points)
-    L += [_point_row(p, q, ff) for (p, q), ff in zip(res.compared(), free)]
-    L.append("")
+    L = ["## Modulated points", "", *POINTS.markdown(res), ""]
     unres = [p for p in res.points if p.complete and not p.drift.resolved]
     if unres:
         L.append("**Resolution.** " + " ".join(
@@ -359,45 +287,10 @@ FILES = [
 ]
 
 
-def _threshold_cell(thr: dict | None) -> str:
-    """A run's event threshold, d^2, and (from a hold) whether the hold's tail or the dump's rounding set it."""
-    if not thr:
-        return "—"
-    if thr.get("basis") != HOLD:
-        return fmt(thr["threshold"])
-    floor = " (rounding floor)" if thr.get("set_by") == "floor" else ""
-    return f"{fmt(thr['threshold'])}{floor}"
-
-
 def _events_section(res: StudyResults) -> list[str]:
-    if not res.rearrangements:
+    if not EVENTS.shows(res):
         return []
-    if res.spec.events_threshold == HOLD:
-        basis = (f"per sigma0 the D2min that its unmodulated hold's grains exceed in a share {res.spec.events_tail:g} "
-                 "of their windows after the load (the column 'threshold')")
-    else:
-        basis = f"{res.spec.events_threshold:g} d²"
-    L = ["## Rearrangements", "",
-         f"D2min events (threshold: {basis}; window {res.spec.events_lag} dump frames; positions in float64 "
-         "from the dump's text) in the "
-         "annulus R0 < r < R over the whole bed, from each run's grain dump; f(t) is the fitted model integrated "
-         "under the run's recorded stress from the fit window's start with its fitted initial fluidity; "
-         "k is the constant of f = k × rate (least squares through the origin, standard error for AR(1) "
-         "residuals).", "",
-         "| run | threshold (d²) | windows | events | mean rate (m⁻³ s⁻¹) | Pearson r (rate, f) | n_eff | k (m³) |",
-         "|---|---|---|---|---|---|---|---|"]
-    for e in res.rearrangements:
-        if e.status != "complete":
-            L.append(f"| {e.name} | {e.reason or 'failed'} | | | | | | |")
-            continue
-        a, c = e.analysis or {}, e.correlation
-        head = f"| {e.name} | {_threshold_cell(e.threshold)} | {a.get('n_windows')} | {fmt(a.get('events_total'))} | {fmt(a.get('mean_rate_per_m3_s'))} | "
-        if c is not None:
-            k = (f"{c.k:.3g} ± {c.k_stderr:.2g}" if _finite(c.k) is not None and _finite(c.k_stderr) is not None
-                 else "—")
-            L.append(head + f"{fmt(c.pearson_r)} | {fmt(c.n_effective, 2)} | {k} |")
-        else:
-            L.append(head + f"— ({e.correlation_reason}) | | |")
+    L = ["## Rearrangements", "", *EVENTS.markdown(res)]
     for f in figure_index.shown(res, "rearrangements"):
         L += ["", *f.markdown()]
     for e in res.rearrangements:

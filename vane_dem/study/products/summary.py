@@ -20,6 +20,7 @@ from ...errors import RunError
 from .. import schema
 from ...measure.arrest import letter_threshold
 from ..specify.plan import tag
+from .tables import POINTS
 from ..specify.spec import PERIOD_MEAN
 from ..per_replica.results import (
     ratio_or_none,
@@ -295,26 +296,10 @@ def summary_json(res: StudyResults) -> schema.ReplicaSummary:
     return schema.build(finite_or_none(summary))
 
 
-#: the columns of /analysis/points and their units
-REPLICA_POINT_COLUMNS = {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
-                 "gamma_dot_inf_stderr": "1/s", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
-                 "ci_lo": "1/s", "ci_hi": "1/s"}
-
-
-def _point_row(p: ModulatedPoint, q: PointPrediction) -> dict[str, float | None]:
-    de = p.drift
-    return {"sigma0": p.sigma0, "delta": p.delta, "freq": p.freq, "R_sigma": p.R_sigma,
-            "gamma_dot_inf": de.gamma_dot_inf if de else None, "gamma_dot_inf_stderr": de.stderr if de else None,
-            "eta_dem": p.eta_dem, "eta_pred": q.eta_pred, "ratio": q.ratio,
-            "ci_lo": de.ci[0] if de else None, "ci_hi": de.ci[1] if de else None}
-
-
 def _points_node(res: StudyResults) -> dict:
-    """/analysis/points: one entry per modulated point, NaN where undetermined."""
-    cols, units = point_columns(res)
-    node: dict[str, Any] = {k: (v, units[k]) for k, v in cols.items()}
-    node["@attrs"] = {"names": [p.name for p in res.points],
-                      "null_reason": {q.name: q.ratio_reason for q in res.predictions if q.ratio is None}}
+    """/analysis/points: the columns of points.csv (:data:`~vane_dem.study.products.tables.POINTS`), and why a ratio is null."""
+    node = POINTS.node(res)
+    node["@attrs"]["null_reason"] = {q.name: q.ratio_reason for q in res.predictions if q.ratio is None}
     return node
 
 
@@ -327,13 +312,6 @@ def _fit_node(fs: FitSummary) -> dict:
     node["cov_log"] = (f.cov_log, "1")
     node["curves"] = {name: {"time": (t, "s"), "gamma_model": (gm, "1")} for name, (t, gm) in fs.curves.items()}
     return node
-
-
-def point_columns(res: StudyResults) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    """One packing's points as columns (NaN where undetermined) and their units: /analysis/points and points.csv."""
-    rows = [_point_row(p, q) for p, q in res.compared()]
-    cols = {k: np.array([np.nan if r[k] is None else r[k] for r in rows], dtype=float) for k in REPLICA_POINT_COLUMNS}
-    return cols, dict(REPLICA_POINT_COLUMNS)
 
 
 def study_tree(res: StudyResults, summary: schema.ReplicaSummary | None = None) -> dict:
