@@ -105,7 +105,7 @@ def write_all(res: StudyResults, out: str | Path, *, figure_formats: tuple[str, 
     if figure_formats:
         write_figures(res, out, figure_formats)
     storage.write_tree(out / "study.h5", study_tree(res, summary))
-    POINTS.write_csv(res, out)
+    POINTS.write_csv(summary, out)
     storage.write_json(out / "summary.json", summary.as_json())
-    storage.write_text(out / "report.md", render_markdown(res))
+    storage.write_text(out / "report.md", render_markdown(res, summary))
     return summary

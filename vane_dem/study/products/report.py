@@ -2,8 +2,9 @@
 
 :func:`render_markdown` is the one entry point; each section is a function
 returning its lines.  The tables of holds, points and rearrangements are
-those of :data:`vane_dem.study.products.tables.TABLES` (the points' columns
-the same objects as points.csv's).  Numbers are those of summary.json (an
+those of :data:`vane_dem.study.products.tables.TABLES`, read from the
+packing's typed summary (the points' columns the same objects as
+points.csv's); the prose reads the results.  Numbers are those of summary.json (an
 undetermined one reads "—" or "n/a (reason)"); units are SI.
 """
 
@@ -17,8 +18,10 @@ from ...measure import fit
 from . import figure_index
 from .cells import finite as _finite, fmt, unbounded
 from ..per_replica.results import FitSummary, StudyResults, Value
+from ..schema import ReplicaSummary
 from ..specify.plan import CREEP, MODULATED
 from ..specify.spec import PERIOD_MEAN
+from .summary import summary_json
 from .tables import CREEP as CREEP_TABLE, EVENTS, POINTS
 
 
@@ -244,12 +247,12 @@ def _fit_section(fs: FitSummary) -> list[str]:
     return _fit_how(fs) + _conditioning(fs.result) + _minima(fs.result) + _adequacy(fs)
 
 
-def _creep_section(res: StudyResults) -> list[str]:
-    return ["## Creep holds (no modulation)", "", *CREEP_TABLE.markdown(res), ""]
+def _creep_section(summary: ReplicaSummary) -> list[str]:
+    return ["## Creep holds (no modulation)", "", *CREEP_TABLE.markdown(summary), ""]
 
 
-def _points_section(res: StudyResults) -> list[str]:
-    L = ["## Modulated points", "", *POINTS.markdown(res), ""]
+def _points_section(res: StudyResults, summary: ReplicaSummary) -> list[str]:
+    L = ["## Modulated points", "", *POINTS.markdown(summary), ""]
     unres = [p for p in res.points if p.complete and not p.drift.resolved]
     if unres:
         L.append("**Resolution.** " + " ".join(
@@ -287,10 +290,10 @@ FILES = [
 ]
 
 
-def _events_section(res: StudyResults) -> list[str]:
-    if not EVENTS.shows(res):
+def _events_section(res: StudyResults, summary: ReplicaSummary) -> list[str]:
+    if not EVENTS.shows(summary):
         return []
-    L = ["## Rearrangements", "", *EVENTS.markdown(res)]
+    L = ["## Rearrangements", "", *EVENTS.markdown(summary)]
     for f in figure_index.shown(res, "rearrangements"):
         L += ["", *f.markdown()]
     for e in res.rearrangements:
@@ -308,8 +311,10 @@ def grains_text(res: StudyResults) -> str:
     return f"{res.scene.n_grains_inserted} grains poured"
 
 
-def render_markdown(res: StudyResults) -> str:
-    """The whole report.md of a study."""
+def render_markdown(res: StudyResults, summary: ReplicaSummary | None = None) -> str:
+    """The whole report.md of one packing: its tables from its typed summary (``summary``, built from ``res``
+    where not given), its prose from ``res``."""
+    summary = summary if summary is not None else summary_json(res)
     sc = res.scene
     L = [f"# vane_dem study: scene `{sc.name}`", "",
          "Granular vane rheometer driven as an Atwood machine (LAMMPS DEM, "
@@ -317,9 +322,9 @@ def render_markdown(res: StudyResults) -> str:
     L += _parameters(res)
     L += _fit_section(res.fit)
     L.append("")
-    L += _creep_section(res)
-    L += _points_section(res)
+    L += _creep_section(summary)
+    L += _points_section(res, summary)
     L += _figures_section(res)
-    L += _events_section(res)
+    L += _events_section(res, summary)
     L += FILES
     return "\n".join(L)

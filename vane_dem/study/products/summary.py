@@ -275,10 +275,10 @@ def summary_json(res: StudyResults) -> schema.ReplicaSummary:
         unresolved_points=sum(1 for p in res.points if p.complete and not p.drift.resolved))
 
 
-def _points_node(res: StudyResults) -> dict:
+def _points_node(summary: schema.ReplicaSummary) -> dict:
     """/analysis/points: the columns of points.csv (:data:`~vane_dem.study.products.tables.POINTS`), and why a ratio is null."""
-    node = POINTS.node(res)
-    node["@attrs"]["null_reason"] = {q.name: q.ratio_reason for q in res.predictions if q.ratio is None}
+    node = POINTS.node(summary)
+    node["@attrs"]["null_reason"] = {p.name: p.ratio_reason for p in summary.points if p.ratio is None}
     return node
 
 
@@ -308,7 +308,7 @@ def study_tree(res: StudyResults, summary: schema.ReplicaSummary | None = None) 
             node["meta"] = {"@attrs": rec.meta}
         runs[r.name] = node
     tree["runs"] = runs
-    tree["analysis"] = {"points": _points_node(res)}
+    tree["analysis"] = {"points": _points_node(summary)}
     if res.fit.result is not None:
         tree["fit"] = _fit_node(res.fit)
     return tree

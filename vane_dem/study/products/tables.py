@@ -10,8 +10,8 @@ show is the same object in both, so its name, units and value cannot differ
 between the CSV, the HDF5 file and the report.  Renaming or adding a column
 is one entry here.
 
-One packing's tables (:data:`TABLES`, read from a
-:class:`~vane_dem.study.per_replica.results.StudyResults`): the writer
+One packing's tables (:data:`TABLES`, read from its typed summary, a
+:class:`~vane_dem.study.schema.ReplicaSummary`): the writer
 (:func:`vane_dem.study.products.per_replica.write_all`), study.h5
 (:func:`vane_dem.study.products.summary.study_tree`) and the report
 (:mod:`vane_dem.study.products.report`) all read them.  Over replicas
@@ -29,7 +29,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
@@ -39,7 +39,7 @@ from ..specify.spec import HOLD
 from .cells import cell, ci, finite, fmt, has_ci, pm
 
 if TYPE_CHECKING:
-    from ..per_replica.results import FitFreePoint, ModulatedPoint, PointPrediction, StudyResults
+    from ..schema import ReplicaPoint, ReplicaSummary
 
 
 def _always(source: Any) -> bool:
@@ -230,88 +230,70 @@ class TableProduct:
 # one packing's tables
 
 
-class PointRow(NamedTuple):
-    """A modulated point of one packing with its fit's prediction and its fit-free one (None without)."""
-
-    p: ModulatedPoint
-    q: PointPrediction
-    ff: FitFreePoint | None
+def _g(x: float | None, spec: str) -> str:
+    # a drift's number inside a point that has one; undetermined it reads "nan", as it always did
+    return format(math.nan if x is None else x, spec)
 
 
-def point_rows(res: StudyResults) -> list[PointRow]:
-    """One packing's modulated points, each with its predictions."""
-    free = res.fit_free or (None,) * len(res.points)
-    return [PointRow(p, q, ff) for (p, q), ff in zip(res.compared(), free)]
-
-
-def _drift(attr: str) -> Callable[[PointRow], Any]:
-    """The attribute ``attr`` of a point's drift estimate (None where the point has none)."""
-    return lambda r: None if r.p.drift is None else getattr(r.p.drift, attr)
-
-
-def _eta_dem_cell(r: PointRow) -> str:
-    p = r.p
+def _eta_dem_cell(p: ReplicaPoint) -> str:
     if p.eta_dem is not None:
         return pm(p.eta_dem, finite(p.eta_dem_stderr))
     return f"> {p.eta_dem_lower_bound:.3g}" if p.eta_dem_lower_bound else "unresolved"
 
 
-def _eta_pred_cell(r: PointRow) -> str:
-    q = r.q
-    if q.eta_pred is not None:
-        return pm(q.eta_pred, finite(q.eta_pred_stderr)) if finite(q.eta_pred) is not None else fmt(q.eta_pred)
-    return "flow" if q.prediction is not None and q.prediction.regime == "flow" else "—"
+def _eta_pred_cell(p: ReplicaPoint) -> str:
+    if p.eta_pred is not None:
+        return pm(p.eta_pred, finite(p.eta_pred_stderr))
+    return "flow" if p.regime_pred == "flow" else "—"
 
 
-def _floor(r: PointRow) -> str:
+def _floor(p: ReplicaPoint) -> str:
     """The hold's rate over a point's window; marked where the hold ended at rest earlier (its strain carried on)."""
-    p = r.p
     base = p.creep_baseline
     if base is None:
         return "—"
-    return fmt(base.gamma_dot_inf) + ("" if p.baseline_held_to is None else f" (at rest from {p.baseline_held_to:.3g} s)")
+    return fmt(base.gamma_dot) + ("" if base.held_to is None else f" (at rest from {base.held_to:.3g} s)")
 
 
-def _fit_free(attr: str) -> Callable[[PointRow], str]:
-    def show(r: PointRow) -> str:
-        v = None if r.ff is None else getattr(r.ff, attr)
-        return fmt(v) if v is not None else "—"
-    return show
+def _shown(attr: str) -> Callable[[ReplicaPoint], str]:
+    return lambda p: fmt(v) if (v := getattr(p, attr)) is not None else "—"
 
 
-SIGMA0 = Column("sigma0", "Pa", lambda r: r.p.sigma0, "σ0", spec=".4g")
-DELTA = Column("delta", "Pa", lambda r: r.p.delta, "δ")
-FREQ = Column("freq", "Hz", lambda r: r.p.freq, "f", spec="g")
-R_SIGMA = Column("R_sigma", "Pa/s", lambda r: r.p.R_sigma, "R_σ")
-GAMMA_DOT_INF = Column("gamma_dot_inf", "1/s", _drift("gamma_dot_inf"), "γ̇∞",
-                       cell=lambda r: f"{r.p.drift.gamma_dot_inf:.3g} ± {r.p.drift.stderr:.2g}")
-GAMMA_DOT_INF_CI = Column("ci", "1/s", header="95 % CI", units_in_header=False, interval=_drift("ci"),
-                          cell=lambda r: f"[{r.p.drift.ci[0]:.3g}, {r.p.drift.ci[1]:.3g}]")
-ETA_DEM = Column("eta_dem", "Pa s", lambda r: r.p.eta_dem, "η_DEM", cell=_eta_dem_cell)
-ETA_PRED = Column("eta_pred", "Pa s", lambda r: r.q.eta_pred, "η_pred of the fit", cell=_eta_pred_cell)
-RATIO = Column("ratio", "1", lambda r: r.q.ratio, "ratio of the fit",
-               cell=lambda r: pm(r.q.ratio, r.q.ratio_stderr) if r.q.ratio is not None else "—")
+SIGMA0 = Column("sigma0", "Pa", lambda p: p.sigma0, "σ0", spec=".4g")
+DELTA = Column("delta", "Pa", lambda p: p.delta, "δ")
+FREQ = Column("freq", "Hz", lambda p: p.freq, "f", spec="g")
+R_SIGMA = Column("R_sigma", "Pa/s", lambda p: p.R_sigma, "R_σ")
+GAMMA_DOT_INF = Column("gamma_dot_inf", "1/s", lambda p: p.gamma_dot_inf, "γ̇∞",
+                       cell=lambda p: f"{_g(p.gamma_dot_inf, '.3g')} ± {_g(p.gamma_dot_inf_stderr, '.2g')}")
+GAMMA_DOT_INF_CI = Column("ci", "1/s", header="95 % CI", units_in_header=False, interval=lambda p: p.gamma_dot_inf_ci,
+                          cell=lambda p: f"[{_g(p.gamma_dot_inf_ci[0], '.3g')}, {_g(p.gamma_dot_inf_ci[1], '.3g')}]")
+ETA_DEM = Column("eta_dem", "Pa s", lambda p: p.eta_dem, "η_DEM", cell=_eta_dem_cell)
+ETA_PRED = Column("eta_pred", "Pa s", lambda p: p.eta_pred, "η_pred of the fit", cell=_eta_pred_cell)
+RATIO = Column("ratio", "1", lambda p: p.ratio, "ratio of the fit",
+               cell=lambda p: pm(p.ratio, p.ratio_stderr) if p.ratio is not None else "—")
 
-#: one packing's points: points.csv and study.h5's /analysis/points, and report.md's "Modulated points"
+#: one packing's points (rows: the summary's ``points``): points.csv and study.h5's /analysis/points, and
+#: report.md's "Modulated points"
 POINTS = TableProduct(
-    "points", point_rows, key=lambda r: r.p.name,
-    columns=(SIGMA0, DELTA, FREQ, R_SIGMA, GAMMA_DOT_INF, Column("gamma_dot_inf_stderr", "1/s", _drift("stderr")),
+    "points", lambda summary: summary.points, key=lambda p: p.name,
+    columns=(SIGMA0, DELTA, FREQ, R_SIGMA, GAMMA_DOT_INF, Column("gamma_dot_inf_stderr", "1/s",
+                                                                 lambda p: p.gamma_dot_inf_stderr),
              ETA_DEM, ETA_PRED, RATIO, *GAMMA_DOT_INF_CI.bounds()),
     report=(SIGMA0, DELTA, FREQ, R_SIGMA, GAMMA_DOT_INF, GAMMA_DOT_INF_CI,
             Column("creep_baseline", "1/s", header="hold alone", cell=_floor), ETA_DEM,
-            Column("eta_pred_measured", "Pa s", header="η_pred, fit-free", cell=_fit_free("eta_pred")),
-            Column("ratio_measured", "1", header="ratio_measured", cell=_fit_free("ratio")), ETA_PRED, RATIO),
+            Column("eta_pred_measured", "Pa s", header="η_pred, fit-free", cell=_shown("eta_pred_measured")),
+            Column("ratio_measured", "1", header="ratio_measured", cell=_shown("ratio_measured")), ETA_PRED, RATIO),
     caption="γ̇∞ is the slope of the per-period mean strain over the automatically detected linear-creep window; "
             "the interval is a 95 % circular-block-bootstrap interval over whole periods. η_DEM = σ0/γ̇∞; "
             "η_pred = G/f* with the RMS stress rate of the recorded modulation: fit-free (`eta_pred_measured`, "
             "`ratio_measured`) from the lock-in modulus and σ_D measured by holds, and, as a cross-check, "
             "from the fit's G and σ_D.",
-    # an incomplete point has its coordinates and why it has nothing more
-    stub=lambda r: None if r.p.complete else (r.p.reason or "failed"), stub_after=4)
+    # an incomplete point (no drift measured) has its coordinates and why it has nothing more
+    stub=lambda p: None if p.drift is not None else (p.reason or "failed"), stub_after=4)
 
-#: one packing's creep holds (report.md alone)
+#: one packing's creep holds (rows: the summary's ``creep``; report.md alone)
 CREEP = TableProduct(
-    None, lambda res: res.creep,
+    None, lambda summary: summary.creep,
     report=(Column("sigma0", "Pa", lambda c: c.sigma0, "σ0", spec="g"),
             Column("c1", "1", header="log-creep coefficient dγ/d ln t",
                    cell=lambda c: f"{fmt(c.log_creep.c1)} ± {fmt(c.log_creep.c1_stderr, 2)}"),
@@ -320,23 +302,24 @@ CREEP = TableProduct(
             Column("gamma_end", "1", lambda c: c.gamma_end, "γ at end")))
 
 
-def _threshold_cell(thr: dict | None) -> str:
+def _threshold_cell(thr) -> str:
     """A run's event threshold, d^2, and (from a hold) whether the hold's tail or the dump's rounding set it."""
-    if not thr:
+    if thr is None:
         return "—"
-    if thr.get("basis") != HOLD:
-        return fmt(thr["threshold"])
-    floor = " (rounding floor)" if thr.get("set_by") == "floor" else ""
-    return f"{fmt(thr['threshold'])}{floor}"
+    if thr.basis != HOLD:
+        return fmt(thr.threshold)
+    floor = " (rounding floor)" if thr.set_by == "floor" else ""
+    return f"{fmt(thr.threshold)}{floor}"
 
 
-def _events_caption(res: StudyResults) -> str:
-    if res.spec.events_threshold == HOLD:
-        basis = (f"per sigma0 the D2min that its unmodulated hold's grains exceed in a share {res.spec.events_tail:g} "
+def _events_caption(summary: ReplicaSummary) -> str:
+    spec = summary.study
+    if spec.events_threshold == HOLD:
+        basis = (f"per sigma0 the D2min that its unmodulated hold's grains exceed in a share {spec.events_tail:g} "
                  "of their windows after the load (the column 'threshold')")
     else:
-        basis = f"{res.spec.events_threshold:g} d²"
-    return (f"D2min events (threshold: {basis}; window {res.spec.events_lag} dump frames; positions in float64 "
+        basis = f"{spec.events_threshold:g} d²"
+    return (f"D2min events (threshold: {basis}; window {spec.events_lag} dump frames; positions in float64 "
             "from the dump's text) in the "
             "annulus R0 < r < R over the whole bed, from each run's grain dump; f(t) is the fitted model integrated "
             "under the run's recorded stress from the fit window's start with its fitted initial fluidity; "
@@ -352,12 +335,13 @@ def _k_cell(e) -> str | None:
 
 
 def _analysis(key: str) -> Callable[[Any], Any]:
-    return lambda e: (e.analysis or {}).get(key)
+    return lambda e: None if e.analysis is None else getattr(e.analysis, key)
 
 
-#: one packing's rearrangements, a run each (report.md alone, where the study has any)
+#: one packing's rearrangements, a run each (rows: the summary's ``rearrangements``; report.md alone, where any)
 EVENTS = TableProduct(
-    None, lambda res: res.rearrangements, shows=lambda res: bool(res.rearrangements), caption=_events_caption,
+    None, lambda summary: summary.rearrangements, shows=lambda summary: bool(summary.rearrangements),
+    caption=_events_caption,
     report=(Column("run", "", lambda e: e.name),
             # in units of the grain diameter squared, as D2min is
             Column("threshold", "1", header="threshold (d²)", cell=lambda e: _threshold_cell(e.threshold)),
