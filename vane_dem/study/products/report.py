@@ -1,11 +1,15 @@
-"""report.md: the study in words and tables, built from :class:`~vane_dem.study.per_replica.results.StudyResults`.
+"""report.md of one packing: its numbers read from its typed summary, the rest from its results.
 
 :func:`render_markdown` is the one entry point; each section is a function
-returning its lines.  The tables of holds, points and rearrangements are
-those of :data:`vane_dem.study.products.tables.TABLES`, read from the
-packing's typed summary (the points' columns the same objects as
-points.csv's); the prose reads the results.  Numbers are those of summary.json (an
-undetermined one reads "—" or "n/a (reason)"); units are SI.
+returning its lines.  Every number is read from the packing's typed
+summary (:class:`~vane_dem.study.schema.ReplicaSummary`, what summary.json
+holds), the tables of holds, points and rearrangements through
+:data:`vane_dem.study.products.tables.TABLES` (the points' columns the same
+objects as points.csv's).  From the results
+(:class:`~vane_dem.study.per_replica.results.StudyResults`) it reads only
+what the summary does not hold: the figures drawn, the records' late strain
+against the fitted curves, and the grain count of the records' packing.
+An undetermined number reads "—" or "n/a (reason)"; units are SI.
 """
 
 from __future__ import annotations
@@ -14,11 +18,10 @@ import math
 
 import numpy as np
 
-from ...measure import fit
 from . import figure_index
 from .cells import finite as _finite, fmt, unbounded
 from ..per_replica.results import FitSummary, StudyResults, Value
-from ..schema import ReplicaSummary
+from ..schema import FreeFit, ReplicaSummary
 from ..specify.plan import CREEP, MODULATED
 from ..specify.spec import PERIOD_MEAN
 from .summary import summary_json
@@ -38,66 +41,75 @@ def fmt_value(v: Value, digits: int = 3) -> str:
     return s + u
 
 
-def _parameters(res: StudyResults) -> list[str]:
-    fs, sy, ff = res.fit, res.threshold.sigma_Y, res.fit_fixed
-    fixed = ff is not None and ff.result is not None
-    gi, gm = res.inphase, res.lockin_modulus
+def _nan(x: float | None) -> float:
+    # a number the tree holds as null (JSON has no NaN) where the prose formats it as a float: "nan", as it did
+    return math.nan if x is None else x
+
+
+def _parameters(s: ReplicaSummary) -> list[str]:
+    sy, ff = s.sigma_Y, s.fit_fixed_G
+    fixed = ff is not None
 
     def iv(x) -> str:
-        return "-" if x is None else f"{fmt(x.estimate)} [{fmt(x.lo)}, {fmt(x.hi)}]"
-
+        return "-" if x is None else f"{fmt(x.value)} [{fmt(x.ci[0])}, {fmt(x.ci[1])}]"
 
     def both(name: str, digits: int = 3) -> str:
         held = fixed and name == "G" and getattr(ff, name).stderr == 0  # not fitted: held at the lock-in modulus
         right = (f"{ff.G.value:.{digits}g} Pa (held)" if held else fmt_value(getattr(ff, name), digits)) \
             if fixed else "-"
-        return f"{fmt_value(getattr(fs, name), digits)} | {right}"
+        return f"{fmt_value(getattr(s, name), digits)} | {right}"
 
     return ["## Parameters (value ± standard error; \"unbounded\" where the error reaches the value)", "",
             f"σ_Y (static threshold) = {fmt_value(sy, 4)} ({sy.method or ''}).  Lock-in at the modulation "
-            f"frequency, median over the runs [interval]: G' = {iv(gi)} Pa, |G*|²/G' = {iv(gm)} Pa (the Maxwell "
-            "modulus the fixed-G fit holds G at; G' alone is low by (f/ω)²).", "", _measured_line(res), "",
+            f"frequency, median over the runs [interval]: G' = {iv(s.G_inphase)} Pa, |G*|²/G' = {iv(s.G_lockin)} Pa "
+            "(the Maxwell modulus the fixed-G fit holds G at; G' alone is low by (f/ω)²).", "", _measured_line(s), "",
             "| parameter | free fit | fit with G fixed to the lock-in |G*|²/G' (predicts η) |", "|---|---|---|",
             f"| G | {both('G')} |", f"| a | {both('a')} |", f"| r | {both('r')} |",
             f"| σ_D = G sqrt(a/r) | {both('sigma_D')} |",
-            f"| reduced χ² | {fmt(fs.result.chi2_red) if fs.result else '-'} | "
-            f"{fmt(ff.result.chi2_red) if fixed else '-'} |", ""] + _fixed_lines(res)
+            f"| reduced χ² | {fmt(s.fit.chi2_red) if s.fit else '-'} | "
+            f"{fmt(ff.chi2_red) if fixed else '-'} |", ""] + _fixed_lines(s)
 
 
-def _measured_line(res: StudyResults) -> str:
+def _probes(probes) -> str:
+    return ", ".join(f"{p.sigma:.4g} Pa {p.state}" for p in probes)
+
+
+def _measured_line(s: ReplicaSummary) -> str:
     """The flow threshold measured without a fit, beside σ_Y, and what it predicts."""
-    ft = res.flow_threshold
+    ft = s.sigma_D_measured
     if ft is None:
         return "σ_D measured: none (`study.sigma_D_probes` = 0): η_pred comes from the fit alone."
-    probes = ", ".join(f"{p.sigma:.4g} Pa {p.state}" for p in ft.probes)
-    head = (f"σ_D measured (no fit) = {fmt(ft.value, 4)} Pa, between {fmt(ft.lo, 4)} and {fmt(ft.hi, 4)} Pa"
-            if math.isfinite(ft.value) else f"σ_D measured: undetermined ({ft.reason})")
-    arrest = res.arrest_threshold
-    if arrest is None or arrest.main is None:
-        return (f"{head}, beside σ_Y = {fmt(res.threshold.sigma_Y.value, 4)} Pa: bisection on holds as long as the "
-                f"creep holds ({probes}). η_pred without a fit (`eta_pred_measured`) takes it, with |G*|²/G' and "
-                "each run's recorded RMS stress rate.")
-    lines = [f"{head}, beside σ_Y = {fmt(res.threshold.sigma_Y.value, 4)} Pa: bisection on holds from rest "
-             f"({probes})."]
-    for h, b in zip(arrest.histories, arrest.bisections):
-        drops = ", ".join(f"{p.sigma:.4g} Pa {p.state}" for p in b.probes)
-        value = (f"{fmt(b.value, 4)} Pa, between {fmt(b.lo, 4)} and {fmt(b.hi, 4)} Pa" if math.isfinite(b.value)
-                 else f"undetermined ({b.reason})")
-        lines.append(f"sigma_D_arrest after a flow at {h.load:.4g} Pa for {h.time:.3g} s (strain {h.strain:.3g} and "
-                     f"{h.rate:.3g} 1/s at the drop) = {value}; drops: {drops}.")
+    lo, hi = ft.ci
+    head = (f"σ_D measured (no fit) = {fmt(ft.value, 4)} Pa, between {fmt(lo, 4)} and {fmt(hi, 4)} Pa"
+            if ft.value is not None else f"σ_D measured: undetermined ({ft.reason})")
+    arrest, sy = s.sigma_D_arrest, fmt(s.sigma_Y.value, 4)
+    if arrest is None or arrest.ci is None:  # no drop bisection at all
+        return (f"{head}, beside σ_Y = {sy} Pa: bisection on holds as long as the "
+                f"creep holds ({_probes(ft.probes)}). η_pred without a fit (`eta_pred_measured`) takes it, with "
+                "|G*|²/G' and each run's recorded RMS stress rate.")
+    lines = [f"{head}, beside σ_Y = {sy} Pa: bisection on holds from rest ({_probes(ft.probes)})."]
+    for h in arrest.histories:
+        value = (f"{fmt(h.sigma_D_arrest, 4)} Pa, between {fmt(h.ci[0], 4)} and {fmt(h.ci[1], 4)} Pa"
+                 if h.sigma_D_arrest is not None else f"undetermined ({h.reason})")
+        lines.append(f"sigma_D_arrest after a flow at {h.load:.4g} Pa for {h.time:.3g} s (strain {_nan(h.strain):.3g} "
+                     f"and {_nan(h.rate):.3g} 1/s at the drop) = {value}; drops: {_probes(h.probes)}.")
     if not arrest.histories:
-        lines.append(f"sigma_D_arrest: undetermined ({arrest.main.reason}).")
+        lines.append(f"sigma_D_arrest: undetermined ({arrest.reason}).")
     lines.append("η_pred without a fit (`eta_pred_measured`) takes sigma_D_arrest, the letter's dynamical threshold "
                  "(docs/thresholds.md), with |G*|²/G' and each run's recorded RMS stress rate.")
     return "  ".join(lines)
 
 
-def _fixed_lines(res: StudyResults) -> list[str]:
+def _fixed_lines(s: ReplicaSummary) -> list[str]:
     """What the fixed-G fit says that the free one does not: its profile in σ_D, and how the two differ."""
-    ff, pr, fs = res.fit_fixed, res.profile, res.fit
-    if ff is None or ff.result is None:
-        return ["No fit with G fixed: " + ("no in-phase modulus was measured." if ff is None else ff.reason), ""]
-    L = []
+    ff = s.fit_fixed_G
+    if ff is None:
+        # the fixed-G fit runs only where the lock-in measured a modulus; where it did, the fit says why it failed
+        lockin = s.G_lockin.value if s.G_lockin is not None else None
+        measured = lockin is not None and lockin > 0
+        return ["No fit with G fixed: " + (s.fit_fixed_G_reason if measured else "no in-phase modulus was measured."),
+                ""]
+    L, pr = [], ff.sigma_D_profile
     if pr is not None:
         lo, hi = pr.ci
         grid = [x for x in pr.sigma_D if x is not None and math.isfinite(x)]
@@ -113,26 +125,25 @@ def _fixed_lines(res: StudyResults) -> list[str]:
         L.append(f"Cost profile in σ_D at G = {pr.G:.4g} Pa (a and the initial fluidities refitted at each σ_D): "
                  f"{bracket} (where the cost stays within {pr.delta_cost:.3g} of its minimum; figure "
                  "`fig_sigma_D_profile`).")
-    if fs.result is not None:
-        f, x = fs.result, ff.result
-        L.append(f"The free fit differs: G_free / G_lockin = {f.G / x.G:.3g}, "
-                 f"σ_D free / fixed = {f.sigma_D / x.sigma_D:.3g}, "
-                 f"a free / fixed = {f.a / x.a:.3g}; its reduced χ² is {f.chi2_red:.3g} against {x.chi2_red:.3g}.  "
+    if s.fit is not None:
+        L.append(f"The free fit differs: G_free / G_lockin = {s.G.value / ff.G.value:.3g}, "
+                 f"σ_D free / fixed = {s.sigma_D.value / ff.sigma_D.value:.3g}, "
+                 f"a free / fixed = {s.a.value / ff.a.value:.3g}; its reduced χ² is {_nan(s.fit.chi2_red):.3g} against "
+                 f"{_nan(ff.chi2_red):.3g}.  "
                  "The standard errors of the fixed fit are given G (the interval of the lock-in is not propagated).")
     return L + [""]
 
 
-def _fit_how(fs: FitSummary) -> list[str]:
+def _fit_how(f: FreeFit) -> list[str]:
     """How the fit ran and what its errors mean."""
-    f = fs.result
     return [f"Fit: {f.n_samples} strain samples from {len(f.f0)} records (creep holds and modulated runs "
-            f"together), from {fs.start.fit_skip_s:g} s after the load on; "
+            f"together), from {f.start.fit_skip_s:g} s after the load on; "
             f"{'converged' if f.success else 'stopped at budget'} after {f.nfev} evaluations of its best start; "
             f"{f.n_starts} start{'' if f.n_starts == 1 else 's'}, {f.nfev_all_starts} evaluations in all in "
             f"{fmt(f.wall_s_all_starts, 2)} s. One initial "
             "fluidity per σ0 (the runs at one σ0 are loaded alike and agree until the modulation starts). "
-            f"Standard errors from the Jacobian and the residual scale, inflated ×{f.inflation:.2g} for "
-            f"the residuals' lag-1 correlation {f.rho_lag1:.2f}. The errors are statistical "
+            f"Standard errors from the Jacobian and the residual scale, inflated ×{_nan(f.stderr_inflation):.2g} for "
+            f"the residuals' lag-1 correlation {_nan(f.residual_lag1_correlation):.2f}. The errors are statistical "
             "only: they do not cover the model's own inadequacy for this DEM."
             + ("" if f.uncertainty == "available" else f" **No standard errors:** {f.uncertainty}."), "",
             "The first part of each hold is left out because a step load rings the vane and the packing "
@@ -140,13 +151,14 @@ def _fit_how(fs: FitSummary) -> list[str]:
             "that transient dominates the residuals and G, a and r become degenerate (G·a ≈ const).", ""]
 
 
-def _conditioning(f: fit.FitResult) -> list[str]:
+def _conditioning(f: FreeFit) -> list[str]:
     """The correlation matrix of the fitted parameters, and a warning where they are nearly degenerate."""
-    cr = np.asarray(f.corr_G_a_r).tolist()
-    cs = np.asarray(f.corr_G_a_sigmaD).tolist()
+    cr = [[_nan(v) for v in row] for row in f.corr_ln_G_a_r]
+    cs = [[_nan(v) for v in row] for row in f.corr_ln_G_a_sigmaD]
+    conds = {"G_a_r": f.cond_corr.G_a_r, "G_a_sigmaD": f.cond_corr.G_a_sigmaD}
     L = ["Correlation matrix of the fitted (ln G, ln a, ln r) "
-         f"(condition number {fmt(f.cond_corr.get('G_a_r'), 3)}; in (ln G, ln a, ln σ_D) "
-         f"{fmt(f.cond_corr.get('G_a_sigmaD'), 3)}):", "", "| | ln G | ln a | ln r |", "|---|---|---|---|"]
+         f"(condition number {fmt(conds['G_a_r'], 3)}; in (ln G, ln a, ln σ_D) "
+         f"{fmt(conds['G_a_sigmaD'], 3)}):", "", "| | ln G | ln a | ln r |", "|---|---|---|---|"]
     for name, row in zip(("ln G", "ln a", "ln r"), cr):
         L.append(f"| {name} | " + " | ".join(f"{v:+.3f}" for v in row) + " |")
     L.append("")
@@ -154,7 +166,8 @@ def _conditioning(f: fit.FitResult) -> list[str]:
     for names, c in ((("ln G", "ln a", "ln r"), cr), (("ln G", "ln a", "ln σ_D"), cs)):
         pairs += [(abs(c[i][j]), c[i][j], names[i], names[j]) for i in range(3) for j in range(i + 1, 3)]
     _, worst, n1, n2 = max(pairs)
-    cond = max([v if math.isfinite(v) else math.inf for v in f.cond_corr.values()] or [0.0])
+    # a condition number the tree holds as null was not finite: an infinitely ill-conditioned matrix
+    cond = max([v if v is not None and math.isfinite(v) else math.inf for v in conds.values()] or [0.0])
     if abs(worst) > 0.95 or cond > 1e3:
         L += [f"**Identifiability.** The largest parameter correlation is {worst:+.4f} ({n1}, {n2}) and the "
               f"condition number of the correlation matrix reaches {cond:.2g}: the records constrain a "
@@ -163,7 +176,7 @@ def _conditioning(f: fit.FitResult) -> list[str]:
     return L
 
 
-def _minima(f: fit.FitResult) -> list[str]:
+def _minima(f: FreeFit) -> list[str]:
     """One sentence on the other minima; their table is the replica's summary.json (``fit.local_minima``)."""
     if len(f.local_minima) <= 1:
         return []
@@ -175,10 +188,10 @@ def _minima(f: fit.FitResult) -> list[str]:
             ""]
 
 
-def _adequacy(fs: FitSummary) -> list[str]:
+def _adequacy(s: ReplicaSummary, fs: FitSummary) -> list[str]:
     """Whether the fitted modulus agrees with the elastic response, and whether the model fits to the noise."""
-    f, L = fs.result, []
-    G0, G = fs.start.G0, fs.G.value
+    f, L = s.fit, []
+    G0, G = f.start.G0, s.G.value
     if G0 and G and (G / G0 > 2.0 or G0 / G > 2.0):
         L += [f"**Modulus.** The fitted G = {G:.3g} Pa differs from the elastic modulus of the in-phase response "
               f"to the modulation, {G0:.3g} Pa, by a factor {max(G / G0, G0 / G):.2g}: the best fit buys the drift "
@@ -186,12 +199,12 @@ def _adequacy(fs: FitSummary) -> list[str]:
               "describe both in this DEM.", ""]
     chi2 = _finite(f.chi2_red)
     if chi2 is not None:
-        per = ", ".join(f"{k} {v / f.noise_scale[k]:.2g}" if _finite(f.noise_scale.get(k)) else f"{k} {v:.2g}"
+        per = ", ".join(f"{k} {_nan(v) / f.noise_scale[k]:.2g}" if _finite(f.noise_scale.get(k)) else f"{k} {_nan(v):.2g}"
                         for k, v in f.rms_residual.items())
         verdict = ("the model describes the records to within their noise" if chi2 < 2 else
                    "the model does **not** describe the DEM records to within their noise (a systematic mismatch, "
                    "not noise)")
-        unit = "bin-mean noise" if fs.target == PERIOD_MEAN else "sample noise"
+        unit = "bin-mean noise" if f.target == PERIOD_MEAN else "sample noise"
         L += [f"**Adequacy.** Reduced χ² = {chi2:.3g}: {verdict}. RMS residual per record in units of its "
               f"{unit}: {per}.", ""]
     L += _late_increments(fs)
@@ -240,34 +253,34 @@ def _late_increments(fs: FitSummary) -> list[str]:
     return L + [""]
 
 
-def _fit_section(fs: FitSummary) -> list[str]:
+def _fit_section(s: ReplicaSummary, fs: FitSummary) -> list[str]:
     """The fluidity fit: how it ran, how well conditioned it is, whether the model describes the records."""
-    if fs.result is None:
-        return [f"Fit failed: {fs.error}"] if fs.error else []
-    return _fit_how(fs) + _conditioning(fs.result) + _minima(fs.result) + _adequacy(fs)
+    if s.fit is None:
+        return [f"Fit failed: {s.fit_error}"] if s.fit_error else []
+    return _fit_how(s.fit) + _conditioning(s.fit) + _minima(s.fit) + _adequacy(s, fs)
 
 
 def _creep_section(summary: ReplicaSummary) -> list[str]:
     return ["## Creep holds (no modulation)", "", *CREEP_TABLE.markdown(summary), ""]
 
 
-def _points_section(res: StudyResults, summary: ReplicaSummary) -> list[str]:
+def _points_section(summary: ReplicaSummary) -> list[str]:
     L = ["## Modulated points", "", *POINTS.markdown(summary), ""]
-    unres = [p for p in res.points if p.complete and not p.drift.resolved]
+    unres = [p for p in summary.points if p.drift is not None and not p.drift.resolved]
     if unres:
         L.append("**Resolution.** " + " ".join(
             f"At σ0 = {p.sigma0:.3g} Pa, δ = {p.delta:.3g} Pa, f = {p.freq:g} Hz the measured drift "
-            f"{p.drift.gamma_dot_inf:.3g} 1/s is below what the run length can resolve (±{p.drift.resolution:.2g} "
-            "1/s): no viscosity is given for it." for p in unres))
+            f"{_nan(p.drift.gamma_dot_inf):.3g} 1/s is below what the run length can resolve "
+            f"(±{_nan(p.drift.resolution):.2g} 1/s): no viscosity is given for it." for p in unres))
     else:
         L.append("**Resolution.** Every measured drift is resolved: each 95 % interval excludes zero.")
     L.append("")
-    nonlin = [p for p in res.points if p.complete and not p.drift.linear]
+    nonlin = [p for p in summary.points if p.drift is not None and not p.drift.linear]
     L += [f"- {p.name}: {p.drift.note}." for p in nonlin] + ([""] if nonlin else [])
-    if res.fig3_lines:
+    if summary.fig3_lines:
         L += ["Linear fits γ̇∞ = k R_σ + c (weighted by the drift errors):", ""]
-        L += [f"- σ0 = {ln.sigma0:g} Pa: k = {ln.slope:.3g} ± {ln.slope_stderr:.2g} 1/Pa, "
-              f"c = {ln.intercept:.3g} ± {ln.intercept_stderr:.2g} 1/s" for ln in res.fig3_lines]
+        L += [f"- σ0 = {ln.sigma0:g} Pa: k = {_nan(ln.slope):.3g} ± {_nan(ln.slope_stderr):.2g} 1/Pa, "
+              f"c = {_nan(ln.intercept):.3g} ± {_nan(ln.intercept_stderr):.2g} 1/s" for ln in summary.fig3_lines.values()]
         L.append("")
     return L
 
@@ -296,7 +309,7 @@ def _events_section(res: StudyResults, summary: ReplicaSummary) -> list[str]:
     L = ["## Rearrangements", "", *EVENTS.markdown(summary)]
     for f in figure_index.shown(res, "rearrangements"):
         L += ["", *f.markdown()]
-    for e in res.rearrangements:
+    for e in summary.rearrangements:
         if e.status == "complete":
             L += [f"![events {e.name}]({e.maps_figure})", ""]
     return L
@@ -315,15 +328,14 @@ def render_markdown(res: StudyResults, summary: ReplicaSummary | None = None) ->
     """The whole report.md of one packing: its tables from its typed summary (``summary``, built from ``res``
     where not given), its prose from ``res``."""
     summary = summary if summary is not None else summary_json(res)
-    sc = res.scene
-    L = [f"# vane_dem study: scene `{sc.name}`", "",
+    L = [f"# vane_dem study: scene `{summary.scene}`", "",
          "Granular vane rheometer driven as an Atwood machine (LAMMPS DEM, "
          f"{grains_text(res)}), compared with the secular-drift scenario of the fluidity model.", ""]
-    L += _parameters(res)
-    L += _fit_section(res.fit)
+    L += _parameters(summary)
+    L += _fit_section(summary, res.fit)
     L.append("")
     L += _creep_section(summary)
-    L += _points_section(res, summary)
+    L += _points_section(summary)
     L += _figures_section(res)
     L += _events_section(res, summary)
     L += FILES
