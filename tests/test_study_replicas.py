@@ -157,7 +157,9 @@ def test_a_one_packing_study_says_unresolved_and_carries_its_provenance(tmp_path
     assert all(c["status"] == "unresolved" for c in s["verdict"].values())  # one packing: no scatter, no verdict
     p = s["provenance"]
     assert p["scene"]["name"] == "demo" and "[study]" in p["scene"]["text"] and p["packages"]["numpy"]
-    assert (out / "report.md").read_text().splitlines()[2] == "## Verdict"
+    # the report leads with the fit-free headline, then the verdict (every claim unresolved)
+    lines = (out / "report.md").read_text().splitlines()
+    assert lines[2] == "## Headline (fit-free)" and lines.index("## Verdict") > 2
 
 
 def test_a_replica_whose_points_cannot_be_driven_is_said_at_once_and_reported(tmp_path, capsys):
