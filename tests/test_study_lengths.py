@@ -107,3 +107,22 @@ def test_the_replica_figure_is_written_and_linked(lengthened):
     _, _, out, _ = lengthened
     assert (out / "fig_replicas.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "](fig_replicas.png)" in (out / "report.md").read_text()
+
+
+def test_the_figures_over_replicas_redraw_from_summary_json_alone(lengthened, tmp_path):
+    from vane_dem import read_study
+    from vane_dem.study.products.figure_index import REPLICA_FIGURES
+    from vane_dem.study.products.figure_inputs import figure_inputs
+    from vane_dem.study.products.per_replica import save_figure
+
+    _, _, out, _ = lengthened
+    inputs = figure_inputs(read_study(out))  # the file, not the study's live results
+    assert inputs.runs and all(r.sigma0 > 0 and r.R_sigma > 0 for r in inputs.runs)
+    drawn = 0
+    for f in REPLICA_FIGURES:
+        fig = f.draw(inputs)
+        if (out / f"{f.stem}.png").exists():
+            (again,) = save_figure(fig, tmp_path, f.stem, f.dpi)
+            assert again.read_bytes() == (out / f"{f.stem}.png").read_bytes(), f.stem  # the same pixels, byte for byte
+            drawn += 1
+    assert drawn >= 1

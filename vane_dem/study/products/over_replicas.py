@@ -37,6 +37,7 @@ from ..per_replica.results import RunInfo
 from .summary import finite_or_none
 from ..over_replicas.reducers import PointStats
 from .cells import cell as _cell, ci as _ci
+from .figure_inputs import figure_inputs
 from .tables import COST, REPLICA_LIST, STUDY_POINTS, VERDICT
 
 if TYPE_CHECKING:
@@ -67,6 +68,9 @@ def verdict(agg: Aggregate) -> dict[str, schema.VerdictClaim]:
 POINT_UNITS = {"sigma0": "Pa", "delta": "Pa", "freq": "Hz", "R_sigma": "Pa/s", "gamma_dot_inf": "1/s",
                "strain_per_cycle": "1", "eta_dem": "Pa s", "eta_pred": "Pa s", "ratio": "1",
                "periods": "1", "T_obs_periods": "1", "runs.gamma_dot_inf": "1/s", "runs.excess": "1/s",
+               "runs.sigma0": "Pa", "runs.delta": "Pa", "runs.R_sigma": "Pa/s", "runs.eta_pred": "Pa s",
+               "runs.eta_pred_measured": "Pa s", "runs.elastic_drift": "1", "runs.elastic_drift_letter": "1",
+               "runs.s_factor": "1",
                "elastic_drift": "1", "elastic_drift_letter": "1", "eta_pred_measured": "Pa s",
                "ratio_measured": "1", "core_seconds": "s", "core_seconds_parts": "s"}
 
@@ -115,7 +119,10 @@ def study_point(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None
         # every run's own state, so that a reader can pair runs across studies on the same packings
         runs=[typed(schema.PointRun, replica=r.replica, state=r.state.state, why=r.state.why,
                     gamma_dot_inf=float(r.gamma_dot_inf),
-                    excess=[float(r.state.excess.estimate), float(r.state.excess.lo), float(r.state.excess.hi)])
+                    excess=[float(r.state.excess.estimate), float(r.state.excess.lo), float(r.state.excess.hi)],
+                    sigma0=r.sigma0, delta=r.delta, R_sigma=r.R_sigma, eta_pred=r.eta_pred,
+                    eta_pred_measured=r.eta_pred_measured, elastic_drift=r.elastic_drift,
+                    elastic_drift_letter=r.elastic_drift_letter, s_factor=r.s_factor)
               for r in runs],
         units=dict(POINT_UNITS), **({} if drifting else {"reason": ps.reason}))
 
@@ -431,8 +438,9 @@ def write_replicated(sc, agg: Aggregate, info: dict[str, RunInfo], out: Path, *,
         from .figure_index import REPLICA_FIGURES
         from .per_replica import save_figure
 
+        inputs = figure_inputs(summary)
         for f in REPLICA_FIGURES:
-            fig = f.draw(agg)
+            fig = f.draw(inputs)
             if fig is not None:
                 save_figure(fig, out, f.stem, f.dpi, figure_formats)
                 drawn.append(f)

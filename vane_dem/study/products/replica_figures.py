@@ -1,7 +1,8 @@
 """The figures of a study over replicas: the letter's scalings seen through the packing-to-packing scatter.
 
-One figure, ``fig_replicas``, four panels, from the classified runs of
-:class:`vane_dem.study.over_replicas.aggregate.Aggregate` (pure drawing, SI units):
+One figure, ``fig_replicas``, four panels, from the classified runs and the
+points of :class:`~vane_dem.study.products.figure_inputs.FigureInputs`, read
+from the study's summary (pure drawing, SI units):
 
 1. strain per cycle against delta (as the study names it: delta / sigma0
    or Pa) at the lowest frequency with several amplitudes, one thin line per replica
@@ -29,7 +30,7 @@ from collections import defaultdict
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..over_replicas.aggregate import Aggregate
+from .figure_inputs import FigureInputs
 from .figures import RATE, R_SIGMA, legend_beside, legend_below, note, panels, tidy_log_ticks
 
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
@@ -37,25 +38,25 @@ _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 _MARKERS = ("o", "s", "^", "D", "v", "P")
 
 
-def level_text(agg: Aggregate, level: float) -> str:
+def level_text(agg: FigureInputs, level: float) -> str:
     """A sigma0 level in the letter's terms: ``σ0 = 0.45 σ_Y`` or ``σ0 = 0.9 σ_D`` (relative study), ``σ0 = 4 Pa``."""
-    # an Aggregate without its spec (assembled by hand) reads as the letter's: levels relative to sigma_Y
+    # inputs without their spec (assembled by hand) read as the letter's: levels relative to sigma_Y
     if not getattr(agg.spec, "relative", True):
         return f"σ0 = {level:g} Pa"
     return f"σ0 = {level:g} {'σ_D' if getattr(agg.spec, 'by_sigma_D', False) else 'σ_Y'}"
 
 
-def delta_text(agg: Aggregate, delta_key: float) -> str:
+def delta_text(agg: FigureInputs, delta_key: float) -> str:
     """An amplitude as the study names it: ``δ/σ0 = 0.12`` or ``δ = 0.5 Pa``."""
     return f"δ/σ0 = {delta_key:g}" if getattr(agg.spec, "delta_fraction", True) else f"δ = {delta_key:g} Pa"
 
 
-def delta_label(agg: Aggregate) -> str:
+def delta_label(agg: FigureInputs) -> str:
     """The amplitude axis: one quantity, in words, with its unit where it has one."""
     return "modulation amplitude δ/σ0" if getattr(agg.spec, "delta_fraction", True) else "modulation amplitude δ [Pa]"
 
 
-def _groups(agg: Aggregate, fixed, x):
+def _groups(agg: FigureInputs, fixed, x):
     """{(level, fixed value): {replica: [(x, run)]}} over drifting runs."""
     out: dict = defaultdict(lambda: defaultdict(list))
     for r in agg.runs:
@@ -64,7 +65,7 @@ def _groups(agg: Aggregate, fixed, x):
     return out
 
 
-def _scaling(ax, agg: Aggregate, fixed, x, y, xlabel: str, ylabel: str, what) -> None:
+def _scaling(ax, agg: FigureInputs, fixed, x, y, xlabel: str, ylabel: str, what) -> None:
     """One thin line per replica and level, the median per x, and a slope-1 guide; ``what(v)`` names the fixed value."""
     groups = _groups(agg, fixed, x)
     levels = sorted({lv for lv, _ in groups})
@@ -97,7 +98,7 @@ def _scaling(ax, agg: Aggregate, fixed, x, y, xlabel: str, ylabel: str, what) ->
     ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel)
 
 
-def replica_figure(agg: Aggregate, fig: Figure | None = None) -> Figure | None:
+def replica_figure(agg: FigureInputs, fig: Figure | None = None) -> Figure | None:
     """The four panels of the module docstring; None without any classified run."""
     if not agg.runs:
         return None
@@ -161,7 +162,7 @@ def replica_figure(agg: Aggregate, fig: Figure | None = None) -> Figure | None:
     return tidy_log_ticks(fig)
 
 
-def elastic_drift_figure(agg: Aggregate, ax=None) -> Figure | None:
+def elastic_drift_figure(agg: FigureInputs, ax=None) -> Figure | None:
     """Strain per cycle over delta / G against s / sqrt(1 - s^2) per drifting run, and the letter's line.
 
     s = sigma0 / sigma_D measured (no fit), G the replica's lock-in modulus;
@@ -195,7 +196,7 @@ def elastic_drift_figure(agg: Aggregate, ax=None) -> Figure | None:
     return tidy_log_ticks(fig)
 
 
-def _only(agg: Aggregate, keep) -> Aggregate:
+def _only(agg: FigureInputs, keep) -> FigureInputs:
     """``agg`` with only the runs that ``keep`` accepts (for one panel)."""
     from dataclasses import replace
 

@@ -43,7 +43,15 @@ class PointStates(ResultNode):
 
 
 class PointRun(ResultNode):
-    """One replica's run at a point: its state, why, its drift rate and excess over the hold (1/s)."""
+    """One replica's run at a point: its state, why, its drift rate and excess over the hold (1/s), what it gives.
+
+    The run's own numbers (absent in summaries written before they were
+    kept): its stresses (Pa), R_sigma (Pa/s), the predictions eta_pred of
+    the fit and eta_pred_measured without one (Pa s), its elastic drift
+    (strain per cycle over delta / G), the letter's value of it, and
+    s / sqrt(1 - s^2) with s = sigma0 / sigma_D measured.  The figures over
+    replicas are drawn from these.
+    """
 
     replica: Count
     state: RunStateName
@@ -51,6 +59,14 @@ class PointRun(ResultNode):
     gamma_dot_inf: Num
     #: (estimate, lo, hi) of the drift beyond the hold's, 1/s
     excess: list[Num]
+    sigma0: Num = None
+    delta: Num = None
+    R_sigma: Num = None
+    eta_pred: Num = None
+    eta_pred_measured: Num = None
+    elastic_drift: Num = None
+    elastic_drift_letter: Num = None
+    s_factor: Num = None
 
 
 class WindowOverReplicas(ResultNode):
