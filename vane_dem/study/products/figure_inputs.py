@@ -6,8 +6,9 @@ replica, point, state and numbers) and every point's fraction drifting.
 (``points[*]`` and their ``runs``), so the figures a study writes and the
 ones redrawn later from its summary.json are drawn from the same numbers
 (``vane_dem.read_study(DIR)`` then :func:`figure_inputs`).  A summary written
-before the runs kept their own numbers (layout 2.1 of vane_dem < 0.3) gives
-runs without them: the panels that need them say there is nothing to draw.
+before the runs kept their own numbers (vane_dem < 0.3) gives runs without
+them: the strain and rate panels draw, the ratio panel says it has no
+prediction per run, and the elastic-drift figure is not drawn.
 """
 
 from __future__ import annotations

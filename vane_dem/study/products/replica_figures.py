@@ -154,8 +154,8 @@ def replica_figure(agg: FigureInputs, fig: Figure | None = None) -> Figure | Non
     if drew:
         ax.axhline(1.0, color="k", ls="--", lw=0.8, label="the letter (1)")
         legend_below(ax)
-    else:
-        note(ax, "no drifting run")
+    else:  # drifting runs without a prediction each: a summary of vane_dem < 0.3 keeps none per run
+        note(ax, "no drifting run with a prediction" if any(r.drifting for r in agg.runs) else "no drifting run")
     ax.set(xscale="log", yscale="log", xlabel=R_SIGMA, ylabel="viscosity ratio η_DEM / η_pred")
     ax.set_title("each drifting run's η_DEM / η_pred", fontsize=9)
     fig.suptitle("over replicas: thin lines one replica each, dots the median", fontsize=8)
