@@ -38,6 +38,11 @@ def fmt(x: float | None, digits: int = 3) -> str:
     return "—" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
 
 
+def as_float(x: float | None) -> float:
+    """A number of the result tree as a float: its null (an undetermined number; JSON has no NaN) as NaN."""
+    return math.nan if x is None else x
+
+
 def finite(x: float | None) -> float | None:
     """``x`` where it is a finite number, else None."""
     return x if x is not None and math.isfinite(x) else None

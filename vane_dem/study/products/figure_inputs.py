@@ -13,12 +13,13 @@ prediction per run, and the elastic-drift figure is not drawn.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from ...measure import replicas as rp
 from ..judging.verdict import ReplicaRun
 from ..schema import StudySummary
+# the tree holds an undetermined number as null; the runs hold it as NaN
+from .cells import as_float as _nan
 
 
 @dataclass(frozen=True)
@@ -47,11 +48,6 @@ class FigureInputs:
     spec: FigureSpec
     runs: tuple[ReplicaRun, ...]
     points: tuple[FigurePoint, ...]
-
-
-def _nan(x: float | None) -> float:
-    # the tree holds an undetermined number as null; the runs hold it as NaN
-    return math.nan if x is None else x
 
 
 def figure_inputs(summary: StudySummary) -> FigureInputs:

@@ -34,7 +34,7 @@ from ...fluidity import theory
 from ..over_replicas.aggregate import Aggregate
 from ..judging.verdict import drift_settled
 from ..per_replica.results import RunInfo
-from .summary import finite_or_none
+from .summary import finite_or_none, typed
 from ..over_replicas.reducers import PointStats
 from .cells import cell as _cell, ci as _ci
 from .figure_inputs import figure_inputs
@@ -44,11 +44,6 @@ if TYPE_CHECKING:
     from .figure_index import FigureProduct
 
 UNITS = {"sigma_Y": "Pa", "G": "Pa", "a": "1", "r": "1", "sigma_D": "Pa", "G_inphase": "Pa"}
-
-
-def typed(cls: type[schema.ResultNode], **fields: Any) -> Any:
-    """A node of the result tree from its fields, non-finite numbers as null (JSON has no NaN); a field left out is absent."""
-    return cls(**finite_or_none(fields))
 
 
 def interval(iv: rp.Interval, units: str, method: str | None = None) -> schema.Interval:
@@ -84,9 +79,9 @@ def study_point(agg: Aggregate, ps: PointStats, pc: cost.PointCost | None = None
     runs = [r for r in agg.runs if (r.level, r.delta_key, r.freq) == (ps.level, ps.delta_key, ps.freq)]
     drifting = ps.n_drifting > 0
     gm = ps.strain_per_cycle_gmean
-    ci = {f"{name}_ci": [iv.lo, iv.hi] for name in ("fraction_drifting", "strain_per_cycle", "strain_per_cycle_gmean",
-                                                     "eta_dem", "elastic_drift", "elastic_drift_letter",
-                                                     "eta_pred_measured") if (iv := getattr(ps, name)) is not None}
+    ci = {f"{name}_ci": [getattr(ps, name).lo, getattr(ps, name).hi]
+          for name in ("fraction_drifting", "strain_per_cycle", "strain_per_cycle_gmean", "eta_dem", "elastic_drift",
+                       "elastic_drift_letter", "eta_pred_measured")}
     windows = {} if not ps.drift_windows else {"drift_windows": [
         typed(schema.WindowOverReplicas, start=a, end=b, n_replicas=n, elastic_drift=iv.estimate, ci=[iv.lo, iv.hi])
         for a, b, n, iv in ps.drift_windows]}

@@ -19,7 +19,8 @@ import math
 import numpy as np
 
 from . import figure_index
-from .cells import finite as _finite, fmt, unbounded
+# a number the tree holds as null, where the prose formats it as a float, reads "nan", as it did
+from .cells import as_float as _nan, finite as _finite, fmt, unbounded
 from ..per_replica.results import FitSummary, StudyResults, Value
 from ..schema import FreeFit, ReplicaSummary
 from ..specify.plan import CREEP, MODULATED
@@ -39,11 +40,6 @@ def fmt_value(v: Value, digits: int = 3) -> str:
     if v.stderr is not None and not math.isnan(v.stderr):
         s += f" ± {v.stderr:.2g}"
     return s + u
-
-
-def _nan(x: float | None) -> float:
-    # a number the tree holds as null (JSON has no NaN) where the prose formats it as a float: "nan", as it did
-    return math.nan if x is None else x
 
 
 def _parameters(s: ReplicaSummary) -> list[str]:

@@ -126,9 +126,9 @@ def replica_point(p: ModulatedPoint, q: PointPrediction, q_free: PointPrediction
     """One modulated point of summary.json: what was measured, what the model predicts, the units."""
     if p.complete:
         base = p.creep_baseline
-        measured = dict(**_drift_fields(p))
-        after = dict(creep_baseline=None if base is None else schema.CreepRate(
-            gamma_dot=finite_or_none(base.gamma_dot_inf), ci=finite_or_none(list(base.ci)), held_to=p.baseline_held_to),
+        measured = _drift_fields(p)
+        after = dict(creep_baseline=None if base is None else typed(
+            schema.CreepRate, gamma_dot=base.gamma_dot_inf, ci=list(base.ci), held_to=p.baseline_held_to),
             note=p.drift.note, drift=p.drift.as_dict())
     else:
         measured = dict(gamma_dot_inf=None, gamma_dot_inf_ci=None, eta_dem=None)

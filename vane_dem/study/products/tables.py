@@ -36,7 +36,7 @@ import numpy as np
 from ... import storage
 from ..over_replicas.cost import PARTS
 from ..specify.spec import HOLD
-from .cells import cell, ci, finite, fmt, has_ci, pm
+from .cells import as_float, cell, ci, finite, fmt, has_ci, pm
 
 if TYPE_CHECKING:
     from ..schema import ReplicaPoint, ReplicaSummary
@@ -232,7 +232,7 @@ class TableProduct:
 
 def _g(x: float | None, spec: str) -> str:
     # a drift's number inside a point that has one; undetermined it reads "nan", as it always did
-    return format(math.nan if x is None else x, spec)
+    return format(as_float(x), spec)
 
 
 def _eta_dem_cell(p: ReplicaPoint) -> str:

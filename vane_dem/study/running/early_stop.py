@@ -79,7 +79,7 @@ class DecidedRule:
         """Whole periods of modulation by time ``t`` (s); negative before the modulation starts."""
         return math.floor((t - self.t_start) * self.run.freq + 1e-9)
 
-    @property
+    @cached_property
     def trigger(self) -> Grid:
         """Asked at the first sample after every ``decide_every`` whole periods of modulation."""
         every = max(self.spec.decide_every, 1) / self.run.freq

@@ -42,6 +42,7 @@ Pure and picklable (the rule travels with the run to a worker).  SI units.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Mapping
 
 import numpy as np
@@ -91,7 +92,7 @@ class RestRule:
             strain = max(strain, spec.arrest_rest_strain)
         return cls(run.scene.ramp_time + held + window, window, strain)
 
-    @property
+    @cached_property
     def trigger(self) -> Grid:
         """Asked at the first sample at or after :attr:`t_from`, then every quarter of the window."""
         return Grid(self.t_from, 0.25 * self.window)
